@@ -1,0 +1,3 @@
+"""uavmission: plan, simulate and export UAV surveillance missions with MPC."""
+
+__version__ = "0.1.0"

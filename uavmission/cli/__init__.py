@@ -1,0 +1,47 @@
+"""Command-line interface (typer). Thin: parse, call ``uavmission.api``, report.
+
+This package is the only place that prints or chooses exit codes:
+0 ok, 1 runtime failure, 2 bad input.
+"""
+
+from __future__ import annotations
+
+import typer
+
+from uavmission import __version__
+from uavmission.cli import export as _export
+from uavmission.cli import plan as _plan
+from uavmission.cli import report as _report
+from uavmission.cli import simulate as _simulate
+from uavmission.cli import validate as _validate
+
+app = typer.Typer(
+    name="uavmission",
+    help="Plan UAV surveillance missions with model-predictive control.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"uavmission {__version__}")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _root(
+    version: bool = typer.Option(
+        False, "--version", callback=_version, is_eager=True, help="Show the version and exit."
+    ),
+) -> None:
+    """Plan, simulate, export and report UAV surveillance missions."""
+
+
+for _module in (_validate, _plan, _simulate, _export, _report):
+    _module.register(app)
+
+
+def main() -> None:
+    app()

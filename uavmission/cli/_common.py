@@ -1,0 +1,50 @@
+"""Helpers shared by the CLI commands: error reporting and exit codes."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+from typing import TypeVar
+
+import typer
+
+from uavmission.errors import InputError, RunError
+
+T = TypeVar("T")
+
+EXIT_OK = 0
+EXIT_RUNTIME = 1
+EXIT_BAD_INPUT = 2
+
+
+def err(message: str) -> None:
+    typer.echo(message, err=True)
+
+
+def guarded(call: Callable[[], T]) -> T:
+    """Run ``call``; turn our exceptions into one-line messages and exit codes.
+
+    Never lets a traceback reach the user for bad input (exit 2) or a runtime
+    failure we anticipated (exit 1).
+    """
+    try:
+        return call()
+    except InputError as exc:
+        for problem in exc.problems:
+            err(f"error: {problem}")
+        raise typer.Exit(EXIT_BAD_INPUT) from None
+    except RunError as exc:
+        err(f"error: {exc}")
+        raise typer.Exit(EXIT_RUNTIME) from None
+    except KeyboardInterrupt:
+        err("interrupted")
+        raise typer.Exit(130) from None
+    except MemoryError:
+        err("error: out of memory")
+        raise typer.Exit(EXIT_RUNTIME) from None
+
+
+def not_built(command: str, issue: str) -> None:
+    err(f"uavmission {command}: not built yet ({issue}).")
+    sys.stderr.flush()
+    raise typer.Exit(EXIT_RUNTIME)
