@@ -1,0 +1,238 @@
+"""Planar geometry for areas and no-fly zones (pure numpy).
+
+Polygons are (V, 2) vertex arrays without a repeated closing vertex.  "Inside" tests treat
+the boundary as inside (a UAV on the fence line is still within its area) except
+``points_in_circle``, which is strict like the footprint (2.3).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+# Relative tolerance for "on the boundary" decisions, scaled by the polygon's size.
+_REL_TOL = 1e-9
+
+
+def _as_polygon(vertices: np.ndarray) -> np.ndarray:
+    v = np.asarray(vertices, dtype=float)
+    if v.ndim != 2 or v.shape[1] != 2 or v.shape[0] < 3:
+        raise ValueError(f"polygon vertices must be (V >= 3, 2), got {v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise ValueError("polygon vertices must be finite")
+    return v
+
+
+def _tol(v: np.ndarray) -> float:
+    span = float(np.max(np.ptp(v, axis=0)))
+    return _REL_TOL * max(span, 1.0)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def box_polygon(xmin: float, ymin: float, xmax: float, ymax: float) -> np.ndarray:
+    """The axis-aligned box as a counter-clockwise (4, 2) polygon."""
+    if not (xmax > xmin and ymax > ymin):
+        raise ValueError("box needs xmax > xmin and ymax > ymin")
+    return np.array([[xmin, ymin], [xmax, ymin], [xmax, ymax], [xmin, ymax]], dtype=float)
+
+
+def polygon_signed_area(vertices: np.ndarray) -> float:
+    """Shoelace area: positive for counter-clockwise vertex order."""
+    v = _as_polygon(vertices)
+    return 0.5 * float(np.sum(_cross(v, np.roll(v, -1, axis=0))))
+
+
+def ensure_ccw(vertices: np.ndarray) -> np.ndarray:
+    """The polygon with counter-clockwise orientation (a copy)."""
+    v = _as_polygon(vertices)
+    return v[::-1].copy() if polygon_signed_area(v) < 0 else v.copy()
+
+
+def is_convex(vertices: np.ndarray) -> bool:
+    """True for a (weakly) convex simple polygon; collinear vertices are allowed.
+
+    All turns must have the same sign and the turning must add up to one full revolution
+    (which rules out self-intersecting stars whose turns all share a sign).
+    """
+    v = _as_polygon(vertices)
+    e = np.roll(v, -1, axis=0) - v
+    e_next = np.roll(e, -1, axis=0)
+    if np.any(np.hypot(e[:, 0], e[:, 1]) <= _tol(v)):
+        return False  # repeated vertex
+    turns = _cross(e, e_next)
+    # Relative to |e||e_next| so the collinearity test does not depend on the scale.
+    tol = _REL_TOL * np.hypot(e[:, 0], e[:, 1]) * np.hypot(e_next[:, 0], e_next[:, 1])
+    signs = np.sign(np.where(np.abs(turns) <= tol, 0.0, turns))
+    if np.any(signs > 0) and np.any(signs < 0):
+        return False
+    if not np.any(signs != 0):
+        return False  # degenerate: all vertices collinear
+    angles = np.arctan2(turns, np.sum(e * e_next, axis=-1))
+    return bool(abs(abs(np.sum(angles)) - 2.0 * np.pi) < 1e-6)
+
+
+def polygon_bounds(vertices: np.ndarray) -> tuple[float, float, float, float]:
+    """(xmin, ymin, xmax, ymax) of the vertices."""
+    v = _as_polygon(vertices)
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
+
+
+def distance_point_to_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Euclidean distance from points p (..., 2) to segments [a, b] (broadcast (..., 2))."""
+    p = np.asarray(p, dtype=float)
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    ab = b - a
+    denom = np.sum(ab * ab, axis=-1)
+    safe = np.where(denom > 0, denom, 1.0)
+    t = np.clip(np.sum((p - a) * ab, axis=-1) / safe, 0.0, 1.0)
+    t = np.where(denom > 0, t, 0.0)
+    closest = a + t[..., None] * ab
+    return np.sqrt(np.sum((p - closest) ** 2, axis=-1))
+
+
+def points_in_polygon(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
+    """Even-odd point-in-polygon test, vectorised over points (..., 2) -> bool (...).
+
+    Points on the boundary (within a relative tolerance) count as inside.
+    """
+    v = _as_polygon(vertices)
+    p = np.asarray(points, dtype=float)
+    if p.ndim == 0 or p.shape[-1] != 2:
+        raise ValueError("points must have shape (..., 2)")
+    flat = p.reshape(-1, 2)
+    a = v[None, :, :]
+    b = np.roll(v, -1, axis=0)[None, :, :]
+    px = flat[:, None, 0]
+    py = flat[:, None, 1]
+    straddles = (a[..., 1] > py) != (b[..., 1] > py)
+    dy = b[..., 1] - a[..., 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x_cross = a[..., 0] + (py - a[..., 1]) * (b[..., 0] - a[..., 0]) / dy
+    crossings = np.sum(straddles & (px < x_cross), axis=1)
+    inside = (crossings % 2) == 1
+    on_edge = np.min(distance_point_to_segment(flat[:, None, :], a, b), axis=1) <= _tol(v)
+    return (inside | on_edge).reshape(p.shape[:-1])
+
+
+def points_in_circle(points: np.ndarray, center: np.ndarray, radius: float) -> np.ndarray:
+    """Strictly inside the open disc ||p - c|| < r (2.3), points (..., 2) -> bool (...)."""
+    d = np.asarray(points, dtype=float) - np.asarray(center, dtype=float)
+    return np.sum(d * d, axis=-1) < float(radius) ** 2
+
+
+def convex_halfplanes(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Half-planes (A (V, 2), b (V,)) of a convex polygon: inside <=> A @ p <= b.
+
+    Rows of A are unit outward edge normals, so (A p - b)_i is the signed distance from p
+    to the line through edge i (negative inside).  Either orientation is accepted.
+    """
+    v = ensure_ccw(vertices)
+    if not is_convex(v):
+        raise ValueError("convex_halfplanes needs a convex polygon")
+    e = np.roll(v, -1, axis=0) - v
+    length = np.hypot(e[:, 0], e[:, 1])
+    normals = np.stack([e[:, 1], -e[:, 0]], axis=1) / length[:, None]  # outward for CCW
+    return normals, np.sum(normals * v, axis=1)
+
+
+def _segment_edge_params(
+    p0: np.ndarray, p1: np.ndarray, v: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Parameters t in [0, 1] along p0->p1 where it meets any edge, and a 'touches' flag.
+
+    Includes transversal intersections, vertices lying on the segment and the ends of
+    collinear overlaps.
+    """
+    d = p1 - p0
+    a = v
+    e = np.roll(v, -1, axis=0) - v
+    tol = _tol(np.vstack([v, p0, p1]))
+    denom = _cross(d[None, :], e)  # (V,)
+    ap = a - p0
+    ts: list[np.ndarray] = []
+    e_len = np.hypot(e[:, 0], e[:, 1])
+    nonpar = np.abs(denom) > _REL_TOL * float(np.linalg.norm(d)) * e_len
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = _cross(ap, e) / denom
+        s = _cross(ap, d[None, :]) / denom
+    seg_len = max(float(np.linalg.norm(d)), 1e-300)
+    t_tol = tol / seg_len
+    s_tol = tol / np.maximum(e_len, 1e-300)
+    hit = nonpar & (t >= -t_tol) & (t <= 1 + t_tol) & (s >= -s_tol) & (s <= 1 + s_tol)
+    ts.append(np.clip(t[hit], 0.0, 1.0))
+    # Collinear overlaps: both edge ends projected onto the segment.
+    par = ~nonpar
+    if np.any(par):
+        dd = float(np.dot(d, d))
+        for i in np.flatnonzero(par):
+            if abs(float(_cross(ap[i], d))) > tol * seg_len:
+                continue  # parallel, not collinear
+            if dd == 0:
+                continue
+            for q in (a[i], a[i] + e[i]):
+                tq = float(np.dot(q - p0, d)) / dd
+                if -t_tol <= tq <= 1 + t_tol:
+                    ts.append(np.array([min(max(tq, 0.0), 1.0)]))
+            # The segment's own ends may lie on the collinear edge.
+            for tq in (0.0, 1.0):
+                pt = p0 + tq * d
+                if distance_point_to_segment(pt, a[i], a[i] + e[i]) <= tol:
+                    ts.append(np.array([tq]))
+    allt = np.concatenate(ts) if ts else np.zeros(0)
+    return allt, np.array(allt.size > 0)
+
+
+def segment_intersects_polygon(p0: np.ndarray, p1: np.ndarray, vertices: np.ndarray) -> bool:
+    """True when the closed segment meets the closed polygon (crosses/touches an edge or
+    lies inside it)."""
+    v = _as_polygon(vertices)
+    p0 = np.asarray(p0, dtype=float)
+    p1 = np.asarray(p1, dtype=float)
+    ts, _ = _segment_edge_params(p0, p1, v)
+    if ts.size:
+        return True
+    return bool(points_in_polygon(p0, v))
+
+
+def segment_inside_polygon(p0: np.ndarray, p1: np.ndarray, vertices: np.ndarray) -> bool:
+    """True when the whole segment lies in the closed polygon (convex or not).
+
+    The segment is cut at every point where it meets the boundary; it is inside exactly
+    when both ends and the midpoint of every piece are inside (a piece between two
+    consecutive boundary contacts is entirely inside or entirely outside).
+    """
+    v = _as_polygon(vertices)
+    p0 = np.asarray(p0, dtype=float)
+    p1 = np.asarray(p1, dtype=float)
+    ends = np.stack([p0, p1])
+    if not np.all(points_in_polygon(ends, v)):
+        return False
+    ts, _ = _segment_edge_params(p0, p1, v)
+    cuts = np.unique(np.concatenate([[0.0, 1.0], ts]))
+    mids = 0.5 * (cuts[:-1] + cuts[1:])
+    pts = p0 + mids[:, None] * (p1 - p0)
+    return bool(np.all(points_in_polygon(pts, v)))
+
+
+def segment_intersects_circle(
+    p0: np.ndarray, p1: np.ndarray, center: np.ndarray, radius: float
+) -> bool:
+    """True when the segment passes strictly inside the open disc (min distance < r)."""
+    return bool(distance_point_to_segment(center, p0, p1) < float(radius))
+
+
+def circle_polygon(center: np.ndarray, radius: float, n: int = 32) -> np.ndarray:
+    """A regular n-gon (CCW) that contains the disc: vertices at radius / cos(pi / n).
+
+    Its edges are tangent to the circle, so avoiding the polygon avoids the disc.
+    """
+    if n < 3:
+        raise ValueError("need n >= 3")
+    c = np.asarray(center, dtype=float).reshape(2)
+    rho = float(radius) / np.cos(np.pi / n)
+    theta = 2.0 * np.pi * np.arange(n) / n
+    return c + rho * np.stack([np.cos(theta), np.sin(theta)], axis=1)

@@ -1,0 +1,198 @@
+"""Gaussian mixtures in any dimension: the uncertainty map (2.1)-(2.2) and filter beliefs.
+
+Pure numpy/scipy, no I/O.  Points are arrays of shape (..., d); results drop the last axis.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import minimize
+from scipy.special import logsumexp
+
+_LOG_2PI = float(np.log(2.0 * np.pi))
+
+
+@dataclass(frozen=True)
+class GaussianMixture:
+    """h(p) = sum_i w_i N(p; mu_i, Sigma_i)  (2.1), N as in (2.2), in d dimensions.
+
+    ``weights`` (M,), ``means`` (M, d), ``covs`` (M, d, d).  Weights need not sum to one
+    (an uncertainty map is not necessarily a pdf); use :meth:`normalised` for that.
+    Covariances must be symmetric positive definite (checked by Cholesky factorisation).
+    """
+
+    weights: np.ndarray
+    means: np.ndarray
+    covs: np.ndarray
+
+    def __post_init__(self) -> None:
+        w = np.array(self.weights, dtype=float).reshape(-1)
+        mu = np.array(self.means, dtype=float)
+        cov = np.array(self.covs, dtype=float)
+        if mu.ndim == 1:
+            mu = mu.reshape(len(w), -1) if len(w) else mu.reshape(0, 0)
+        m = len(w)
+        if mu.ndim != 2 or mu.shape[0] != m:
+            raise ValueError(f"means must be (M, d) with M={m}, got {mu.shape}")
+        d = mu.shape[1]
+        if cov.shape != (m, d, d):
+            raise ValueError(f"covs must be (M, d, d) = {(m, d, d)}, got {cov.shape}")
+        if m == 0 or d == 0:
+            raise ValueError("a mixture needs at least one component in at least one dimension")
+        if not (np.all(np.isfinite(w)) and np.all(np.isfinite(mu)) and np.all(np.isfinite(cov))):
+            raise ValueError("mixture parameters must be finite")
+        if np.any(w < 0):
+            raise ValueError("mixture weights must be non-negative")
+        if not np.allclose(cov, np.swapaxes(cov, -1, -2), rtol=1e-9, atol=1e-12):
+            raise ValueError("covariances must be symmetric")
+        # Symmetrise exactly so Cholesky and inverses are consistent.
+        cov = 0.5 * (cov + np.swapaxes(cov, -1, -2))
+        try:
+            chol = np.linalg.cholesky(cov)
+        except np.linalg.LinAlgError as exc:
+            raise ValueError("covariances must be positive definite") from exc
+        for name, arr in (("weights", w), ("means", mu), ("covs", cov)):
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+        chol.setflags(write=False)
+        object.__setattr__(self, "_chol", chol)
+        log_det = 2.0 * np.sum(np.log(np.diagonal(chol, axis1=-2, axis2=-1)), axis=-1)
+        object.__setattr__(self, "_log_norm", -0.5 * (d * _LOG_2PI + log_det))
+
+    # ------------------------------------------------------------------ basic properties
+    @property
+    def n_components(self) -> int:
+        return int(self.weights.shape[0])
+
+    @property
+    def dim(self) -> int:
+        return int(self.means.shape[1])
+
+    @property
+    def total_weight(self) -> float:
+        return float(np.sum(self.weights))
+
+    # ------------------------------------------------------------------ densities
+    def _check_points(self, points: np.ndarray) -> np.ndarray:
+        p = np.asarray(points, dtype=float)
+        if p.ndim == 0 or p.shape[-1] != self.dim:
+            raise ValueError(f"points must have shape (..., {self.dim}), got {p.shape}")
+        return p
+
+    def component_log_pdfs(self, points: np.ndarray) -> np.ndarray:
+        """log(w_i N(p; mu_i, Sigma_i)) for every component, shape (..., M)."""
+        p = self._check_points(points)
+        batch = p.shape[:-1]
+        flat = p.reshape(-1, self.dim)
+        diff = flat[None, :, :] - self.means[:, None, :]  # (M, P, d)
+        # Solve L z = diff^T per component: Mahalanobis distance without explicit inverses.
+        z = np.linalg.solve(self._chol, np.swapaxes(diff, 1, 2))  # (M, d, P)
+        maha = np.sum(z * z, axis=1)  # (M, P)
+        with np.errstate(divide="ignore"):
+            log_w = np.log(self.weights)
+        out = log_w[:, None] + self._log_norm[:, None] - 0.5 * maha  # (M, P)
+        return out.T.reshape(*batch, self.n_components)
+
+    def component_pdfs(self, points: np.ndarray) -> np.ndarray:
+        """Weighted component densities w_i N(p; mu_i, Sigma_i), shape (..., M)."""
+        return np.exp(self.component_log_pdfs(points))
+
+    def log_pdf(self, points: np.ndarray) -> np.ndarray:
+        """log h(p), evaluated stably with logsumexp (no underflow far from the means)."""
+        return logsumexp(self.component_log_pdfs(points), axis=-1)
+
+    def pdf(self, points: np.ndarray) -> np.ndarray:
+        """h(p) (2.1) at points (..., d) -> (...)."""
+        return np.sum(self.component_pdfs(points), axis=-1)
+
+    def grad_pdf(self, points: np.ndarray) -> np.ndarray:
+        """Gradient of h at points (..., d) -> (..., d)."""
+        p = self._check_points(points)
+        comp = self.component_pdfs(p)  # (..., M)
+        prec = np.linalg.inv(self.covs)  # (M, d, d)
+        diff = p[..., None, :] - self.means  # (..., M, d)
+        g = -np.einsum("mij,...mj->...mi", prec, diff)
+        return np.sum(comp[..., None] * g, axis=-2)
+
+    # ------------------------------------------------------------------ derived mixtures
+    def marginal(self, dims: Sequence[int]) -> GaussianMixture:
+        """Marginal over the chosen coordinates (e.g. [0, 1]: position of [x, y, vx, vy])."""
+        idx = np.asarray(list(dims), dtype=int)
+        if idx.ndim != 1 or idx.size == 0:
+            raise ValueError("dims must be a non-empty sequence of coordinate indices")
+        if np.any(idx < -self.dim) or np.any(idx >= self.dim):
+            raise ValueError(f"dims {list(dims)} out of range for dimension {self.dim}")
+        idx = idx % self.dim
+        if len(set(idx.tolist())) != idx.size:
+            raise ValueError("dims must not repeat")
+        return GaussianMixture(
+            self.weights.copy(),
+            self.means[:, idx],
+            self.covs[:, idx[:, None], idx[None, :]],
+        )
+
+    def normalised(self) -> GaussianMixture:
+        """The same mixture with weights scaled to sum to one."""
+        total = self.total_weight
+        if total <= 0:
+            raise ValueError("cannot normalise a mixture of zero total weight")
+        return GaussianMixture(self.weights / total, self.means.copy(), self.covs.copy())
+
+    # ------------------------------------------------------------------ moments
+    def mean(self) -> np.ndarray:
+        """Mean of the normalised mixture, sum_i pi_i mu_i, shape (d,)."""
+        pi = self.weights / self.total_weight
+        return pi @ self.means
+
+    def covariance(self) -> np.ndarray:
+        """Covariance of the normalised mixture by the law of total covariance, (d, d).
+
+        Cov = sum_i pi_i (Sigma_i + (mu_i - m)(mu_i - m)^T).
+        """
+        pi = self.weights / self.total_weight
+        diff = self.means - self.mean()
+        spread = np.einsum("m,mi,mj->ij", pi, diff, diff)
+        cov = np.einsum("m,mij->ij", pi, self.covs) + spread
+        return 0.5 * (cov + cov.T)
+
+
+def covariance_from_sigma(sigma: tuple[float, float], angle_deg: float) -> np.ndarray:
+    """2-D covariance R diag(sx^2, sy^2) R^T with R the rotation by ``angle_deg`` (CCW)."""
+    sx, sy = (float(s) for s in sigma)
+    if not (sx > 0 and sy > 0):
+        raise ValueError("sigma components must be positive")
+    a = np.deg2rad(float(angle_deg))
+    c, s = np.cos(a), np.sin(a)
+    rot = np.array([[c, -s], [s, c]])
+    cov = rot @ np.diag([sx * sx, sy * sy]) @ rot.T
+    return 0.5 * (cov + cov.T)
+
+
+def max_density(mixture: GaussianMixture) -> tuple[float, np.ndarray]:
+    """Global maximum of the mixture pdf and where it is attained.
+
+    Every mode of a Gaussian mixture lies in the convex hull of the means, and in practice
+    each is reached by ascent from a nearby mean, so we run a local optimiser on -log h
+    (analytic gradient) from every mean and keep the best.  Returns (h_max, argmax (d,)).
+    """
+
+    def fun(x: np.ndarray) -> tuple[float, np.ndarray]:
+        h = float(mixture.pdf(x))
+        if h <= 0.0:
+            # Far away the density underflows; fall back to log-space value, zero gradient.
+            return float(-mixture.log_pdf(x)), np.zeros_like(x)
+        return float(-np.log(h)), -mixture.grad_pdf(x) / h
+
+    best_val = -np.inf
+    best_x = mixture.means[0].copy()
+    for start in mixture.means:
+        res = minimize(fun, start, jac=True, method="BFGS", options={"gtol": 1e-10})
+        candidates = (np.asarray(res.x, dtype=float), start)
+        for x in candidates:
+            val = float(mixture.pdf(x))
+            if val > best_val:
+                best_val, best_x = val, x.copy()
+    return best_val, best_x
