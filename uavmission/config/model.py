@@ -2,23 +2,125 @@
 
 Field names here are the contract every other package codes against.
 Cross-field checks (SPD covariances, start inside the area, ...) live in
-validators on these models.
+validators on these models, so a mission built in Python is checked exactly like
+one read from YAML (``uavmission.config.loader`` only adds file and line numbers).
+
+A validator that wants its problem reported against a sub-field (say
+``start.position`` from a check on the whole mission) raises :class:`FieldProblemError`;
+the loader appends each item's ``field`` to the location pydantic reports.
 """
 
 from __future__ import annotations
 
-from pydantic import BaseModel, ConfigDict, Field, PositiveFloat
+import math
+from typing import TYPE_CHECKING, Annotated, Any
+
+import numpy as np
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    PositiveFloat,
+    field_validator,
+    model_validator,
+)
 
 from uavmission.config.planner import PlannerSettings
 
+if TYPE_CHECKING:
+    from uavmission.core.mixture import GaussianMixture
+
+
+class FieldProblemError(ValueError):
+    """One or more problems found by a validator, each at a sub-field path.
+
+    ``items`` is a list of ``(field, message)``; ``field`` is a dotted path relative to
+    the model that raised (``""`` for the model itself), e.g. ``"start.position"``.
+    """
+
+    def __init__(self, items: list[tuple[str, str]]):
+        self.items = list(items)
+        super().__init__("; ".join(f"{f}: {m}" if f else m for f, m in self.items))
+
+
+def _raise_if(items: list[tuple[str, str]]) -> None:
+    if items:
+        raise FieldProblemError(items)
+
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+    # allow_inf_nan=False: every float field rejects nan and ±inf ("finite numbers").
+    model_config = ConfigDict(
+        extra="forbid", frozen=True, populate_by_name=True, allow_inf_nan=False
+    )
 
 
 Vec2 = tuple[float, float]
+PositiveVec2 = tuple[PositiveFloat, PositiveFloat]
 
 
+def _fmt(x: float) -> str:
+    return f"{x:.6g}"
+
+
+# ----------------------------------------------------------------------------- geometry checks
+def _segments_cross(vertices: np.ndarray) -> bool:
+    """True if two non-adjacent edges of the closed polygon touch or cross.
+
+    Vectorised orientation test over every pair of edges (V is small: a field boundary).
+    """
+    v = np.asarray(vertices, dtype=float)
+    n = len(v)
+    a, b = v, np.roll(v, -1, axis=0)  # edge i: a[i] -> b[i]
+    i, j = np.triu_indices(n, k=2)
+    keep = ~((i == 0) & (j == n - 1))  # first and last edges share vertex 0
+    i, j = i[keep], j[keep]
+    if len(i) == 0:
+        return False
+    p1, p2, q1, q2 = a[i], b[i], a[j], b[j]
+
+    def orient(p: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
+        return (q[:, 0] - p[:, 0]) * (r[:, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (r[:, 0] - p[:, 0])
+
+    scale = max(float(np.ptp(v)), 1.0)
+    eps = 1e-12 * scale * scale
+    d1, d2 = orient(q1, q2, p1), orient(q1, q2, p2)
+    d3, d4 = orient(p1, p2, q1), orient(p1, p2, q2)
+    proper = (d1 * d2 < -eps * eps) & (d3 * d4 < -eps * eps)
+
+    def on_segment(p: np.ndarray, q: np.ndarray, r: np.ndarray, d: np.ndarray) -> np.ndarray:
+        # r collinear with p-q and within its bounding box
+        lo, hi = np.minimum(p, q), np.maximum(p, q)
+        inside = np.all((r >= lo - 1e-12 * scale) & (r <= hi + 1e-12 * scale), axis=1)
+        return (np.abs(d) <= eps) & inside
+
+    touch = (
+        on_segment(q1, q2, p1, d1)
+        | on_segment(q1, q2, p2, d2)
+        | on_segment(p1, p2, q1, d3)
+        | on_segment(p1, p2, q2, d4)
+    )
+    return bool(np.any(proper | touch))
+
+
+def _polygon_problems(vertices: list[Vec2], field: str, *, convex: bool) -> list[tuple[str, str]]:
+    """Problems of a polygon given as a vertex list: count, area, simplicity, convexity."""
+    from uavmission.core import geometry
+
+    if len(vertices) < 3:
+        return [(field, f"a polygon needs at least 3 vertices, got {len(vertices)}")]
+    v = np.asarray(vertices, dtype=float)
+    if abs(float(geometry.polygon_signed_area(v))) <= 1e-12 * max(float(np.ptp(v)), 1.0) ** 2:
+        return [(field, "polygon has zero area (its vertices are collinear or repeated)")]
+    if _segments_cross(v):
+        return [(field, "polygon edges cross or touch each other (self-intersecting)")]
+    if convex and not geometry.is_convex(geometry.ensure_ccw(v)):
+        return [(field, "polygon must be convex (the MPC keeps the UAV inside it with linear "
+                        "constraints)")]
+    return []
+
+
+# ----------------------------------------------------------------------------- sections
 class Vehicle(_Strict):
     max_speed: PositiveFloat = Field(description="Horizontal speed limit v_max (m/s).")
     max_accel: PositiveFloat = Field(description="Horizontal acceleration limit a_max (m/s²).")
@@ -38,23 +140,103 @@ class Box(_Strict):
     min: Vec2 = Field(description="Lower-left corner [x, y] (m).")
     max: Vec2 = Field(description="Upper-right corner [x, y] (m).")
 
+    @model_validator(mode="after")
+    def _ordered(self) -> Box:
+        items = [
+            ("max", f"max {name} must be greater than min {name} "
+                    f"({_fmt(hi)} <= {_fmt(lo)})")
+            for name, lo, hi in (("x", self.min[0], self.max[0]), ("y", self.min[1], self.max[1]))
+            if not hi > lo
+        ]
+        _raise_if(items)
+        return self
+
 
 class Area(_Strict):
     """The region the UAV must stay inside: exactly one of ``box`` or ``polygon``."""
 
-    box: Box | None = None
+    box: Box | None = Field(None, description="An axis-aligned rectangle (m).")
     polygon: list[Vec2] | None = Field(
-        None, description="Vertices [[x, y], ...] (m), convex for the MPC, ≥ 3."
+        None, description="Vertices [[x, y], ...] (m), convex for the MPC, ≥ 3, either order."
     )
+
+    @model_validator(mode="after")
+    def _one_shape(self) -> Area:
+        if (self.box is None) == (self.polygon is None):
+            raise FieldProblemError([("", "give exactly one of 'box' or 'polygon'")])
+        if self.polygon is not None:
+            _raise_if(_polygon_problems(self.polygon, "polygon", convex=True))
+        return self
+
+    def vertices(self) -> np.ndarray:
+        """The boundary as a (V, 2) array of vertices in counter-clockwise order (m)."""
+        from uavmission.core import geometry
+
+        if self.box is not None:
+            return geometry.box_polygon(*self.box.min, *self.box.max)
+        return geometry.ensure_ccw(np.asarray(self.polygon, dtype=float))
+
+    def bounds(self) -> tuple[float, float, float, float]:
+        """Bounding box (xmin, ymin, xmax, ymax) (m)."""
+        v = self.vertices()
+        lo, hi = v.min(axis=0), v.max(axis=0)
+        return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
+
+    def contains(self, points: np.ndarray) -> np.ndarray:
+        """Boolean mask: which of ``points`` (..., 2) lie inside the area."""
+        from uavmission.core import geometry
+
+        return geometry.points_in_polygon(np.asarray(points, dtype=float), self.vertices())
 
 
 class NoFlyZone(_Strict):
     """A region never to enter: a circle (``center`` + ``radius``) or a ``polygon``."""
 
-    name: str | None = None
+    name: str | None = Field(None, description="Label shown in messages and exports.")
     center: Vec2 | None = Field(None, description="Circle centre [x, y] (m).")
     radius: PositiveFloat | None = Field(None, description="Circle radius (m).")
-    polygon: list[Vec2] | None = Field(None, description="Vertices [[x, y], ...] (m).")
+    polygon: list[Vec2] | None = Field(
+        None, description="Vertices [[x, y], ...] (m), ≥ 3, not self-intersecting."
+    )
+
+    @model_validator(mode="after")
+    def _one_shape(self) -> NoFlyZone:
+        has_circle = self.center is not None or self.radius is not None
+        if has_circle == (self.polygon is not None):
+            raise FieldProblemError([("", "give exactly one of 'center' + 'radius' (a circle) "
+                                    "or 'polygon'")])
+        if has_circle:
+            missing = "radius" if self.radius is None else "center" if self.center is None else ""
+            if missing:
+                raise FieldProblemError([(missing, f"a circle needs both 'center' and 'radius' "
+                                             f"(missing '{missing}')")])
+        else:
+            _raise_if(_polygon_problems(self.polygon, "polygon", convex=False))
+        return self
+
+    @property
+    def is_circle(self) -> bool:
+        return self.polygon is None
+
+    def label(self, index: int) -> str:
+        return self.name or f"no_fly[{index}]"
+
+    def vertices(self) -> np.ndarray:
+        """Polygon vertices (V, 2), counter-clockwise (m). Only for polygon zones."""
+        from uavmission.core import geometry
+
+        if self.polygon is None:
+            raise ValueError("a circular no-fly zone has no vertices")
+        return geometry.ensure_ccw(np.asarray(self.polygon, dtype=float))
+
+    def contains(self, points: np.ndarray) -> np.ndarray:
+        """Boolean mask: which of ``points`` (..., 2) lie inside the zone."""
+        from uavmission.core import geometry
+
+        p = np.asarray(points, dtype=float)
+        if self.is_circle:
+            return geometry.points_in_circle(p, np.asarray(self.center, float), self.radius)
+        return geometry.points_in_polygon(p, self.vertices())
 
 
 class MapComponent(_Strict):
@@ -65,35 +247,154 @@ class MapComponent(_Strict):
     covariance: tuple[Vec2, Vec2] | None = Field(
         None, description="Covariance Σ_i [[sxx, sxy], [sxy, syy]] (m²), symmetric PD."
     )
-    sigma: Vec2 | None = Field(
-        None, description="Standard deviations [sx, sy] along the rotated axes (m)."
+    sigma: PositiveVec2 | None = Field(
+        None, description="Standard deviations [sx, sy] along the rotated axes (m), > 0."
     )
     angle_deg: float = Field(0.0, description="Rotation of the sigma axes from +x (degrees).")
 
+    @field_validator("covariance")
+    @classmethod
+    def _spd(cls, cov: tuple[Vec2, Vec2] | None) -> tuple[Vec2, Vec2] | None:
+        if cov is None:
+            return cov
+        c = np.asarray(cov, dtype=float)
+        scale = max(float(np.max(np.abs(c))), 1e-300)
+        if abs(c[0, 1] - c[1, 0]) > 1e-9 * scale:
+            raise FieldProblemError([("", f"not symmetric (sxy = {_fmt(c[0, 1])}, "
+                                    f"syx = {_fmt(c[1, 0])})")])
+        eig = np.linalg.eigvalsh(0.5 * (c + c.T))
+        if not eig[0] > 0:
+            raise FieldProblemError([("", "not positive definite (eigenvalues "
+                                    f"{_fmt(eig[0])}, {_fmt(eig[1])})")])
+        return cov
+
+    @model_validator(mode="after")
+    def _one_shape(self) -> MapComponent:
+        if (self.covariance is None) == (self.sigma is None):
+            raise FieldProblemError([("", "give exactly one of 'covariance' or 'sigma' "
+                                    "(with optional 'angle_deg')")])
+        if self.covariance is not None and "angle_deg" in self.model_fields_set:
+            raise FieldProblemError([("angle_deg", "'angle_deg' only applies with 'sigma'; "
+                                             "rotate the covariance instead")])
+        return self
+
+    def covariance_matrix(self) -> np.ndarray:
+        """Σ_i as a (2, 2) array (m²), built from ``sigma``/``angle_deg`` if given so."""
+        if self.covariance is not None:
+            c = np.asarray(self.covariance, dtype=float)
+            return 0.5 * (c + c.T)
+        from uavmission.core.mixture import covariance_from_sigma
+
+        return covariance_from_sigma(self.sigma, self.angle_deg)
+
 
 class UncertaintyMap(_Strict):
-    components: list[MapComponent] = Field(min_length=1)
+    components: list[MapComponent] = Field(
+        min_length=1, description="Gaussian components of h (2.1), at least one."
+    )
     cell_size: PositiveFloat | None = Field(
         None,
         description="Grid cell of the coverage metric H_k (2.20) (m); default r/10.",
     )
 
+    @property
+    def weight_sum(self) -> float:
+        """Sum of the weights as written in the file (normalised to 1 by :meth:`to_mixture`)."""
+        return math.fsum(c.weight for c in self.components)
+
+    def normalised_weights(self) -> np.ndarray:
+        """Weights divided by their sum (the thesis assumes they sum to 1), shape (M,)."""
+        w = np.array([c.weight for c in self.components], dtype=float)
+        return w / w.sum()
+
+    def to_mixture(self) -> GaussianMixture:
+        """The map as a 2-D :class:`GaussianMixture` with weights summing to 1."""
+        from uavmission.core.mixture import GaussianMixture
+
+        return GaussianMixture(
+            weights=self.normalised_weights(),
+            means=np.array([c.mean for c in self.components], dtype=float),
+            covs=np.stack([c.covariance_matrix() for c in self.components]),
+        )
+
 
 class Origin(_Strict):
-    lat: float = Field(description="Latitude of the local frame's origin (deg, WGS84).")
-    lon: float = Field(description="Longitude of the local frame's origin (deg, WGS84).")
+    lat: Annotated[float, Field(ge=-90.0, le=90.0)] = Field(
+        description="Latitude of the local frame's origin (deg, WGS84, −90 … 90)."
+    )
+    lon: Annotated[float, Field(ge=-180.0, le=180.0)] = Field(
+        description="Longitude of the local frame's origin (deg, WGS84, −180 … 180)."
+    )
     alt: float = Field(0.0, description="Altitude of home above mean sea level (m).")
 
 
+def _nonfinite_paths(value: Any, path: str) -> list[str]:
+    """Dotted paths of nan/inf floats inside a dumped model (for the planner section,
+    whose models do not set ``allow_inf_nan=False`` themselves)."""
+    if isinstance(value, float):
+        return [] if math.isfinite(value) else [path]
+    if isinstance(value, dict):
+        return [p for k, v in value.items() for p in _nonfinite_paths(v, f"{path}.{k}")]
+    if isinstance(value, list | tuple):
+        return [p for i, v in enumerate(value) for p in _nonfinite_paths(v, f"{path}[{i}]")]
+    return []
+
+
 class Mission(_Strict):
-    name: str
-    description: str = ""
+    name: str = Field(description="Short name of the mission, used in reports.")
+    description: str = Field("", description="Free text.")
     vehicle: Vehicle
     sensor: Sensor
     start: Start
-    area: Area | None = None
-    no_fly: list[NoFlyZone] = Field(default_factory=list)
+    area: Area | None = Field(None, description="Region the UAV must stay inside (local m).")
+    no_fly: list[NoFlyZone] = Field(
+        default_factory=list, description="Zones the UAV must never enter."
+    )
     map: UncertaintyMap
     planner: PlannerSettings = Field(default_factory=PlannerSettings)
-    origin: Origin | None = None
+    origin: Origin | None = Field(
+        None, description="Where the local ENU frame sits on Earth (for waypoint export)."
+    )
     target: dict | None = Field(None, description="Reserved for search-and-track.")
+
+    @model_validator(mode="after")
+    def _cross_checks(self) -> Mission:
+        items: list[tuple[str, str]] = []
+        # The planner models live in planner.py without allow_inf_nan=False: check here.
+        items += [
+            (p.removeprefix("."), "must be a finite number (not nan or inf)")
+            for p in _nonfinite_paths(self.planner.model_dump(by_alias=True), ".planner")
+        ]
+        p = self.planner
+        if not items and p.horizon * p.sample_time > p.duration * (1 + 1e-12):
+            items.append((
+                "planner.horizon",
+                f"the horizon spans {_fmt(p.horizon * p.sample_time)} s "
+                f"(horizon {p.horizon} × sample_time {_fmt(p.sample_time)} s), longer than "
+                f"the mission duration {_fmt(p.duration)} s",
+            ))
+        speed = math.hypot(*self.start.velocity)
+        if speed > self.vehicle.max_speed * (1 + 1e-12):
+            items.append((
+                "start.velocity",
+                f"initial speed {_fmt(speed)} m/s exceeds vehicle.max_speed "
+                f"{_fmt(self.vehicle.max_speed)} m/s",
+            ))
+        pos = np.asarray(self.start.position, dtype=float)
+        if self.area is not None and not bool(self.area.contains(pos[None, :])[0]):
+            items.append(("start.position", f"start [{_fmt(pos[0])}, {_fmt(pos[1])}] is "
+                                            "outside the area"))
+        for i, zone in enumerate(self.no_fly):
+            if bool(zone.contains(pos[None, :])[0]):
+                items.append(("start.position", f"start [{_fmt(pos[0])}, {_fmt(pos[1])}] is "
+                                                f"inside no-fly zone {zone.label(i)!r}"))
+        _raise_if(items)
+        return self
+
+    def start_state(self) -> np.ndarray:
+        """Initial state [x, y, vx, vy] (m, m/s), shape (4,)."""
+        return np.array([*self.start.position, *self.start.velocity], dtype=float)
+
+    def mixture(self) -> GaussianMixture:
+        """Shortcut for ``self.map.to_mixture()`` (weights normalised to 1)."""
+        return self.map.to_mixture()

@@ -1,0 +1,398 @@
+"""Read a mission file safely and report every problem in it at once.
+
+Steps, each turning trouble into :class:`~uavmission.errors.Problem` lines:
+
+1. file checks before parsing: exists, is a regular file, ≤ 1 MiB, UTF-8 text
+   without NUL bytes, not empty;
+2. YAML composed into a node graph with a safe loader that refuses aliases (so an
+   alias bomb — "billion laughs" — fails at its first ``*ref`` instead of expanding)
+   and reports duplicate keys;
+3. the node graph is turned into plain data while recording the line of every
+   mapping key and sequence item (``("map", "components", 2) -> 14``);
+4. pydantic validates the data strictly (numbers must be numbers; JSON mode so lists
+   are accepted for tuples), and each validation error becomes a one-liner such as
+   ``map.components[2].covariance: not positive definite``.
+"""
+
+from __future__ import annotations
+
+import difflib
+import json
+import math
+import re
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+from pydantic import BaseModel, ValidationError
+
+from uavmission.config.model import FieldProblemError, Mission
+from uavmission.errors import InputError, Problem
+
+MAX_BYTES = 1024 * 1024  # 1 MiB: a mission file is a few kB; anything larger is a mistake.
+
+Loc = tuple[str | int, ...]
+
+
+@dataclass(frozen=True)
+class LoadedMission:
+    """A validated mission and where it came from.
+
+    ``text`` is the file's exact content (``text.encode("utf-8")`` gives back its bytes,
+    so a run folder can hold a byte-for-byte copy). ``notes`` are remarks that are not
+    errors, e.g. that the weights were normalised.
+    """
+
+    mission: Mission
+    path: Path
+    text: str
+    notes: list[str] = field(default_factory=list)
+
+
+# ----------------------------------------------------------------------------- file checks
+def read_mission_text(path: str | Path) -> str:
+    """Read ``path`` as a mission file's text or raise :class:`InputError` saying why not."""
+    p = Path(path)
+    name = str(path)
+
+    def fail(message: str) -> InputError:
+        return InputError(Problem(file=name, message=message))
+
+    try:
+        if not p.exists():
+            raise fail("no such file")
+        if p.is_dir():
+            raise fail("is a directory, not a mission file")
+        if not p.is_file():
+            raise fail("not a regular file")
+        size = p.stat().st_size
+        if size > MAX_BYTES:
+            raise fail(f"file is {size / MAX_BYTES:.1f} MiB; a mission file must be at most 1 MiB")
+        # Read at most one byte more than allowed, in case the file grows meanwhile.
+        with open(p, "rb") as fh:
+            data = fh.read(MAX_BYTES + 1)
+    except PermissionError:
+        raise fail("permission denied") from None
+    except OSError as exc:
+        raise fail(f"cannot read file ({exc.strerror or exc})") from None
+    if len(data) > MAX_BYTES:
+        raise fail("file is larger than 1 MiB; a mission file must be at most 1 MiB")
+    if b"\x00" in data:
+        raise fail("binary file (contains NUL bytes), expected YAML text")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise fail(f"not UTF-8 text (invalid byte at offset {exc.start}), expected YAML") from None
+    if not text.strip():
+        raise fail("empty file, expected a mission (a YAML mapping)")
+    return text
+
+
+# ----------------------------------------------------------------------------- YAML
+class _AliasRefused(yaml.YAMLError):
+    def __init__(self, line: int):
+        self.line = line
+
+
+class _MissionYamlLoader(yaml.SafeLoader):
+    """SafeLoader that refuses aliases and reads YAML 1.2 style floats such as ``1e-4``."""
+
+    def compose_node(self, parent: Any, index: Any) -> Any:  # noqa: D401 (PyYAML hook)
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            raise _AliasRefused(event.start_mark.line + 1)
+        return super().compose_node(parent, index)
+
+
+# PyYAML follows YAML 1.1, where "1e-4" (no dot) is a string; users write it for λ.
+# Add the YAML 1.2 core-schema float pattern (SafeLoader's own resolver stays in front).
+_FLOAT_12 = re.compile(
+    r"^[-+]?(?:[0-9][0-9_]*)?(?:\.[0-9_]*)?(?:[eE][-+]?[0-9]+)$"
+)
+_MissionYamlLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float", _FLOAT_12, list("-+0123456789.")
+)
+
+
+@dataclass
+class _Tree:
+    """Plain data of a YAML document plus the line (1-based) of every node by path."""
+
+    data: Any
+    lines: dict[Loc, int]
+    problems: list[Problem]
+
+
+def _line(node: yaml.Node) -> int:
+    return node.start_mark.line + 1
+
+
+def _fmt_loc(loc: Loc) -> str:
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            out += f".{part}" if out else str(part)
+    return out
+
+
+def _build(loader: _MissionYamlLoader, node: yaml.Node, loc: Loc, tree: _Tree, file: str) -> Any:
+    """Turn ``node`` into plain data, recording lines and problems along the way."""
+    tree.lines.setdefault(loc, _line(node))
+    if isinstance(node, yaml.MappingNode):
+        out: dict[str, Any] = {}
+        for key_node, value_node in node.value:
+            if not isinstance(key_node, yaml.ScalarNode):
+                tree.problems.append(Problem(file, "a key must be a plain name, not a list or "
+                                                   "mapping", _fmt_loc(loc), _line(key_node)))
+                continue
+            # The key's text as written: YAML 1.1 would turn `on:` into True.
+            key = str(key_node.value)
+            if key in out:
+                first = tree.lines.get((*loc, key))
+                tree.problems.append(Problem(
+                    file, f"duplicate key '{key}' (first given on line {first})",
+                    _fmt_loc((*loc, key)), _line(key_node)))
+                continue
+            tree.lines[(*loc, key)] = _line(key_node)
+            out[key] = _build(loader, value_node, (*loc, key), tree, file)
+        return out
+    if isinstance(node, yaml.SequenceNode):
+        return [
+            _build(loader, item, (*loc, i), tree, file) for i, item in enumerate(node.value)
+        ]
+    try:
+        value = loader.construct_object(node, deep=True)
+    except yaml.constructor.ConstructorError as exc:
+        tree.problems.append(Problem(file, _yaml_message(exc), _fmt_loc(loc), _line(node)))
+        return None
+    if value is None or isinstance(value, bool | int | float | str):
+        return value
+    # Dates, binary, ...: keep the text as written; the model decides if text is fine here.
+    return str(node.value)
+
+
+def _yaml_message(exc: yaml.MarkedYAMLError) -> str:
+    parts = [p for p in (exc.context, exc.problem) if p]
+    text = ", ".join(parts) if parts else "invalid YAML"
+    return f"invalid YAML: {text}"
+
+
+def parse_yaml(text: str, file: str) -> _Tree:
+    """Compose ``text`` (one YAML document) into a :class:`_Tree` or raise InputError."""
+    loader = _MissionYamlLoader(text)
+    try:
+        root = loader.get_single_node()
+    except _AliasRefused as exc:
+        raise InputError(Problem(file, "YAML aliases (*name) are not allowed in mission "
+                                       "files; write the values out", line=exc.line)) from None
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        line = mark.line + 1 if mark is not None else None
+        raise InputError(Problem(file, _yaml_message(exc), line=line)) from None
+    except yaml.YAMLError as exc:
+        raise InputError(Problem(file, f"invalid YAML: {exc}")) from None
+    finally:
+        loader.dispose()
+    if root is None:
+        raise InputError(Problem(file, "empty document, expected a mission (a YAML mapping)"))
+    if not isinstance(root, yaml.MappingNode):
+        kind = "a list" if isinstance(root, yaml.SequenceNode) else "a single value"
+        raise InputError(Problem(file, f"the document is {kind}; a mission file must be a "
+                                       "mapping of sections (name:, vehicle:, map:, ...)",
+                                 line=_line(root)))
+    tree = _Tree(data=None, lines={}, problems=[])
+    tree.data = _build(loader, root, (), tree, file)
+    return tree
+
+
+# ----------------------------------------------------------------------------- pydantic errors
+def _unwrap(annotation: Any) -> list[Any]:
+    """The concrete types inside Optional/Union/Annotated."""
+    origin = typing.get_origin(annotation)
+    if origin is typing.Annotated:
+        return _unwrap(typing.get_args(annotation)[0])
+    if origin in (typing.Union, types.UnionType):
+        return [t for a in typing.get_args(annotation) for t in _unwrap(a)]
+    return [annotation]
+
+
+def _model_at(loc: Loc) -> type[BaseModel] | None:
+    """The pydantic model that validates the mapping at ``loc`` (None if not a model)."""
+    current: list[Any] = [Mission]
+    for part in loc:
+        nxt: list[Any] = []
+        for ann in current:
+            if isinstance(ann, type) and issubclass(ann, BaseModel) and isinstance(part, str):
+                for name, info in ann.model_fields.items():
+                    if part in (name, info.alias):
+                        nxt += _unwrap(info.annotation)
+            elif isinstance(part, int):
+                args = typing.get_args(ann)
+                if typing.get_origin(ann) is list and args:
+                    nxt += _unwrap(args[0])
+                elif typing.get_origin(ann) is tuple and args:
+                    nxt += _unwrap(args[part] if part < len(args) else args[-1])
+        current = nxt
+    for ann in current:
+        if isinstance(ann, type) and issubclass(ann, BaseModel):
+            return ann
+    return None
+
+
+def _field_names(model: type[BaseModel]) -> list[str]:
+    return [info.alias or name for name, info in model.model_fields.items()]
+
+
+def _short(value: Any) -> str:
+    text = json.dumps(value) if not isinstance(value, str) else repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _describe(err: dict[str, Any], loc: Loc) -> str:
+    """A short human message for one pydantic error entry."""
+    kind = err["type"]
+    ctx = err.get("ctx") or {}
+    value = err.get("input")
+    if kind == "extra_forbidden":
+        key = str(loc[-1])
+        model = _model_at(loc[:-1])
+        names = _field_names(model) if model else []
+        close = difflib.get_close_matches(key, names, n=1, cutoff=0.6)
+        if close:
+            return f"unknown key '{key}' (did you mean '{close[0]}'?)"
+        if names:
+            return f"unknown key '{key}' (expected one of: {', '.join(names)})"
+        return f"unknown key '{key}'"
+    if kind == "missing":
+        return "missing required field"
+    messages = {
+        "greater_than": lambda: f"must be > {ctx.get('gt')}",
+        "greater_than_equal": lambda: f"must be ≥ {ctx.get('ge')}",
+        "less_than": lambda: f"must be < {ctx.get('lt')}",
+        "less_than_equal": lambda: f"must be ≤ {ctx.get('le')}",
+        "finite_number": lambda: "must be a finite number (not nan or inf)",
+        "float_type": lambda: f"expected a number, got {_short(value)}",
+        "float_parsing": lambda: f"expected a number, got {_short(value)}",
+        "int_type": lambda: f"expected a whole number, got {_short(value)}",
+        "int_parsing": lambda: f"expected a whole number, got {_short(value)}",
+        "int_from_float": lambda: f"expected a whole number, got {_short(value)}",
+        "string_type": lambda: f"expected text, got {_short(value)} (quote it)",
+        "bool_type": lambda: f"expected true or false, got {_short(value)}",
+        "literal_error": lambda: f"must be one of {ctx.get('expected')}, got {_short(value)}",
+        "list_type": lambda: f"expected a list, got {_short(value)}",
+        "tuple_type": lambda: f"expected a list, got {_short(value)}",
+        "model_type": lambda: f"expected a mapping (key: value), got {_short(value)}",
+        "model_attributes_type": lambda: f"expected a mapping (key: value), got {_short(value)}",
+        "dict_type": lambda: f"expected a mapping (key: value), got {_short(value)}",
+        "too_short": lambda: _length_message(ctx, "at least", "min_length"),
+        "too_long": lambda: _length_message(ctx, "at most", "max_length"),
+    }
+    if kind in messages:
+        return messages[kind]()
+    return str(err.get("msg", "invalid value"))
+
+
+def _length_message(ctx: dict[str, Any], bound: str, key: str) -> str:
+    if ctx.get("field_type") == "Tuple":
+        return f"expected exactly {ctx.get(key)} values, got {ctx.get('actual_length')}"
+    return f"needs {bound} {ctx.get(key)} item(s), got {ctx.get('actual_length')}"
+
+
+def _data_loc(loc: tuple[Any, ...], data: Any) -> Loc:
+    """Drop union-member tags pydantic inserts into ``loc`` (they are not keys of the data)."""
+    out: list[str | int] = []
+    current = data
+    for i, part in enumerate(loc):
+        is_tag = (
+            isinstance(part, str)
+            and i < len(loc) - 1
+            and isinstance(current, dict)
+            and part not in current
+            and (part[:1].isupper() or "[" in part)
+        )
+        if is_tag:  # e.g. 'Box' or 'function-after[...]'
+            continue
+        out.append(part)
+        if isinstance(current, dict):
+            current = current.get(part)
+        elif isinstance(current, list) and isinstance(part, int) and 0 <= part < len(current):
+            current = current[part]
+        else:
+            current = None
+    return tuple(out)
+
+
+def _line_for(loc: Loc, lines: dict[Loc, int]) -> int | None:
+    """Line of the node at ``loc``, or of its nearest written ancestor."""
+    for n in range(len(loc), -1, -1):
+        if loc[:n] in lines:
+            return lines[loc[:n]]
+    return None
+
+
+def _split_field(field_path: str) -> Loc:
+    parts: list[str | int] = []
+    for token in re.findall(r"[^.\[\]]+|\[\d+\]", field_path):
+        parts.append(int(token[1:-1]) if token.startswith("[") else token)
+    return tuple(parts)
+
+
+def validation_problems(exc: ValidationError, tree: _Tree, file: str) -> list[Problem]:
+    """One :class:`Problem` per pydantic error (and per item of a :class:`FieldProblemError`)."""
+    problems: list[Problem] = []
+    for err in exc.errors():
+        loc = _data_loc(tuple(err["loc"]), tree.data)
+        error = (err.get("ctx") or {}).get("error")
+        if isinstance(error, FieldProblemError):
+            entries = [((*loc, *_split_field(f)), m) for f, m in error.items]
+        elif err["type"] == "value_error" and error is not None:
+            entries = [(loc, str(error))]
+        else:
+            entries = [(loc, _describe(err, loc))]
+        for where, message in entries:
+            problems.append(Problem(file, message, _fmt_loc(where), _line_for(where, tree.lines)))
+    return problems
+
+
+# ----------------------------------------------------------------------------- entry points
+def _notes(mission: Mission) -> list[str]:
+    notes: list[str] = []
+    total = mission.map.weight_sum
+    if not math.isclose(total, 1.0, rel_tol=1e-9):
+        notes.append(f"map weights normalised from sum {total:.6g} to 1")
+    if mission.area is not None:
+        means = [c.mean for c in mission.map.components]
+        inside = mission.area.contains(means)
+        for i, ok in enumerate(inside):
+            if not ok:
+                notes.append(f"map.components[{i}].mean lies outside the area; the UAV "
+                             "can only cover the part inside")
+    return notes
+
+
+def load_mission_text(text: str, file: str = "<string>", path: Path | None = None) -> LoadedMission:
+    """Validate mission YAML ``text``; ``file`` names it in problems. Raises InputError."""
+    tree = parse_yaml(text, file)
+    problems = list(tree.problems)
+    mission: Mission | None = None
+    try:
+        # JSON mode + strict: "4" is not a number, but [x, y] lists are fine for tuples.
+        mission = Mission.model_validate_json(json.dumps(tree.data), strict=True)
+    except ValidationError as exc:
+        problems += validation_problems(exc, tree, file)
+    if problems or mission is None:
+        problems.sort(key=lambda p: (p.line is None, p.line or 0))
+        raise InputError(problems)
+    return LoadedMission(mission=mission, path=path or Path(file), text=text,
+                         notes=_notes(mission))
+
+
+def load_mission(path: str | Path) -> LoadedMission:
+    """Read and validate a mission file. Raises :class:`InputError` listing every problem."""
+    text = read_mission_text(path)
+    return load_mission_text(text, file=str(path), path=Path(path))
