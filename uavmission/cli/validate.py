@@ -1,14 +1,106 @@
-"""`uavmission validate` (filled in by the foundation work)."""
+"""`uavmission validate MISSION...`: check mission files, print a summary of each.
+
+Exit 0 when every file is valid, 2 otherwise; problems go to stderr, one line each,
+as ``error: FILE:LINE: field.path: message``.
+"""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import typer
 
-from uavmission.cli._common import not_built
+from uavmission.cli._common import EXIT_BAD_INPUT, err, guarded
+
+
+def _g(x: float) -> str:
+    return f"{x:.4g}"
+
+
+def _xy(v: tuple[float, ...]) -> str:
+    return "[" + ", ".join(_g(a) for a in v) + "]"
+
+
+def _table(rows: list[list[str]], right: set[int]) -> list[str]:
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    lines = []
+    for r in rows:
+        cells = [c.rjust(w) if i in right else c.ljust(w) for i, (c, w) in
+                 enumerate(zip(r, widths, strict=True))]
+        lines.append("    " + "  ".join(cells).rstrip())
+    return lines
+
+
+def format_summary(path: Path, summary: object, notes: list[str]) -> str:
+    """The human-readable summary block of one valid mission."""
+    from uavmission.config.summary import MissionSummary
+
+    assert isinstance(summary, MissionSummary)
+    s = summary
+    p = s.planner
+    area = "none (unbounded)"
+    if s.area is not None:
+        b = s.area.bounds
+        area = (f"{s.area.kind}, {s.area.vertices} vertices, [{_g(b[0])}, {_g(b[1])}] to "
+                f"[{_g(b[2])}, {_g(b[3])}] m, {_g(s.area.area_m2)} m²")
+    origin = "none (no waypoint export)"
+    if s.origin is not None:
+        origin = f"lat {s.origin[0]:.6f}°, lon {s.origin[1]:.6f}°, alt {_g(s.origin[2])} m AMSL"
+    lines = [
+        f"{path}: ok — {s.name}",
+        f"  vehicle   max speed {_g(s.max_speed)} m/s, max accel {_g(s.max_accel)} m/s², "
+        f"altitude {_g(s.altitude)} m",
+        f"  sensor    footprint radius r = {_g(s.footprint_radius)} m",
+        f"  start     position {_xy(s.start[:2])} m, velocity {_xy(s.start[2:])} m/s",
+        f"  area      {area}",
+        f"  no-fly    {'; '.join(s.no_fly) if s.no_fly else 'none'}",
+        f"  planner   {p.kind}, Ts {_g(p.sample_time)} s, N {p.horizon} "
+        f"({_g(p.horizon_time)} s ahead), T {_g(p.duration)} s ({p.steps} steps), "
+        f"λ {_g(p.lambda_)}, γ {_g(p.gamma)}",
+        f"  origin    {origin}",
+        f"  map       {len(s.components)} component(s), weights sum to {_g(s.weight_sum)} "
+        "as written, normalised to 1:",
+    ]
+    rows = [["#", "weight", "normalised", "mean [x, y] (m)", "σ major (m)", "σ minor (m)",
+             "angle (°)"]]
+    for i, c in enumerate(s.components):
+        rows.append([str(i), _g(c.weight), f"{c.weight_normalised:.4f}", _xy(c.mean),
+                     _g(c.sigma_major), _g(c.sigma_minor), _g(c.angle_deg)])
+    lines += _table(rows, right={0, 1, 2, 4, 5, 6})
+    lines += [f"  note: {n}" for n in notes]
+    return "\n".join(lines)
+
+
+def run(missions: list[Path], quiet: bool) -> int:
+    from uavmission.api.validate import validate_missions
+
+    results = validate_missions(missions)
+    for r in results:
+        if r.ok and not quiet:
+            typer.echo(format_summary(r.path, r.summary, r.notes))
+            typer.echo("")
+    bad = [r for r in results if not r.ok]
+    for r in bad:
+        for problem in r.problems:
+            err(f"error: {problem}")
+    if bad:
+        if len(results) > 1:
+            err(f"{len(bad)} of {len(results)} mission files have problems")
+        return EXIT_BAD_INPUT
+    return 0
 
 
 def register(app: typer.Typer) -> None:
-    @app.command(context_settings={"allow_extra_args": True, "ignore_unknown_options": True})
-    def validate(ctx: typer.Context) -> None:
-        """Validate mission files and print a summary of each."""
-        not_built("validate", "foundation issue")
+    @app.command()
+    def validate(
+        missions: list[Path] = typer.Argument(  # noqa: B008 (typer's declaration style)
+            ..., metavar="MISSION...", help="Mission YAML files to check.", show_default=False
+        ),
+        quiet: bool = typer.Option(
+            False, "--quiet", "-q", help="Print only problems, no summaries."
+        ),
+    ) -> None:
+        """Validate mission files and print a summary of each (exit 2 if any is invalid)."""
+        code = guarded(lambda: run(missions, quiet))
+        if code:
+            raise typer.Exit(code)

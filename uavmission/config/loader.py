@@ -33,6 +33,7 @@ from uavmission.config.model import FieldProblemError, Mission
 from uavmission.errors import InputError, Problem
 
 MAX_BYTES = 1024 * 1024  # 1 MiB: a mission file is a few kB; anything larger is a mistake.
+MAX_DEPTH = 32  # nesting levels; a mission needs about 6
 
 Loc = tuple[str | int, ...]
 
@@ -97,14 +98,28 @@ class _AliasRefused(yaml.YAMLError):
         self.line = line
 
 
+class _TooDeep(yaml.YAMLError):
+    def __init__(self, line: int):
+        self.line = line
+
+
 class _MissionYamlLoader(yaml.SafeLoader):
     """SafeLoader that refuses aliases and reads YAML 1.2 style floats such as ``1e-4``."""
 
-    def compose_node(self, parent: Any, index: Any) -> Any:  # noqa: D401 (PyYAML hook)
+    depth = 0
+
+    def compose_node(self, parent: Any, index: Any) -> Any:  # PyYAML hook
         if self.check_event(yaml.AliasEvent):
             event = self.peek_event()
             raise _AliasRefused(event.start_mark.line + 1)
-        return super().compose_node(parent, index)
+        # Deep nesting ("[[[[...") would otherwise end in a RecursionError.
+        self.depth += 1
+        try:
+            if self.depth > MAX_DEPTH:
+                raise _TooDeep(self.peek_event().start_mark.line + 1)
+            return super().compose_node(parent, index)
+        finally:
+            self.depth -= 1
 
 
 # PyYAML follows YAML 1.1, where "1e-4" (no dot) is a string; users write it for λ.
@@ -126,6 +141,9 @@ class _Tree:
     problems: list[Problem]
 
 
+_PLAIN_TAGS = ("tag:yaml.org,2002:map", "tag:yaml.org,2002:seq")
+
+
 def _line(node: yaml.Node) -> int:
     return node.start_mark.line + 1
 
@@ -143,6 +161,10 @@ def _fmt_loc(loc: Loc) -> str:
 def _build(loader: _MissionYamlLoader, node: yaml.Node, loc: Loc, tree: _Tree, file: str) -> Any:
     """Turn ``node`` into plain data, recording lines and problems along the way."""
     tree.lines.setdefault(loc, _line(node))
+    if not isinstance(node, yaml.ScalarNode) and node.tag not in _PLAIN_TAGS:
+        tree.problems.append(Problem(file, f"YAML tag '{node.tag}' is not allowed in mission "
+                                           "files", _fmt_loc(loc), _line(node)))
+        return None
     if isinstance(node, yaml.MappingNode):
         out: dict[str, Any] = {}
         for key_node, value_node in node.value:
@@ -190,6 +212,9 @@ def parse_yaml(text: str, file: str) -> _Tree:
     except _AliasRefused as exc:
         raise InputError(Problem(file, "YAML aliases (*name) are not allowed in mission "
                                        "files; write the values out", line=exc.line)) from None
+    except _TooDeep as exc:
+        raise InputError(Problem(file, f"YAML nested deeper than {MAX_DEPTH} levels",
+                                 line=exc.line)) from None
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         line = mark.line + 1 if mark is not None else None
