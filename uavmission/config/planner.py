@@ -2,14 +2,21 @@
 
 Owned by the coverage-planning work; the thesis' values are the defaults where it
 gives them (Ts = 0.1 s, N = 15, 2.5.1). Values the thesis leaves out are chosen
-here and documented on each field.
+here and documented on each field. The formulation they parametrise is written out
+in docs/formulation.md.
+
+Scale-free weights: the NLP divides its objective (2.11) by π r² max h, so the stage
+reward π r² h(φ_j) (2.16) becomes h(φ_j) / max h ∈ [0, 1] and every other weight
+(λ, the terminal reward, the attractor) is relative to "one footprint on the peak".
+γ is relative to r² (the exponent of (2.18) is γ (4 − d²/r²)). One set of defaults
+then works on every map and footprint size.
 """
 
 from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt
+from pydantic import BaseModel, ConfigDict, Field, NonNegativeFloat, PositiveFloat, PositiveInt
 
 
 class _Strict(BaseModel):
@@ -28,6 +35,12 @@ class PastPenaltySettings(_Strict):
     slots: PositiveInt = Field(
         300, description="Parameter slots for past positions in `bounded` mode (count)."
     )
+    merge_distance: NonNegativeFloat = Field(
+        0.2,
+        description="`bounded` mode: a new past position closer than this (in units of r) "
+        "to a kept one is merged into it (its slot weight counts the merged positions), so "
+        "hovering or re-crossing does not fill the slots (dimensionless, 0 = never merge).",
+    )
 
 
 class SolverSettings(_Strict):
@@ -40,6 +53,58 @@ class SolverSettings(_Strict):
     )
     max_iter: PositiveInt = Field(100, description="Iteration cap per solve (count).")
     tol: PositiveFloat = Field(1e-6, description="Convergence tolerance (dimensionless).")
+    first_max_iter: PositiveInt = Field(
+        500, description="Iteration cap of the first (cold) solve of a mission (count)."
+    )
+    rti_iterations: PositiveInt = Field(
+        1, le=5, description="`rti`: SQP iterations per sample (count, 1–2 is the RTI scheme)."
+    )
+    retry_cold: bool = Field(
+        True,
+        description="On a failed warm-started solve, retry once from the shifted guess with "
+        "IPOPT's cold start before falling back.",
+    )
+
+
+class TerminalSettings(_Strict):
+    """Terminal reward on the last predicted position (beyond the thesis, 'no myopia')."""
+
+    weight: NonNegativeFloat = Field(
+        3.0,
+        description="Weight of the terminal reward, relative to one footprint on the peak "
+        "(dimensionless).",
+    )
+    sigma: PositiveFloat = Field(
+        3.0, description="Std of the Gaussian that smooths the uncovered mass (m)."
+    )
+    bumps: PositiveInt = Field(
+        64,
+        description="Parameter slots of the smoothed field: the uncovered mass binned on a "
+        "grid of pitch sigma, the heaviest bins kept (count).",
+    )
+    refresh_every: PositiveInt = Field(
+        1, description="Recompute the field every this many solves (count)."
+    )
+
+
+class AttractorSettings(_Strict):
+    """Pull of the last predicted position toward uncovered mass the horizon cannot see."""
+
+    weight: NonNegativeFloat = Field(
+        2.0,
+        description="Weight of the attractor, relative to one footprint on the peak "
+        "(dimensionless).",
+    )
+    threshold: NonNegativeFloat = Field(
+        0.3,
+        description="Engage when the uncovered density seen along the plan is below this "
+        "fraction of the largest uncovered density on the map (dimensionless).",
+    )
+    distance_scale: PositiveFloat = Field(
+        10.0,
+        description="Length over which a component's uncovered mass is discounted by "
+        "distance when choosing the target: mass / (1 + d / scale) (m).",
+    )
 
 
 class PlannerSettings(_Strict):
@@ -51,8 +116,13 @@ class PlannerSettings(_Strict):
     sample_time: PositiveFloat = Field(0.1, description="Sample time Ts (s). Thesis 2.5.1.")
     horizon: PositiveInt = Field(15, description="Prediction horizon N (steps). Thesis 2.5.1.")
     duration: PositiveFloat = Field(30.0, description="Mission duration T (s).")
+    formulation: Literal["extended", "thesis"] = Field(
+        "extended",
+        description="`thesis`: (2.28) with the objective (2.11)–(2.16) only; `extended`: "
+        "adds the terminal reward and the attractor (docs/formulation.md).",
+    )
     lambda_: PositiveFloat = Field(
-        1.0,
+        4e-4,
         alias="lambda",
         description="Penalty weight λ of (2.11), normalised: the NLP uses λ·π r² max h so "
         "one value works across maps (dimensionless).",
@@ -62,5 +132,12 @@ class PlannerSettings(_Strict):
         description="Exponent γ of the overlap penalty (2.18), normalised by r² "
         "(dimensionless; the NLP uses γ/r²).",
     )
+    no_fly_margin: NonNegativeFloat = Field(
+        0.1,
+        description="Clearance kept from no-fly zones on top of the chord sag between "
+        "samples (m).",
+    )
     past: PastPenaltySettings = Field(default_factory=PastPenaltySettings)
     solver: SolverSettings = Field(default_factory=SolverSettings)
+    terminal: TerminalSettings = Field(default_factory=TerminalSettings)
+    attractor: AttractorSettings = Field(default_factory=AttractorSettings)

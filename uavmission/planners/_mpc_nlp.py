@@ -1,0 +1,309 @@
+"""The coverage MPC's NLP (2.28), built once per mission as a CasADi SX graph.
+
+Decision vector w = [u_0 .. u_{N-1}, x_1 .. x_N] (stage-major), x_0 is a parameter
+(the measured state), so the dynamics are N equality blocks. Every constraint block is
+indexed by stage (N rows of m entries each), which makes the shift warm start (1.4)-(1.5)
+of both the primal and the multipliers a row roll of each block.
+
+The objective is (2.11) divided by π r² max h (docs/formulation.md):
+
+    J = Σ_{j=1..N} h(φ_j)/h_max − λ (P^B + P^H) + w_T F(φ_N) − w_A ρ(φ_N)
+
+with the penalty (2.18) p = exp(γ/r² (4r² − d²)) − 1 whose exponent is at most 4γ (no
+overflow is possible; far pairs underflow harmlessly to p = −1), squared norms in every
+constraint (no sqrt, so no NaN derivative at v = 0), F the smoothed uncovered-mass field
+(a sum of Gaussian bumps whose centres and heights are parameters) and ρ a pseudo-Huber
+pull toward a target point. ``objective_numpy`` is an independent numpy implementation
+of the same J used by the tests.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from uavmission.core.mixture import GaussianMixture
+
+
+@dataclass(frozen=True)
+class NLPSpec:
+    """Everything fixed for the whole mission."""
+
+    mixture: GaussianMixture
+    h_max: float
+    radius: float
+    max_speed: float
+    max_accel: float
+    A: np.ndarray  # (4, 4) (2.29)
+    B: np.ndarray  # (4, 2)
+    horizon: int
+    lam: float  # normalised λ
+    gamma: float  # normalised γ (exponent γ/r² (4r² − d²))
+    past_slots: int
+    extended: bool
+    bumps: int
+    bump_sigma: float
+    attractor_scale: float  # L of the pseudo-Huber pull (m)
+    halfplanes: tuple[np.ndarray, np.ndarray] | None = None  # (A (nA,2), b (nA,)) area
+    circles: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (cx, cy, R+margin)
+
+    @property
+    def n_area(self) -> int:
+        return 0 if self.halfplanes is None else int(self.halfplanes[0].shape[0])
+
+    @property
+    def n_circles(self) -> int:
+        return int(self.circles.shape[0])
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Offsets of the blocks of w, p and g."""
+
+    N: int
+    n_w: int
+    n_p: int
+    # parameter slices
+    p_x0: slice
+    p_past_xy: slice
+    p_past_w: slice
+    p_bump_xy: slice
+    p_bump_a: slice
+    p_term_w: slice
+    p_att_xy: slice
+    p_att_w: slice
+    # constraint blocks: name -> (offset, rows per stage); every block has N stages
+    g_blocks: dict[str, tuple[int, int]]
+    g_extra: slice  # non-stage rows (terminal braking), not shifted
+    n_g: int
+
+    def split_w(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(U (N, 2), X (N, 4) = x_1..x_N) from the decision vector."""
+        n = self.N
+        return w[: 2 * n].reshape(n, 2), w[2 * n :].reshape(n, 4)
+
+    def join_w(self, U: np.ndarray, X: np.ndarray) -> np.ndarray:
+        return np.concatenate([np.asarray(U, float).ravel(), np.asarray(X, float).ravel()])
+
+
+def make_layout(spec: NLPSpec) -> Layout:
+    n = spec.horizon
+    off = 0
+
+    def take(k: int) -> slice:
+        nonlocal off
+        s = slice(off, off + k)
+        off += k
+        return s
+
+    p_x0 = take(4)
+    p_past_xy = take(2 * spec.past_slots)
+    p_past_w = take(spec.past_slots)
+    nb = spec.bumps if spec.extended else 0
+    p_bump_xy = take(2 * nb)
+    p_bump_a = take(nb)
+    ne = 1 if spec.extended else 0
+    p_term_w = take(ne)
+    p_att_xy = take(2 * ne)
+    p_att_w = take(ne)
+    n_p = off
+
+    blocks: dict[str, tuple[int, int]] = {}
+    goff = 0
+    for name, rows in (
+        ("dyn", 4),
+        ("speed", 1),
+        ("accel", 1),
+        ("area", spec.n_area),
+        ("nofly", spec.n_circles),
+    ):
+        if rows:
+            blocks[name] = (goff, rows)
+            goff += n * rows
+    g_extra = slice(goff, goff + spec.n_area)
+    goff += spec.n_area
+    return Layout(
+        N=n,
+        n_w=6 * n,
+        n_p=n_p,
+        p_x0=p_x0,
+        p_past_xy=p_past_xy,
+        p_past_w=p_past_w,
+        p_bump_xy=p_bump_xy,
+        p_bump_a=p_bump_a,
+        p_term_w=p_term_w,
+        p_att_xy=p_att_xy,
+        p_att_w=p_att_w,
+        g_blocks=blocks,
+        g_extra=g_extra,
+        n_g=goff,
+    )
+
+
+def _mixture_density_sx(mix: GaussianMixture, p: ca.SX) -> ca.SX:
+    """h(p) (2.1) as an SX expression; exponents are ≤ 0 by construction."""
+    out = 0
+    prec = np.linalg.inv(mix.covs)
+    norm = mix.weights / (2.0 * np.pi * np.sqrt(np.linalg.det(mix.covs)))
+    for i in range(mix.n_components):
+        dx = p[0] - mix.means[i, 0]
+        dy = p[1] - mix.means[i, 1]
+        q = prec[i, 0, 0] * dx * dx + 2.0 * prec[i, 0, 1] * dx * dy + prec[i, 1, 1] * dy * dy
+        out = out + norm[i] * ca.exp(-0.5 * q)
+    return out
+
+
+def _penalty_sx(a: ca.SX, b: ca.SX, r: float, gamma: float) -> ca.SX:
+    """(2.18) with γ normalised by r²: exp(γ/r² ((2r)² − |a − b|²)) − 1, exponent ≤ 4γ."""
+    d2 = (a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2
+    return ca.exp((gamma / (r * r)) * (4.0 * r * r - d2)) - 1.0
+
+
+def build_nlp(spec: NLPSpec) -> tuple[dict, Layout, np.ndarray, np.ndarray]:
+    """The NLP dict {x, p, f, g} for nlpsol plus the layout and the bounds lbg, ubg.
+
+    f is −J (nlpsol minimises).
+    """
+    lay = make_layout(spec)
+    n = spec.horizon
+    w = ca.SX.sym("w", lay.n_w)
+    p = ca.SX.sym("p", lay.n_p)
+    U = ca.reshape(w[: 2 * n], 2, n)  # column j = u_j
+    X = ca.reshape(w[2 * n :], 4, n)  # column j-1 = x_j
+    x0 = p[lay.p_x0]
+    A = ca.DM(spec.A)
+    B = ca.DM(spec.B)
+    r = spec.radius
+
+    pos = [X[0:2, j] for j in range(n)]  # φ_1 .. φ_N
+    reward = 0
+    for j in range(n):
+        reward = reward + _mixture_density_sx(spec.mixture, pos[j])
+    reward = reward / spec.h_max  # (2.16) / (π r² h_max)
+
+    # P^B (2.14): predicted φ_1..φ_N against the weighted past slots.
+    past_xy = ca.reshape(p[lay.p_past_xy], 2, spec.past_slots)
+    past_w = p[lay.p_past_w]
+    pb = 0
+    for s in range(spec.past_slots):
+        q = past_xy[:, s]
+        acc = 0
+        for j in range(n):
+            acc = acc + _penalty_sx(pos[j], q, r, spec.gamma)
+        pb = pb + past_w[s] * acc
+    # P^H (2.15): pairs inside the horizon, j = 2..N, i = 1..j-1.
+    ph = 0
+    for j in range(1, n):
+        for i in range(j):
+            ph = ph + _penalty_sx(pos[j], pos[i], r, spec.gamma)
+    J = reward - spec.lam * (pb + ph)
+
+    if spec.extended:
+        last = pos[-1]
+        bxy = ca.reshape(p[lay.p_bump_xy], 2, spec.bumps)
+        ba = p[lay.p_bump_a]
+        inv2s2 = 1.0 / (2.0 * spec.bump_sigma**2)
+        field_val = 0
+        for b in range(spec.bumps):
+            d2 = (last[0] - bxy[0, b]) ** 2 + (last[1] - bxy[1, b]) ** 2
+            field_val = field_val + ba[b] * ca.exp(-inv2s2 * d2)
+        J = J + p[lay.p_term_w][0] * field_val
+        axy = p[lay.p_att_xy]
+        d2 = (last[0] - axy[0]) ** 2 + (last[1] - axy[1]) ** 2
+        rho = ca.sqrt(1.0 + d2 / spec.attractor_scale**2) - 1.0  # pseudo-Huber, arg ≥ 1
+        J = J - p[lay.p_att_w][0] * rho
+
+    g = [None] * lay.n_g
+    inf = np.inf
+    lbg = np.zeros(lay.n_g)
+    ubg = np.zeros(lay.n_g)
+
+    def put(block: str, j: int, exprs: list, lo: float, hi: float) -> None:
+        off, rows = lay.g_blocks[block]
+        for k, e in enumerate(exprs):
+            idx = off + j * rows + k
+            g[idx] = e
+            lbg[idx] = lo
+            ubg[idx] = hi
+
+    vmax2 = spec.max_speed**2
+    amax2 = spec.max_accel**2
+    prev = x0
+    for j in range(n):
+        xn = X[:, j]
+        dyn = xn - (A @ prev + B @ U[:, j])
+        put("dyn", j, [dyn[k] for k in range(4)], 0.0, 0.0)
+        put("speed", j, [xn[2] ** 2 + xn[3] ** 2], -inf, vmax2)  # ‖v_j‖² ≤ v_max²
+        put("accel", j, [U[0, j] ** 2 + U[1, j] ** 2], -inf, amax2)  # ‖u_j‖² ≤ a_max²
+        if spec.n_area:
+            Ah, bh = spec.halfplanes
+            put("area", j, [Ah[k, 0] * xn[0] + Ah[k, 1] * xn[1] for k in range(spec.n_area)],
+                -inf, 0.0)
+            off, rows = lay.g_blocks["area"]
+            ubg[off + j * rows : off + (j + 1) * rows] = bh
+        if spec.n_circles:
+            exprs = [
+                (xn[0] - c[0]) ** 2 + (xn[1] - c[1]) ** 2 for c in spec.circles
+            ]
+            off, rows = lay.g_blocks["nofly"]
+            for k, e in enumerate(exprs):
+                g[off + j * rows + k] = e
+                lbg[off + j * rows + k] = spec.circles[k, 2] ** 2
+                ubg[off + j * rows + k] = inf
+        prev = xn
+    if spec.n_area:
+        # Terminal braking room: the normal velocity toward each edge can be cancelled at
+        # a_max before the edge, so the next horizon stays feasible (recursive feasibility).
+        Ah, bh = spec.halfplanes
+        xn = X[:, n - 1]
+        for k in range(spec.n_area):
+            vn = Ah[k, 0] * xn[2] + Ah[k, 1] * xn[3]
+            room = ca.fmax(vn, 0.0) ** 2 / (2.0 * spec.max_accel)
+            idx = lay.g_extra.start + k
+            g[idx] = Ah[k, 0] * xn[0] + Ah[k, 1] * xn[1] + room
+            lbg[idx] = -inf
+            ubg[idx] = bh[k]
+    nlp = {"x": w, "p": p, "f": -J, "g": ca.vertcat(*g) if g else ca.SX(0, 1)}
+    return nlp, lay, lbg, ubg
+
+
+# --------------------------------------------------------------------------- numpy twin
+def penalty_numpy(a: np.ndarray, b: np.ndarray, r: float, gamma: float) -> np.ndarray:
+    d2 = np.sum((np.asarray(a) - np.asarray(b)) ** 2, axis=-1)
+    return np.expm1((gamma / (r * r)) * (4.0 * r * r - d2))
+
+
+def rollout(A: np.ndarray, B: np.ndarray, x0: np.ndarray, U: np.ndarray) -> np.ndarray:
+    """x_1 .. x_N of x_{j+1} = A x_j + B u_j (2.29), shape (N, 4)."""
+    out = np.empty((len(U), 4))
+    x = np.asarray(x0, float)
+    for j, u in enumerate(U):
+        x = A @ x + B @ u
+        out[j] = x
+    return out
+
+
+def objective_numpy(spec: NLPSpec, lay: Layout, X: np.ndarray, p: np.ndarray) -> float:
+    """J (maximised) of the predicted states x_1..x_N (N, 4) under parameters p."""
+    pos = np.asarray(X, float)[:, :2]
+    r = spec.radius
+    J = float(np.sum(spec.mixture.pdf(pos))) / spec.h_max
+    past_xy = p[lay.p_past_xy].reshape(spec.past_slots, 2)
+    past_w = p[lay.p_past_w]
+    pb = np.sum(past_w[None, :] * penalty_numpy(pos[:, None, :], past_xy[None, :, :], r,
+                                                spec.gamma))
+    iu, ju = np.triu_indices(len(pos), k=1)
+    ph = np.sum(penalty_numpy(pos[iu], pos[ju], r, spec.gamma))
+    J -= spec.lam * float(pb + ph)
+    if spec.extended:
+        last = pos[-1]
+        bxy = p[lay.p_bump_xy].reshape(spec.bumps, 2)
+        ba = p[lay.p_bump_a]
+        d2 = np.sum((bxy - last) ** 2, axis=1)
+        J += float(p[lay.p_term_w][0] * np.sum(ba * np.exp(-d2 / (2.0 * spec.bump_sigma**2))))
+        axy = p[lay.p_att_xy]
+        d2a = float(np.sum((last - axy) ** 2))
+        J -= float(p[lay.p_att_w][0] * (np.sqrt(1.0 + d2a / spec.attractor_scale**2) - 1.0))
+    return J

@@ -1,0 +1,443 @@
+"""Receding-horizon coverage MPC (2.28) in CasADi + IPOPT, with what it needs beyond the
+thesis to not be myopic (docs/formulation.md).
+
+Per mission (``reset``): the NLP is built once (``_mpc_nlp.build_nlp``) with parameters for
+the measured state, the past-position slots and their weights, and the terminal field and
+attractor; the solvers are created once. Per sample (``step``): record the position, refresh
+the parameters, shift the previous solution — primal and multipliers (1.4)-(1.5) — and
+solve. A failed solve never stops the run: the shifted previous plan is used if it is still
+feasible, else a braking manoeuvre within a_max, and the step is flagged (``success`` False).
+Whatever is returned satisfies ‖u‖ ≤ a_max and ‖v + Ts u‖ ≤ v_max.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from uavmission.config.planner import PlannerSettings
+from uavmission.core.coverage import CoverageGrid
+from uavmission.core.discretise import double_integrator
+from uavmission.core.geometry import convex_halfplanes
+from uavmission.core.mixture import max_density
+from uavmission.planners._mpc_field import FAR, PastMemory, UncoveredField, reach_radius
+from uavmission.planners._mpc_nlp import NLPSpec, build_nlp, objective_numpy, rollout
+from uavmission.planners.base import CoverageProblem, StepResult
+
+_IPOPT_OK = {"Solve_Succeeded", "Solved_To_Acceptable_Level"}
+# Feasibility tolerance when checking a plan or a returned solution.
+_FEAS_TOL = 1e-6
+# Relative shrink applied when projecting a control onto the limits (so the runner's
+# checks, done in floating point, never see the limit exceeded).
+_SHRINK = 1.0 - 1e-9
+
+
+@dataclass
+class _Solution:
+    w: np.ndarray
+    lam_g: np.ndarray
+    lam_x: np.ndarray
+    k: int  # sample index it was computed at
+
+
+def circumscribed_circle(vertices: np.ndarray) -> tuple[float, float, float]:
+    """A circle containing the polygon: centred on the vertices' bounding-box centre."""
+    v = np.asarray(vertices, float)
+    c = 0.5 * (v.min(axis=0) + v.max(axis=0))
+    return float(c[0]), float(c[1]), float(np.max(np.linalg.norm(v - c, axis=1)))
+
+
+def project_control(u: np.ndarray, v: np.ndarray, a_max: float, v_max: float,
+                    Ts: float) -> np.ndarray:
+    """The control nearest along the ray to ``u`` with ‖u‖ ≤ a_max and ‖v + Ts u‖ ≤ v_max.
+
+    u = 0 satisfies both when ‖v‖ ≤ v_max, so shrinking u toward 0 finds a feasible one.
+    When the state itself is over speed, brake along −v.
+    """
+    u = np.where(np.isfinite(u), u, 0.0).astype(float)
+    v = np.asarray(v, float)
+    speed = float(np.linalg.norm(v))
+    if speed > v_max:
+        need = min(a_max, (speed - v_max) / Ts + 1e-12)
+        return -need * _SHRINK * v / speed
+    n = float(np.linalg.norm(u))
+    if n > a_max * _SHRINK:
+        u = u * (a_max * _SHRINK / n)
+    vn = v + Ts * u
+    if float(vn @ vn) > (v_max * _SHRINK) ** 2:
+        # Largest t in [0, 1] with ‖v + t Ts u‖ = v_max: a quadratic in t.
+        a = Ts * Ts * float(u @ u)
+        b = 2.0 * Ts * float(v @ u)
+        c = float(v @ v) - (v_max * _SHRINK) ** 2
+        disc = max(b * b - 4.0 * a * c, 0.0)
+        t = (-b + math.sqrt(disc)) / (2.0 * a) if a > 0 else 0.0
+        u = u * min(max(t, 0.0), 1.0) * _SHRINK
+    return u
+
+
+def braking_control(v: np.ndarray, a_max: float, Ts: float) -> np.ndarray:
+    """Decelerate along −v at most a_max, stopping exactly if possible this sample."""
+    v = np.asarray(v, float)
+    speed = float(np.linalg.norm(v))
+    if speed == 0.0:
+        return np.zeros(2)
+    return -v / speed * min(a_max * _SHRINK, speed / Ts)
+
+
+class CoverageMPC:
+    """The coverage MPC planner (name ``mpc``)."""
+
+    name = "mpc"
+
+    def __init__(self, settings: PlannerSettings | None = None) -> None:
+        self.settings = settings if settings is not None else PlannerSettings()
+        self.problem: CoverageProblem | None = None
+        self.failures = 0
+
+    # ------------------------------------------------------------------ set-up
+    def reset(self, problem: CoverageProblem) -> None:
+        s = self.settings
+        self.problem = problem
+        self.Ts = float(problem.sample_time)
+        self.N = int(s.horizon)
+        self.A, self.B = double_integrator(self.Ts)
+        self.extended = s.formulation == "extended"
+        h_max, _ = max_density(problem.mixture)
+        halfplanes = None
+        if problem.area is not None:
+            halfplanes = convex_halfplanes(np.asarray(problem.area, float))
+        self.halfplanes = halfplanes
+        chord = problem.max_speed * self.Ts
+        circles = [c for c in problem.no_fly_circles]
+        circles += [circumscribed_circle(p) for p in problem.no_fly_polygons]
+        eff = []
+        for cx, cy, rad in circles:
+            # Samples outside R + sag keep the straight chord between them outside R.
+            sag = rad - math.sqrt(max(rad * rad - (0.5 * chord) ** 2, 0.0)) if rad > 0 else 0
+            eff.append((cx, cy, rad + s.no_fly_margin + sag))
+        self.circles = np.array(eff, float).reshape(-1, 3)
+
+        reach = reach_radius(problem.max_speed, self.N, self.Ts, problem.radius)
+        steps = problem.steps
+        # reference: every past position preallocated (2.3.3)
+        slots = steps + 2 if s.past.mode == "reference" else int(s.past.slots)
+        self.memory = PastMemory(s.past.mode, slots, s.past.merge_distance * problem.radius,
+                                 reach, capacity=steps + 2)
+        self.spec = NLPSpec(
+            mixture=problem.mixture,
+            h_max=float(h_max),
+            radius=float(problem.radius),
+            max_speed=float(problem.max_speed),
+            max_accel=float(problem.max_accel),
+            A=self.A,
+            B=self.B,
+            horizon=self.N,
+            lam=float(s.lambda_),
+            gamma=float(s.gamma),
+            past_slots=slots,
+            extended=self.extended,
+            bumps=int(s.terminal.bumps),
+            bump_sigma=float(s.terminal.sigma),
+            attractor_scale=max(problem.max_speed * self.N * self.Ts, problem.radius),
+            halfplanes=halfplanes,
+            circles=self.circles,
+        )
+        nlp, self.layout, self.lbg, self.ubg = build_nlp(self.spec)
+        self._g_fun = ca.Function("g", [nlp["x"], nlp["p"]], [nlp["g"]])
+        self._f_fun = ca.Function("f", [nlp["x"], nlp["p"]], [nlp["f"]])
+        self._nlp = nlp
+        self._solvers: dict[str, ca.Function] = {}
+        self._solver("cold")
+        self._solver("warm" if s.solver.backend == "ipopt" else "rti")
+
+        self.grid = None
+        self.field = None
+        if self.extended:
+            self.grid = CoverageGrid(problem.mixture, problem.bounds, problem.cell_size,
+                                     problem.radius)
+            self.field = UncoveredField(self.grid, problem.mixture, s.terminal.sigma,
+                                        s.terminal.bumps)
+        self._h_argmax = max_density(problem.mixture)[1]
+        self.k = -1  # index of the last recorded sample
+        self.solves = 0
+        self.failures = 0
+        self._last: _Solution | None = None
+        self._bump_xy = np.full((self.spec.bumps, 2), FAR)
+        self._bump_a = np.zeros(self.spec.bumps)
+        self.last_params: np.ndarray | None = None
+
+    def _solver(self, kind: str) -> ca.Function:
+        """IPOPT warm (``warm``) or cold (``cold``, first step), or the RTI SQP (``rti``)."""
+        if kind in self._solvers:
+            return self._solvers[kind]
+        s = self.settings.solver
+        if kind == "rti":
+            opts = {
+                "qpsol": "qrqp",
+                "qpsol_options": {"print_iter": False, "print_header": False,
+                                  "print_info": False, "error_on_fail": False},
+                "hessian_approximation": "exact",
+                "convexify_strategy": "eigen-reflect",
+                "max_iter": int(s.rti_iterations),
+                "max_iter_ls": 3,  # a short line search on the merit function
+                "print_header": False,
+                "print_iteration": False,
+                "print_status": False,
+                "print_time": False,
+                "error_on_fail": False,
+            }
+            solver = ca.nlpsol(f"mpc_{kind}", "sqpmethod", self._nlp, opts)
+        else:
+            ipopt = {
+                "print_level": 0,
+                "sb": "yes",
+                "hessian_approximation": "exact",
+                "mu_strategy": "adaptive",
+                "tol": float(s.tol),
+                "max_iter": int(s.max_iter if kind == "warm" else s.first_max_iter),
+            }
+            if kind == "warm":
+                ipopt.update({
+                    "warm_start_init_point": "yes",
+                    "warm_start_bound_push": 1e-6,
+                    "warm_start_bound_frac": 1e-6,
+                    "warm_start_slack_bound_push": 1e-6,
+                    "warm_start_slack_bound_frac": 1e-6,
+                    "warm_start_mult_bound_push": 1e-6,
+                })
+            opts = {"ipopt": ipopt, "print_time": False, "error_on_fail": False}
+            solver = ca.nlpsol(f"mpc_{kind}", "ipopt", self._nlp, opts)
+        self._solvers[kind] = solver
+        return solver
+
+    # ------------------------------------------------------------------ per sample
+    def observe(self, state: np.ndarray) -> None:
+        """Record the vehicle's position φ_k (it enters P^B and the coverage grid)."""
+        if self.problem is None:
+            raise RuntimeError("call reset(problem) before observe()")
+        x = np.asarray(state, float)
+        self.k += 1
+        self.memory.add(x[:2])
+        if self.grid is not None:
+            self.grid.add(x[:2])
+
+    def step(self, state: np.ndarray) -> StepResult:
+        """Record ``state`` and return the control to apply from it."""
+        x = np.asarray(state, float).reshape(4)
+        self.observe(x)
+        t0 = time.perf_counter()
+        guess = self._guess(x)
+        params, extras = self._parameters(x, guess)
+        self.last_params = params
+        result = self._solve(x, guess, params)
+        result.solve_time_s = time.perf_counter() - t0
+        result.extras.update(extras)
+        self.solves += 1
+        return result
+
+    # ------------------------------------------------------------------ parameters
+    def _parameters(self, x: np.ndarray, guess: np.ndarray) -> tuple[np.ndarray, dict]:
+        lay, s = self.layout, self.settings
+        p = np.zeros(lay.n_p)
+        p[lay.p_x0] = x
+        pxy, pw, dropped = self.memory.parameters(x)
+        p[lay.p_past_xy] = pxy.ravel()
+        p[lay.p_past_w] = pw
+        extras: dict[str, float] = {"past_dropped": float(dropped),
+                                    "past_kept": float(self.memory.count)}
+        if self.extended:
+            assert self.field is not None and self.grid is not None
+            if self.solves % s.terminal.refresh_every == 0:
+                self.field.refresh(self.grid)
+                self._bump_xy, self._bump_a = self.field.bumps()
+            p[lay.p_bump_xy] = self._bump_xy.ravel()
+            p[lay.p_bump_a] = self._bump_a
+            p[lay.p_term_w] = s.terminal.weight
+            # How much uncovered mass the plan sees, relative to the best on the map.
+            _, X = lay.split_w(guess)
+            seen = float(np.mean(self.field.value(X[:, :2]))) if self.field.scale else 0.0
+            thr = s.attractor.threshold
+            gate = min(max((thr - seen) / thr, 0.0), 1.0) if thr > 0 else 0.0
+            target = self.field.target(x[:2], s.attractor.distance_scale) if gate else None
+            if target is None:
+                gate = 0.0
+                target = x[:2]
+            p[lay.p_att_xy] = target
+            p[lay.p_att_w] = s.attractor.weight * gate
+            extras.update({"seen": seen, "attractor": gate})
+        return p, extras
+
+    # ------------------------------------------------------------------ warm start
+    def _guess(self, x: np.ndarray) -> np.ndarray:
+        """Shifted previous solution (1.4)-(1.5), or a slightly asymmetric first guess."""
+        last = self._last
+        n = self.N
+        if last is not None and 0 < self.k - last.k < n:
+            U, _ = self.layout.split_w(last.w)
+            sh = self.k - last.k
+            U = np.concatenate([U[sh:], np.repeat(U[-1:], sh, axis=0)])  # (1.5)
+            # Re-roll the states from the measured x_k: on the nominal model this equals
+            # the shifted states (1.4) and otherwise keeps the guess dynamically consistent.
+            return self.layout.join_w(U, rollout(self.A, self.B, x, U))
+        return self._initial_guess(x)
+
+    def _initial_guess(self, x: np.ndarray) -> np.ndarray:
+        """Accelerate toward the map's peak, turned by 7° (breaks the symmetry trap)."""
+        d = self._h_argmax - x[:2]
+        if self.field is not None and self.grid is not None:
+            self.field.refresh(self.grid)
+            tgt = self.field.target(x[:2], self.settings.attractor.distance_scale)
+            if tgt is not None and np.linalg.norm(self._h_argmax - x[:2]) < 1e-3:
+                d = tgt - x[:2]
+        if float(np.linalg.norm(d)) < 1e-3:
+            d = np.array([1.0, 0.0])
+        ang = math.radians(7.0)
+        rot = np.array([[math.cos(ang), -math.sin(ang)], [math.sin(ang), math.cos(ang)]])
+        d = rot @ (d / np.linalg.norm(d))
+        p = self.problem
+        assert p is not None
+        U = np.zeros((self.N, 2))
+        v = x[2:].copy()
+        for j in range(self.N):
+            U[j] = project_control(0.5 * p.max_accel * d, v, p.max_accel, p.max_speed, self.Ts)
+            v = v + self.Ts * U[j]
+        return self.layout.join_w(U, rollout(self.A, self.B, x, U))
+
+    def _shift_duals(self, lam: np.ndarray, sh: int) -> np.ndarray:
+        out = lam.copy()
+        n = self.N
+        for off, rows in self.layout.g_blocks.values():
+            blk = lam[off : off + n * rows].reshape(n, rows)
+            blk = np.concatenate([blk[sh:], np.repeat(blk[-1:], sh, axis=0)])
+            out[off : off + n * rows] = blk.ravel()
+        return out
+
+    # ------------------------------------------------------------------ solve
+    def _solve(self, x: np.ndarray, guess: np.ndarray, params: np.ndarray) -> StepResult:
+        backend = self.settings.solver.backend
+        last = self._last
+        warm = last is not None and 0 < self.k - last.k < self.N
+        if warm:
+            assert last is not None
+            sh = self.k - last.k
+            lam_g = self._shift_duals(last.lam_g, sh)
+            lam_x = np.zeros(self.layout.n_w)
+            kind = "rti" if backend == "rti" else "warm"
+        else:
+            lam_g = np.zeros(self.layout.n_g)
+            lam_x = np.zeros(self.layout.n_w)
+            kind = "cold"
+        status, ok, it, sol = self._call(kind, guess, params, lam_g, lam_x)
+        retried = 0.0
+        if not ok and self.settings.solver.retry_cold and kind != "cold":
+            retried = 1.0
+            status2, ok, it2, sol = self._call("cold", guess, params, np.zeros_like(lam_g),
+                                               lam_x)
+            status = f"{status}; retry: {status2}"
+            it += it2
+        if ok:
+            assert sol is not None
+            w, lg, lx, fval = sol
+            self._last = _Solution(w, lg, lx, self.k)
+            U, X = self.layout.split_w(w)
+            return self._result(x, U, X, True, status, it, -fval, retried)
+        self.failures += 1
+        return self._fallback(x, status, it, retried)
+
+    def _call(self, kind: str, guess: np.ndarray, params: np.ndarray, lam_g: np.ndarray,
+              lam_x: np.ndarray):
+        """One solver call; returns (status, ok, iterations, (w, lam_g, lam_x, f) | None)."""
+        solver = self._solver(kind)
+        try:
+            res = solver(x0=guess, p=params, lbg=self.lbg, ubg=self.ubg, lam_g0=lam_g,
+                         lam_x0=lam_x)
+        except Exception as exc:  # casadi raises RuntimeError on evaluation errors
+            return f"exception: {exc}".splitlines()[0][:200], False, 0, None
+        try:
+            stats = solver.stats()
+        except Exception:  # casadi 3.8 sqpmethod stats() can throw when the QP failed
+            stats = {"return_status": "stats unavailable", "success": False}
+        status = str(stats.get("return_status", "unknown"))
+        it = int(stats.get("iter_count", 0) or 0)
+        w = np.asarray(res["x"]).ravel()
+        lg = np.asarray(res["lam_g"]).ravel()
+        lx = np.asarray(res["lam_x"]).ravel()
+        f = float(res["f"])
+        if not (np.all(np.isfinite(w)) and np.all(np.isfinite(lg)) and math.isfinite(f)):
+            return f"{status}; non-finite result", False, it, None
+        if kind == "rti":
+            # One or two SQP steps never "converge"; accept a finite step whose linearised
+            # constraints held, i.e. whose nonlinear violation is small.
+            viol = self._violation(w, params)
+            ok = viol <= 1e-3 * max(1.0, self.problem.max_speed ** 2)
+            status = f"rti: {status}; violation {viol:.2e}"
+        else:
+            ok = status in _IPOPT_OK
+        return status, ok, it, (w, lg, lx, f)
+
+    def _violation(self, w: np.ndarray, params: np.ndarray) -> float:
+        g = np.asarray(self._g_fun(w, params)).ravel()
+        return float(max(np.max(g - self.ubg, initial=0.0), np.max(self.lbg - g, initial=0.0)))
+
+    def _result(self, x: np.ndarray, U: np.ndarray, X: np.ndarray, ok: bool, status: str,
+                it: int, objective: float, retried: float) -> StepResult:
+        p = self.problem
+        assert p is not None
+        u = project_control(U[0], x[2:], p.max_accel, p.max_speed, self.Ts)
+        predicted = np.vstack([x, X])
+        return StepResult(control=u, predicted=predicted, success=ok, status=status,
+                          iterations=it, objective=objective,
+                          extras={"retried": retried,
+                                  "projected": float(np.linalg.norm(u - U[0]))})
+
+    def _fallback(self, x: np.ndarray, status: str, it: int, retried: float) -> StepResult:
+        """The shifted previous plan if still feasible from x, else braking."""
+        last = self._last
+        if last is not None and 0 < self.k - last.k < self.N:
+            U, _ = self.layout.split_w(last.w)
+            sh = self.k - last.k
+            U = np.concatenate([U[sh:], np.repeat(U[-1:], sh, axis=0)])
+            X = rollout(self.A, self.B, x, U)
+            if self._plan_feasible(U, X):
+                res = self._result(x, U, X, False, f"{status}; fallback: shifted plan", it,
+                                   float("nan"), retried)
+                return res
+        p = self.problem
+        assert p is not None
+        U = np.zeros((self.N, 2))
+        v = x[2:].copy()
+        for j in range(self.N):
+            U[j] = braking_control(v, p.max_accel, self.Ts)
+            v = v + self.Ts * U[j]
+        X = rollout(self.A, self.B, x, U)
+        return self._result(x, U, X, False, f"{status}; fallback: braking", it,
+                            float("nan"), retried)
+
+    def _plan_feasible(self, U: np.ndarray, X: np.ndarray) -> bool:
+        p = self.problem
+        assert p is not None
+        tol = _FEAS_TOL
+        if np.any(np.sum(U * U, axis=1) > p.max_accel**2 + tol):
+            return False
+        if np.any(np.sum(X[:, 2:] ** 2, axis=1) > p.max_speed**2 + tol):
+            return False
+        if self.halfplanes is not None:
+            Ah, bh = self.halfplanes
+            if np.any(X[:, :2] @ Ah.T - bh > tol):
+                return False
+        for cx, cy, rad in self.circles:
+            if np.any((X[:, 0] - cx) ** 2 + (X[:, 1] - cy) ** 2 < rad * rad - tol):
+                return False
+        return True
+
+    # ------------------------------------------------------------------ for tests / bench
+    def objective(self, U: np.ndarray, state: np.ndarray, params: np.ndarray | None = None
+                  ) -> float:
+        """J (maximised, normalised) of controls U (N, 2) from ``state``, in pure numpy."""
+        prm = self.last_params if params is None else params
+        X = rollout(self.A, self.B, np.asarray(state, float), np.asarray(U, float))
+        return objective_numpy(self.spec, self.layout, X, prm)
