@@ -273,6 +273,10 @@ def _field_names(model: type[BaseModel]) -> list[str]:
     return [info.alias or name for name, info in model.model_fields.items()]
 
 
+def _num(x: Any) -> str:
+    return f"{x:g}" if isinstance(x, int | float) else str(x)
+
+
 def _short(value: Any) -> str:
     text = json.dumps(value) if not isinstance(value, str) else repr(value)
     return text if len(text) <= 40 else text[:37] + "..."
@@ -296,10 +300,10 @@ def _describe(err: dict[str, Any], loc: Loc) -> str:
     if kind == "missing":
         return "missing required field"
     messages = {
-        "greater_than": lambda: f"must be > {ctx.get('gt')}",
-        "greater_than_equal": lambda: f"must be ≥ {ctx.get('ge')}",
-        "less_than": lambda: f"must be < {ctx.get('lt')}",
-        "less_than_equal": lambda: f"must be ≤ {ctx.get('le')}",
+        "greater_than": lambda: f"must be > {_num(ctx.get('gt'))}, got {_short(value)}",
+        "greater_than_equal": lambda: f"must be ≥ {_num(ctx.get('ge'))}, got {_short(value)}",
+        "less_than": lambda: f"must be < {_num(ctx.get('lt'))}, got {_short(value)}",
+        "less_than_equal": lambda: f"must be ≤ {_num(ctx.get('le'))}, got {_short(value)}",
         "finite_number": lambda: "must be a finite number (not nan or inf)",
         "float_type": lambda: f"expected a number, got {_short(value)}",
         "float_parsing": lambda: f"expected a number, got {_short(value)}",

@@ -110,10 +110,10 @@ def _polygon_problems(vertices: list[Vec2], field: str, *, convex: bool) -> list
     if len(vertices) < 3:
         return [(field, f"a polygon needs at least 3 vertices, got {len(vertices)}")]
     v = np.asarray(vertices, dtype=float)
-    if abs(float(geometry.polygon_signed_area(v))) <= 1e-12 * max(float(np.ptp(v)), 1.0) ** 2:
-        return [(field, "polygon has zero area (its vertices are collinear or repeated)")]
     if _segments_cross(v):
         return [(field, "polygon edges cross or touch each other (self-intersecting)")]
+    if abs(float(geometry.polygon_signed_area(v))) <= 1e-12 * max(float(np.ptp(v)), 1.0) ** 2:
+        return [(field, "polygon has zero area (its vertices are collinear or repeated)")]
     if convex and not geometry.is_convex(geometry.ensure_ccw(v)):
         return [(field, "polygon must be convex (the MPC keeps the UAV inside it with linear "
                         "constraints)")]
