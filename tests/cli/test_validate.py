@@ -1,0 +1,171 @@
+"""`uavmission validate` through typer's CliRunner: summaries, one-line errors, exit codes."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from uavmission.cli import app
+
+MISSION = """\
+name: cli test
+vehicle: {max_speed: 4.0, max_accel: 4.0}
+sensor: {footprint_radius: 1.0}
+start: {position: [1.0, 1.0]}
+area: {box: {min: [0, 0], max: [20, 20]}}
+map:
+  components:
+    - {weight: 3.0, mean: [5.0, 5.0], covariance: [[2.0, 0.0], [0.0, 2.0]]}
+    - {weight: 1.0, mean: [15.0, 5.0], sigma: [2.0, 1.0], angle_deg: 30}
+"""
+
+LINE = re.compile(r"^error: (?P<file>[^:]+)(?::(?P<line>\d+))?: (?P<rest>.+)$")
+
+
+def run(*args: str):
+    result = CliRunner().invoke(app, ["validate", *args])
+    assert "Traceback" not in result.output + result.stderr
+    return result
+
+
+def error_lines(result) -> list[re.Match[str]]:
+    lines = [ln for ln in result.stderr.splitlines() if ln.startswith("error: ")]
+    matches = [LINE.match(ln) for ln in lines]
+    assert all(matches), lines
+    return matches
+
+
+def write(tmp_path: Path, name: str, data: str | bytes) -> Path:
+    path = tmp_path / name
+    if isinstance(data, bytes):
+        path.write_bytes(data)
+    else:
+        path.write_text(data, encoding="utf-8")
+    return path
+
+
+def test_valid_file_prints_summary_and_exits_0(tmp_path: Path) -> None:
+    path = write(tmp_path, "ok.yaml", MISSION)
+    result = run(str(path))
+    assert result.exit_code == 0, result.stderr
+    out = result.stdout
+    assert f"{path}: ok — cli test" in out
+    assert "weights sum to 4 as written" in out
+    # normalised weights 3/4 and 1/4 appear in the table
+    assert re.search(r"^\s+0\s+3\s+0\.7500\s+\[5, 5\]", out, re.M)
+    assert re.search(r"^\s+1\s+1\s+0\.2500\s+\[15, 5\]\s+2\s+1\s+30$", out, re.M)
+    assert "box, 4 vertices, [0, 0] to [20, 20] m, 400 m²" in out
+    assert "max speed 4 m/s" in out and "footprint radius r = 1 m" in out
+    assert "Ts 0.1 s, N 15" in out
+    assert "note: map weights normalised from sum 4 to 1" in out
+    assert result.stderr == ""
+
+
+def test_quiet_prints_nothing_for_valid_files(tmp_path: Path) -> None:
+    result = run("--quiet", str(write(tmp_path, "ok.yaml", MISSION)))
+    assert result.exit_code == 0 and result.stdout == ""
+
+
+BAD_FILES: list[tuple[str, str | bytes | None, str]] = [
+    ("missing.yaml", None, "no such file"),
+    ("binary.yaml", b"\x7fELF\x02\x01\x01\x00\x00\x00", "binary file"),
+    ("big.yaml", b"#" * (1024 * 1024 + 1), "at most 1 MiB"),
+    ("empty.yaml", b"", "empty file"),
+    ("list.yaml", "- name: a\n- name: b\n", "must be a mapping"),
+    ("scalar.yaml", "42\n", "must be a mapping"),
+    ("latin1.yaml", "name: café\n".encode("latin-1"), "not UTF-8"),
+]
+
+
+@pytest.mark.parametrize(("name", "data", "needle"), BAD_FILES)
+def test_unusable_file_one_line_exit_2(
+    tmp_path: Path, name: str, data: str | bytes | None, needle: str
+) -> None:
+    path = tmp_path / name if data is None else write(tmp_path, name, data)
+    result = run(str(path))
+    assert result.exit_code == 2
+    [m] = error_lines(result)
+    assert m["file"] == str(path) and needle in m["rest"]
+    assert result.stdout == ""
+
+
+def test_directory_exit_2(tmp_path: Path) -> None:
+    result = run(str(tmp_path))
+    assert result.exit_code == 2
+    [m] = error_lines(result)
+    assert m["file"] == str(tmp_path) and "directory" in m["rest"]
+
+
+def test_duplicate_key(tmp_path: Path) -> None:
+    path = write(tmp_path, "dup.yaml", MISSION + "sensor: {footprint_radius: 2.0}\n")
+    result = run(str(path))
+    assert result.exit_code == 2
+    [m] = error_lines(result)
+    assert m["file"] == str(path) and m["line"] == str(len(MISSION.splitlines()) + 1)
+    assert m["rest"] == "sensor: duplicate key 'sensor' (first given on line 3)"
+
+
+def test_alias_bomb_finishes_with_one_line(tmp_path: Path) -> None:
+    rows = ['a: &a ["lol","lol","lol","lol","lol","lol","lol","lol","lol"]']
+    for i in range(1, 12):
+        prev, cur = chr(ord("a") + i - 1), chr(ord("a") + i)
+        rows.append(f"{cur}: &{cur} [{', '.join(['*' + prev] * 9)}]")
+    path = write(tmp_path, "bomb.yaml", "\n".join(rows) + "\n")
+    result = run(str(path))
+    assert result.exit_code == 2
+    [m] = error_lines(result)
+    assert m["line"] == "2" and "aliases" in m["rest"]
+
+
+def test_unknown_key_suggests(tmp_path: Path) -> None:
+    path = write(tmp_path, "typo.yaml", MISSION.replace("sensor:", "sensr:"))
+    result = run(str(path))
+    assert result.exit_code == 2
+    lines = {m["rest"] for m in error_lines(result)}
+    assert lines == {
+        "sensr: unknown key 'sensr' (did you mean 'sensor'?)",
+        "sensor: missing required field",
+    }
+
+
+def test_every_problem_on_its_own_line_with_field(tmp_path: Path) -> None:
+    text = (
+        MISSION.replace("max_speed: 4.0", "max_speed: 0")
+        .replace("[[2.0, 0.0], [0.0, 2.0]]", "[[1.0, 3.0], [3.0, 1.0]]")
+        .replace("angle_deg: 30", "angle_deg: .nan")
+    )
+    path = write(tmp_path, "many.yaml", text)
+    result = run(str(path))
+    assert result.exit_code == 2
+    ms = error_lines(result)
+    got = {m["rest"].split(": ", 1)[0]: m for m in ms}
+    assert set(got) == {
+        "vehicle.max_speed",
+        "map.components[0].covariance",
+        "map.components[1].angle_deg",
+    }
+    assert got["vehicle.max_speed"]["line"] == "2"
+    assert got["map.components[0].covariance"]["line"] == "8"
+    assert "not positive definite" in got["map.components[0].covariance"]["rest"]
+    assert got["map.components[1].angle_deg"]["line"] == "9"
+    assert len(result.stderr.splitlines()) == 3
+
+
+def test_mixed_files_report_all_and_exit_2(tmp_path: Path) -> None:
+    good = write(tmp_path, "good.yaml", MISSION)
+    broken = MISSION.replace("footprint_radius: 1.0", "footprint_radius: -1")
+    bad = write(tmp_path, "bad.yaml", broken)
+    result = run(str(good), str(bad), str(tmp_path / "nope.yaml"))
+    assert result.exit_code == 2
+    assert f"{good}: ok" in result.stdout and f"{bad}: ok" not in result.stdout
+    files = [m["file"] for m in error_lines(result)]
+    assert files == [str(bad), str(tmp_path / "nope.yaml")]
+    assert "2 of 3 mission files have problems" in result.stderr
+
+
+def test_no_arguments_is_a_usage_error() -> None:
+    result = CliRunner().invoke(app, ["validate"])
+    assert result.exit_code == 2

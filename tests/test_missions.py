@@ -1,0 +1,130 @@
+"""The bundled missions validate and match the thesis' stated settings (2.5.1, 2.6.6)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.stats import multivariate_normal
+from typer.testing import CliRunner
+
+from uavmission.cli import app
+from uavmission.config.loader import load_mission
+
+MISSIONS = Path(__file__).resolve().parent.parent / "missions"
+CHAPTER2 = [f"coverage-example-{i}.yaml" for i in range(1, 5)]
+GAZEBO = [f"gazebo-experiment-{i}.yaml" for i in range(1, 4)]
+ALL = [*CHAPTER2, *GAZEBO, "coverage-nofly.yaml"]
+
+
+def load(name: str):
+    return load_mission(MISSIONS / name)
+
+
+def test_bundled_files_are_exactly_these() -> None:
+    assert sorted(p.name for p in MISSIONS.glob("*.yaml")) == sorted(ALL)
+
+
+def test_cli_validates_every_bundled_mission() -> None:
+    result = CliRunner().invoke(app, ["validate", *(str(MISSIONS / n) for n in ALL)])
+    assert result.exit_code == 0, result.stderr
+    assert result.stdout.count(": ok — ") == len(ALL)
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_mission_has_origin_area_and_states_its_choices(name: str) -> None:
+    loaded = load(name)
+    m = loaded.mission
+    assert m.origin is not None and m.area is not None
+    assert "our choice" in loaded.text  # the values the thesis does not print are flagged
+    # λ and γ are the planner's business: the bundled files leave them at the defaults.
+    assert "lambda" not in m.planner.model_fields_set and "gamma" not in m.planner.model_fields_set
+    np.testing.assert_array_equal(m.start_state(), [1.0, 1.0, 0.0, 0.0])
+
+
+@pytest.mark.parametrize("name", CHAPTER2)
+def test_chapter2_settings(name: str) -> None:
+    m = load(name).mission
+    assert m.sensor.footprint_radius == 1.0
+    assert (m.planner.sample_time, m.planner.horizon, m.planner.duration) == (0.1, 15, 30.0)
+    assert (m.vehicle.max_speed, m.vehicle.max_accel) == (4.0, 4.0)
+
+
+@pytest.mark.parametrize("name", GAZEBO)
+def test_gazebo_settings(name: str) -> None:
+    m = load(name).mission
+    assert m.sensor.footprint_radius == 0.5
+    assert (m.planner.sample_time, m.planner.horizon) == (0.1, 20)
+    assert (m.vehicle.max_speed, m.vehicle.max_accel) == (2.0, 2.0)
+    assert 60.0 <= m.planner.duration <= 90.0
+
+
+def axes(name: str) -> list[tuple[np.ndarray, float, float]]:
+    """(mean, σ_minor, σ_major) of each component."""
+    out = []
+    for c in load(name).mission.map.components:
+        eig = np.linalg.eigvalsh(c.covariance_matrix())
+        out.append((np.array(c.mean), float(np.sqrt(eig[0])), float(np.sqrt(eig[1]))))
+    return out
+
+
+def is_round(minor: float, major: float) -> bool:
+    return abs(major - minor) <= 1e-9 * major
+
+
+def test_component_shapes_follow_the_thesis() -> None:
+    [(_, lo, hi)] = axes("coverage-example-1.yaml")
+    assert is_round(lo, hi)
+    [(_, lo, hi)] = axes("coverage-example-2.yaml")
+    assert hi > 1.5 * lo  # elliptical
+    ex3 = axes("coverage-example-3.yaml")
+    assert [tuple(m) for m, _, _ in ex3] == [(15, 5), (10, 15), (5, 5)]
+    assert ex3[2][2] < 1.0 / 2  # σ of the [5, 5] component small against r = 1 m
+    ex4 = axes("coverage-example-4.yaml")
+    assert [tuple(m) for m, _, _ in ex4] == [(5, 5), (5, 15), (15, 15), (15, 5)]
+    assert all(is_round(lo, hi) for _, lo, hi in ex4)
+    weights = [c.weight for c in load("coverage-example-4.yaml").mission.map.components]
+    assert len(set(weights[1:])) == 3  # similar covariances, different weights
+    assert [len(axes(n)) for n in GAZEBO] == [1, 3, 5]
+    assert is_round(*axes("gazebo-experiment-1.yaml")[0][1:])
+    ex5 = axes("gazebo-experiment-3.yaml")
+    round_ = [(lo, hi) for _, lo, hi in ex5 if is_round(lo, hi)]
+    assert len(round_) == 4 and sum(hi < 0.5 for _, hi in round_) == 2
+    [(_, lo, hi)] = [a for a in ex5 if not is_round(a[1], a[2])]
+    assert lo < 0.5 < hi  # thin: small against r across, long along
+
+
+def box_mass(mean: np.ndarray, cov: np.ndarray, lo: tuple, hi: tuple) -> float:
+    """P(lo < X < hi) for a 2-D normal, by inclusion–exclusion of scipy's CDF."""
+    dist = multivariate_normal(mean, cov)
+    (x0, y0), (x1, y1) = lo, hi
+    return float(
+        dist.cdf([x1, y1]) - dist.cdf([x0, y1]) - dist.cdf([x1, y0]) + dist.cdf([x0, y0])
+    )
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_area_holds_most_of_the_map(name: str) -> None:
+    m = load(name).mission
+    w = m.map.normalised_weights()
+    if m.area.box is not None:
+        mass = sum(
+            wi * box_mass(np.array(c.mean), c.covariance_matrix(), m.area.box.min, m.area.box.max)
+            for wi, c in zip(w, m.map.components, strict=True)
+        )
+    else:  # polygon: Monte Carlo with the mixture's own samples
+        rng = np.random.default_rng(1)
+        counts = rng.multinomial(100_000, w)
+        pts = np.vstack([
+            rng.multivariate_normal(c.mean, c.covariance_matrix(), size=n)
+            for c, n in zip(m.map.components, counts, strict=True)
+        ])
+        mass = float(np.mean(m.area.contains(pts)))
+    assert mass >= 0.99, mass
+
+
+def test_nofly_mission_has_polygon_area_and_circle() -> None:
+    m = load("coverage-nofly.yaml").mission
+    assert m.area.polygon is not None
+    assert len(m.no_fly) == 1 and m.no_fly[0].is_circle
