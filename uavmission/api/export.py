@@ -1,0 +1,346 @@
+"""Use case: turn a planned (or simulated) run into waypoint files real tools load.
+
+``export_waypoints(run, options)`` reads RUN (a run folder, its ``run.mcap``, or a mission
+file that is planned first), picks waypoints (every N seconds or Ramer–Douglas–Peucker),
+converts them to WGS84 with the mission's ``origin``, runs every safety check, and only
+then writes the requested files, each atomically. No printing: progress goes through the
+``progress`` callback, the outcome is an :class:`ExportResult`.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import tempfile
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from uavmission.config.loader import LoadedMission, load_mission, load_mission_text
+from uavmission.config.model import Mission
+from uavmission.core.trajectory import Trajectory
+from uavmission.errors import InputError, Problem, RunError
+from uavmission.exporters import EXPORTERS, EndAction, FenceZone, Firmware, WaypointExport
+from uavmission.exporters.base import Waypoints
+from uavmission.exporters.geodesy import GeoOrigin, enu_to_geodetic
+from uavmission.exporters.items import mission_items
+from uavmission.exporters.safety import Zone, check_waypoints, ensure_safe
+from uavmission.exporters.selection import max_deviation, select_every, select_rdp
+from uavmission.util.atomic import atomic_write_text
+
+DEFAULT_EVERY_S = 0.5  # the thesis' field trials: a waypoint every five 0.1 s steps (2.6.6)
+DEFAULT_BASE_NAME = "mission"
+TRAJECTORY_CSV = "trajectory.csv"
+MISSION_COPY = "mission.yaml"
+RUN_MCAP = "run.mcap"
+MISSION_SUFFIXES = (".yaml", ".yml")
+CLI = "command line"
+
+ORIGIN_EXAMPLE = "origin: {lat: 47.397742, lon: 8.545594, alt: 488.0}"
+
+Progress = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class ExportOptions:
+    """What to write and how to pick the waypoints (``every`` and ``tolerance`` exclusive)."""
+
+    formats: Sequence[str] = ("qgc-plan",)
+    base: Path | None = None  # BASE of BASE.csv, BASE.plan, ...; default RUN/mission
+    every: float | None = None  # s; default DEFAULT_EVERY_S when tolerance is not given
+    tolerance: float | None = None  # m, Ramer–Douglas–Peucker
+    end: EndAction = "rtl"
+    firmware: Firmware = "px4"
+
+
+@dataclass(frozen=True)
+class ExportResult:
+    """What was written and what the waypoints look like."""
+
+    files: list[Path]
+    count: int  # waypoints (the takeoff point included)
+    items: int  # mission items in the .plan / .waypoints
+    max_deviation: float  # m, largest distance of the planned path from the waypoint segments
+    selection: str  # e.g. "every 0.5 s" or "within 1 m (Ramer–Douglas–Peucker)"
+    cruise_speed: float  # m/s
+    mission_name: str
+    source: str  # what RUN was: "run folder", "run log" or "mission file (planned)"
+    notes: list[str] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class RunInput:
+    loaded: LoadedMission
+    trajectory: Trajectory
+    mission_file: str  # for messages
+    default_base: Path
+    source: str
+
+
+# ----------------------------------------------------------------------------- reading RUN
+def read_trajectory_csv(path: Path) -> Trajectory:
+    """A run folder's ``trajectory.csv`` (header ``t,x,y,vx,vy,ax,ay,coverage``, maybe more)."""
+    name = str(path)
+    try:
+        with open(path, newline="", encoding="utf-8") as fh:
+            rows = list(csv.reader(fh))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(Problem(name, f"cannot read the trajectory ({exc})")) from None
+    if not rows:
+        raise InputError(Problem(name, "empty file, expected a trajectory with a header row"))
+    header = [h.strip() for h in rows[0]]
+    need = ("t", "x", "y", "vx", "vy", "ax", "ay")
+    missing = [c for c in need if c not in header]
+    if missing:
+        raise InputError(Problem(name, f"missing column(s) {', '.join(missing)} "
+                                       f"(header must start t,x,y,vx,vy,ax,ay,coverage)", line=1))
+    cols = {c: header.index(c) for c in (*need, "coverage") if c in header}
+    data = np.full((len(rows) - 1, len(cols)), np.nan)
+    for r, row in enumerate(rows[1:]):
+        try:
+            data[r] = [float(row[i]) for i in cols.values()]
+        except (ValueError, IndexError):
+            raise InputError(Problem(name, "not a row of numbers", line=r + 2)) from None
+    named = dict(zip(cols, data.T, strict=True))
+    bad = ~np.all(np.isfinite(data[:, :3]), axis=1)
+    if bad.any():
+        raise InputError(Problem(name, "t, x and y must be finite numbers",
+                                 line=int(np.argmax(bad)) + 2))
+    if len(data) < 2:
+        raise InputError(Problem(name, f"need at least 2 trajectory rows, got {len(data)}"))
+    steps = np.diff(named["t"])
+    if np.any(steps <= 0):
+        raise InputError(Problem(name, "time t must increase from row to row",
+                                 line=int(np.argmax(steps <= 0)) + 3))
+    return Trajectory(
+        t=named["t"],
+        states=np.stack([named[c] for c in ("x", "y", "vx", "vy")], axis=1),
+        controls=np.stack([named["ax"], named["ay"]], axis=1),
+        coverage=named.get("coverage", np.zeros(0)),
+    )
+
+
+def _read_mcap(path: Path) -> tuple[LoadedMission, Trajectory]:
+    try:
+        from uavmission.recording import read_run
+    except ImportError:  # the recorder is an optional part of the build
+        raise RunError("reading run.mcap needs uavmission.recording, which is not "
+                       "available; export the run folder instead") from None
+    log = read_run(path)
+    loaded = load_mission_text(log.mission_text, file=f"{path} (mission)", path=path)
+    return loaded, log.trajectory
+
+
+def _plan_first(loaded: LoadedMission, progress: Progress | None) -> Trajectory:
+    try:
+        from uavmission.api.plan import run_plan
+    except ImportError:
+        raise RunError("exporting a mission file plans it first, but the planner use case "
+                       "(uavmission.api.plan) is not available; run `uavmission plan` and "
+                       "export the run folder") from None
+    if progress:
+        progress(f"planning {loaded.path} with its own settings first")
+    with tempfile.TemporaryDirectory(prefix="uavmission-export-") as tmp:
+        result = run_plan(loaded, Path(tmp))
+    return result.trajectory
+
+
+def read_run_input(run: Path, progress: Progress | None = None) -> RunInput:
+    """Mission and trajectory of RUN: a run folder, its run.mcap, or a mission file."""
+    run = Path(run)
+    if run.is_dir():
+        mission_path = run / MISSION_COPY
+        if not mission_path.is_file():
+            raise InputError(Problem(str(run), f"not a run folder: no {MISSION_COPY} in it "
+                                               "(give a folder written by `uavmission plan` or "
+                                               "`simulate`, its run.mcap, or a mission file)"))
+        loaded = load_mission(mission_path)
+        if (run / TRAJECTORY_CSV).is_file():
+            trajectory = read_trajectory_csv(run / TRAJECTORY_CSV)
+        elif (run / RUN_MCAP).is_file():
+            trajectory = _read_mcap(run / RUN_MCAP)[1]
+        else:
+            raise InputError(Problem(str(run), f"not a run folder: neither {TRAJECTORY_CSV} "
+                                               f"nor {RUN_MCAP} in it"))
+        return RunInput(loaded, trajectory, str(mission_path), run / DEFAULT_BASE_NAME,
+                        "run folder")
+    if not run.exists():
+        raise InputError(Problem(str(run), "no such file or folder"))
+    if run.suffix == ".mcap":
+        loaded, trajectory = _read_mcap(run)
+        return RunInput(loaded, trajectory, f"{run} (mission)", run.parent / DEFAULT_BASE_NAME,
+                        "run log")
+    if run.suffix.lower() in MISSION_SUFFIXES:
+        loaded = load_mission(run)
+        _require_origin(loaded.mission, str(run))  # fail before spending time planning
+        trajectory = _plan_first(loaded, progress)
+        # Planned into a temporary folder; the files land in the working directory.
+        return RunInput(loaded, trajectory, str(run), Path.cwd() / run.stem,
+                        "mission file (planned)")
+    raise InputError(Problem(str(run), "expected a run folder, a run.mcap or a mission file "
+                                       "(.yaml)"))
+
+
+# ----------------------------------------------------------------------------- building
+def _require_origin(mission: Mission, file: str) -> GeoOrigin:
+    if mission.origin is None:
+        raise InputError(Problem(
+            file, "the mission has no origin, so its local metres cannot be placed on Earth; "
+                  f"add the WGS84 position of the local (0, 0) and home's altitude above sea "
+                  f"level, e.g. `{ORIGIN_EXAMPLE}`", path="origin"))
+    o = mission.origin
+    return GeoOrigin(o.lat, o.lon, o.alt)
+
+
+def _check_selection(every: float | None, tolerance: float | None) -> None:
+    if every is not None and tolerance is not None:
+        raise InputError(Problem(CLI, "give either --every SECONDS or --tolerance METRES, "
+                                      "not both"))
+    if every is not None and not (math.isfinite(every) and every > 0):
+        raise InputError(Problem(CLI, f"--every must be a positive number of seconds, got "
+                                      f"{every:g}"))
+    if tolerance is not None and not (math.isfinite(tolerance) and tolerance > 0):
+        raise InputError(Problem(CLI, f"--tolerance must be a positive number of metres, got "
+                                      f"{tolerance:g}"))
+
+
+def _zones(mission: Mission) -> tuple[Zone | None, list[Zone]]:
+    area = None
+    if mission.area is not None:
+        area = Zone("area", "area", vertices=mission.area.vertices())
+    no_fly = [
+        Zone(z.label(i), f"no_fly[{i}]",
+             center=np.asarray(z.center, float) if z.is_circle else None,
+             radius=float(z.radius or 0.0),
+             vertices=None if z.is_circle else z.vertices())
+        for i, z in enumerate(mission.no_fly)
+    ]
+    return area, no_fly
+
+
+def _fence(area: Zone | None, no_fly: list[Zone], origin: GeoOrigin, up: float) -> list[FenceZone]:
+    out = []
+    for zone, inclusion in ([(area, True)] if area else []) + [(z, False) for z in no_fly]:
+        if zone.vertices is not None:
+            lat, lon, _ = enu_to_geodetic(zone.vertices, origin, up)
+            out.append(FenceZone(zone.label, inclusion, polygon=np.stack([lat, lon], axis=1)))
+        else:
+            lat, lon, _ = enu_to_geodetic(zone.center[None, :], origin, up)
+            out.append(FenceZone(zone.label, inclusion, center=(float(lat[0]), float(lon[0])),
+                                 radius=zone.radius))
+    return out
+
+
+def build_export(
+    mission: Mission,
+    trajectory: Trajectory,
+    *,
+    file: str,
+    every: float | None = None,
+    tolerance: float | None = None,
+    end: EndAction = "rtl",
+    firmware: Firmware = "px4",
+) -> WaypointExport:
+    """Select, geolocate and safety-check the waypoints (no I/O).
+
+    Raises :class:`InputError` (naming ``file``) for a missing origin, bad options, or any
+    safety problem; the export is only returned when everything passed.
+    """
+    _check_selection(every, tolerance)
+    origin = _require_origin(mission, file)
+    if len(trajectory) < 2:
+        raise InputError(Problem(file, "the trajectory has fewer than 2 samples"))
+    pos = trajectory.positions
+    if tolerance is not None:
+        kept = select_rdp(pos, tolerance)
+    else:
+        kept = select_every(trajectory.t, every if every is not None else DEFAULT_EVERY_S)
+    xy = pos[kept]
+    t = trajectory.t[kept]
+    up = float(mission.vehicle.altitude)
+    alt = np.full(len(kept), up)
+    lat, lon, _ = enu_to_geodetic(xy, origin, up)
+
+    area, no_fly = _zones(mission)
+    ensure_safe(check_waypoints(
+        xy, t, alt, area=area, no_fly=no_fly, max_speed=mission.vehicle.max_speed,
+        file=file, latlon=np.stack([lat, lon], axis=1), return_home=end == "rtl",
+    ))
+
+    # One speed for the whole mission: flown at the mean planned speed, the waypoint
+    # polyline takes as long as the plan (path length / duration <= max_speed, checked above).
+    length = float(np.sum(np.linalg.norm(np.diff(xy, axis=0), axis=1)))
+    duration = float(t[-1] - t[0])
+    cruise = length / duration if length > 0 else float(mission.vehicle.max_speed)
+    path_lat, path_lon, _ = enu_to_geodetic(pos, origin, up)
+    return WaypointExport(
+        mission_name=mission.name,
+        waypoints=Waypoints(
+            source_index=kept, t=t, xy=xy, lat=lat, lon=lon, alt=alt,
+            speed=np.linalg.norm(trajectory.velocities[kept], axis=1),
+        ),
+        home=(float(lat[0]), float(lon[0]), float(origin.alt)),
+        path_lat=path_lat,
+        path_lon=path_lon,
+        fence=_fence(area, no_fly, origin, up),
+        cruise_speed=min(cruise, float(mission.vehicle.max_speed)),
+        end=end,
+        firmware=firmware,
+        max_deviation=max_deviation(pos, kept),
+    )
+
+
+# ----------------------------------------------------------------------------- writing
+def output_paths(base: Path, formats: Sequence[str]) -> list[Path]:
+    """``BASE`` + each format's suffix; a suffix already on BASE (``-o x.plan``) is dropped."""
+    suffixes = {cls.suffix for cls in EXPORTERS.values()}
+    if base.suffix in suffixes:
+        base = base.with_suffix("")
+    return [Path(f"{base}{EXPORTERS[f].suffix}") for f in formats]
+
+
+def _formats(formats: Sequence[str]) -> list[str]:
+    unique = list(dict.fromkeys(formats)) or ["qgc-plan"]
+    unknown = [f for f in unique if f not in EXPORTERS]
+    if unknown:
+        raise InputError(Problem(CLI, f"unknown format(s) {', '.join(unknown)}; choose from "
+                                      f"{', '.join(EXPORTERS)}"))
+    return unique
+
+
+def export_waypoints(
+    run: str | Path, options: ExportOptions, *, progress: Progress | None = None
+) -> ExportResult:
+    """Read RUN, build and check the waypoints, then write every requested file."""
+    formats = _formats(options.formats)
+    _check_selection(options.every, options.tolerance)
+    source = read_run_input(Path(run), progress)
+    export = build_export(
+        source.loaded.mission, source.trajectory, file=source.mission_file,
+        every=options.every, tolerance=options.tolerance, end=options.end,
+        firmware=options.firmware,
+    )
+    paths = output_paths(Path(options.base) if options.base else source.default_base, formats)
+    # Render everything first: a failure here leaves no file half-way.
+    texts = [EXPORTERS[f]().render(export) for f in formats]
+    for path, text in zip(paths, texts, strict=True):
+        try:
+            atomic_write_text(path, text)
+        except OSError as exc:
+            raise RunError(f"cannot write {path}: {exc.strerror or exc}") from None
+    selection = (f"within {options.tolerance:g} m (Ramer–Douglas–Peucker)"
+                 if options.tolerance is not None
+                 else f"every {options.every or DEFAULT_EVERY_S:g} s")
+    return ExportResult(
+        files=paths,
+        count=len(export.waypoints),
+        items=len(mission_items(export)),
+        max_deviation=export.max_deviation,
+        selection=selection,
+        cruise_speed=export.cruise_speed,
+        mission_name=export.mission_name,
+        source=source.source,
+        notes=list(source.loaded.notes),
+    )
