@@ -139,10 +139,8 @@ def convex_halfplanes(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return normals, np.sum(normals * v, axis=1)
 
 
-def _segment_edge_params(
-    p0: np.ndarray, p1: np.ndarray, v: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Parameters t in [0, 1] along p0->p1 where it meets any edge, and a 'touches' flag.
+def _segment_edge_params(p0: np.ndarray, p1: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Parameters t in [0, 1] along p0->p1 where the segment meets any polygon edge.
 
     Includes transversal intersections, vertices lying on the segment and the ends of
     collinear overlaps.
@@ -182,8 +180,7 @@ def _segment_edge_params(
                 pt = p0 + tq * d
                 if distance_point_to_segment(pt, a[i], a[i] + e[i]) <= tol:
                     ts.append(np.array([tq]))
-    allt = np.concatenate(ts) if ts else np.zeros(0)
-    return allt, np.array(allt.size > 0)
+    return np.concatenate(ts) if ts else np.zeros(0)
 
 
 def segment_intersects_polygon(p0: np.ndarray, p1: np.ndarray, vertices: np.ndarray) -> bool:
@@ -192,7 +189,7 @@ def segment_intersects_polygon(p0: np.ndarray, p1: np.ndarray, vertices: np.ndar
     v = _as_polygon(vertices)
     p0 = np.asarray(p0, dtype=float)
     p1 = np.asarray(p1, dtype=float)
-    ts, _ = _segment_edge_params(p0, p1, v)
+    ts = _segment_edge_params(p0, p1, v)
     if ts.size:
         return True
     return bool(points_in_polygon(p0, v))
@@ -211,7 +208,7 @@ def segment_inside_polygon(p0: np.ndarray, p1: np.ndarray, vertices: np.ndarray)
     ends = np.stack([p0, p1])
     if not np.all(points_in_polygon(ends, v)):
         return False
-    ts, _ = _segment_edge_params(p0, p1, v)
+    ts = _segment_edge_params(p0, p1, v)
     cuts = np.unique(np.concatenate([[0.0, 1.0], ts]))
     mids = 0.5 * (cuts[:-1] + cuts[1:])
     pts = p0 + mids[:, None] * (p1 - p0)
