@@ -18,7 +18,9 @@ File layout (all JSON channels: schema encoding ``jsonschema``, message encoding
   map, so the report needs nothing but this file).
 
 Time: simulation time, t = 0 ns at the mission start (see :mod:`.messages`).  The only
-wall-clock quantities in the file are measured durations (solve times, ``wall_s``).
+wall-clock quantities in the file are measured durations: the solve times the caller logs
+and ``wall_s`` in ``uavmission.end`` (left out with ``record_wall_time=False``); with those
+fixed, identical runs write byte-identical files.
 
 Durability: the file is written to ``<name>.partial`` and renamed to its final name by
 ``close()``, which always runs (context manager, ``finally`` in the caller, and an ``atexit``
@@ -143,6 +145,7 @@ class RunRecorder:
         flush_period: float = 1.0,
         chunk_size: int = 512 * 1024,
         log_prior: bool = True,
+        record_wall_time: bool = True,
     ) -> None:
         self.path = Path(path)
         self.partial_path = self.path.with_name(self.path.name + ".partial")
@@ -151,6 +154,7 @@ class RunRecorder:
         self.altitude = float(altitude)
         self.remaining_period = float(remaining_period)
         self.flush_period = float(flush_period)
+        self.record_wall_time = bool(record_wall_time)
         self.closed = False
         self.steps = 0
         self.last_t = 0.0
@@ -448,16 +452,15 @@ class RunRecorder:
             status = run_status(reason)
             level = "info" if status == "completed" else "error"
             self.log_event(t, level, f"run stopped: {reason}")
-            self._writer.add_metadata(
-                META_END,
-                {
-                    "reason": str(reason),
-                    "status": status,
-                    "steps": str(self.steps),
-                    "t_end": repr(float(t)),
-                    "wall_s": repr(round(time.perf_counter() - self._wall0, 6)),
-                },
-            )
+            end = {
+                "reason": str(reason),
+                "status": status,
+                "steps": str(self.steps),
+                "t_end": repr(float(t)),
+            }
+            if self.record_wall_time:
+                end["wall_s"] = repr(round(time.perf_counter() - self._wall0, 6))
+            self._writer.add_metadata(META_END, end)
             self._writer.finish()
             finished = True
         finally:
