@@ -122,21 +122,29 @@ def _polygon_problems(vertices: list[Vec2], field: str, *, convex: bool) -> list
 
 # ----------------------------------------------------------------------------- sections
 class Vehicle(_Strict):
+    """Limits of the planning model, a double integrator (2.26)–(2.27), (2.28)."""
+
     max_speed: PositiveFloat = Field(description="Horizontal speed limit v_max (m/s).")
     max_accel: PositiveFloat = Field(description="Horizontal acceleration limit a_max (m/s²).")
     altitude: PositiveFloat = Field(10.0, description="Flight altitude above home (m).")
 
 
 class Sensor(_Strict):
+    """The downward sensor: it sees a disc of radius r around the UAV (2.3)."""
+
     footprint_radius: PositiveFloat = Field(description="Radius r of the sensor disc (m). (2.3)")
 
 
 class Start(_Strict):
+    """Initial state x_0 = [x, y, vx, vy]; inside the area, outside every no-fly zone."""
+
     position: Vec2 = Field(description="Initial horizontal position [x, y] (m, local ENU).")
     velocity: Vec2 = Field((0.0, 0.0), description="Initial velocity [vx, vy] (m/s).")
 
 
 class Box(_Strict):
+    """An axis-aligned rectangle, min < max in both coordinates."""
+
     min: Vec2 = Field(description="Lower-left corner [x, y] (m).")
     max: Vec2 = Field(description="Upper-right corner [x, y] (m).")
 
@@ -289,6 +297,8 @@ class MapComponent(_Strict):
 
 
 class UncertaintyMap(_Strict):
+    """The uncertainty map h(p) = Σ w_i N(p; μ_i, Σ_i) (2.1) in local metres."""
+
     components: list[MapComponent] = Field(
         min_length=1, description="Gaussian components of h (2.1), at least one."
     )
@@ -319,6 +329,8 @@ class UncertaintyMap(_Strict):
 
 
 class Origin(_Strict):
+    """Geodetic position of the local ENU frame's origin (home), for waypoint export."""
+
     lat: Annotated[float, Field(ge=-90.0, le=90.0)] = Field(
         description="Latitude of the local frame's origin (deg, WGS84, −90 … 90)."
     )
@@ -341,6 +353,8 @@ def _nonfinite_paths(value: Any, path: str) -> list[str]:
 
 
 class Mission(_Strict):
+    """A mission file: all lengths in metres in a local east-north frame, SI units."""
+
     name: str = Field(description="Short name of the mission, used in reports.")
     description: str = Field("", description="Free text.")
     vehicle: Vehicle
