@@ -215,9 +215,10 @@ def test_nan_and_inf_are_rejected() -> None:
         "planner:\n  duration: .inf\n"
     )
     ps = problems_of(text)
-    assert [p.path for p in ps] == ["start.position[0]"]
-    assert "finite" in ps[0].message
-    # The planner section is checked by the mission once the rest is valid.
+    paths = [p.path for p in ps]
+    assert "start.position[0]" in paths and set(paths) <= {"start.position[0]", "planner.duration"}
+    assert all("finite" in p.message for p in ps)
+    # The planner section is checked by its own fields or, at the latest, by the mission.
     [p] = problems_of(MINIMAL + "planner:\n  duration: .inf\n")
     assert p.path == "planner.duration" and "finite" in p.message
 

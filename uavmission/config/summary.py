@@ -38,7 +38,7 @@ class PlannerSummary:
     horizon_time: float  # N·Ts (s)
     duration: float  # T (s)
     steps: int  # round(T / Ts)
-    lambda_: float
+    lambda_: float  # λ as the planner uses it (its default when the file leaves it out)
     gamma: float
 
 
@@ -103,7 +103,9 @@ def summarise(mission: Mission) -> MissionSummary:
         horizon_time=p.horizon * p.sample_time,
         duration=p.duration,
         steps=int(round(p.duration / p.sample_time)),
-        lambda_=p.lambda_,
+        # λ may be left unset in the file; the planner settings then pick the default of
+        # the formulation (``effective_lambda``).
+        lambda_=float(getattr(p, "effective_lambda", p.lambda_)),
         gamma=p.gamma,
     )
     origin = (
