@@ -1,0 +1,57 @@
+"""The README's mission reference is generated from the models and documents every key."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from uavmission.config import model
+from uavmission.config.reference import END, SECTIONS, START, markdown, replace_block
+
+README = Path(__file__).resolve().parents[2] / "README.md"
+OWN_SECTIONS = [(h, cls) for h, cls in SECTIONS if cls.__module__ == model.__name__]
+
+
+def keys(cls) -> list[str]:
+    return [info.alias or name for name, info in cls.model_fields.items()]
+
+
+def block(text: str, heading: str) -> str:
+    """The reference table under ``#### `heading` `` in ``text``."""
+    start = text.index(f"#### `{heading}`")
+    end = text.find("#### ", start + 1)
+    return text[start : end if end > 0 else None]
+
+
+def test_generated_reference_has_every_key_with_a_description() -> None:
+    text = markdown()
+    for heading, cls in SECTIONS:
+        table = block(text, heading)
+        for key in keys(cls):
+            [row] = [ln for ln in table.splitlines() if ln.startswith(f"| `{key}` |")]
+            assert row.rstrip("| ").split("|")[-1].strip(), f"{heading}.{key} undocumented"
+
+
+@pytest.mark.parametrize(("heading", "cls"), OWN_SECTIONS)
+def test_readme_documents_every_mission_key(heading: str, cls) -> None:
+    readme = README.read_text("utf-8")
+    reference = readme[readme.index(START) : readme.index(END)]
+    table = block(reference, heading)
+    for key in keys(cls):
+        assert f"| `{key}` |" in table, f"README lacks {heading}.{key}; regenerate it"
+
+
+def test_readme_starts_with_the_two_fresh_machine_commands() -> None:
+    readme = README.read_text("utf-8")
+    first, second = readme.index("uavmission validate missions/*.yaml"), readme.index(
+        "pip install -e '.[test]' && .venv/bin/python -m pytest"
+    )
+    assert first < second < readme.index("## Overview")
+
+
+def test_replace_block_keeps_the_rest() -> None:
+    text = f"head\n{START}\nold\n{END}\ntail\n"
+    assert replace_block(text, "new\n") == f"head\n{START}\n\nnew\n\n{END}\ntail\n"
+    with pytest.raises(ValueError):
+        replace_block("no markers", "x")
