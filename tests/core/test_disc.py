@@ -26,7 +26,7 @@ def test_centred_isotropic_closed_form(r_over_s: float) -> None:
     np.testing.assert_allclose(disc_mass(g, np.array([2.0, -3.0]), r), want, rtol=1e-9)
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40, deadline=None, database=None, derandomize=True)
 @given(
     s=st.floats(0.3, 5.0),
     r_over_s=st.floats(0.05, 2.5),
@@ -43,7 +43,7 @@ def test_off_centre_vs_noncentral_chi2(s, r_over_s, dist_over_s, phi) -> None:
     np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-10)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60, deadline=None, database=None, derandomize=True)
 @given(
     s_over_r=st.floats(0.001, 0.2),
     dist_over_r=st.floats(0.0, 1.3),
@@ -105,7 +105,8 @@ def test_polar_rule_exact_for_wide_but_loses_narrow_components() -> None:
 
 def test_mixture_of_wide_and_narrow_components() -> None:
     g = GaussianMixture(
-        [0.5, 0.3, 0.2], [[0.0, 0.0], [0.9, 0.1], [5.0, 5.0]],
+        [0.5, 0.3, 0.2],
+        [[0.0, 0.0], [0.9, 0.1], [5.0, 5.0]],
         [np.eye(2) * 1.0, np.eye(2) * 0.03**2, np.eye(2) * 0.05**2],
     )
     c, r = np.array([0.1, 0.0]), 1.0
@@ -126,10 +127,13 @@ def test_anisotropic_vs_dblquad() -> None:
         return float(g.pdf(np.array([x, y])))
 
     want, _ = integrate.dblquad(
-        f, c[0] - r, c[0] + r,
+        f,
+        c[0] - r,
+        c[0] + r,
         lambda x: c[1] - np.sqrt(max(r * r - (x - c[0]) ** 2, 0.0)),
         lambda x: c[1] + np.sqrt(max(r * r - (x - c[0]) ** 2, 0.0)),
-        epsabs=1e-12, epsrel=1e-10,
+        epsabs=1e-12,
+        epsrel=1e-10,
     )
     np.testing.assert_allclose(disc_mass(g, c, r), want, rtol=1e-7)
 

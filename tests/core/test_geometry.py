@@ -79,11 +79,12 @@ def test_boundary_counts_as_inside() -> None:
 
 def test_points_in_circle_strict() -> None:
     pts = np.array([[0.0, 0.0], [1.0, 0.0], [0.6, 0.79], [0.0, -1.01]])
-    np.testing.assert_array_equal(points_in_circle(pts, [0.0, 0.0], 1.0),
-                                  [True, False, True, False])
+    np.testing.assert_array_equal(
+        points_in_circle(pts, [0.0, 0.0], 1.0), [True, False, True, False]
+    )
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=30, deadline=None, database=None, derandomize=True)
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(3, 12))
 def test_halfplanes_agree_with_point_in_polygon(seed: int, n: int) -> None:
     # Random convex polygon: the convex hull of random points via sorted angles of a
@@ -115,8 +116,9 @@ def test_halfplanes_signed_distance_and_nonconvex() -> None:
 def test_distance_point_to_segment() -> None:
     a, b = np.array([0.0, 0.0]), np.array([2.0, 0.0])
     pts = np.array([[1.0, 1.0], [-1.0, 0.0], [3.0, 4.0], [0.5, 0.0]])
-    np.testing.assert_allclose(distance_point_to_segment(pts, a, b),
-                               [1.0, 1.0, np.hypot(1.0, 4.0), 0.0])
+    np.testing.assert_allclose(
+        distance_point_to_segment(pts, a, b), [1.0, 1.0, np.hypot(1.0, 4.0), 0.0]
+    )
     # Degenerate segment: distance to the point.
     np.testing.assert_allclose(distance_point_to_segment(pts[0], a, a), np.sqrt(2.0))
 

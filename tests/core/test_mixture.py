@@ -27,7 +27,7 @@ def scipy_pdf(g: GaussianMixture, pts: np.ndarray) -> np.ndarray:
     )
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=30, deadline=None, database=None, derandomize=True)
 @given(seed=st.integers(0, 2**32 - 1), m=st.integers(1, 5), d=st.integers(1, 4))
 def test_pdf_matches_scipy(seed: int, m: int, d: int) -> None:
     rng = np.random.default_rng(seed)
@@ -36,11 +36,12 @@ def test_pdf_matches_scipy(seed: int, m: int, d: int) -> None:
     got = g.pdf(pts)
     assert got.shape == (7, 3)
     want = scipy_pdf(g, pts.reshape(-1, d)).reshape(7, 3)
-    np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-300)
-    np.testing.assert_allclose(np.exp(g.log_pdf(pts)), want, rtol=1e-10, atol=1e-300)
+    # Relative rounding grows with the exponent (points up to ~20 sigma away).
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-300)
+    np.testing.assert_allclose(np.exp(g.log_pdf(pts)), want, rtol=1e-9, atol=1e-300)
     comps = g.component_pdfs(pts)
     assert comps.shape == (7, 3, m)
-    np.testing.assert_allclose(comps.sum(axis=-1), want, rtol=1e-12, atol=1e-300)
+    np.testing.assert_allclose(comps.sum(axis=-1), got, rtol=1e-13, atol=1e-300)
 
 
 def test_log_pdf_is_finite_where_pdf_underflows() -> None:
@@ -87,12 +88,17 @@ def test_marginal_of_state_matches_integration_over_velocity() -> None:
     assert pos.dim == 2
     p = np.array([0.4, -0.8])
     lim = 40.0
-    want, _ = integrate.quad(lambda v: float(g.pdf(np.array([p[0], p[1], v]))), -lim, lim,
-                             points=list(g.means[:, 2]), limit=200)
+    want, _ = integrate.quad(
+        lambda v: float(g.pdf(np.array([p[0], p[1], v]))),
+        -lim,
+        lim,
+        points=list(g.means[:, 2]),
+        limit=200,
+    )
     np.testing.assert_allclose(pos.pdf(p), want, rtol=1e-7)
 
 
-@settings(max_examples=20, deadline=None)
+@settings(max_examples=20, deadline=None, database=None, derandomize=True)
 @given(seed=st.integers(0, 2**32 - 1))
 def test_marginal_of_4d_state_matches_quadrature(seed: int) -> None:
     rng = np.random.default_rng(seed)
@@ -153,10 +159,8 @@ def test_normalised() -> None:
         GaussianMixture([0.0], [[0.0]], [[[1.0]]]).normalised()
 
 
-@settings(max_examples=25, deadline=None)
-@given(
-    sx=st.floats(0.05, 10.0), sy=st.floats(0.05, 10.0), angle=st.floats(-360.0, 360.0)
-)
+@settings(max_examples=25, deadline=None, database=None, derandomize=True)
+@given(sx=st.floats(0.05, 10.0), sy=st.floats(0.05, 10.0), angle=st.floats(-360.0, 360.0))
 def test_covariance_from_sigma(sx: float, sy: float, angle: float) -> None:
     c = covariance_from_sigma((sx, sy), angle)
     np.testing.assert_allclose(c, c.T)
@@ -180,8 +184,9 @@ def test_max_density_single_and_separated() -> None:
     np.testing.assert_allclose(x, [2.0, -1.0], atol=1e-6)
     np.testing.assert_allclose(h, 1.0 / (2 * np.pi * 0.3), rtol=1e-9)
     # A heavy wide component and a light narrow one: the narrow one is the higher peak.
-    g2 = GaussianMixture([0.9, 0.1], [[0.0, 0.0], [10.0, 10.0]],
-                         [np.eye(2) * 4.0, np.eye(2) * 0.01])
+    g2 = GaussianMixture(
+        [0.9, 0.1], [[0.0, 0.0], [10.0, 10.0]], [np.eye(2) * 4.0, np.eye(2) * 0.01]
+    )
     h2, x2 = max_density(g2)
     np.testing.assert_allclose(x2, [10.0, 10.0], atol=1e-4)
     assert h2 >= g2.pdf(np.array([10.0, 10.0])) * (1 - 1e-12)

@@ -39,7 +39,7 @@ def test_limits() -> None:
     np.testing.assert_allclose(circle_overlap_area(c, c + [0.0, r], r), want, rtol=1e-14)
 
 
-@settings(max_examples=50, deadline=None)
+@settings(max_examples=50, deadline=None, database=None, derandomize=True)
 @given(d1=st.floats(0, 3), d2=st.floats(0, 3), r=st.floats(0.1, 5))
 def test_monotone_decreasing_in_distance(d1: float, d2: float, r: float) -> None:
     lo, hi = sorted((d1 * r, d2 * r))

@@ -66,8 +66,7 @@ def _grid_shape(bounds: Sequence[float], cell_size: float) -> tuple[int, int]:
     ny = max(1, math.ceil((ymax - ymin) / cell_size - 1e-9))
     if nx * ny > MAX_CELLS:
         raise ValueError(
-            f"coverage grid of {nx} x {ny} cells is too large (max {MAX_CELLS}); "
-            "increase cell_size"
+            f"coverage grid of {nx} x {ny} cells is too large (max {MAX_CELLS}); increase cell_size"
         )
     return ny, nx
 
@@ -104,9 +103,7 @@ def _component_cell_mass(
     return cell * np.einsum("jiq,iq,q->ji", inner, dens_x, uw)
 
 
-def cell_masses(
-    mixture: GaussianMixture, x_edges: np.ndarray, y_edges: np.ndarray
-) -> np.ndarray:
+def cell_masses(mixture: GaussianMixture, x_edges: np.ndarray, y_edges: np.ndarray) -> np.ndarray:
     """Integral of the (unnormalised) map over each cell of a regular grid, (ny, nx)."""
     _check_2d(mixture)
     total = np.zeros((len(y_edges) - 1, len(x_edges) - 1))
