@@ -165,9 +165,9 @@ class Quadrotor:
         out[9] = 0.5 * (qw * r + qx * q - qy * p)
         # I ω̇ = -ω × I ω + τ (2.21), principal axes
         ixx, iyy, izz = self.ixx, self.iyy, self.izz
-        out[10] = (tx - (iyy - izz) * q * r) / ixx
-        out[11] = (ty - (izz - ixx) * r * p) / iyy
-        out[12] = (tz - (ixx - iyy) * p * q) / izz
+        out[10] = (tx + (iyy - izz) * q * r) / ixx
+        out[11] = (ty + (izz - ixx) * r * p) / iyy
+        out[12] = (tz + (ixx - iyy) * p * q) / izz
         return out
 
 

@@ -1,0 +1,126 @@
+"""The ``simulation`` section of a mission file: plant, commanding, disturbances, gains.
+
+Every field has a default, so a mission without the section simulates the default Iris
+behind PX4's default gains in calm air with perfect navigation. The command-line flags of
+``uavmission simulate`` override the matching fields.
+"""
+
+from __future__ import annotations
+
+from dataclasses import fields
+from typing import Literal
+
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    NonNegativeFloat,
+    PositiveFloat,
+    PositiveInt,
+    create_model,
+    model_validator,
+)
+
+from uavmission.controllers.px4 import LoopRates, Px4Gains
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+# PX4 gains: one optional field per Px4Gains attribute (same lower-cased PX4 names), so
+# the mission lists only what it changes, e.g. ``controller: {mpc_xy_p: 1.2}``.
+_GainOverrides = create_model(
+    "GainOverrides",
+    __base__=_Strict,
+    **{f.name: (NonNegativeFloat | None,
+                Field(None, description=f"PX4 {f.name.upper()} override"))
+       for f in fields(Px4Gains)},
+)
+
+
+class GainOverrides(_GainOverrides):  # type: ignore[misc, valid-type]
+    """PX4 parameters to change from PX4's defaults (names lower-cased)."""
+
+    def to_gains(self) -> Px4Gains:
+        return Px4Gains(**{k: v for k, v in self.model_dump().items() if v is not None})
+
+
+class Rates(_Strict):
+    position_hz: PositiveFloat = Field(50.0, description="Position/velocity loop (Hz).")
+    attitude_hz: PositiveFloat = Field(250.0, description="Attitude loop (Hz).")
+    rate_hz: PositiveFloat = Field(
+        250.0, ge=250.0,
+        description="Body-rate loop and plant integration step (Hz; ≥ 250, i.e. a step of "
+        "at most 4 ms).",
+    )
+
+    @model_validator(mode="after")
+    def _divides(self) -> Rates:
+        self.to_loop_rates().divisors()  # ValueError names the offending rate
+        return self
+
+    def to_loop_rates(self) -> LoopRates:
+        return LoopRates(self.position_hz, self.attitude_hz, self.rate_hz)
+
+
+class GustSettings(_Strict):
+    start: NonNegativeFloat = Field(description="Time the gust begins (s).")
+    duration: PositiveFloat = Field(description="Rise and fall time of the 1−cos gust (s).")
+    amplitude: NonNegativeFloat = Field(description="Peak horizontal speed (m/s).")
+    direction_deg: float = Field(0.0, description="Blowing from, clockwise from north (deg).")
+    vertical: float = Field(0.0, description="Peak vertical speed, + up (m/s).")
+
+
+class WindSettings(_Strict):
+    speed: NonNegativeFloat = Field(0.0, description="Mean wind speed (m/s).")
+    direction_deg: float = Field(
+        0.0, description="Where the mean wind blows from, clockwise from north (deg)."
+    )
+    turbulence: Literal["none", "light", "moderate", "severe"] = Field(
+        "none", description="Dryden turbulence (MIL-F-8785C low altitude) severity."
+    )
+    w20: PositiveFloat | None = Field(
+        None, description="Wind speed at 20 ft setting the turbulence intensity (m/s); "
+        "default from the severity (15/30/45 kt)."
+    )
+    gusts: list[GustSettings] = Field(default_factory=list, description="1−cos gusts.")
+
+
+class GpsSettings(_Strict):
+    profile: Literal["none", "gps", "rtk"] = Field("none", description="Error profile.")
+    bias_sigma: NonNegativeFloat | None = Field(None, description="Bias σ override (m).")
+    bias_tau: PositiveFloat | None = Field(None, description="Bias correlation time (s).")
+    noise_sigma: NonNegativeFloat | None = Field(None, description="White noise σ (m).")
+    velocity_sigma: NonNegativeFloat | None = Field(None, description="Velocity σ (m/s).")
+
+
+class Simulation(_Strict):
+    """How ``uavmission simulate`` flies the mission."""
+
+    plant: Literal["double-integrator", "quadrotor"] = Field(
+        "quadrotor", description="Vehicle model: ideal (2.26) or full quadrotor (2.21)."
+    )
+    command: Literal["setpoint", "waypoint-slice", "trajectory"] = Field(
+        "setpoint",
+        description="`setpoint`: the MPC's position/velocity/acceleration every planner "
+        "step; `waypoint-slice`: solve every `slice_steps` steps and fly the predicted "
+        "positions (thesis 2.6.6); `trajectory`: track the plan computed beforehand.",
+    )
+    slice_steps: PositiveInt = Field(5, description="Planner steps per slice (count).")
+    airframe: str = Field(
+        "iris", description="Built-in airframe name or path of an airframe YAML file."
+    )
+    airframe_overrides: dict = Field(
+        default_factory=dict,
+        description="Partial airframe mapping merged over the file, e.g. {mass: 1.7}.",
+    )
+    max_vertical_accel: PositiveFloat = Field(
+        4.0, description="a_z^max reserved for altitude control in (2.27) (m/s²; PX4's "
+        "MPC_ACC_UP_MAX default)."
+    )
+    controller: GainOverrides = Field(default_factory=GainOverrides)
+    rates: Rates = Field(default_factory=Rates)
+    wind: WindSettings = Field(default_factory=WindSettings)
+    gps: GpsSettings = Field(default_factory=GpsSettings)
+    seed: int = Field(0, description="Seed of every random disturbance.")

@@ -1,0 +1,91 @@
+"""GPS-like navigation error: a Gauss–Markov bias plus white noise, and velocity noise.
+
+The estimate the planner and controller see is ``truth + error(t)``. The bias is a
+first-order Gauss–Markov process per axis, b' = -b / τ + w, discretised exactly:
+b[k+1] = a b[k] + σ sqrt(1 - a²) n[k], a = exp(-dt / τ), started in its stationary
+distribution (so its standard deviation is σ at every time). White position noise and
+white velocity noise are added on top.
+
+Profiles (horizontal σ; vertical is 1.5× for the bias, as GNSS VDOP > HDOP):
+
+=======  ==========  ======  ===========  ============
+profile  bias σ (m)  τ (s)   white σ (m)  vel. σ (m/s)
+=======  ==========  ======  ===========  ============
+none     0           —       0            0
+gps      1.0         30      0.05         0.05
+rtk      0.02        30      0.005        0.01
+=======  ==========  ======  ===========  ============
+
+(GPS: a single-frequency receiver's ~1–2 m CEP drifting over tens of seconds; RTK:
+centimetre-level fixed solution.)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import signal
+
+
+@dataclass(frozen=True)
+class GpsProfile:
+    bias_sigma: float  # m, horizontal, per axis
+    bias_tau: float  # s
+    noise_sigma: float  # m, white, per axis
+    velocity_sigma: float  # m/s, white, per axis
+    vertical_factor: float = 1.5  # vertical σ relative to horizontal
+
+
+PROFILES: dict[str, GpsProfile] = {
+    "none": GpsProfile(0.0, 30.0, 0.0, 0.0),
+    "gps": GpsProfile(1.0, 30.0, 0.05, 0.05),
+    "rtk": GpsProfile(0.02, 30.0, 0.005, 0.01),
+}
+
+
+def gauss_markov(sigma: float, tau: float, dt: float, n: int,
+                 rng: np.random.Generator) -> np.ndarray:
+    """(n,) stationary first-order Gauss–Markov samples every ``dt`` (std σ, time τ)."""
+    a = math.exp(-dt / tau)
+    drive = rng.standard_normal(n) * sigma * math.sqrt(1.0 - a * a)
+    drive[0] = rng.standard_normal() * sigma
+    return signal.lfilter([1.0], [1.0, -a], drive)
+
+
+class NavigationError:
+    """Position and velocity error (m, m/s, ENU) on a grid of step ``dt``, zero-order hold."""
+
+    def __init__(self, t: np.ndarray, position: np.ndarray, velocity: np.ndarray):
+        self.t = np.asarray(t, dtype=float)
+        self.position = np.asarray(position, dtype=float)
+        self.velocity = np.asarray(velocity, dtype=float)
+        self.dt = float(self.t[1] - self.t[0]) if len(self.t) > 1 else 1.0
+        self._rows = np.hstack([self.position, self.velocity]).tolist()
+
+    def at(self, t: float) -> list[float]:
+        """[ex, ey, ez, evx, evy, evz] at time ``t``."""
+        i = int((t - self.t[0]) / self.dt + 1e-9)
+        return self._rows[min(max(i, 0), len(self._rows) - 1)]
+
+
+def make_gps_error(duration: float, dt: float, profile: str | GpsProfile = "none",
+                   seed: int = 0) -> NavigationError:
+    """Navigation error over [0, duration] sampled every ``dt`` for a named profile."""
+    p = PROFILES[profile] if isinstance(profile, str) else profile
+    n = int(math.floor(duration / dt + 1e-9)) + 2
+    t = np.arange(n) * dt
+    # Own stream, separate from the wind's, so changing one never changes the other.
+    rng = np.random.default_rng([seed, 1])
+    pos = np.zeros((n, 3))
+    vel = np.zeros((n, 3))
+    scale = (1.0, 1.0, p.vertical_factor)
+    for axis in range(3):
+        if p.bias_sigma > 0:
+            pos[:, axis] = gauss_markov(p.bias_sigma * scale[axis], p.bias_tau, dt, n, rng)
+        if p.noise_sigma > 0:
+            pos[:, axis] += rng.standard_normal(n) * p.noise_sigma * scale[axis]
+        if p.velocity_sigma > 0:
+            vel[:, axis] = rng.standard_normal(n) * p.velocity_sigma * scale[axis]
+    return NavigationError(t, pos, vel)
