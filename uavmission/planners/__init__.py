@@ -1,0 +1,54 @@
+"""Coverage planners behind one protocol (:mod:`uavmission.planners.base`).
+
+``make_planner(settings)`` builds the planner ``settings.kind`` names: ``mpc`` (the
+coverage MPC, imported lazily because it loads CasADi), ``lawnmower`` or ``greedy``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import fields
+from typing import Any
+
+from uavmission.config.planner import PlannerSettings
+from uavmission.planners.base import CoveragePlanner, CoverageProblem, StepResult
+from uavmission.planners.greedy import GreedyPlanner, GreedySettings
+from uavmission.planners.lawnmower import LawnmowerPlanner, LawnmowerSettings
+
+PLANNER_KINDS = ("mpc", "lawnmower", "greedy")
+
+__all__ = [
+    "PLANNER_KINDS",
+    "CoveragePlanner",
+    "CoverageProblem",
+    "GreedyPlanner",
+    "GreedySettings",
+    "LawnmowerPlanner",
+    "LawnmowerSettings",
+    "StepResult",
+    "make_planner",
+]
+
+
+def _section(settings: PlannerSettings, name: str, cls: type) -> Any:
+    """Optional ``settings.<name>`` section (a model or a mapping) as the dataclass ``cls``."""
+    section = getattr(settings, name, None)
+    if section is None:
+        return cls()
+    data = section.model_dump() if hasattr(section, "model_dump") else dict(section)
+    known = {f.name for f in fields(cls)}
+    return cls(**{k: v for k, v in data.items() if k in known})
+
+
+def make_planner(settings: PlannerSettings, kind: str | None = None) -> CoveragePlanner:
+    """The planner for ``kind`` (default ``settings.kind``), configured by ``settings``."""
+    which = settings.kind if kind is None else kind
+    if which == "mpc":
+        from uavmission.planners.coverage_mpc import CoverageMPC
+
+        return CoverageMPC(settings)
+    if which == "lawnmower":
+        return LawnmowerPlanner(settings.horizon, _section(settings, "lawnmower",
+                                                           LawnmowerSettings))
+    if which == "greedy":
+        return GreedyPlanner(settings.horizon, _section(settings, "greedy", GreedySettings))
+    raise ValueError(f"unknown planner kind {which!r}; expected one of {', '.join(PLANNER_KINDS)}")

@@ -1,0 +1,251 @@
+"""Greedy baseline: fly to the best remaining gain, re-pick when it is reached or gone.
+
+The remaining (not yet covered) map mass is kept on a coarse grid of exact cell masses.
+A goal is the cell centre maximising the rate of gain
+
+    G(c) / (t_travel(c) + t0),   G(c) = remaining mass within r of c,
+
+where t_travel is the rest-to-rest minimum time of the double integrator over the
+straight-line distance (bang-bang with a speed limit) and t0 = r / v_max keeps the rate
+finite at the current position.  The vehicle flies toward the goal with a "square-root"
+controller — the desired velocity points at the goal with speed min(v_max, sqrt(2 a d)),
+the speed from which full braking stops exactly at the goal — reached at up to a_max.
+
+Safety by construction: a control is accepted only if full braking from the next state
+stays inside the area and outside every no-fly zone (with a margin); otherwise the
+planner brakes, which by induction is safe.  Every control is clipped to a_max and every
+next velocity projected into v_max, so each row is feasible on the ZOH model (2.29).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import fftconvolve
+
+from uavmission.core.coverage import cell_masses
+from uavmission.core.geometry import convex_halfplanes, distance_point_to_segment, is_convex
+from uavmission.planners._tracking import DiscreteModel, braking_control, feasible_control
+from uavmission.planners.base import CoverageProblem, StepResult
+
+# The coarse grid is at most this many cells (it only has to rank goals).
+_MAX_CELLS = 250_000
+
+
+@dataclass(frozen=True)
+class GreedySettings:
+    """Tuning of the greedy baseline (defaults need no change)."""
+
+    cell_fraction: float = 0.25  # grid cell, in units of r
+    reached_fraction: float = 0.5  # the goal counts as reached within this many r
+    gone_fraction: float = 0.1  # re-pick when the goal's gain falls below this share
+    brake_fraction: float = 0.8  # deceleration the approach profile plans with, of a_max
+    margin_fraction: float = 0.01  # clearance from the area edge and the zones, of r
+
+
+def rest_to_rest_time(distance: np.ndarray, v_max: float, a_max: float) -> np.ndarray:
+    """Minimum time to move ``distance`` from rest to rest: 2 sqrt(d/a), or d/v + v/a."""
+    d = np.asarray(distance, dtype=float)
+    reach = v_max * v_max / a_max  # distance of the accelerate-then-brake triangle
+    return np.where(d < reach, 2.0 * np.sqrt(d / a_max), d / v_max + v_max / a_max)
+
+
+class GreedyPlanner:
+    """Fly to the best remaining gain (see the module docstring)."""
+
+    name = "greedy"
+
+    def __init__(self, horizon: int = 15, settings: GreedySettings | None = None) -> None:
+        if horizon < 1:
+            raise ValueError("horizon must be at least 1")
+        self.horizon = int(horizon)
+        self.settings = settings or GreedySettings()
+        self.goal: np.ndarray | None = None
+        self.picks = 0
+        self.blocked = 0
+
+    # ---------------------------------------------------------------- set-up
+    def reset(self, problem: CoverageProblem) -> None:
+        s = self.settings
+        self._p = problem
+        self._model = DiscreteModel(problem.sample_time)
+        r = problem.radius
+        xmin, ymin, xmax, ymax = problem.bounds
+        cell = s.cell_fraction * r
+        cell = max(cell, math.sqrt((xmax - xmin) * (ymax - ymin) / _MAX_CELLS))
+        nx = max(1, math.ceil((xmax - xmin) / cell))
+        ny = max(1, math.ceil((ymax - ymin) / cell))
+        x_edges = xmin + cell * np.arange(nx + 1)
+        y_edges = ymin + cell * np.arange(ny + 1)
+        self._cell = cell
+        self._x0, self._y0 = xmin, ymin
+        self.remaining = cell_masses(problem.mixture, x_edges, y_edges)
+        xs = xmin + cell * (np.arange(nx) + 0.5)
+        ys = ymin + cell * (np.arange(ny) + 0.5)
+        self._centres = np.stack(np.meshgrid(xs, ys), axis=-1)  # (ny, nx, 2)
+        half = math.ceil(r / cell)
+        off = cell * np.arange(-half, half + 1)
+        self._kernel = (off[None, :] ** 2 + off[:, None] ** 2 < r * r).astype(float)
+        self._half = half
+        self._margin = s.margin_fraction * r
+
+        # Hard limits of the position (used by the braking check).
+        if problem.area is not None:
+            area = np.asarray(problem.area, dtype=float)
+            if not is_convex(area):
+                raise ValueError("the greedy planner needs a convex area")
+            self._normals, self._offsets = convex_halfplanes(area)
+        else:
+            self._normals = np.zeros((0, 2))
+            self._offsets = np.zeros(0)
+        circles = [(np.array([cx, cy]), rad) for cx, cy, rad in problem.no_fly_circles]
+        for poly in problem.no_fly_polygons:  # conservatively: the enclosing circle
+            v = np.asarray(poly, dtype=float)
+            c = 0.5 * (v.min(axis=0) + v.max(axis=0))
+            circles.append((c, float(np.max(np.hypot(*(v - c).T)))))
+        self._circles = circles
+        # Goals a straight flight can use: inside the area and clear of the zones.
+        pts = self._centres.reshape(-1, 2)
+        ok = self._allowed_points(pts, 2.0 * self._margin)
+        self._goal_ok = ok.reshape(ny, nx)
+        self.goal = None
+        self._goal_gain0 = 0.0
+        self._blocked_cells = np.zeros((ny, nx), dtype=bool)
+        self.picks = 0
+        self.blocked = 0
+
+    # ---------------------------------------------------------------- geometry
+    def _allowed_points(self, pts: np.ndarray, margin: float) -> np.ndarray:
+        ok = np.ones(len(pts), dtype=bool)
+        if len(self._offsets):
+            ok &= np.all(pts @ self._normals.T <= self._offsets - margin, axis=1)
+        for c, rad in self._circles:
+            ok &= np.hypot(*(pts - c).T) >= rad + margin
+        return ok
+
+    def _segment_clear(self, a: np.ndarray, b: np.ndarray) -> bool:
+        """Both ends inside the (convex) area and the segment clear of every zone."""
+        if not bool(np.all(self._allowed_points(np.stack([a, b]), self._margin))):
+            return False
+        return all(
+            float(distance_point_to_segment(c, a, b)) >= rad + self._margin
+            for c, rad in self._circles
+        )
+
+    def _brake_safe(self, state: np.ndarray) -> bool:
+        """Full braking from ``state`` stays within the limits of position.
+
+        Braking at a_max along −v stops within |v|²/(2 a) + a Ts²/2 on a straight line
+        (the last, partial step of the ZOH model adds at most a Ts²/2).
+        """
+        p, v = state[:2], state[2:]
+        speed = float(np.hypot(v[0], v[1]))
+        a, Ts = self._p.max_accel, self._p.sample_time
+        stop = p if speed == 0 else p + v / speed * (speed * speed / (2 * a) + 0.5 * a * Ts * Ts)
+        return self._segment_clear(p, stop)
+
+    # ---------------------------------------------------------------- coverage bookkeeping
+    def _cover(self, position: np.ndarray) -> None:
+        i = int((position[0] - self._x0) // self._cell)
+        j = int((position[1] - self._y0) // self._cell)
+        ny, nx = self.remaining.shape
+        h = self._half + 1
+        i0, i1, j0, j1 = max(i - h, 0), min(i + h + 1, nx), max(j - h, 0), min(j + h + 1, ny)
+        if i0 >= i1 or j0 >= j1:
+            return
+        c = self._centres[j0:j1, i0:i1]
+        inside = np.hypot(c[..., 0] - position[0], c[..., 1] - position[1]) < self._p.radius
+        self.remaining[j0:j1, i0:i1][inside] = 0.0
+
+    def _gain_at(self, goal: np.ndarray) -> float:
+        c = self._centres
+        i = int((goal[0] - self._x0) // self._cell)
+        j = int((goal[1] - self._y0) // self._cell)
+        h = self._half + 1
+        sl = (slice(max(j - h, 0), j + h + 1), slice(max(i - h, 0), i + h + 1))
+        cc = c[sl]
+        inside = np.hypot(cc[..., 0] - goal[0], cc[..., 1] - goal[1]) < self._p.radius
+        return float(np.sum(self.remaining[sl][inside]))
+
+    def _pick(self, position: np.ndarray) -> None:
+        p = self._p
+        gain = fftconvolve(self.remaining, self._kernel, mode="same")
+        d = np.hypot(*(self._centres - position).transpose(2, 0, 1))
+        t = rest_to_rest_time(d, p.max_speed, p.max_accel) + p.radius / p.max_speed
+        score = np.where(self._goal_ok & ~self._blocked_cells, gain / t, -np.inf)
+        # Try the best few: the first reachable along a straight, zone-free line wins.
+        flat_score = score.reshape(-1)
+        top = np.argpartition(flat_score, -min(64, flat_score.size))[-64:]
+        flat = top[np.argsort(flat_score[top])[::-1]]
+        self.goal = None
+        for idx in flat:
+            j, i = np.unravel_index(idx, score.shape)
+            if not np.isfinite(score[j, i]) or gain[j, i] <= 1e-12 * max(self._total(), 1e-300):
+                break
+            cand = self._centres[j, i]
+            if self._segment_clear(position, cand):
+                self.goal = cand.copy()
+                self._goal_cell = (j, i)
+                self._goal_gain0 = self._gain_at(cand)
+                self.picks += 1
+                return
+
+    def _total(self) -> float:
+        return float(np.sum(self.remaining))
+
+    # ---------------------------------------------------------------- control
+    def _control(self, state: np.ndarray, goal: np.ndarray | None) -> tuple[np.ndarray, bool]:
+        """Control toward ``goal`` filtered for safety; also whether it had to brake."""
+        p = self._p
+        v = state[2:]
+        if goal is None:
+            return braking_control(v, p.max_accel, p.sample_time), False
+        e = goal - state[:2]
+        dist = float(np.hypot(e[0], e[1]))
+        a_b = self.settings.brake_fraction * p.max_accel
+        # Braking distance of the discrete model is v²/(2a) + O(a Ts²): plan to stop short.
+        speed = min(p.max_speed, math.sqrt(2.0 * a_b * dist), dist / p.sample_time)
+        v_des = e / dist * speed if dist > 0 else np.zeros(2)
+        u = feasible_control(v, (v_des - v) / p.sample_time, p.max_speed, p.max_accel,
+                             p.sample_time)
+        if self._brake_safe(self._model.next(state, u)):
+            return u, False
+        return braking_control(v, p.max_accel, p.sample_time), True
+
+    def observe(self, state: np.ndarray) -> None:
+        self._cover(np.asarray(state, dtype=float)[:2])
+
+    def step(self, state: np.ndarray) -> StepResult:
+        t0 = time.perf_counter()
+        x = np.asarray(state, dtype=float)
+        self._cover(x[:2])
+        s = self.settings
+        if self.goal is not None:
+            reached = float(np.hypot(*(self.goal - x[:2]))) < s.reached_fraction * self._p.radius
+            gone = self._gain_at(self.goal) < s.gone_fraction * self._goal_gain0
+            if reached or gone:
+                self.goal = None
+        if self.goal is None:
+            self._pick(x[:2])
+        u, braked = self._control(x, self.goal)
+        if braked and float(np.hypot(*x[2:])) < 1e-6 and self.goal is not None:
+            # Stopped short of the goal by the safety filter: the goal is not reachable
+            # this way; forget it and pick another next time.
+            self._blocked_cells[self._goal_cell] = True
+            self.blocked += 1
+            self.goal = None
+        rows = [x]
+        for _ in range(self.horizon):
+            uj, _b = self._control(rows[-1], self.goal)
+            rows.append(self._model.next(rows[-1], uj))
+        return StepResult(
+            control=u,
+            predicted=np.asarray(rows),
+            success=True,
+            status="braking" if braked else ("hover" if self.goal is None else "ok"),
+            solve_time_s=time.perf_counter() - t0,
+            extras={"picks": float(self.picks)},
+        )

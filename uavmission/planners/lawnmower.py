@@ -1,0 +1,430 @@
+"""Lawnmower (boustrophedon) baseline: the survey a ground station would fly.
+
+The sweep covers the mission area (or, without one, the bounding box of the map's 3σ
+ellipses) with parallel lanes along the longer side of its bounding box, joined by
+semicircular U-turns.  The reference path is then made dynamically feasible for the ZOH
+double integrator (2.29):
+
+1. the path is sampled densely as a polyline; every vertex gets a speed cap from its
+   curvature (v² κ ≤ a_ref, so the U-turns are flown at ≤ sqrt(a_ref R)) and from the
+   sample time (a sharp corner must be turned within one sample);
+2. a forward and a backward pass bound the speed by the tangential acceleration left
+   over from the lateral one, sqrt(a_ref² − (v² κ)²) (time-optimal parametrisation);
+3. the path, timed by that speed profile, is tracked on the discrete model
+   x_{k+1} = A x_k + B u_k with the reference's mean acceleration over each sample as
+   feed-forward and a pole-placed state feedback; every control is clipped to a_max and
+   every next velocity projected into v_max, so the result is feasible on every row.
+
+a_ref < a_max leaves the feedback some authority; the tracking error stays far below the
+margin the path keeps from the area's edges and the no-fly zones.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from uavmission.core.coverage import default_bounds
+from uavmission.core.geometry import box_polygon, convex_halfplanes, ensure_ccw, is_convex
+from uavmission.planners._tracking import (
+    DiscreteModel,
+    braking_control,
+    feasible_control,
+    tracking_gains,
+)
+from uavmission.planners.base import CoverageProblem, StepResult
+
+
+@dataclass(frozen=True)
+class LawnmowerSettings:
+    """Tuning of the sweep (defaults need no change)."""
+
+    lane_spacing: float | None = None  # m; None: the swath of sampled footprints (≤ 2r)
+    accel_fraction: float = 0.9  # a_ref / a_max used by the speed profile
+    margin_fraction: float = 0.002  # least clearance from the area edge, in units of r
+    sample_fraction: float = 0.04  # polyline spacing, in units of r
+
+
+def default_lane_spacing(radius: float, max_speed: float, sample_time: float) -> float:
+    """Widest lane spacing whose sampled footprints leave no gap between lanes.
+
+    Discs of radius r every d = v_max Ts along a lane cover a band of half-width
+    sqrt(r² − (d/2)²) without holes, so lanes that far apart (≤ 2r) tile the plane.
+    """
+    half_step = 0.5 * max_speed * sample_time
+    if half_step >= radius * math.sqrt(0.75):
+        return float(radius)  # footprints barely overlap along the lane: keep lanes r apart
+    return 2.0 * math.sqrt(radius * radius - half_step * half_step)
+
+
+def sweep_region(problem: CoverageProblem) -> np.ndarray:
+    """The polygon (CCW) the sweep covers: the area, else the 3σ box of the map."""
+    if problem.area is not None:
+        return ensure_ccw(np.asarray(problem.area, dtype=float))
+    return box_polygon(*default_bounds(problem.mixture, 0.0))
+
+
+# --------------------------------------------------------------------------- path shape
+def _lane_interval(
+    normals: np.ndarray, offsets: np.ndarray, y: float
+) -> tuple[float, float] | None:
+    """x-interval of the line at height y inside {p : normals p ≤ offsets}, or None."""
+    lo, hi = -math.inf, math.inf
+    for (nx, ny), b in zip(normals, offsets, strict=True):
+        rhs = b - ny * y
+        if abs(nx) < 1e-12:
+            if rhs < 0:
+                return None
+            continue
+        bound = rhs / nx
+        if nx > 0:
+            hi = min(hi, bound)
+        else:
+            lo = max(lo, bound)
+    return (lo, hi) if hi >= lo else None
+
+
+def _densify(points: np.ndarray, step: float) -> np.ndarray:
+    """Insert points on every segment so none is longer than ``step``."""
+    out = [points[:1]]
+    for a, b in zip(points[:-1], points[1:], strict=True):
+        n = max(1, math.ceil(float(np.hypot(*(b - a))) / step))
+        frac = np.arange(1, n + 1)[:, None] / n
+        out.append(a + frac * (b - a))
+    return np.vstack(out)
+
+
+def _arc(center: np.ndarray, radius: float, th0: float, th1: float, step: float) -> np.ndarray:
+    n = max(2, math.ceil(abs(th1 - th0) * radius / step) + 1)
+    th = np.linspace(th0, th1, n)
+    return center + radius * np.stack([np.cos(th), np.sin(th)], axis=1)
+
+
+def _lanes(region: np.ndarray, spacing_max: float, margin: float) -> tuple[list, float]:
+    """Lane heights and intervals in the work frame (lanes along x)."""
+    normals, offsets = convex_halfplanes(region)
+    ymin, ymax = float(region[:, 1].min()), float(region[:, 1].max())
+    height = max(ymax - ymin - 2.0 * margin, 0.0)
+    n = max(1, math.ceil(height / spacing_max - 1e-9))
+    spacing = height / n if height > 0 else spacing_max
+    half = 0.5 * spacing
+    lanes = []
+    for i in range(n):
+        y = ymin + margin + half + i * spacing
+        iv = _lane_interval(normals, offsets - (half + margin), y)
+        if iv is None:  # a very thin region: fly its middle line
+            iv = _lane_interval(normals, offsets - margin, y)
+        if iv is not None:
+            lanes.append((y, iv))
+    return lanes, spacing
+
+
+def _sweep_points(lanes: list, first_dir: int, step: float) -> np.ndarray:
+    """The boustrophedon through the lanes in order, starting in direction ``first_dir``."""
+    pts: list[np.ndarray] = []
+    d = first_dir
+    x_start = lanes[0][1][0] if d > 0 else lanes[0][1][1]
+    for k, (y, (a, b)) in enumerate(lanes):
+        last = k == len(lanes) - 1
+        if last:
+            x_end = b if d > 0 else a
+        else:
+            y2, (a2, b2) = lanes[k + 1]
+            overlap = min(b, b2) >= max(a, a2)
+            # Overlapping neighbours: turn where both lanes still exist; else a connector.
+            ends = (min(b, b2), max(a, a2)) if overlap else (b, a)
+            x_end = ends[0] if d > 0 else ends[1]
+        # Never run a lane backwards (possible on slanted polygons): shorten it to a point.
+        x_end = max(x_end, x_start) if d > 0 else min(x_end, x_start)
+        pts.append(_densify(np.array([[x_start, y], [x_end, y]]), step))
+        if last:
+            break
+        if overlap:
+            yc, rad = 0.5 * (y + y2), 0.5 * abs(y2 - y)
+            sgn = 1.0 if y2 > y else -1.0
+            th = np.linspace(-0.5 * np.pi, 0.5 * np.pi, max(3, math.ceil(np.pi * rad / step) + 1))
+            turn = np.stack([x_end + d * rad * np.cos(th), yc + sgn * rad * np.sin(th)], axis=1)
+            pts.append(turn[1:])
+            x_start = x_end
+        else:
+            x_start = b2 if d > 0 else a2
+            pts.append(_densify(np.array([[x_end, y], [x_start, y2]]), step)[1:])
+        d = -d
+    return np.vstack(pts)
+
+
+def _detour_circle(
+    path: np.ndarray, center: np.ndarray, rho: float, step: float, inside_area
+) -> np.ndarray:
+    """Replace every run of points inside the disc (c, ρ) by an arc around it."""
+    rel = path - center
+    inside = np.hypot(rel[:, 0], rel[:, 1]) < rho
+    if not np.any(inside):
+        return path
+    out: list[np.ndarray] = []
+    i, n = 0, len(path)
+    while i < n:
+        if not inside[i]:
+            j = i
+            while j < n and not inside[j]:
+                j += 1
+            out.append(path[i:j])
+            i = j
+            continue
+        j = i
+        while j < n and inside[j]:
+            j += 1
+        a = path[i - 1] if i > 0 else path[i]
+        b = path[j] if j < n else path[j - 1]
+        th0 = math.atan2(*(a - center)[::-1])
+        th1 = math.atan2(*(b - center)[::-1])
+        mid = path[i:j].mean(axis=0) - center
+        th_mid = math.atan2(mid[1], mid[0]) if np.hypot(*mid) > 1e-9 * rho else th0 + 0.5
+        ccw = (th1 - th0) % (2 * np.pi)  # sweep going counter-clockwise
+        via_ccw = ((th_mid - th0) % (2 * np.pi)) <= ccw
+        candidates = [th0 + ccw, th0 + ccw - 2 * np.pi]
+        if not via_ccw:
+            candidates.reverse()
+        arc = None
+        for end in candidates:
+            trial = _arc(center, rho, th0, end, step)
+            if arc is None or np.all(inside_area(trial)):
+                arc = trial
+                if np.all(inside_area(trial)):
+                    break
+        out.append(arc)
+        i = j
+    return np.vstack(out)
+
+
+# --------------------------------------------------------------------------- timing
+def _speed_profile(
+    points: np.ndarray, v_max: float, a_ref: float, Ts: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Vertex speeds and times of a polyline flown from rest to rest within the limits."""
+    seg = np.diff(points, axis=0)
+    ds = np.hypot(seg[:, 0], seg[:, 1])
+    n = len(points)
+    cap = np.full(n, v_max)
+    kappa = np.zeros(n)
+    if n > 2:
+        e0, e1 = seg[:-1], seg[1:]
+        cross = e0[:, 0] * e1[:, 1] - e0[:, 1] * e1[:, 0]
+        dot = np.sum(e0 * e1, axis=1)
+        phi = np.abs(np.arctan2(cross, dot))
+        kappa[1:-1] = phi / (0.5 * (ds[:-1] + ds[1:]))
+        with np.errstate(divide="ignore"):
+            # Lateral acceleration v² κ ≤ a_ref, and a corner turned within one sample:
+            # |Δv| = 2 v sin(φ/2) ≤ a_ref Ts / 2 (half, to leave the feedback room).
+            lat = np.sqrt(a_ref / kappa[1:-1])
+            corner = 0.25 * a_ref * Ts / np.sin(0.5 * phi)
+        cap[1:-1] = np.minimum(cap[1:-1], np.minimum(lat, corner))
+    cap[0] = cap[-1] = 0.0
+    k_seg = np.maximum(kappa[:-1], kappa[1:])
+
+    def tangential(v: float, i: int) -> float:
+        lat = v * v * k_seg[i]
+        return math.sqrt(max(a_ref * a_ref - lat * lat, 0.0))
+
+    v = cap.copy()
+    for i in range(n - 1):  # forward: accelerate no faster than the budget allows
+        v[i + 1] = min(v[i + 1], math.sqrt(v[i] ** 2 + 2.0 * tangential(v[i], i) * ds[i]))
+    for i in range(n - 2, -1, -1):  # backward: brake in time
+        v[i] = min(v[i], math.sqrt(v[i + 1] ** 2 + 2.0 * tangential(v[i + 1], i) * ds[i]))
+    vsum = v[:-1] + v[1:]
+    dt = np.where(vsum > 0, 2.0 * ds / np.maximum(vsum, 1e-300), 2.0 * np.sqrt(ds / a_ref))
+    return v, np.concatenate([[0.0], np.cumsum(dt)])
+
+
+def _sample_reference(
+    points: np.ndarray, speeds: np.ndarray, times: np.ndarray, t: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Positions and velocities along the timed polyline at times t (constant accel per
+    segment); after the end the reference rests at the last point."""
+    seg = np.diff(points, axis=0)
+    ds = np.hypot(seg[:, 0], seg[:, 1])
+    unit = seg / np.maximum(ds, 1e-300)[:, None]
+    dt = np.diff(times)
+    acc = (speeds[1:] - speeds[:-1]) / np.maximum(dt, 1e-300)
+    tc = np.clip(t, 0.0, times[-1])
+    i = np.clip(np.searchsorted(times, tc, side="right") - 1, 0, len(ds) - 1)
+    tau = tc - times[i]
+    s = np.minimum(speeds[i] * tau + 0.5 * acc[i] * tau * tau, ds[i])
+    pos = points[i] + s[:, None] * unit[i]
+    vel = np.maximum(speeds[i] + acc[i] * tau, 0.0)[:, None] * unit[i]
+    vel[t >= times[-1]] = 0.0
+    return pos, vel
+
+
+# --------------------------------------------------------------------------- planner
+class LawnmowerPlanner:
+    """Boustrophedon sweep, precomputed at reset and replayed (or tracked) step by step."""
+
+    name = "lawnmower"
+
+    def __init__(self, horizon: int = 15, settings: LawnmowerSettings | None = None) -> None:
+        if horizon < 1:
+            raise ValueError("horizon must be at least 1")
+        self.horizon = int(horizon)
+        self.settings = settings or LawnmowerSettings()
+        self.path: np.ndarray | None = None  # (P, 2) reference polyline (after braking)
+        self.states: np.ndarray | None = None  # (K + N + 1, 4) planned states
+        self.controls: np.ndarray | None = None  # (K + N, 2) planned controls
+        self.lane_spacing = float("nan")
+        self._k = 0
+
+    # ---------------------------------------------------------------- precomputation
+    def reset(self, problem: CoverageProblem) -> None:
+        s = self.settings
+        Ts = problem.sample_time
+        self._problem = problem
+        self._model = DiscreteModel(Ts)
+        self._gains = tracking_gains(Ts)
+        total = problem.steps + self.horizon
+        a_ref = s.accel_fraction * problem.max_accel
+
+        # Come to rest first, exactly (the path is flown from rest).
+        states = [np.asarray(problem.start, dtype=float).copy()]
+        controls: list[np.ndarray] = []
+        while np.hypot(*states[-1][2:]) > 0.0 and len(controls) < total:
+            u = braking_control(states[-1][2:], problem.max_accel, Ts)
+            controls.append(u)
+            states.append(self._model.next(states[-1], u))
+        rest = states[-1][:2].copy()
+
+        self.path = self._build_path(problem, rest)
+        speeds, times = _speed_profile(self.path, problem.max_speed, a_ref, Ts)
+        self.path_duration = float(times[-1])
+        remaining = total - len(controls)
+        t = Ts * np.arange(remaining + 1)
+        ref_p, ref_v = _sample_reference(self.path, speeds, times, t)
+        ff = np.diff(ref_v, axis=0) / Ts  # mean acceleration over each sample
+        kp, kd = self._gains
+        x = states[-1]
+        for k in range(remaining):
+            desired = ff[k] + kp * (ref_p[k] - x[:2]) + kd * (ref_v[k] - x[2:])
+            u = feasible_control(x[2:], desired, problem.max_speed, problem.max_accel, Ts)
+            controls.append(u)
+            x = self._model.next(x, u)
+            states.append(x)
+        self.states = np.asarray(states)
+        self.controls = np.asarray(controls).reshape(-1, 2)
+        self._k = 0
+
+
+    def _build_path(self, problem: CoverageProblem, rest: np.ndarray) -> np.ndarray:
+        s = self.settings
+        r = problem.radius
+        step = s.sample_fraction * r
+        margin = self._margin(problem)
+        spacing_max = s.lane_spacing or default_lane_spacing(
+            r, problem.max_speed, problem.sample_time
+        )
+        region = sweep_region(problem)
+        if not is_convex(region):
+            raise ValueError("the lawnmower needs a convex area")
+        span = np.ptp(region, axis=0)
+        swap = bool(span[1] > span[0])  # lanes along the longer side
+        work = region[:, ::-1] if swap else region
+        lanes, spacing = _lanes(ensure_ccw(work), spacing_max, margin)
+        self.lane_spacing = spacing
+        start_w = rest[::-1] if swap else rest
+        best = None
+        for order in (lanes, lanes[::-1]):
+            for first_dir in (1, -1):
+                pts = _sweep_points(order, first_dir, step)
+                d = float(np.hypot(*(pts[0] - start_w)))
+                if best is None or d < best[0]:
+                    best = (d, pts)
+        assert best is not None
+        sweep = best[1][:, ::-1] if swap else best[1]
+        path = np.vstack([_densify(np.array([rest, sweep[0]]), step), sweep[1:]])
+        path = self._avoid_no_fly(problem, path, step, margin)
+        keep = np.concatenate([[True], np.hypot(*np.diff(path, axis=0).T) > 1e-9 * r])
+        return path[keep]
+
+    def _margin(self, problem: CoverageProblem) -> float:
+        """Clearance of the path from the area's edge: larger than the tracking error.
+
+        Within one sample the ZOH input cannot follow an acceleration that turns (e.g. from
+        a U-turn's lateral pull to a straight's braking); the position error that leaves is
+        of order a_max Ts² / 8, so a_max Ts² / 4 bounds it with margin.
+        """
+        return max(
+            self.settings.margin_fraction * problem.radius,
+            0.25 * problem.max_accel * problem.sample_time**2,
+        )
+
+    def _avoid_no_fly(
+        self, problem: CoverageProblem, path: np.ndarray, step: float, margin: float
+    ) -> np.ndarray:
+        """Detour around each no-fly zone (polygons by their enclosing circle)."""
+        clearance = margin + 0.5 * step  # chord sag of the densified arc stays outside
+        circles = [(np.array([cx, cy]), rad) for cx, cy, rad in problem.no_fly_circles]
+        for poly in problem.no_fly_polygons:
+            v = np.asarray(poly, dtype=float)
+            c = 0.5 * (v.min(axis=0) + v.max(axis=0))
+            circles.append((c, float(np.max(np.hypot(*(v - c).T)))))
+        if problem.area is not None:
+            normals, offsets = convex_halfplanes(np.asarray(problem.area, dtype=float))
+
+            def inside_area(p: np.ndarray) -> np.ndarray:
+                return np.all(p @ normals.T <= offsets - margin, axis=-1)
+        else:
+
+            def inside_area(p: np.ndarray) -> np.ndarray:
+                return np.ones(len(p), dtype=bool)
+
+        for c, rad in circles:
+            path = _detour_circle(path, c, rad + clearance, step, inside_area)
+        return path
+
+    # ---------------------------------------------------------------- stepping
+    def _row(self, k: int) -> int:
+        assert self.states is not None
+        return min(k, len(self.states) - 1)
+
+    def _tracking_control(self, state: np.ndarray, k: int) -> np.ndarray:
+        """Feed-forward of the plan plus feedback toward its state k (after a deviation)."""
+        assert self.states is not None and self.controls is not None
+        p = self._problem
+        ff = self.controls[min(k, len(self.controls) - 1)]
+        ref = self.states[self._row(k)]
+        kp, kd = self._gains
+        desired = ff + kp * (ref[:2] - state[:2]) + kd * (ref[2:] - state[2:])
+        return feasible_control(state[2:], desired, p.max_speed, p.max_accel, p.sample_time)
+
+    def observe(self, state: np.ndarray) -> None:
+        self._k += 1
+
+    def step(self, state: np.ndarray) -> StepResult:
+        if self.states is None or self.controls is None:
+            raise RuntimeError("reset() must be called before step()")
+        t0 = time.perf_counter()
+        x = np.asarray(state, dtype=float)
+        k = self._k
+        n = self.horizon
+        on_plan = k < len(self.controls) and np.allclose(x, self.states[k], rtol=0, atol=1e-9)
+        if on_plan and k + n < len(self.states):
+            u = self.controls[k].copy()
+            predicted = self.states[k : k + n + 1].copy()
+            status = "ok"
+        else:
+            u = self._tracking_control(x, k)
+            rows = [x]
+            for j in range(n):
+                rows.append(self._model.next(rows[-1], self._tracking_control(rows[-1], k + j)))
+            predicted = np.asarray(rows)
+            status = "ok" if on_plan else "tracking"
+        predicted[0] = x
+        self._k += 1
+        return StepResult(
+            control=u,
+            predicted=predicted,
+            success=True,
+            status=status,
+            solve_time_s=time.perf_counter() - t0,
+        )
