@@ -123,7 +123,7 @@ def test_torque_free_spin_conserves_energy_and_angular_momentum():
 
 def _euler_rhs(af, x, cmd):
     """(2.21)–(2.25) in ZYX Euler angles, written out from the thesis' matrices."""
-    v, eta, w, om = x[6:9], x[9:12], x[12:16]
+    v, eta, w, om = x[3:6], x[6:9], x[9:12], x[12:16]
     phi, th, psi = eta
     c, s, t = np.cos, np.sin, np.tan
     R = np.array([  # (2.22)
