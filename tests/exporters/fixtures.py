@@ -86,3 +86,21 @@ def write_run(folder: Path, mission_text: str, traj: Trajectory, extra_columns: 
                fmt="%.17g")
     (folder / "mission.yaml").write_text(mission_text, encoding="utf-8")
     return folder
+
+
+NO_FLY = [
+    "{name: tower, center: [50.0, 40.0], radius: 5.0}",
+    "{name: barn, polygon: [[5.0, 5.0], [15.0, 5.0], [10.0, 12.0]]}",
+]
+ALL_FORMATS = ("csv", "qgc-plan", "qgc-wpl", "geojson")
+
+
+def export_run(folder: Path, traj: Trajectory | None = None, mission_text: str | None = None,
+               **options):
+    """Write a run folder and export every format from it; returns the ExportResult."""
+    from uavmission.api.export import ExportOptions, export_waypoints
+
+    run = write_run(folder / "run", mission_text or mission_yaml(no_fly=NO_FLY),
+                    traj or ellipse_trajectory())
+    options.setdefault("formats", ALL_FORMATS)
+    return export_waypoints(run, ExportOptions(**options))

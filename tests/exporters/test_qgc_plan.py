@@ -13,15 +13,13 @@ import pymap3d
 import pytest
 from scipy.integrate import quad
 
-from exporters.fixtures import AXES, OMEGA, ORIGIN, ellipse_trajectory, mission
+from exporters.fixtures import AXES, NO_FLY, OMEGA, ORIGIN, ellipse_trajectory, mission
 from uavmission.api.export import build_export
 from uavmission.exporters import QgcPlanExporter
 
 SCHEMA = json.loads((Path(__file__).parent / "qgc_plan.schema.json").read_text())
 QGC_SAMPLE = Path("/work/shared/reference/qgc-simple_square.plan")  # QGC's own test plan
 
-NO_FLY = ["{name: tower, center: [50.0, 40.0], radius: 5.0}",
-          "{name: barn, polygon: [[5.0, 5.0], [15.0, 5.0], [10.0, 12.0]]}"]
 
 
 def validator() -> jsonschema.Draft202012Validator:
