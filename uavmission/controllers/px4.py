@@ -119,7 +119,7 @@ class ControllerStatus:
     rate_sp: tuple[float, float, float] = (0.0, 0.0, 0.0)
     torque_sp: tuple[float, float, float] = (0.0, 0.0, 0.0)  # normalised
     actuators: list[float] = field(default_factory=list)  # u_i after desaturation
-    saturated: bool = False  # some actuator clipped at 0 or 1
+    saturated: bool = False  # some actuator at 0 or 1 (demand not fully delivered)
 
 
 # ---------------------------------------------------------------------- quaternion helpers
@@ -456,5 +456,7 @@ class Px4Controller:
                 u[i] += k * yaw_vec[i]
             yaw_vec = [(1.0 + k) * v for v in yaw_vec]
         _desaturate(u, coll)
-        self._saturated = any(ui < 0.0 or ui > 1.0 for ui in u)
+        # Saturated: some actuator sits at (or beyond) a limit after desaturation, so the
+        # demanded torque/thrust was not fully delivered.
+        self._saturated = any(ui <= 1e-9 or ui >= 1.0 - 1e-9 for ui in u)
         return [_clamp(ui, 0.0, 1.0) for ui in u]
