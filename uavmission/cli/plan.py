@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import typer
 
@@ -107,22 +107,29 @@ def format_summary(summary: dict[str, Any]) -> str:
 def register(app: typer.Typer) -> None:
     @app.command()
     def plan(
-        mission: str = typer.Argument(..., metavar="MISSION", help="Mission YAML file."),
-        output: Path = typer.Option(..., "-o", "--output", metavar="OUTDIR",
-                                    help="Run folder to write (created if missing)."),
-        mode: str = typer.Option("receding", "--mode",
-                                 help="receding (closed-loop MPC) or offline (one "
-                                      "optimisation over the mission, warm-started)."),
-        planner: str = typer.Option(None, "--planner",
-                                    help="mpc, lawnmower or greedy (default: the mission's)."),
-        duration: float = typer.Option(None, "--duration", metavar="S",
-                                       help="Mission duration T (s), overrides the file."),
-        horizon: int = typer.Option(None, "--horizon", metavar="N",
-                                    help="Prediction horizon N (steps), overrides the file."),
-        start: str = typer.Option(None, "--start", metavar="X,Y",
-                                  help="Start position (m), overrides the file."),
-        quiet: bool = typer.Option(False, "--quiet", "-q",
-                                   help="No progress bar and no summary table."),
+        mission: Annotated[str, typer.Argument(metavar="MISSION", help="Mission YAML file.")],
+        output: Annotated[Path, typer.Option(
+            "-o", "--output", metavar="OUTDIR", help="Run folder to write (created if missing).",
+        )],
+        mode: Annotated[str, typer.Option(
+            "--mode", help="receding (closed-loop MPC) or offline (one optimisation over the "
+            "whole mission, warm-started from the receding result).",
+        )] = "receding",
+        planner: Annotated[str | None, typer.Option(
+            "--planner", help="mpc, lawnmower or greedy (default: the mission's planner.kind).",
+        )] = None,
+        duration: Annotated[float | None, typer.Option(
+            "--duration", metavar="S", help="Mission duration T (s); overrides the file.",
+        )] = None,
+        horizon: Annotated[int | None, typer.Option(
+            "--horizon", metavar="N", help="Prediction horizon N (steps); overrides the file.",
+        )] = None,
+        start: Annotated[str | None, typer.Option(
+            "--start", metavar="X,Y", help="Start position (m, at rest); overrides the file.",
+        )] = None,
+        quiet: Annotated[bool, typer.Option(
+            "--quiet", "-q", help="No progress bar and no summary table.",
+        )] = False,
     ) -> None:
         """Plan a coverage trajectory (receding horizon or offline) and write OUTDIR."""
 
