@@ -20,7 +20,9 @@ from pydantic import BaseModel, ConfigDict, Field, NonNegativeFloat, PositiveFlo
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+    model_config = ConfigDict(
+        extra="forbid", frozen=True, populate_by_name=True, allow_inf_nan=False
+    )
 
 
 class PastPenaltySettings(_Strict):
@@ -77,8 +79,15 @@ class TerminalSettings(_Strict):
     sigma: PositiveFloat = Field(
         3.0, description="Std of the Gaussian that smooths the uncovered mass (m)."
     )
+    stages: Literal["all", "last"] = Field(
+        "all",
+        description="Where the field reward and the attractor apply: `last` predicted "
+        "position only, or the mean over `all` predicted positions (arriving sooner pays; "
+        "a last-position-only reward lets the plan park its end on a reachable peak and "
+        "creep toward it).",
+    )
     bumps: PositiveInt = Field(
-        64,
+        48,
         description="Parameter slots of the smoothed field: the uncovered mass binned on a "
         "grid of pitch sigma, the heaviest bins kept (count).",
     )
@@ -121,11 +130,13 @@ class PlannerSettings(_Strict):
         description="`thesis`: (2.28) with the objective (2.11)–(2.16) only; `extended`: "
         "adds the terminal reward and the attractor (docs/formulation.md).",
     )
-    lambda_: PositiveFloat = Field(
-        4e-4,
+    lambda_: PositiveFloat | None = Field(
+        None,
         alias="lambda",
         description="Penalty weight λ of (2.11), normalised: the NLP uses λ·π r² max h so "
-        "one value works across maps (dimensionless).",
+        "one value works across maps (dimensionless). Default: 4e-4 for `thesis` "
+        "(λ e^{4γ} ≈ 0.02, the spiral band), 8e-3 for `extended`, where λ Σ overlaps is "
+        "the covered fraction of a footprint (docs/formulation.md).",
     )
     gamma: PositiveFloat = Field(
         1.0,
@@ -141,3 +152,13 @@ class PlannerSettings(_Strict):
     solver: SolverSettings = Field(default_factory=SolverSettings)
     terminal: TerminalSettings = Field(default_factory=TerminalSettings)
     attractor: AttractorSettings = Field(default_factory=AttractorSettings)
+
+    @property
+    def effective_lambda(self) -> float:
+        """λ as used by the NLP (normalised), with the formulation's default."""
+        if self.lambda_ is not None:
+            return float(self.lambda_)
+        return DEFAULT_LAMBDA[self.formulation]
+
+
+DEFAULT_LAMBDA = {"thesis": 4e-4, "extended": 8e-3}

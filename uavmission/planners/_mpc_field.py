@@ -1,12 +1,12 @@
 """What the MPC sees beyond its horizon, and its memory of where it has been.
 
 * ``UncoveredField``: the uncovered map mass (the coverage grid's remaining cell masses)
-  binned on a coarse grid of pitch σ and smoothed by a Gaussian of std σ, i.e.
-  F(p) = Σ_b a_b exp(−|p − c_b|² / 2σ²), rescaled so max_b F(c_b) = 1. Only the heaviest
-  bins are passed to the NLP (a fixed number of parameter slots), so F stays a smooth
-  sum of exponentials for IPOPT. It also picks the attractor target: the component whose
-  uncovered mass, discounted by distance, is largest, and inside it the coarse bin where
-  the smoothed uncovered mass peaks.
+  binned on a coarse grid of pitch σ and smoothed by a Gaussian of std σ,
+  F(p) = Σ_b a_b exp(−|p − c_b|² / 2σ²). Only the heaviest bins are passed to the NLP (a
+  fixed number of parameter slots), so F stays a smooth sum of exponentials for IPOPT; the
+  NLP gets F as a density (units of h), the attractor's gate F / max F. The field also
+  picks the attractor target: the component whose uncovered mass, discounted by distance,
+  is largest, and inside it the coarse bin where the smoothed uncovered mass peaks.
 * ``PastMemory``: past positions for P^B (2.14). ``reference`` keeps every position in its
   own slot (the thesis, 2.3.3); ``bounded`` merges a position into a kept one closer than
   the merge distance (the slot weight counts them) and hands the NLP only the kept points
@@ -65,12 +65,16 @@ class UncoveredField:
         self.scale = 1.0 / peak if peak > 0.0 else 0.0
 
     def bumps(self) -> tuple[np.ndarray, np.ndarray]:
-        """(centres (n_bumps, 2), heights (n_bumps,)) for the NLP; heights of F/max F."""
+        """(centres (n_bumps, 2), heights (n_bumps,)) for the NLP.
+
+        Heights are densities, mass / (2π σ²): the bumps sum to the uncovered mass
+        smoothed by the normalised Gaussian kernel, in the units of h.
+        """
         order = np.argsort(-self.masses, kind="stable")[: self.n_bumps]
         xy = np.full((self.n_bumps, 2), FAR)
         a = np.zeros(self.n_bumps)
         xy[: len(order)] = self.centres[order]
-        a[: len(order)] = self.masses[order] * self.scale
+        a[: len(order)] = self.masses[order] / (2.0 * np.pi * self.sigma**2)
         return xy, a
 
     def value(self, points: np.ndarray) -> np.ndarray:

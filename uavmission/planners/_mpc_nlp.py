@@ -46,6 +46,7 @@ class NLPSpec:
     bumps: int
     bump_sigma: float
     attractor_scale: float  # L of the pseudo-Huber pull (m)
+    field_weights: tuple[float, ...] = ()  # (N,) stage weights of field and attractor
     halfplanes: tuple[np.ndarray, np.ndarray] | None = None  # (A (nA,2), b (nA,)) area
     circles: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (cx, cy, R+margin)
 
@@ -161,6 +162,20 @@ def _penalty_sx(a: ca.SX, b: ca.SX, r: float, gamma: float) -> ca.SX:
     return ca.exp((gamma / (r * r)) * (4.0 * r * r - d2)) - 1.0
 
 
+def _overlap_sx(a: ca.SX, b: ca.SX, r: float, gamma: float) -> ca.SX:
+    """(2.18) + 1 = exp(γ/r² ((2r)² − |a − b|²)): → 0 for far pairs, exponent ≤ 4γ."""
+    d2 = (a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2
+    return ca.exp((gamma / (r * r)) * (4.0 * r * r - d2))
+
+
+SOFT_FLOOR_EPS = 0.05
+
+
+def _soft_floor(z):
+    """Smooth max(z, 0): (z + sqrt(z² + ε²)) / 2, sqrt argument ≥ ε² > 0."""
+    return 0.5 * (z + (z * z + SOFT_FLOOR_EPS**2) ** 0.5)
+
+
 def build_nlp(spec: NLPSpec) -> tuple[dict, Layout, np.ndarray, np.ndarray]:
     """The NLP dict {x, p, f, g} for nlpsol plus the layout and the bounds lbg, ubg.
 
@@ -178,41 +193,62 @@ def build_nlp(spec: NLPSpec) -> tuple[dict, Layout, np.ndarray, np.ndarray]:
     r = spec.radius
 
     pos = [X[0:2, j] for j in range(n)]  # φ_1 .. φ_N
-    reward = 0
-    for j in range(n):
-        reward = reward + _mixture_density_sx(spec.mixture, pos[j])
-    reward = reward / spec.h_max  # (2.16) / (π r² h_max)
-
-    # P^B (2.14): predicted φ_1..φ_N against the weighted past slots.
+    dens = [_mixture_density_sx(spec.mixture, pos[j]) / spec.h_max for j in range(n)]
     past_xy = ca.reshape(p[lay.p_past_xy], 2, spec.past_slots)
     past_w = p[lay.p_past_w]
-    pb = 0
-    for s in range(spec.past_slots):
-        q = past_xy[:, s]
-        acc = 0
+    if spec.extended:
+        # Gain form: stage j is worth h(φ_j)/h_max times the fresh fraction of its footprint,
+        # 1 − λ Σ overlaps, floored smoothly at 0 (a covered stage is worth nothing, not
+        # less). The overlaps are (2.18) without its −1 so that far pairs add nothing.
+        J = 0
         for j in range(n):
-            acc = acc + _penalty_sx(pos[j], q, r, spec.gamma)
-        pb = pb + past_w[s] * acc
-    # P^H (2.15): pairs inside the horizon, j = 2..N, i = 1..j-1.
-    ph = 0
-    for j in range(1, n):
-        for i in range(j):
-            ph = ph + _penalty_sx(pos[j], pos[i], r, spec.gamma)
-    J = reward - spec.lam * (pb + ph)
+            over = 0
+            for s in range(spec.past_slots):
+                over = over + past_w[s] * _overlap_sx(pos[j], past_xy[:, s], r, spec.gamma)
+            for i in range(j):
+                over = over + _overlap_sx(pos[j], pos[i], r, spec.gamma)
+            J = J + dens[j] * _soft_floor(1.0 - spec.lam * over)
+    else:
+        reward = 0
+        for j in range(n):
+            reward = reward + dens[j]  # (2.16) / (π r² h_max)
+        # P^B (2.14): predicted φ_1..φ_N against the weighted past slots.
+        pb = 0
+        for s in range(spec.past_slots):
+            q = past_xy[:, s]
+            acc = 0
+            for j in range(n):
+                acc = acc + _penalty_sx(pos[j], q, r, spec.gamma)
+            pb = pb + past_w[s] * acc
+        # P^H (2.15): pairs inside the horizon, j = 2..N, i = 1..j-1.
+        ph = 0
+        for j in range(1, n):
+            for i in range(j):
+                ph = ph + _penalty_sx(pos[j], pos[i], r, spec.gamma)
+        J = reward - spec.lam * (pb + ph)
 
     if spec.extended:
-        last = pos[-1]
+        # Field reward and attractor on the stages weighted by ``field_weights`` (sum 1):
+        # on every stage (default) arriving sooner pays, so the plan does not park its
+        # last point on a reachable peak and creep (a terminal-only reward does that).
         bxy = ca.reshape(p[lay.p_bump_xy], 2, spec.bumps)
         ba = p[lay.p_bump_a]
+        axy = p[lay.p_att_xy]
         inv2s2 = 1.0 / (2.0 * spec.bump_sigma**2)
         field_val = 0
-        for b in range(spec.bumps):
-            d2 = (last[0] - bxy[0, b]) ** 2 + (last[1] - bxy[1, b]) ** 2
-            field_val = field_val + ba[b] * ca.exp(-inv2s2 * d2)
+        rho = 0
+        for j, wj in enumerate(spec.field_weights):
+            if wj == 0.0:
+                continue
+            q = pos[j]
+            fj = 0
+            for b in range(spec.bumps):
+                d2 = (q[0] - bxy[0, b]) ** 2 + (q[1] - bxy[1, b]) ** 2
+                fj = fj + ba[b] * ca.exp(-inv2s2 * d2)
+            field_val = field_val + wj * fj
+            d2 = (q[0] - axy[0]) ** 2 + (q[1] - axy[1]) ** 2
+            rho = rho + wj * (ca.sqrt(1.0 + d2 / spec.attractor_scale**2) - 1.0)  # arg ≥ 1
         J = J + p[lay.p_term_w][0] * field_val
-        axy = p[lay.p_att_xy]
-        d2 = (last[0] - axy[0]) ** 2 + (last[1] - axy[1]) ** 2
-        rho = ca.sqrt(1.0 + d2 / spec.attractor_scale**2) - 1.0  # pseudo-Huber, arg ≥ 1
         J = J - p[lay.p_att_w][0] * rho
 
     g = [None] * lay.n_g
@@ -289,21 +325,29 @@ def objective_numpy(spec: NLPSpec, lay: Layout, X: np.ndarray, p: np.ndarray) ->
     """J (maximised) of the predicted states x_1..x_N (N, 4) under parameters p."""
     pos = np.asarray(X, float)[:, :2]
     r = spec.radius
-    J = float(np.sum(spec.mixture.pdf(pos))) / spec.h_max
+    dens = spec.mixture.pdf(pos) / spec.h_max
     past_xy = p[lay.p_past_xy].reshape(spec.past_slots, 2)
     past_w = p[lay.p_past_w]
-    pb = np.sum(past_w[None, :] * penalty_numpy(pos[:, None, :], past_xy[None, :, :], r,
-                                                spec.gamma))
-    iu, ju = np.triu_indices(len(pos), k=1)
-    ph = np.sum(penalty_numpy(pos[iu], pos[ju], r, spec.gamma))
-    J -= spec.lam * float(pb + ph)
+    pen_b = penalty_numpy(pos[:, None, :], past_xy[None, :, :], r, spec.gamma)  # (N, S)
+    pen_h = penalty_numpy(pos[:, None, :], pos[None, :, :], r, spec.gamma)  # (N, N)
+    lower = np.tril(np.ones((len(pos), len(pos)), dtype=bool), k=-1)  # i < j
     if spec.extended:
-        last = pos[-1]
+        over = (pen_b + 1.0) @ past_w + np.sum(np.where(lower, pen_h + 1.0, 0.0), axis=1)
+        z = 1.0 - spec.lam * over
+        J = float(np.sum(dens * 0.5 * (z + np.sqrt(z * z + SOFT_FLOOR_EPS**2))))
+    else:
+        pb = float(np.sum(pen_b @ past_w))
+        ph = float(np.sum(np.where(lower, pen_h, 0.0)))
+        J = float(np.sum(dens)) - spec.lam * (pb + ph)
+    if spec.extended:
+        wts = np.asarray(spec.field_weights, float)
         bxy = p[lay.p_bump_xy].reshape(spec.bumps, 2)
         ba = p[lay.p_bump_a]
-        d2 = np.sum((bxy - last) ** 2, axis=1)
-        J += float(p[lay.p_term_w][0] * np.sum(ba * np.exp(-d2 / (2.0 * spec.bump_sigma**2))))
+        d2 = np.sum((pos[:, None, :] - bxy[None, :, :]) ** 2, axis=-1)  # (N, nb)
+        fj = np.exp(-d2 / (2.0 * spec.bump_sigma**2)) @ ba
+        J += float(p[lay.p_term_w][0] * np.sum(wts * fj))
         axy = p[lay.p_att_xy]
-        d2a = float(np.sum((last - axy) ** 2))
-        J -= float(p[lay.p_att_w][0] * (np.sqrt(1.0 + d2a / spec.attractor_scale**2) - 1.0))
+        d2a = np.sum((pos - axy) ** 2, axis=1)
+        rho = np.sqrt(1.0 + d2a / spec.attractor_scale**2) - 1.0
+        J -= float(p[lay.p_att_w][0] * np.sum(wts * rho))
     return J

@@ -136,7 +136,7 @@ class CoverageMPC:
             A=self.A,
             B=self.B,
             horizon=self.N,
-            lam=float(s.lambda_),
+            lam=s.effective_lambda,
             gamma=float(s.gamma),
             past_slots=slots,
             extended=self.extended,
@@ -145,6 +145,7 @@ class CoverageMPC:
             attractor_scale=max(problem.max_speed * self.N * self.Ts, problem.radius),
             halfplanes=halfplanes,
             circles=self.circles,
+            field_weights=self._field_weights(),
         )
         nlp, self.layout, self.lbg, self.ubg = build_nlp(self.spec)
         self._g_fun = ca.Function("g", [nlp["x"], nlp["p"]], [nlp["g"]])
@@ -169,6 +170,12 @@ class CoverageMPC:
         self._bump_xy = np.full((self.spec.bumps, 2), FAR)
         self._bump_a = np.zeros(self.spec.bumps)
         self.last_params: np.ndarray | None = None
+
+    def _field_weights(self) -> tuple[float, ...]:
+        n = self.N
+        if self.settings.terminal.stages == "last":
+            return tuple([0.0] * (n - 1) + [1.0])
+        return tuple([1.0 / n] * n)
 
     def _solver(self, kind: str) -> ca.Function:
         """IPOPT warm (``warm``) or cold (``cold``, first step), or the RTI SQP (``rti``)."""
@@ -254,6 +261,7 @@ class CoverageMPC:
             if self.solves % s.terminal.refresh_every == 0:
                 self.field.refresh(self.grid)
                 self._bump_xy, self._bump_a = self.field.bumps()
+                self._bump_a = self._bump_a / self.spec.h_max  # same units as h / h_max
             p[lay.p_bump_xy] = self._bump_xy.ravel()
             p[lay.p_bump_a] = self._bump_a
             p[lay.p_term_w] = s.terminal.weight

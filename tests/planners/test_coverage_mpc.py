@@ -1,0 +1,173 @@
+"""Coverage MPC (2.28): against an independent solve, limits, bounded = reference, fallback."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize
+
+from uavmission.config.planner import PlannerSettings
+from uavmission.core.coverage import coverage_metric
+from uavmission.core.discretise import double_integrator
+from uavmission.core.geometry import box_polygon
+from uavmission.core.mixture import GaussianMixture
+from uavmission.planners._mpc_nlp import objective_numpy, rollout
+from uavmission.planners.base import CoverageProblem
+from uavmission.planners.coverage_mpc import CoverageMPC, project_control
+
+
+def _problem(duration: float = 2.0, start=(1.0, 1.0), area: bool = True,
+             circles=(), components: int = 1) -> CoverageProblem:
+    if components == 1:
+        mix = GaussianMixture(np.array([1.0]), np.array([[5.0, 5.0]]), np.array([2 * np.eye(2)]))
+    else:
+        mix = GaussianMixture(np.array([0.5, 0.5]), np.array([[4.0, 4.0], [8.0, 7.0]]),
+                              np.array([np.eye(2), 1.5 * np.eye(2)]))
+    return CoverageProblem(
+        mixture=mix, radius=1.0, max_speed=4.0, max_accel=4.0, sample_time=0.1,
+        duration=duration, start=np.array([*start, 0.0, 0.0]), bounds=(0.0, 0.0, 12.0, 12.0),
+        cell_size=0.1, area=box_polygon(0.0, 0.0, 12.0, 12.0) if area else None,
+        no_fly_circles=tuple(circles),
+    )
+
+
+def _settings(**kw) -> PlannerSettings:
+    base = {"horizon": 8, "past": {"slots": 40}, "terminal": {"bumps": 16}}
+    base.update(kw)
+    return PlannerSettings.model_validate(base)
+
+
+def _closed_loop(mpc: CoverageMPC, prob: CoverageProblem, steps: int):
+    A, B = double_integrator(prob.sample_time)
+    mpc.reset(prob)
+    x = prob.start.copy()
+    xs, us, results = [x], [], []
+    for _ in range(steps):
+        res = mpc.step(x)
+        results.append(res)
+        us.append(res.control)
+        x = A @ x + B @ res.control
+        xs.append(x)
+    return np.array(xs), np.array(us), results
+
+
+@pytest.mark.parametrize("formulation", ["extended", "thesis"])
+def test_first_step_is_at_least_as_good_as_slsqp(formulation: str) -> None:
+    prob = _problem()
+    mpc = CoverageMPC(_settings(formulation=formulation))
+    mpc.reset(prob)
+    x0 = prob.start
+    res = mpc.step(x0)
+    params = mpc.last_params
+    guess = mpc._initial_guess(x0)  # the start IPOPT had (deterministic)
+    assert res.success, res.status
+    n = mpc.N
+    U_ipopt = mpc._last.w[: 2 * n].reshape(n, 2)
+    # The numpy twin agrees with the CasADi objective at the solution.
+    assert mpc.objective(U_ipopt, x0, params) == pytest.approx(res.objective, rel=1e-9,
+                                                                 abs=1e-12)
+    A, B = mpc.A, mpc.B
+    Ah = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
+    bh = np.array([12.0, 12.0, 0.0, 0.0])
+
+    def neg(u: np.ndarray) -> float:
+        return -objective_numpy(mpc.spec, mpc.layout, rollout(A, B, x0, u.reshape(n, 2)),
+                                params)
+
+    def cons(u: np.ndarray) -> np.ndarray:
+        U = u.reshape(n, 2)
+        X = rollout(A, B, x0, U)
+        return np.concatenate([
+            16.0 - np.sum(U * U, axis=1),
+            16.0 - np.sum(X[:, 2:] ** 2, axis=1),
+            (bh[None, :] - X[:, :2] @ Ah.T).ravel(),
+        ])
+
+    U0 = guess[: 2 * n]
+    sl = minimize(neg, U0, method="SLSQP", constraints=[{"type": "ineq", "fun": cons}],
+                  options={"maxiter": 500, "ftol": 1e-12})
+    assert np.all(cons(sl.x) >= -1e-6)
+    assert np.all(cons(U_ipopt.ravel()) >= -1e-6)
+    # IPOPT's objective is no worse than SLSQP's from the same start.
+    assert res.objective >= -sl.fun - 1e-6 * max(1.0, abs(sl.fun))
+
+
+def test_limits_area_and_no_fly_hold_on_every_step() -> None:
+    circle = (6.0, 3.0, 1.0)
+    prob = _problem(duration=4.0, start=(1.0, 1.0), circles=[circle], components=2)
+    mpc = CoverageMPC(_settings())
+    xs, us, results = _closed_loop(mpc, prob, prob.steps)
+    assert np.all(np.linalg.norm(us, axis=1) <= prob.max_accel)
+    assert np.all(np.linalg.norm(xs[:, 2:], axis=1) <= prob.max_speed)
+    assert np.all((xs[:, :2] >= 0.0) & (xs[:, :2] <= 12.0))
+    assert np.all(np.hypot(xs[:, 0] - circle[0], xs[:, 1] - circle[1]) > circle[2])
+    assert np.all(np.isfinite(xs)) and np.all(np.isfinite(us))
+    assert all(r.success for r in results), [r.status for r in results if not r.success]
+    for r, x in zip(results, xs[:-1], strict=True):
+        assert r.predicted.shape == (mpc.N + 1, 4)
+        np.testing.assert_allclose(r.predicted[0], x)
+
+
+def test_bounded_mode_equals_reference_mode_on_a_short_mission() -> None:
+    prob = _problem(duration=3.0)
+    runs = {}
+    for mode in ("bounded", "reference"):
+        mpc = CoverageMPC(_settings(past={"mode": mode, "slots": 40, "merge_distance": 0.0}))
+        xs, _, results = _closed_loop(mpc, prob, prob.steps)
+        assert all(r.success for r in results)
+        runs[mode] = xs
+    np.testing.assert_allclose(runs["bounded"], runs["reference"], atol=1e-4)
+    h = [coverage_metric(prob.mixture, runs[m][:, :2], 1.0, 0.1, prob.bounds)[-1]
+         for m in ("bounded", "reference")]
+    assert h[0] == pytest.approx(h[1], abs=1e-3)
+
+
+def test_forced_solver_failure_falls_back_to_braking_and_is_counted() -> None:
+    prob = _problem(duration=1.0, start=(2.0, 2.0))
+    prob = CoverageProblem(**{**prob.__dict__, "start": np.array([2.0, 2.0, 3.0, -1.0])})
+    mpc = CoverageMPC(_settings(solver={"max_iter": 1, "first_max_iter": 1,
+                                        "retry_cold": False}))
+    xs, us, results = _closed_loop(mpc, prob, 5)
+    assert mpc.failures == 5
+    for r, x in zip(results, xs[:-1], strict=True):
+        assert not r.success
+        assert "fallback: braking" in r.status
+        # Braking opposes the velocity, within a_max and never speeds up.
+        assert np.linalg.norm(r.control) <= prob.max_accel
+        assert r.control @ x[2:] <= 0.0
+    assert np.all(np.diff(np.linalg.norm(xs[:, 2:], axis=1)) <= 1e-12)
+
+
+def test_injected_failure_uses_the_shifted_previous_plan() -> None:
+    prob = _problem(duration=1.0)
+    mpc = CoverageMPC(_settings(solver={"retry_cold": False}))
+    A, B = double_integrator(prob.sample_time)
+    mpc.reset(prob)
+    x = prob.start.copy()
+    first = mpc.step(x)
+    assert first.success
+    x = A @ x + B @ first.control
+
+    def broken(*args, **kwargs):
+        return "injected failure", False, 0, None
+
+    mpc._call = broken  # type: ignore[method-assign]
+    second = mpc.step(x)
+    assert not second.success and "shifted plan" in second.status
+    # The shifted plan's first control is the previous plan's second one (1.4).
+    U_prev = mpc._last.w[: 2 * mpc.N].reshape(mpc.N, 2)
+    np.testing.assert_allclose(second.control, U_prev[1], atol=1e-9)
+    assert mpc.failures == 1
+
+
+def test_project_control_satisfies_both_limits() -> None:
+    rng = np.random.default_rng(3)
+    for _ in range(500):
+        v = rng.uniform(-4, 4, 2)
+        v *= min(1.0, 3.999 / np.linalg.norm(v))
+        u = rng.uniform(-10, 10, 2)
+        w = project_control(u, v, 4.0, 4.0, 0.1)
+        assert np.linalg.norm(w) <= 4.0
+        assert np.linalg.norm(v + 0.1 * w) <= 4.0
+        # A scaling of u toward 0 (same direction, not longer).
+        assert w @ u >= -1e-12 and np.linalg.norm(w) <= np.linalg.norm(u) + 1e-12
