@@ -52,7 +52,7 @@ def test_correlated_cell_masses_vs_dblquad(sigma) -> None:
             epsabs=1e-13,
             epsrel=1e-10,
         )
-        np.testing.assert_allclose(m[j, i], want, rtol=1e-7, atol=1e-12)
+        np.testing.assert_allclose(m[j, i], want, rtol=1e-8, atol=1e-11)
 
 
 def test_grid_holds_whole_map() -> None:
@@ -230,3 +230,40 @@ def test_input_validation() -> None:
     grid = CoverageGrid(g, (0, 0, 1, 1), 0.1, 1.0)
     with pytest.raises(ValueError):
         grid.add(np.array([np.nan, 0.0]))
+
+
+def test_needle_cell_masses_vs_dblquad() -> None:
+    # A thin component at 45 degrees: y | x varies on a scale far below the cell size.
+    cov = covariance_from_sigma((1.0, 0.01), 45.0)
+    g = GaussianMixture([1.0], [[0.02, -0.01]], [cov])
+    h = 0.1
+    xe = np.arange(-3, 4) * h
+    ye = np.arange(-3, 4) * h
+    m = cell_masses(g, xe, ye)
+    for j, i in [(3, 3), (2, 3), (3, 2), (4, 4), (4, 3)]:
+        want, _ = integrate.dblquad(
+            lambda y, x: float(g.pdf(np.array([x, y]))),
+            xe[i],
+            xe[i + 1],
+            ye[j],
+            ye[j + 1],
+            epsabs=1e-12,
+            epsrel=1e-10,
+        )
+        np.testing.assert_allclose(m[j, i], want, rtol=1e-8, atol=1e-11)
+
+
+def test_cell_masses_chunked_and_non_uniform(monkeypatch: pytest.MonkeyPatch) -> None:
+    import uavmission.core.coverage as coverage
+
+    g = GaussianMixture([1.0], [[0.1, 0.2]], [covariance_from_sigma((0.7, 0.3), 60.0)])
+    xe = np.array([-2.0, -1.0, -0.2, 0.0, 0.5, 2.0])
+    ye = np.array([-2.0, -0.5, 0.3, 2.5])
+    whole = cell_masses(g, xe, ye)
+    monkeypatch.setattr(coverage, "_CHUNK_ELEMENTS", 10)
+    np.testing.assert_allclose(cell_masses(g, xe, ye), whole, rtol=1e-14)
+    # Merging cells adds their masses (non-uniform widths are integrated per cell).
+    merged = cell_masses(g, xe[[0, 2, 5]], ye[[0, 3]])
+    np.testing.assert_allclose(merged[0], [whole[:, :2].sum(), whole[:, 2:].sum()], rtol=1e-9)
+    with pytest.raises(ValueError):
+        cell_masses(g, xe[::-1], ye)

@@ -179,3 +179,14 @@ def test_input_errors() -> None:
         disc_mass(GaussianMixture([1.0], [[0.0]], [[[1.0]]]), np.zeros(2), 1.0)
     with pytest.raises(ValueError):
         disc_mass_small(g, np.zeros(2), -1.0)
+
+
+def test_narrow_components_vectorised_over_centres() -> None:
+    s, r = 0.02, 1.0
+    g = iso(1.0, [0.0, 0.0], s)
+    rng = np.random.default_rng(6)
+    centres = rng.uniform(-1.2, 1.2, (30, 4, 2))
+    got = disc_mass(g, centres, r)
+    assert got.shape == (30, 4)
+    want = ncx2.cdf(r**2 / s**2, 2, np.sum(centres**2, axis=-1) / s**2)
+    np.testing.assert_allclose(got, want, atol=1e-3)

@@ -189,3 +189,17 @@ def test_circle_polygon_contains_circle() -> None:
     a, b = convex_halfplanes(poly)
     # Edges are tangent: the centre is exactly r from every edge line.
     np.testing.assert_allclose(b - a @ c, r, rtol=1e-12)
+
+
+def test_closed_ring_and_chunking(monkeypatch: pytest.MonkeyPatch) -> None:
+    ring = np.vstack([L_SHAPE, L_SHAPE[:1]])  # GeoJSON-style closed ring
+    assert polygon_signed_area(ring) == pytest.approx(3.0)
+    assert not is_convex(ring)
+    assert is_convex(np.vstack([box_polygon(0, 0, 1, 1), [[0, 0]]]))
+    rng = np.random.default_rng(8)
+    pts = rng.uniform(-0.5, 2.5, (997, 2))
+    whole = points_in_polygon(pts, L_SHAPE)
+    import uavmission.core.geometry as geometry
+
+    monkeypatch.setattr(geometry, "_CHUNK_PAIRS", 50)
+    np.testing.assert_array_equal(points_in_polygon(pts, ring), whole)

@@ -203,3 +203,12 @@ def test_max_density_merged_peak_beats_means_and_brute_force() -> None:
     assert brute <= h * (1 + 1e-9)
     assert h - brute < 1e-4 * h
     np.testing.assert_allclose(g.pdf(x), h)
+
+
+def test_equality_and_hash() -> None:
+    a = GaussianMixture([1.0], [[0.0, 1.0]], [np.eye(2)])
+    b = GaussianMixture([1], [[0, 1]], [np.eye(2)])
+    c = GaussianMixture([2.0], [[0.0, 1.0]], [np.eye(2)])
+    assert a == b and hash(a) == hash(b)
+    assert a != c
+    assert len({a, b, c}) == 2

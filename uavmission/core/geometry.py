@@ -1,6 +1,7 @@
 """Planar geometry for areas and no-fly zones (pure numpy).
 
-Polygons are (V, 2) vertex arrays without a repeated closing vertex.  "Inside" tests treat
+Polygons are (V, 2) vertex arrays; a repeated closing vertex (as in GeoJSON rings) is
+dropped.  "Inside" tests treat
 the boundary as inside (a UAV on the fence line is still within its area) except
 ``points_in_circle``, which is strict like the footprint (2.3).
 """
@@ -11,6 +12,8 @@ import numpy as np
 
 # Relative tolerance for "on the boundary" decisions, scaled by the polygon's size.
 _REL_TOL = 1e-9
+# Largest (points x edges) block evaluated at once.
+_CHUNK_PAIRS = 2_000_000
 
 
 def _as_polygon(vertices: np.ndarray) -> np.ndarray:
@@ -19,6 +22,8 @@ def _as_polygon(vertices: np.ndarray) -> np.ndarray:
         raise ValueError(f"polygon vertices must be (V >= 3, 2), got {v.shape}")
     if not np.all(np.isfinite(v)):
         raise ValueError("polygon vertices must be finite")
+    if v.shape[0] > 3 and np.array_equal(v[0], v[-1]):
+        v = v[:-1]
     return v
 
 
@@ -104,6 +109,15 @@ def points_in_polygon(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
     if p.ndim == 0 or p.shape[-1] != 2:
         raise ValueError("points must have shape (..., 2)")
     flat = p.reshape(-1, 2)
+    out = np.empty(flat.shape[0], dtype=bool)
+    # Chunk the (points x edges) work so large grids do not need huge temporaries.
+    step = max(1, _CHUNK_PAIRS // v.shape[0])
+    for start in range(0, flat.shape[0], step):
+        out[start : start + step] = _points_in_polygon_flat(flat[start : start + step], v)
+    return out.reshape(p.shape[:-1])
+
+
+def _points_in_polygon_flat(flat: np.ndarray, v: np.ndarray) -> np.ndarray:
     a = v[None, :, :]
     b = np.roll(v, -1, axis=0)[None, :, :]
     px = flat[:, None, 0]
@@ -115,7 +129,7 @@ def points_in_polygon(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
     crossings = np.sum(straddles & (px < x_cross), axis=1)
     inside = (crossings % 2) == 1
     on_edge = np.min(distance_point_to_segment(flat[:, None, :], a, b), axis=1) <= _tol(v)
-    return (inside | on_edge).reshape(p.shape[:-1])
+    return inside | on_edge
 
 
 def points_in_circle(points: np.ndarray, center: np.ndarray, radius: float) -> np.ndarray:

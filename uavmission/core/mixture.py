@@ -62,6 +62,18 @@ class GaussianMixture:
         log_det = 2.0 * np.sum(np.log(np.diagonal(chol, axis1=-2, axis2=-1)), axis=-1)
         object.__setattr__(self, "_log_norm", -0.5 * (d * _LOG_2PI + log_det))
 
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, GaussianMixture):
+            return NotImplemented
+        return (
+            np.array_equal(self.weights, other.weights)
+            and np.array_equal(self.means, other.means)
+            and np.array_equal(self.covs, other.covs)
+        )
+
+    def __hash__(self) -> int:
+        return hash((self.weights.tobytes(), self.means.tobytes(), self.covs.tobytes()))
+
     # ------------------------------------------------------------------ basic properties
     @property
     def n_components(self) -> int:
@@ -174,9 +186,11 @@ def covariance_from_sigma(sigma: tuple[float, float], angle_deg: float) -> np.nd
 def max_density(mixture: GaussianMixture) -> tuple[float, np.ndarray]:
     """Global maximum of the mixture pdf and where it is attained.
 
-    Every mode of a Gaussian mixture lies in the convex hull of the means, and in practice
-    each is reached by ascent from a nearby mean, so we run a local optimiser on -log h
-    (analytic gradient) from every mean and keep the best.  Returns (h_max, argmax (d,)).
+    Runs a local optimiser (BFGS on -log h, analytic gradient) from every mean and keeps
+    the best point found (the means themselves included).  The highest mode of a mixture
+    sits at or near a component's peak, or where overlapping components merge, and ascent
+    from the means reaches those; this is a multistart local search, not a certificate.
+    Returns (h_max, argmax (d,)).
     """
 
     def fun(x: np.ndarray) -> tuple[float, np.ndarray]:
