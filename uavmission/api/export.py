@@ -142,8 +142,19 @@ def _plan_first(loaded: LoadedMission, progress: Progress | None) -> Trajectory:
                        "export the run folder") from None
     if progress:
         progress(f"planning {loaded.path} with its own settings first")
+    reported = [-1]
+
+    def steps(done: int, total: int) -> None:
+        # Every 10 %: the export's progress lines are text, not a bar.
+        tenth = 10 * done // max(total, 1)
+        if progress and tenth > reported[0]:
+            reported[0] = tenth
+            progress(f"planning: step {done} of {total}")
+
     with tempfile.TemporaryDirectory(prefix="uavmission-export-") as tmp:
-        result = run_plan(loaded, Path(tmp))
+        result = run_plan(loaded, Path(tmp), progress=steps, record=False)
+    if getattr(result, "interrupted", False):
+        raise RunError("planning was interrupted; nothing was exported")
     return result.trajectory
 
 
