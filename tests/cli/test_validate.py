@@ -169,3 +169,22 @@ def test_mixed_files_report_all_and_exit_2(tmp_path: Path) -> None:
 def test_no_arguments_is_a_usage_error() -> None:
     result = CliRunner().invoke(app, ["validate"])
     assert result.exit_code == 2
+
+
+def test_guarded_turns_os_errors_into_exit_1() -> None:
+    import typer
+
+    from uavmission.cli._common import guarded
+
+    def boom() -> None:
+        raise PermissionError(13, "Permission denied", "/out/run.mcap")
+
+    demo = typer.Typer()
+
+    @demo.command()
+    def go() -> None:
+        guarded(boom)
+
+    result = CliRunner().invoke(demo, [])
+    assert result.exit_code == 1
+    assert result.stderr == "error: cannot access /out/run.mcap: Permission denied\n"

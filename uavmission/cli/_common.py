@@ -42,6 +42,26 @@ def guarded(call: Callable[[], T]) -> T:
     except MemoryError:
         err("error: out of memory")
         raise typer.Exit(EXIT_RUNTIME) from None
+    except BrokenPipeError:
+        # Output piped into e.g. `head` that closed early: not an error worth a traceback.
+        _silence_stdout()
+        raise typer.Exit(EXIT_OK) from None
+    except OSError as exc:
+        # Disk full, permission denied on an output folder, ...: a runtime failure.
+        where = f" {exc.filename}" if exc.filename else ""
+        err(f"error: cannot access{where}: {exc.strerror or exc}")
+        raise typer.Exit(EXIT_RUNTIME) from None
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null so the interpreter's final flush does not fail again."""
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
 
 
 def not_built(command: str, issue: str) -> None:

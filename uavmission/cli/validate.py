@@ -94,7 +94,7 @@ def register(app: typer.Typer) -> None:
     @app.command()
     def validate(
         missions: list[Path] = typer.Argument(  # noqa: B008 (typer's declaration style)
-            ..., metavar="MISSION...", help="Mission YAML files to check.", show_default=False
+            ..., metavar="MISSION", help="Mission YAML files to check.", show_default=False
         ),
         quiet: bool = typer.Option(
             False, "--quiet", "-q", help="Print only problems, no summaries."
