@@ -86,8 +86,10 @@ def write_synthetic_run(
     ) as rec:
         for k in range(k_max):
             t = k * ts
-            phase = 0.35 * k * ts + 0.5 * seed
-            u = 1.5 * np.array([np.cos(phase), np.sin(1.3 * phase)])
+            # PD tracking of a Lissajous sweep inside the area, clipped to a_max
+            w = 0.6 * t + 0.7 * seed
+            ref = np.array([5.0 + 3.5 * np.sin(w), 4.5 + 3.0 * np.sin(2.0 * w)])
+            u = np.clip(2.0 * (ref - s[:2]) - 1.5 * s[2:], -problem.max_accel, problem.max_accel)
             pred = np.empty((11, 4))
             pred[0] = s
             for j in range(10):

@@ -1,14 +1,44 @@
-"""`uavmission report` (placeholder until the MCAP/report issue lands)."""
+"""`uavmission report RUN... -o REPORTDIR [--format png|svg|pdf]`: figures and report.html.
+
+Reads only each run's MCAP log.  Exit 0 on success, 2 for a bad, missing or foreign log
+(one line per problem on stderr).
+"""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import typer
 
-from uavmission.cli._common import not_built
+from uavmission.cli._common import guarded
+
+
+def run(runs: list[Path], outdir: Path, fmt: str) -> int:
+    from uavmission.api.report import build_report
+
+    result = build_report(runs, outdir, fmt=fmt)
+    for s in result.runs:
+        h = s.coverage_at["T"]
+        cover = "—" if h != h else f"{h:.4f}"
+        typer.echo(f"{s.label}: {s.status}, {s.steps} steps, H(T) = {cover}")
+    typer.echo(f"wrote {result.html} and {len(result.figures)} figure(s) in {result.outdir}")
+    return 0
 
 
 def register(app: typer.Typer) -> None:
-    @app.command(context_settings={"allow_extra_args": True, "ignore_unknown_options": True})
-    def report(ctx: typer.Context) -> None:
-        """Build figures and an HTML report from a run's MCAP log."""
-        not_built("report", "MCAP logs and report issue")
+    @app.command()
+    def report(
+        runs: list[Path] = typer.Argument(  # noqa: B008 (typer's declaration style)
+            ..., metavar="RUN...", help="Run folders or .mcap files.", show_default=False
+        ),
+        outdir: Path = typer.Option(  # noqa: B008
+            ..., "--output", "-o", metavar="REPORTDIR", help="Folder for the report."
+        ),
+        fmt: str = typer.Option(
+            "png", "--format", "-f", help="Figure file format: png, svg or pdf."
+        ),
+    ) -> None:
+        """Build figures and a self-contained report.html from run logs (MCAP only)."""
+        code = guarded(lambda: run(runs, outdir, fmt))
+        if code:
+            raise typer.Exit(code)

@@ -67,6 +67,7 @@ class RunLog:
     messages: dict[str, list[tuple[float, dict[str, Any]]]]  # topic -> [(t, payload)]
     attachments: dict[str, bytes] = field(default_factory=dict)
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    label_override: str | None = None  # set by a report when two runs share a label
 
     # -------------------------------------------------------------- topics
     def has(self, *topics: str) -> bool:
@@ -87,6 +88,8 @@ class RunLog:
     @property
     def label(self) -> str:
         """Legend label: mission and planner (plus the command mode when simulated)."""
+        if self.label_override:
+            return self.label_override
         parts = [self.mission_name or self.path.stem, self.planner]
         if "command" in self.settings:
             parts.append(self.settings["command"])

@@ -1,0 +1,117 @@
+"""Use case: build figures and report.html from run logs (``run.mcap`` only)."""
+
+from __future__ import annotations
+
+import io
+import os
+import re
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import matplotlib
+
+from uavmission.errors import InputError, Problem
+from uavmission.recording.reader import RunLog, read_run
+from uavmission.report.figures import BuiltFigure, build_figures
+from uavmission.report.html import EmbeddedFigure, png_markup, render, svg_markup
+from uavmission.report.summary import RunSummary, summarise
+from uavmission.util.atomic import atomic_path, atomic_write_text
+
+FORMATS = ("png", "svg", "pdf")
+HTML_NAME = "report.html"
+
+# Fixed metadata so identical logs give identical figure files (no dates, fixed SVG ids).
+_SAVE_METADATA = {
+    "png": {"Software": "uavmission"},
+    "svg": {"Date": None, "Creator": "uavmission"},
+    "pdf": {"CreationDate": None, "Creator": "uavmission", "Producer": "uavmission"},
+}
+
+
+@dataclass(frozen=True)
+class ReportResult:
+    outdir: Path
+    html: Path
+    figures: list[Path]
+    runs: list[RunSummary]
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9]+", "-", text).strip("-").lower() or "run"
+
+
+def _file_name(built: BuiltFigure, runs: Sequence[RunLog], fmt: str) -> str:
+    if built.run_index is None or len(runs) == 1:
+        return f"{built.spec.name}.{fmt}"
+    run = runs[built.run_index]
+    return f"{built.spec.name}-{built.run_index + 1}-{_slug(run.label)}.{fmt}"
+
+
+def _render(fig: object, fmt: str) -> bytes:
+    buf = io.BytesIO()
+    with matplotlib.rc_context({"svg.hashsalt": "uavmission", "svg.fonttype": "none"}):
+        fig.savefig(buf, format=fmt, metadata=_SAVE_METADATA[fmt])  # type: ignore[attr-defined]
+    return buf.getvalue()
+
+
+def disambiguate_labels(logs: Sequence[RunLog]) -> None:
+    """Runs sharing a label (same mission and planner) get their run folder's name added."""
+    labels = [log.label for log in logs]
+    for log, label in zip(logs, labels, strict=True):
+        if labels.count(label) > 1:
+            where = log.path.parent.name if log.path.name == "run.mcap" else log.path.stem
+            log.label_override = f"{label} ({where})"
+
+
+def build_report(
+    runs: Sequence[str | os.PathLike[str]],
+    outdir: str | os.PathLike[str],
+    *,
+    fmt: str = "png",
+    progress: Callable[[str], None] | None = None,
+) -> ReportResult:
+    """Read every run log, write one figure file per figure and ``report.html``.
+
+    RUN is a run folder (its ``run.mcap``) or an ``.mcap`` file.  Raises InputError for an
+    unknown format, no runs, or a missing, corrupt, truncated or foreign log.
+    """
+    if fmt not in FORMATS:
+        raise InputError(Problem("--format", f"must be one of {', '.join(FORMATS)}, got {fmt!r}"))
+    if not runs:
+        raise InputError(Problem("RUN", "give at least one run folder or .mcap file"))
+    say = progress or (lambda _msg: None)
+    logs = []
+    for path in runs:
+        say(f"reading {path}")
+        logs.append(read_run(path))
+    disambiguate_labels(logs)
+    out = Path(outdir)
+    out.mkdir(parents=True, exist_ok=True)
+
+    summaries = [summarise(log) for log in logs]
+    embedded: list[EmbeddedFigure] = []
+    written: list[Path] = []
+    for built in build_figures(logs):
+        name = _file_name(built, logs, fmt)
+        say(f"figure {name}")
+        data = _render(built.figure, fmt)
+        with atomic_path(out / name) as tmp:
+            tmp.write_bytes(data)
+        written.append(out / name)
+        caption = built.spec.title
+        if built.run_index is not None and len(logs) > 1:
+            caption += f" — {logs[built.run_index].label}"
+        if fmt == "svg":
+            markup = svg_markup(data.decode("utf-8"))
+        else:
+            png = data if fmt == "png" else _render(built.figure, "png")
+            markup = png_markup(png, caption)
+        embedded.append(EmbeddedFigure(caption, markup, name))
+
+    missions = sorted({log.mission_name for log in logs})
+    title = "uavmission report — " + ", ".join(missions)
+    page = render(title, summaries, embedded, [str(log.path) for log in logs])
+    html_path = out / HTML_NAME
+    atomic_write_text(html_path, page)
+    return ReportResult(out, html_path, written, summaries)

@@ -1,0 +1,84 @@
+"""The report's summary table: one row of figures per run, computed from its log only."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from uavmission.recording.reader import RunLog
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """Headline figures of one run (NaN where the log has no such data)."""
+
+    label: str
+    mission: str
+    planner: str
+    settings: dict[str, str]
+    status: str
+    stop_reason: str
+    steps: int
+    duration: float  # the mission's T (s)
+    coverage_at: dict[str, float]  # "T/4", "T/2", "T" -> H
+    coverage_total: float  # total map mass (H's upper bound)
+    solve_ms_median: float
+    solve_ms_p95: float
+    solve_ms_max: float
+    solver_fallbacks: int
+    wall_s: float
+
+
+def coverage_at(t: np.ndarray, h: np.ndarray, when: float, sample_time: float) -> float:
+    """H at time ``when``: the value after the last step at or before it.
+
+    NaN if the run stopped before ``when`` (its last step is more than one sample earlier)
+    or logged no coverage.
+    """
+    if not len(t) or when > t[-1] + sample_time + 1e-9:
+        return math.nan
+    k = int(np.searchsorted(t, when + 1e-9, side="right")) - 1
+    return float(h[k]) if k >= 0 else math.nan
+
+
+def _count_fallbacks(run: RunLog) -> int:
+    """Steps whose solve failed and a fallback was used (``success`` false in /metrics)."""
+    return sum(1 for row in run.metrics if row.get("success") is False)
+
+
+def summarise(run: RunLog) -> RunSummary:
+    traj = run.trajectory
+    p = run.problem_json
+    T = float(p["duration"])
+    ts = float(p["sample_time"])
+    at = {
+        name: coverage_at(traj.t, traj.coverage, T * frac, ts)
+        for name, frac in (("T/4", 0.25), ("T/2", 0.5), ("T", 1.0))
+    }
+    ms = run.metric("solve_time_ms")
+    ms = ms[np.isfinite(ms)]
+    stats = (
+        (float(np.median(ms)), float(np.percentile(ms, 95)), float(np.max(ms)))
+        if ms.size
+        else (math.nan,) * 3
+    )
+    settings = {k: v for k, v in run.settings.items() if k != "planner"}
+    return RunSummary(
+        label=run.label,
+        mission=run.mission_name,
+        planner=run.planner,
+        settings=settings,
+        status=run.status,
+        stop_reason=run.stop_reason,
+        steps=len(traj),
+        duration=T,
+        coverage_at=at,
+        coverage_total=float(np.sum(run.mixture.weights)),
+        solve_ms_median=stats[0],
+        solve_ms_p95=stats[1],
+        solve_ms_max=stats[2],
+        solver_fallbacks=_count_fallbacks(run),
+        wall_s=run.wall_s,
+    )
