@@ -1,14 +1,119 @@
-"""`uavmission simulate` (placeholder until the simulate issue lands)."""
+"""`uavmission simulate MISSION -o OUTDIR`: fly the mission on a vehicle model.
+
+Thin: parses the options, loads the mission, calls
+:func:`uavmission.api.simulate.run_simulate` with a progress bar, prints the figures.
+Exit 0 ok, 1 runtime failure, 2 bad input, 130 when interrupted (after saving).
+"""
 
 from __future__ import annotations
 
+import math
+from pathlib import Path
+from typing import Annotated, Any
+
 import typer
 
-from uavmission.cli._common import not_built
+from uavmission.cli._common import guarded
+from uavmission.errors import InputError, Problem
+
+EXIT_INTERRUPTED = 130
+
+
+def parse_wind(text: str | None) -> tuple[float | None, float | None]:
+    """``SPEED[@DIR]`` -> (speed m/s, direction deg it blows from); raises InputError."""
+    if text is None:
+        return None, None
+    speed_s, _, dir_s = text.partition("@")
+    try:
+        speed = float(speed_s)
+        direction = float(dir_s) if dir_s else 0.0
+        if not (math.isfinite(speed) and math.isfinite(direction)) or speed < 0:
+            raise ValueError
+    except ValueError:
+        raise InputError(Problem("command line", "must be SPEED[@DIR]: a speed ≥ 0 in m/s, "
+                                 "optionally @ the direction it blows from in degrees "
+                                 f"clockwise from north, got {text!r}", "--wind")) from None
+    return speed, direction
+
+
+def _num(v: Any, fmt: str = ".4f") -> str:
+    return "—" if v is None else format(float(v), fmt)
+
+
+def format_summary(s: dict[str, Any]) -> str:
+    at, at_t = s["coverage_at"], s["coverage_at_t"]
+    st = s["solve_time_ms"]
+    rows = [("mission", s["mission"]), ("plant / command", f"{s['plant']} / {s['command']}")]
+    for key in ("T/4", "T/2", "3T/4", "T"):
+        rows.append((f"coverage H({key} = {at_t[key]:g} s)", _num(at[key])))
+    if "coverage_planned_final" in s:
+        rows.append(("planned coverage H(T)", _num(s["coverage_planned_final"])))
+    te = s["tracking_error_m"]
+    rows.append(("tracking error rms / max", f"{_num(te['rms'], '.3f')} / "
+                                             f"{_num(te['max'], '.3f')} m"))
+    rows.append(("max tilt", f"{_num(s['max_tilt_deg'], '.1f')} deg"))
+    rows.append(("motor saturation", f"{100 * s['motor_saturation_fraction']:.1f} % of steps"))
+    rows.append(("solve time median / p95 / max",
+                 f"{_num(st['median'], '.3f')} / {_num(st['p95'], '.3f')} / "
+                 f"{_num(st['max'], '.3f')} ms"))
+    rows.append(("solver failures", str(s["solver_failures"])))
+    rows.append(("wall time", "—" if s["wall_s"] is None else
+                 f"{s['wall_s']:.2f} s ({_num(s['real_time_factor'], '.1f')}x real time)"))
+    for label in ("trajectory", "summary", "mcap"):
+        if s["files"].get(label):
+            rows.append((label, s["files"][label]))
+    width = max(len(r[0]) for r in rows)
+    return "\n".join(f"  {k.ljust(width)}  {v}" for k, v in rows)
 
 
 def register(app: typer.Typer) -> None:
-    @app.command(context_settings={"allow_extra_args": True, "ignore_unknown_options": True})
-    def simulate(ctx: typer.Context) -> None:
-        """Fly a mission in closed loop (double integrator or quadrotor)."""
-        not_built("simulate", "simulate issue")
+    @app.command()
+    def simulate(
+        mission: Annotated[str, typer.Argument(metavar="MISSION", help="Mission YAML file.")],
+        output: Annotated[Path, typer.Option(
+            "-o", "--output", metavar="OUTDIR", help="Run folder to write (created if missing).",
+        )],
+        plant: Annotated[str | None, typer.Option(
+            "--plant", help="double-integrator or quadrotor (default: the mission's "
+            "simulation.plant, else quadrotor).")] = None,
+        command: Annotated[str | None, typer.Option(
+            "--command", help="setpoint, waypoint-slice or trajectory.")] = None,
+        wind: Annotated[str | None, typer.Option(
+            "--wind", metavar="SPEED[@DIR]",
+            help="Mean wind in m/s, @ the direction it blows from (deg from north).")] = None,
+        turbulence: Annotated[str | None, typer.Option(
+            "--turbulence", help="Dryden turbulence: none, light, moderate or severe.")] = None,
+        gps: Annotated[str | None, typer.Option(
+            "--gps", help="Navigation error: none, gps (~1 m drifting bias) or rtk (cm).")] = None,
+        seed: Annotated[int | None, typer.Option("--seed", help="Seed of the disturbances.")]
+        = None,
+        duration: Annotated[float | None, typer.Option(
+            "--duration", help="Fly only this many seconds (default: the mission's).")] = None,
+        no_timing: Annotated[bool, typer.Option(
+            "--no-timing", help="Leave wall-clock figures out (byte-identical reruns).")]
+        = False,
+    ) -> None:
+        """Fly a mission in closed loop (double integrator or quadrotor) in wind and GPS error."""
+        from uavmission.api.mission import open_mission
+        from uavmission.api.simulate import SimulateOptions, run_simulate
+
+        def call() -> Any:
+            speed, direction = parse_wind(wind)
+            loaded = open_mission(mission)
+            opts = SimulateOptions(plant=plant, command=command, wind_speed=speed,
+                                   wind_direction=direction, turbulence=turbulence, gps=gps,
+                                   seed=seed, duration=duration, timing=not no_timing)
+            with typer.progressbar(length=1, label="simulating", file=None) as bar:
+                state = {"done": 0}
+
+                def progress(done: int, total: int) -> None:
+                    bar.length = total
+                    bar.update(done - state["done"])
+                    state["done"] = done
+                return run_simulate(loaded, output, opts, progress=progress)
+
+        result = guarded(call)
+        typer.echo(format_summary(result.summary))
+        if result.interrupted:
+            typer.echo(f"stopped: {result.stop_reason}", err=True)
+            raise typer.Exit(EXIT_INTERRUPTED)

@@ -1,0 +1,577 @@
+"""The ``simulate`` use case: fly a mission's plan on a vehicle model, in wind, with GPS error.
+
+Closed loop (thesis 2.4, 2.6): every planner step (Ts) the planner sees the *estimated*
+state (truth + GPS error); the vehicle — the ideal double integrator (2.26) or the full
+quadrotor (2.21)–(2.25) behind the PX4-like cascaded controller — is integrated with a
+fixed step (the rate-loop period, ≤ 4 ms) in the wind; the coverage metric H_k (2.20),
+the tracking error and the figures use the *true* state.
+
+Ways of commanding the vehicle (``command``):
+
+- ``setpoint``: every Ts the MPC solves from the estimate; the controller gets the planned
+  path over the next Ts (position, velocity and acceleration feed-forward, PX4 offboard
+  pos+vel+acc), i.e. p̂ + v̂ τ + ½ u τ² from the estimate p̂, v̂ with the first control u.
+- ``waypoint-slice`` (thesis 2.6.6): solve every m steps (``slice_steps``); the next m
+  predicted positions become position-only setpoints, one per Ts; in between the planner
+  only observes the estimate, so its warm start shifts by m.
+- ``trajectory``: first plan the whole mission on the nominal model (the ``plan`` closed
+  loop), then track it with position, velocity and acceleration feed-forward.
+
+Outputs: OUTDIR/trajectory.csv (``t,x,y,vx,vy,ax,ay,coverage`` = the true state, then the
+estimate, the reference, altitude, attitude, motor commands, wind), summary.json,
+run.mcap (plan's topics + ``/uav/attitude``, ``/uav/reference``, ``/uav/motors``,
+``/wind``) and mission.yaml.  With ``timing=False`` every wall-clock figure is left out
+(null) so that two runs with the same seed write byte-identical files.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from uavmission.api.mission import copy_mission
+from uavmission.api.plan import (
+    MCAP_NAME,
+    SUMMARY_NAME,
+    TRAJECTORY_NAME,
+    _closed_loop,
+    _Guard,
+    _json_default,
+    _Loop,
+    _prepare_outdir,
+    _quantiles,
+    _Recorder,
+    _sigterm_raises,
+    coverage_figures,
+)
+from uavmission.api.problem import coverage_problem
+from uavmission.api.versions import package_versions
+from uavmission.config.loader import LoadedMission
+from uavmission.config.simulation import Simulation
+from uavmission.controllers.px4 import Px4Controller, Setpoint
+from uavmission.core.coverage import CoverageGrid
+from uavmission.core.trajectory import Trajectory
+from uavmission.disturbances.gps import PROFILES, GpsProfile, make_gps_error
+from uavmission.disturbances.wind import Gust, make_wind
+from uavmission.errors import InputError, Problem, RunError
+from uavmission.planners import make_planner
+from uavmission.planners.base import CoveragePlanner, CoverageProblem, StepResult
+from uavmission.plants.airframe import Airframe, load_airframe, max_horizontal_accel
+from uavmission.plants.quadrotor import Quadrotor, quat_to_euler, tilt_angle
+from uavmission.util.atomic import atomic_write_text
+
+try:
+    from uavmission.recording import RunRecorder, Terminated, stop_reason
+except ImportError:  # pragma: no cover
+    from uavmission.api.plan import RunRecorder, Terminated, stop_reason  # type: ignore
+
+PLANTS = ("double-integrator", "quadrotor")
+COMMANDS = ("setpoint", "waypoint-slice", "trajectory")
+TURBULENCE = ("none", "light", "moderate", "severe")
+GPS = ("none", "gps", "rtk")
+
+Progress = Callable[[int, int], None]
+
+
+@dataclass(frozen=True)
+class SimulateOptions:
+    """Command-line overrides of the mission's ``simulation`` section (None = keep)."""
+
+    plant: str | None = None
+    command: str | None = None
+    wind_speed: float | None = None
+    wind_direction: float | None = None
+    turbulence: str | None = None
+    gps: str | None = None
+    seed: int | None = None
+    duration: float | None = None
+    timing: bool = True  # False: no wall-clock figures (byte-identical reruns)
+    record: bool = True
+
+
+@dataclass(frozen=True)
+class SimulateRun:
+    summary: dict[str, Any]
+    outdir: Path
+    interrupted: bool = False
+    stop_reason: str = "completed"
+
+
+# ----------------------------------------------------------------------------- settings
+def simulation_settings(loaded: LoadedMission, options: SimulateOptions) -> Simulation:
+    """The mission's ``simulation`` section (defaults if absent) with ``options`` applied."""
+    base = getattr(loaded.mission, "simulation", None)
+    sim = base if isinstance(base, Simulation) else Simulation()
+    problems = []
+    for name, value, allowed in (("--plant", options.plant, PLANTS),
+                                 ("--command", options.command, COMMANDS),
+                                 ("--turbulence", options.turbulence, TURBULENCE),
+                                 ("--gps", options.gps, GPS)):
+        if value is not None and value not in allowed:
+            problems.append(Problem("command line", f"must be one of {', '.join(allowed)}, "
+                                    f"got {value!r}", name))
+    if options.wind_speed is not None and not (math.isfinite(options.wind_speed)
+                                               and options.wind_speed >= 0):
+        problems.append(Problem("command line", "wind speed must be a finite number ≥ 0 m/s",
+                                "--wind"))
+    if problems:
+        raise InputError(problems)
+    wind = sim.wind.model_copy(update={k: v for k, v in (
+        ("speed", options.wind_speed), ("direction_deg", options.wind_direction),
+        ("turbulence", options.turbulence)) if v is not None})
+    gps = sim.gps if options.gps is None else sim.gps.model_copy(update={"profile": options.gps})
+    update: dict[str, Any] = {"wind": wind, "gps": gps}
+    for key, value in (("plant", options.plant), ("command", options.command),
+                       ("seed", options.seed)):
+        if value is not None:
+            update[key] = value
+    return sim.model_copy(update=update)
+
+
+def check_acceleration_limit(mission_file: str, a_max: float, airframe: Airframe,
+                             max_vertical_accel: float) -> float:
+    """(2.27): the planner's a_max must not exceed what the airframe can give horizontally."""
+    available = max_horizontal_accel(airframe, max_vertical_accel)
+    if a_max > available:
+        raise InputError(Problem(
+            mission_file,
+            f"max_accel {a_max:g} m/s² exceeds the {available:.3g} m/s² the airframe "
+            f"{airframe.name!r} can give horizontally while keeping {max_vertical_accel:g} "
+            f"m/s² for altitude (2.27): F_T^max/m = {airframe.max_thrust / airframe.mass:.3g}"
+            " m/s²",
+            "vehicle.max_accel",
+        ))
+    return available
+
+
+def _gps_profile(sim: Simulation) -> GpsProfile:
+    base = PROFILES[sim.gps.profile]
+    over = {k: getattr(sim.gps, k) for k in ("bias_sigma", "bias_tau", "noise_sigma",
+                                             "velocity_sigma") if getattr(sim.gps, k) is not None}
+    return GpsProfile(**{**base.__dict__, **over})
+
+
+# ----------------------------------------------------------------------------- references
+class _Reference:
+    """Piecewise reference: each planner step sets a segment (p0, v0, a) starting at t0."""
+
+    def __init__(self, z: float) -> None:
+        self.z = z
+        self.t0 = 0.0
+        self.p0 = (0.0, 0.0)
+        self.v0 = (0.0, 0.0)
+        self.a = (0.0, 0.0)
+        self.feed_forward = True
+
+    def set(self, t0: float, p0, v0, a, feed_forward: bool = True) -> None:
+        self.t0 = t0
+        self.p0 = (float(p0[0]), float(p0[1]))
+        self.v0 = (float(v0[0]), float(v0[1]))
+        self.a = (float(a[0]), float(a[1]))
+        self.feed_forward = feed_forward
+
+    def at(self, t: float) -> tuple[tuple, tuple, tuple]:
+        tau = t - self.t0
+        ax, ay = self.a
+        vx, vy = self.v0[0] + ax * tau, self.v0[1] + ay * tau
+        px = self.p0[0] + self.v0[0] * tau + 0.5 * ax * tau * tau
+        py = self.p0[1] + self.v0[1] * tau + 0.5 * ay * tau * tau
+        return (px, py, self.z), (vx, vy, 0.0), (ax, ay, 0.0)
+
+    def setpoint(self, t: float) -> Setpoint:
+        p, v, a = self.at(t)
+        if self.feed_forward:
+            return Setpoint(p, v, a)
+        return Setpoint(p)
+
+
+# ----------------------------------------------------------------------------- the vehicle
+class _Vehicle:
+    """The true vehicle: plant (+ controller) integrated over one planner step."""
+
+    def __init__(self, sim: Simulation, problem: CoverageProblem, altitude: float,
+                 airframe: Airframe | None) -> None:
+        self.kind = sim.plant
+        self.Ts = problem.sample_time
+        s = problem.start
+        if self.kind == "quadrotor":
+            assert airframe is not None
+            self.plant = Quadrotor(airframe)
+            self.ctl = Px4Controller(airframe, sim.controller.to_gains(),
+                                     sim.rates.to_loop_rates())
+            self.dt = self.ctl.dt
+            ratio = self.Ts / self.dt
+            if abs(ratio - round(ratio)) > 1e-6:
+                raise InputError(Problem("simulation", f"rate_hz ({sim.rates.rate_hz:g}) times "
+                                         f"the sample time ({self.Ts:g} s) must be an integer",
+                                         "simulation.rates.rate_hz"))
+            self.substeps = int(round(ratio))
+            x = self.plant.hover_state((float(s[0]), float(s[1]), altitude))
+            x[3], x[4] = float(s[2]), float(s[3])
+            self.x = x.tolist()
+        else:
+            self.dt = self.Ts
+            self.substeps = 1
+            self.x = [float(s[0]), float(s[1]), 0.0, float(s[2]), float(s[3]), 0.0,
+                      1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        self.n_motors = 0 if self.kind != "quadrotor" else self.plant.n
+        self.sat_ticks = 0
+        self.ticks = 0
+        self.max_tilt = 0.0
+        self.err_sq = 0.0
+        self.err_max = 0.0
+        self.err_n = 0
+        self.last_cmd = [0.0] * self.n_motors
+
+    def state4(self) -> np.ndarray:
+        x = self.x
+        return np.array([x[0], x[1], x[3], x[4]])
+
+    def advance(self, t0: float, ref: _Reference, wind, nav, u_di: np.ndarray) -> None:
+        """Fly from t0 to t0 + Ts."""
+        if self.kind != "quadrotor":
+            x = self.x
+            ax, ay = float(u_di[0]), float(u_di[1])
+            Ts = self.Ts
+            x[0] += Ts * x[3] + 0.5 * Ts * Ts * ax  # exact ZOH (2.26)
+            x[1] += Ts * x[4] + 0.5 * Ts * Ts * ay
+            x[3] += Ts * ax
+            x[4] += Ts * ay
+            self._track(ref, t0 + Ts)
+            return
+        dt = self.dt
+        x = self.x
+        for j in range(self.substeps):
+            t = t0 + j * dt
+            e = nav.at(t)
+            est = list(x)
+            for i in range(3):
+                est[i] += e[i]
+                est[3 + i] += e[3 + i]
+            cmd = self.ctl.update(est, ref.setpoint(t))
+            w = wind.at(t)
+            x = self.plant.step_list(x, cmd, dt, w[0], w[1], w[2])
+            self.ticks += 1
+            if self.ctl.status.saturated:
+                self.sat_ticks += 1
+            qx, qy = x[7], x[8]
+            tilt = math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (qx * qx + qy * qy))))
+            self.max_tilt = max(self.max_tilt, tilt)
+            self.x = x
+            self._track(ref, t + dt)
+        self.last_cmd = cmd
+
+    def _track(self, ref: _Reference, t: float) -> None:
+        p, _, _ = ref.at(t)
+        x = self.x
+        z_err = (x[2] - p[2]) if self.kind == "quadrotor" else 0.0
+        e = math.sqrt((x[0] - p[0]) ** 2 + (x[1] - p[1]) ** 2 + z_err * z_err)
+        self.err_sq += e * e
+        self.err_n += 1
+        self.err_max = max(self.err_max, e)
+
+
+# ----------------------------------------------------------------------------- outputs
+EXTRA_COLUMNS = ("est_x", "est_y", "est_vx", "est_vy", "ref_x", "ref_y", "ref_vx", "ref_vy",
+                 "z", "roll_deg", "pitch_deg", "yaw_deg", "tilt_deg")
+
+
+def _csv(rows: list[list[float]], n_motors: int) -> str:
+    header = ["t", "x", "y", "vx", "vy", "ax", "ay", "coverage", *EXTRA_COLUMNS,
+              *[f"motor_{i}_cmd" for i in range(n_motors)], "wind_x", "wind_y", "wind_z"]
+    lines = [",".join(header)]
+    lines += [",".join(repr(float(v)) for v in r) for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def _stamp(t: float) -> dict[str, int]:
+    ns = int(round(t * 1e9))
+    return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+
+
+# ----------------------------------------------------------------------------- use case
+def run_simulate(
+    loaded: LoadedMission,
+    outdir: str | Path,
+    options: SimulateOptions | None = None,
+    *,
+    progress: Progress | None = None,
+    planner: CoveragePlanner | None = None,
+) -> SimulateRun:
+    """Simulate ``loaded``'s mission and write the run folder ``outdir``.
+
+    Raises ``InputError`` for bad options or a planner a_max the airframe cannot give
+    (2.27), ``RunError`` when the planner fails (after saving what was flown).
+    """
+    options = options or SimulateOptions()
+    mission = loaded.mission
+    sim = simulation_settings(loaded, options)
+    file = str(loaded.path)
+    airframe = None
+    available = None
+    if sim.plant == "quadrotor":
+        airframe = load_airframe(sim.airframe, sim.airframe_overrides or None)
+        available = check_acceleration_limit(file, float(mission.vehicle.max_accel), airframe,
+                                             sim.max_vertical_accel)
+    problem = coverage_problem(mission, duration=options.duration)
+    settings = mission.planner.model_copy(update={"duration": problem.duration})
+    out = Path(outdir)
+    _prepare_outdir(out)
+    copy_mission(loaded, out)
+    wall0 = time.perf_counter()
+
+    K, Ts = problem.steps, problem.sample_time
+    altitude = float(mission.vehicle.altitude)
+    vehicle = _Vehicle(sim, problem, altitude, airframe)
+    wind = make_wind(problem.duration + Ts, vehicle.dt, speed=sim.wind.speed,
+                     direction_deg=sim.wind.direction_deg, turbulence=sim.wind.turbulence,
+                     altitude=altitude, airspeed=problem.max_speed, w20=sim.wind.w20,
+                     gusts=tuple(Gust(**g.model_dump()) for g in sim.wind.gusts),
+                     seed=sim.seed)
+    nav = make_gps_error(problem.duration + Ts, vehicle.dt, _gps_profile(sim), seed=sim.seed)
+    grid = CoverageGrid(problem.mixture, problem.bounds, problem.cell_size, problem.radius)
+    guard = _Guard(problem)
+    ref = _Reference(altitude)
+
+    mcap_path = out / MCAP_NAME if options.record and RunRecorder is not None else None
+    origin = None if mission.origin is None else (mission.origin.lat, mission.origin.lon,
+                                                  mission.origin.alt)
+    sim_dump = sim.model_dump(mode="json")
+    rec = None
+    solve_ms: list[float] = []
+    failures = fallbacks = 0
+    rows: list[list[float]] = []
+    states = np.zeros((K + 1, 4))
+    coverage = np.zeros(K + 1)
+    reason = "completed"
+    failure: BaseException | None = None
+    plan_traj = None
+    k_done = 0
+    with _sigterm_raises():
+        try:
+            if mcap_path is not None:
+                rec = RunRecorder(mcap_path, mission_text=loaded.text, mission_name=mission.name,
+                                  metadata={"planner": settings.kind, "mode": "simulate",
+                                            "settings": json.dumps(sim_dump)},
+                                  problem=problem, origin=origin, altitude=altitude,
+                                  record_wall_time=options.timing)
+            plan_obj = planner if planner is not None else make_planner(settings)
+            plan_obj.reset(problem)
+            if sim.command == "trajectory":
+                plan_traj = _nominal_plan(problem, plan_obj)
+            x4 = vehicle.state4()
+            states[0] = x4
+            grid.add(x4[:2])
+            coverage[0] = grid.covered_mass / grid.total_mass if grid.total_mass else 0.0
+            res: StepResult | None = None
+            slice_pred: np.ndarray | None = None
+            slice_start = 0
+            for k in range(K):
+                t = k * Ts
+                e = nav.at(t)
+                est = np.array([x4[0] + e[0], x4[1] + e[1], x4[2] + e[3], x4[3] + e[4]])
+                u_di = np.zeros(2)
+                pred = None
+                solved = False
+                if sim.command == "trajectory":
+                    assert plan_traj is not None
+                    p, u_di = plan_traj.states[k], plan_traj.controls[k]
+                    ref.set(t, p[:2], p[2:], u_di)
+                    pred = plan_traj.states[k: k + settings.horizon + 1]
+                elif sim.command == "setpoint" or (k - slice_start) % sim.slice_steps == 0 \
+                        or slice_pred is None:
+                    res = plan_obj.step(est.copy())
+                    solved = True
+                    u_di = np.asarray(res.control, dtype=float).reshape(-1)
+                    if not res.success:
+                        failures += 1
+                        _event(rec, t, "warning", f"t={t:.2f} s: solver failed ({res.status})")
+                    if guard.check(est, u_di) is not None:
+                        fallbacks += 1
+                        u_di = guard.fallback(est)
+                        _event(rec, t, "warning", f"t={t:.2f} s: control rejected; braking")
+                    solve_ms.append(1000.0 * float(res.solve_time_s))
+                    pred = np.asarray(res.predicted, dtype=float)
+                    slice_pred, slice_start = pred, k
+                    if sim.command == "setpoint":
+                        ref.set(t, est[:2], est[2:], u_di)
+                else:
+                    plan_obj.observe(est.copy())
+                if sim.command == "waypoint-slice":
+                    assert slice_pred is not None
+                    j = min(k - slice_start + 1, len(slice_pred) - 1)
+                    # Position-only waypoint, one per Ts (the thesis' Gazebo method).
+                    ref.set(t + Ts, slice_pred[j, :2], (0.0, 0.0), (0.0, 0.0),
+                            feed_forward=False)
+                    if vehicle.kind != "quadrotor":  # the DI flies the predicted controls
+                        u_di = (slice_pred[j, 2:] - slice_pred[j - 1, 2:]) / Ts
+                vehicle.advance(t, ref, wind, nav, u_di)
+                x_new = vehicle.state4()
+                grid.add(x_new[:2])
+                states[k + 1] = x_new
+                coverage[k + 1] = grid.covered_mass / grid.total_mass if grid.total_mass else 0.0
+                acc = (x_new[2:] - x4[2:]) / Ts
+                rows.append(_row(t, x4, acc, coverage[k], est, ref, vehicle, wind))
+                if rec is not None:
+                    _log(rec, t, x4, acc, pred, vehicle, ref, wind, coverage[k],
+                         res if solved else None, options.timing, grid)
+                x4 = x_new
+                k_done = k + 1
+                if progress is not None:
+                    progress(k + 1, K)
+        except (KeyboardInterrupt, Terminated) as exc:
+            reason = stop_reason(exc)
+        except InputError:
+            if rec is not None:
+                rec.close(reason="bad input")
+            raise
+        except Exception as exc:
+            reason = stop_reason(exc)
+            failure = exc
+        t_end = k_done * Ts
+        e = nav.at(t_end)
+        x4 = states[k_done]
+        est = np.array([x4[0] + e[0], x4[1] + e[1], x4[2] + e[3], x4[3] + e[4]])
+        rows.append(_row(t_end, x4, np.zeros(2), coverage[k_done], est, ref, vehicle, wind))
+        if rec is not None:
+            with contextlib.suppress(Exception):
+                rec.log_event(t_end, "info", f"coverage H(T) = {coverage[k_done]:.4f}")
+                rec.log_remaining(t_end, grid.remaining(), force=True)
+            rec.close(reason=reason)
+        wall_s = time.perf_counter() - wall0
+
+        n = k_done + 1
+        traj = Trajectory(Ts * np.arange(n), states[:n], np.array([r[5:7] for r in rows]),
+                          coverage[:n])
+        summary = _summary(loaded, sim, problem, traj, vehicle, solve_ms, failures, fallbacks,
+                           available, plan_traj, reason, wall_s, options.timing, out,
+                           mcap_path)
+        atomic_write_text(out / TRAJECTORY_NAME, _csv(rows, vehicle.n_motors))
+        atomic_write_text(out / SUMMARY_NAME,
+                          json.dumps(summary, indent=2, allow_nan=False) + "\n")
+    if failure is not None:
+        raise RunError(f"simulation failed after {k_done} of {K} steps: "
+                       f"{type(failure).__name__}: {failure} (partial run saved in {out})"
+                       ) from failure
+    return SimulateRun(summary, out, interrupted=reason != "completed", stop_reason=reason)
+
+
+def _event(rec: Any, t: float, level: str, message: str) -> None:
+    if rec is not None:
+        rec.log_event(t, level, message)
+
+
+def _nominal_plan(problem: CoverageProblem, planner: CoveragePlanner):
+    """The whole mission planned beforehand on the nominal model (plan's closed loop)."""
+    K = problem.steps
+    loop = _Loop(problem, np.zeros((K + 1, 4)), np.zeros((K + 1, 2)), np.zeros(K + 1))
+    loop.states[0] = problem.start
+    grid = CoverageGrid(problem.mixture, problem.bounds, problem.cell_size, problem.radius)
+    grid.add(problem.start[:2])
+    _closed_loop(problem, planner, grid, _Recorder(None, 1.0), None, loop)
+    traj = loop.trajectory()
+    if len(traj) < K + 1:
+        raise RunError("the nominal plan stopped early")
+    return traj
+
+
+def _attitude(vehicle: _Vehicle) -> tuple[list[float], np.ndarray]:
+    q = vehicle.x[6:10]
+    return q, np.degrees(quat_to_euler(np.array(q)))
+
+
+def _row(t, x4, acc, cov, est, ref: _Reference, vehicle: _Vehicle, wind) -> list[float]:
+    p, v, _ = ref.at(t)
+    q, eul = _attitude(vehicle)
+    tilt = math.degrees(float(tilt_angle(np.array(q))))
+    w = wind.at(t)
+    return [t, *x4, *acc, cov, *est, p[0], p[1], v[0], v[1], vehicle.x[2], *eul, tilt,
+            *vehicle.last_cmd, *w]
+
+
+def _log(rec, t, x4, acc, pred, vehicle: _Vehicle, ref: _Reference, wind, cov,
+         res: StepResult | None, timing: bool, grid: CoverageGrid) -> None:
+    q, eul = _attitude(vehicle)
+    metrics = {
+        "solve_time_ms": (1000.0 * float(res.solve_time_s)) if (res and timing) else None,
+        "status": "observe" if res is None else str(res.status),
+        "success": True if res is None else bool(res.success),
+        "coverage": float(cov),
+    }
+    alt = vehicle.x[2] if vehicle.kind == "quadrotor" else None
+    rec.log_step(t, x4, acc, pred, metrics, orientation=tuple(q), altitude=alt)
+    p, v, _ = ref.at(t)
+    err = math.dist((x4[0], x4[1]), (p[0], p[1]))
+    ts = _stamp(t)
+    rec.log_message("/uav/attitude", t, "uavmission.Attitude", {
+        "timestamp": ts, "q": list(q), "roll_deg": float(eul[0]), "pitch_deg": float(eul[1]),
+        "yaw_deg": float(eul[2]), "tilt_deg": math.degrees(float(tilt_angle(np.array(q))))})
+    rec.log_message("/uav/reference", t, "uavmission.Reference", {
+        "timestamp": ts, "x": p[0], "y": p[1], "z": p[2], "vx": v[0], "vy": v[1],
+        "error_m": err})
+    rec.log_message("/uav/motors", t, "uavmission.Motors", {
+        "timestamp": ts, "commands": [float(c) for c in vehicle.last_cmd],
+        "speeds": [float(s) for s in vehicle.x[13:]],
+        "saturated": bool(vehicle.kind == "quadrotor" and vehicle.ctl.status.saturated)})
+    w = wind.at(t)
+    rec.log_message("/wind", t, "uavmission.Wind", {"timestamp": ts, "x": w[0], "y": w[1],
+                                                    "z": w[2]})
+    # Snapshots of the remaining map at most once per recorder period (computing one costs).
+    last = getattr(rec, "_uav_last_remaining", None)
+    if last is None or t - last >= rec.remaining_period - 1e-9:
+        rec.log_remaining(t, grid.remaining())
+        rec._uav_last_remaining = t
+
+
+def _summary(loaded, sim: Simulation, problem: CoverageProblem, traj, vehicle: _Vehicle,
+             solve_ms, failures, fallbacks, available, plan_traj, reason, wall_s, timing,
+             out: Path, mcap_path) -> dict[str, Any]:
+    rms = math.sqrt(vehicle.err_sq / vehicle.err_n) if vehicle.err_n else 0.0
+    flown = float(traj.t[-1])
+    summary: dict[str, Any] = {
+        "mission": loaded.mission.name,
+        "mission_file": str(loaded.path),
+        "mode": "simulate",
+        "planner": loaded.mission.planner.kind,
+        "plant": sim.plant,
+        "command": sim.command,
+        "interrupted": reason != "completed",
+        "stop_reason": reason,
+        "simulation": sim.model_dump(mode="json"),
+        "coverage_final": float(traj.coverage[-1]),
+        **coverage_figures(traj, problem.duration),
+        "tracking_error_m": {"rms": rms, "max": vehicle.err_max},
+        "max_tilt_deg": math.degrees(vehicle.max_tilt),
+        "motor_saturation_fraction": (vehicle.sat_ticks / vehicle.ticks) if vehicle.ticks
+        else 0.0,
+        "solve_time_ms": _quantiles(solve_ms) if timing else _quantiles([]),
+        "solver_failures": failures,
+        "limit_fallbacks": fallbacks,
+        "max_horizontal_accel_available": available,
+        "inner_step_s": vehicle.dt,
+        "steps": len(traj) - 1,
+        "planned_steps": problem.steps,
+        "t_end": flown,
+        "wall_s": wall_s if timing else None,
+        "real_time_factor": (flown / wall_s) if (timing and wall_s > 0) else None,
+        "versions": package_versions(),
+        "files": {"trajectory": str(out / TRAJECTORY_NAME), "summary": str(out / SUMMARY_NAME),
+                  "mission": str(out / "mission.yaml"),
+                  "mcap": None if mcap_path is None else str(mcap_path)},
+    }
+    if plan_traj is not None:
+        summary["coverage_planned_final"] = float(plan_traj.coverage[-1])
+    return json.loads(json.dumps(summary, default=_json_default, allow_nan=True),
+                      parse_constant=lambda c: None)
+
+
+__all__ = ["COMMANDS", "PLANTS", "SimulateOptions", "SimulateRun", "check_acceleration_limit",
+           "run_simulate", "simulation_settings"]
