@@ -206,7 +206,13 @@ def _yaml_message(exc: yaml.MarkedYAMLError) -> str:
 
 def parse_yaml(text: str, file: str) -> _Tree:
     """Compose ``text`` (one YAML document) into a :class:`_Tree` or raise InputError."""
-    loader = _MissionYamlLoader(text)
+    try:
+        # The reader scans the whole text for control characters when it is created.
+        loader = _MissionYamlLoader(text)
+    except yaml.reader.ReaderError as exc:
+        line = text.count("\n", 0, max(exc.position, 0)) + 1
+        raise InputError(Problem(file, f"character U+{exc.character:04X} is not allowed in "
+                                       "YAML text", line=line)) from None
     try:
         root = loader.get_single_node()
     except _AliasRefused as exc:
