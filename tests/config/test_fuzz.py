@@ -12,7 +12,12 @@ from uavmission.config.loader import load_mission, load_mission_text
 from uavmission.errors import InputError
 
 MISSIONS = sorted((Path(__file__).resolve().parents[2] / "missions").glob("*.yaml"))
-SETTINGS = settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+SETTINGS = settings(
+    max_examples=100,
+    deadline=None,
+    derandomize=True,  # the same examples on every run: CI results are reproducible
+    suppress_health_check=[HealthCheck.too_slow],
+)
 
 
 def check(text: str) -> None:
