@@ -71,12 +71,17 @@ def sweep_region(problem: CoverageProblem) -> np.ndarray:
 def _lane_interval(
     normals: np.ndarray, offsets: np.ndarray, y: float
 ) -> tuple[float, float] | None:
-    """x-interval of the line at height y inside {p : normals p ≤ offsets}, or None."""
+    """x-interval of the line at height y inside {p : normals p ≤ offsets}, or None.
+
+    Lanes are placed exactly on the inset boundary at the region's ends, so a violation
+    of a few ulps (relative 1e-9) still counts as inside.
+    """
     lo, hi = -math.inf, math.inf
+    tol = 1e-9 * (1.0 + float(np.max(np.abs(offsets))) + abs(y))
     for (nx, ny), b in zip(normals, offsets, strict=True):
         rhs = b - ny * y
         if abs(nx) < 1e-12:
-            if rhs < 0:
+            if rhs < -tol:
                 return None
             continue
         bound = rhs / nx
@@ -104,7 +109,7 @@ def _arc(center: np.ndarray, radius: float, th0: float, th1: float, step: float)
 
 
 def _lanes(region: np.ndarray, spacing_max: float, margin: float) -> tuple[list, float]:
-    """Lane heights and intervals in the work frame (lanes along x)."""
+    """Lanes in the work frame (along x): [(y, (x_lo, x_hi))] kept ``margin`` inside."""
     normals, offsets = convex_halfplanes(region)
     ymin, ymax = float(region[:, 1].min()), float(region[:, 1].max())
     height = max(ymax - ymin - 2.0 * margin, 0.0)
@@ -114,42 +119,54 @@ def _lanes(region: np.ndarray, spacing_max: float, margin: float) -> tuple[list,
     lanes = []
     for i in range(n):
         y = ymin + margin + half + i * spacing
-        iv = _lane_interval(normals, offsets - (half + margin), y)
-        if iv is None:  # a very thin region: fly its middle line
-            iv = _lane_interval(normals, offsets - margin, y)
+        iv = _lane_interval(normals, offsets - margin, y)
         if iv is not None:
             lanes.append((y, iv))
     return lanes, spacing
 
 
-def _sweep_points(lanes: list, first_dir: int, step: float) -> np.ndarray:
+def _turn_x(lane: tuple, nxt: tuple, d: int, halfplanes: tuple, margin: float) -> float | None:
+    """Where a semicircle from ``lane`` to ``nxt`` can turn (heading d = ±1), or None.
+
+    The turn's centre (x, y_mid) must keep r_turn + margin from every edge — then its disc,
+    and so the semicircle, stays ``margin`` inside — and both lanes must reach x.
+    """
+    normals, offsets = halfplanes
+    (y, (a, b)), (y2, (a2, b2)) = lane, nxt
+    rad = 0.5 * abs(y2 - y)
+    iv = _lane_interval(normals, offsets - (rad + margin), 0.5 * (y + y2))
+    if iv is None:
+        return None
+    lo, hi = max(a, a2, iv[0]), min(b, b2, iv[1])
+    if hi < lo:
+        return None
+    return hi if d > 0 else lo
+
+
+def _sweep_points(lanes: list, first_dir: int, step: float, halfplanes: tuple,
+                  margin: float) -> np.ndarray:
     """The boustrophedon through the lanes in order, starting in direction ``first_dir``."""
     pts: list[np.ndarray] = []
     d = first_dir
     x_start = lanes[0][1][0] if d > 0 else lanes[0][1][1]
     for k, (y, (a, b)) in enumerate(lanes):
         last = k == len(lanes) - 1
-        if last:
-            x_end = b if d > 0 else a
-        else:
-            y2, (a2, b2) = lanes[k + 1]
-            overlap = min(b, b2) >= max(a, a2)
-            # Overlapping neighbours: turn where both lanes still exist; else a connector.
-            ends = (min(b, b2), max(a, a2)) if overlap else (b, a)
-            x_end = ends[0] if d > 0 else ends[1]
+        x_turn = None if last else _turn_x(lanes[k], lanes[k + 1], d, halfplanes, margin)
+        x_end = x_turn if x_turn is not None else (b if d > 0 else a)
         # Never run a lane backwards (possible on slanted polygons): shorten it to a point.
         x_end = max(x_end, x_start) if d > 0 else min(x_end, x_start)
         pts.append(_densify(np.array([[x_start, y], [x_end, y]]), step))
         if last:
             break
-        if overlap:
+        y2, (a2, b2) = lanes[k + 1]
+        if x_turn is not None and x_end == x_turn:
             yc, rad = 0.5 * (y + y2), 0.5 * abs(y2 - y)
             sgn = 1.0 if y2 > y else -1.0
             th = np.linspace(-0.5 * np.pi, 0.5 * np.pi, max(3, math.ceil(np.pi * rad / step) + 1))
             turn = np.stack([x_end + d * rad * np.cos(th), yc + sgn * rad * np.sin(th)], axis=1)
             pts.append(turn[1:])
             x_start = x_end
-        else:
+        else:  # too tight for a U-turn (near a vertex): a straight connector, flown slowly
             x_start = b2 if d > 0 else a2
             pts.append(_densify(np.array([[x_end, y], [x_start, y2]]), step)[1:])
         d = -d
@@ -329,13 +346,15 @@ class LawnmowerPlanner:
         span = np.ptp(region, axis=0)
         swap = bool(span[1] > span[0])  # lanes along the longer side
         work = region[:, ::-1] if swap else region
-        lanes, spacing = _lanes(ensure_ccw(work), spacing_max, margin)
+        work = ensure_ccw(work)
+        lanes, spacing = _lanes(work, spacing_max, margin)
+        halfplanes = convex_halfplanes(work)
         self.lane_spacing = spacing
         start_w = rest[::-1] if swap else rest
         best = None
         for order in (lanes, lanes[::-1]):
             for first_dir in (1, -1):
-                pts = _sweep_points(order, first_dir, step)
+                pts = _sweep_points(order, first_dir, step, halfplanes, margin)
                 d = float(np.hypot(*(pts[0] - start_w)))
                 if best is None or d < best[0]:
                     best = (d, pts)
