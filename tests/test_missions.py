@@ -99,9 +99,7 @@ def box_mass(mean: np.ndarray, cov: np.ndarray, lo: tuple, hi: tuple) -> float:
     """P(lo < X < hi) for a 2-D normal, by inclusion–exclusion of scipy's CDF."""
     dist = multivariate_normal(mean, cov)
     (x0, y0), (x1, y1) = lo, hi
-    return float(
-        dist.cdf([x1, y1]) - dist.cdf([x0, y1]) - dist.cdf([x1, y0]) + dist.cdf([x0, y0])
-    )
+    return float(dist.cdf([x1, y1]) - dist.cdf([x0, y1]) - dist.cdf([x1, y0]) + dist.cdf([x0, y0]))
 
 
 @pytest.mark.parametrize("name", ALL)
@@ -116,10 +114,12 @@ def test_area_holds_most_of_the_map(name: str) -> None:
     else:  # polygon: Monte Carlo with the mixture's own samples
         rng = np.random.default_rng(1)
         counts = rng.multinomial(100_000, w)
-        pts = np.vstack([
-            rng.multivariate_normal(c.mean, c.covariance_matrix(), size=n)
-            for c, n in zip(m.map.components, counts, strict=True)
-        ])
+        pts = np.vstack(
+            [
+                rng.multivariate_normal(c.mean, c.covariance_matrix(), size=n)
+                for c, n in zip(m.map.components, counts, strict=True)
+            ]
+        )
         mass = float(np.mean(m.area.contains(pts)))
     assert mass >= 0.99, mass
 

@@ -34,10 +34,34 @@ def check(text: str) -> None:
 @given(
     index=st.integers(0, len(MISSIONS) - 1),
     edits=st.lists(
-        st.tuples(st.floats(0, 1), st.integers(0, 8), st.sampled_from(
-            ["", "-", ":", "[", "]", "{", "}", "x", "0", " ", "\n", "'", "*a", "&a ", ".nan",
-             "1e9", "!!", "- ", "\t", "#"]
-        )),
+        st.tuples(
+            st.floats(0, 1),
+            st.integers(0, 8),
+            st.sampled_from(
+                [
+                    "",
+                    "-",
+                    ":",
+                    "[",
+                    "]",
+                    "{",
+                    "}",
+                    "x",
+                    "0",
+                    " ",
+                    "\n",
+                    "'",
+                    "*a",
+                    "&a ",
+                    ".nan",
+                    "1e9",
+                    "!!",
+                    "- ",
+                    "\t",
+                    "#",
+                ]
+            ),
+        ),
         min_size=1,
         max_size=4,
     ),

@@ -25,8 +25,10 @@ def _table(rows: list[list[str]], right: set[int]) -> list[str]:
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     lines = []
     for r in rows:
-        cells = [c.rjust(w) if i in right else c.ljust(w) for i, (c, w) in
-                 enumerate(zip(r, widths, strict=True))]
+        cells = [
+            c.rjust(w) if i in right else c.ljust(w)
+            for i, (c, w) in enumerate(zip(r, widths, strict=True))
+        ]
         lines.append("    " + "  ".join(cells).rstrip())
     return lines
 
@@ -41,8 +43,10 @@ def format_summary(path: Path, summary: object, notes: list[str]) -> str:
     area = "none (unbounded)"
     if s.area is not None:
         b = s.area.bounds
-        area = (f"{s.area.kind}, {s.area.vertices} vertices, [{_g(b[0])}, {_g(b[1])}] to "
-                f"[{_g(b[2])}, {_g(b[3])}] m, {_g(s.area.area_m2)} m²")
+        area = (
+            f"{s.area.kind}, {s.area.vertices} vertices, [{_g(b[0])}, {_g(b[1])}] to "
+            f"[{_g(b[2])}, {_g(b[3])}] m, {_g(s.area.area_m2)} m²"
+        )
     origin = "none (no waypoint export)"
     if s.origin is not None:
         origin = f"lat {s.origin[0]:.6f}°, lon {s.origin[1]:.6f}°, alt {_g(s.origin[2])} m AMSL"
@@ -61,11 +65,21 @@ def format_summary(path: Path, summary: object, notes: list[str]) -> str:
         f"  map       {len(s.components)} component(s), weights sum to {_g(s.weight_sum)} "
         "as written, normalised to 1:",
     ]
-    rows = [["#", "weight", "normalised", "mean [x, y] (m)", "σ major (m)", "σ minor (m)",
-             "angle (°)"]]
+    rows = [
+        ["#", "weight", "normalised", "mean [x, y] (m)", "σ major (m)", "σ minor (m)", "angle (°)"]
+    ]
     for i, c in enumerate(s.components):
-        rows.append([str(i), _g(c.weight), f"{c.weight_normalised:.4f}", _xy(c.mean),
-                     _g(c.sigma_major), _g(c.sigma_minor), _g(c.angle_deg)])
+        rows.append(
+            [
+                str(i),
+                _g(c.weight),
+                f"{c.weight_normalised:.4f}",
+                _xy(c.mean),
+                _g(c.sigma_major),
+                _g(c.sigma_minor),
+                _g(c.angle_deg),
+            ]
+        )
     lines += _table(rows, right={0, 1, 2, 4, 5, 6})
     lines += [f"  note: {n}" for n in notes]
     return "\n".join(lines)

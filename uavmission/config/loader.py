@@ -124,9 +124,7 @@ class _MissionYamlLoader(yaml.SafeLoader):
 
 # PyYAML follows YAML 1.1, where "1e-4" (no dot) is a string; users write it for λ.
 # Add the YAML 1.2 core-schema float pattern (SafeLoader's own resolver stays in front).
-_FLOAT_12 = re.compile(
-    r"^[-+]?(?:[0-9][0-9_]*)?(?:\.[0-9_]*)?(?:[eE][-+]?[0-9]+)$"
-)
+_FLOAT_12 = re.compile(r"^[-+]?(?:[0-9][0-9_]*)?(?:\.[0-9_]*)?(?:[eE][-+]?[0-9]+)$")
 _MissionYamlLoader.add_implicit_resolver(
     "tag:yaml.org,2002:float", _FLOAT_12, list("-+0123456789.")
 )
@@ -162,31 +160,46 @@ def _build(loader: _MissionYamlLoader, node: yaml.Node, loc: Loc, tree: _Tree, f
     """Turn ``node`` into plain data, recording lines and problems along the way."""
     tree.lines.setdefault(loc, _line(node))
     if not isinstance(node, yaml.ScalarNode) and node.tag not in _PLAIN_TAGS:
-        tree.problems.append(Problem(file, f"YAML tag '{node.tag}' is not allowed in mission "
-                                           "files", _fmt_loc(loc), _line(node)))
+        tree.problems.append(
+            Problem(
+                file,
+                f"YAML tag '{node.tag}' is not allowed in mission files",
+                _fmt_loc(loc),
+                _line(node),
+            )
+        )
         return None
     if isinstance(node, yaml.MappingNode):
         out: dict[str, Any] = {}
         for key_node, value_node in node.value:
             if not isinstance(key_node, yaml.ScalarNode):
-                tree.problems.append(Problem(file, "a key must be a plain name, not a list or "
-                                                   "mapping", _fmt_loc(loc), _line(key_node)))
+                tree.problems.append(
+                    Problem(
+                        file,
+                        "a key must be a plain name, not a list or mapping",
+                        _fmt_loc(loc),
+                        _line(key_node),
+                    )
+                )
                 continue
             # The key's text as written: YAML 1.1 would turn `on:` into True.
             key = str(key_node.value)
             if key in out:
                 first = tree.lines.get((*loc, key))
-                tree.problems.append(Problem(
-                    file, f"duplicate key '{key}' (first given on line {first})",
-                    _fmt_loc((*loc, key)), _line(key_node)))
+                tree.problems.append(
+                    Problem(
+                        file,
+                        f"duplicate key '{key}' (first given on line {first})",
+                        _fmt_loc((*loc, key)),
+                        _line(key_node),
+                    )
+                )
                 continue
             tree.lines[(*loc, key)] = _line(key_node)
             out[key] = _build(loader, value_node, (*loc, key), tree, file)
         return out
     if isinstance(node, yaml.SequenceNode):
-        return [
-            _build(loader, item, (*loc, i), tree, file) for i, item in enumerate(node.value)
-        ]
+        return [_build(loader, item, (*loc, i), tree, file) for i, item in enumerate(node.value)]
     try:
         value = loader.construct_object(node, deep=True)
     except yaml.constructor.ConstructorError as exc:
@@ -211,16 +224,23 @@ def parse_yaml(text: str, file: str) -> _Tree:
         loader = _MissionYamlLoader(text)
     except yaml.reader.ReaderError as exc:
         line = text.count("\n", 0, max(exc.position, 0)) + 1
-        raise InputError(Problem(file, f"character U+{exc.character:04X} is not allowed in "
-                                       "YAML text", line=line)) from None
+        raise InputError(
+            Problem(file, f"character U+{exc.character:04X} is not allowed in YAML text", line=line)
+        ) from None
     try:
         root = loader.get_single_node()
     except _AliasRefused as exc:
-        raise InputError(Problem(file, "YAML aliases (*name) are not allowed in mission "
-                                       "files; write the values out", line=exc.line)) from None
+        raise InputError(
+            Problem(
+                file,
+                "YAML aliases (*name) are not allowed in mission files; write the values out",
+                line=exc.line,
+            )
+        ) from None
     except _TooDeep as exc:
-        raise InputError(Problem(file, f"YAML nested deeper than {MAX_DEPTH} levels",
-                                 line=exc.line)) from None
+        raise InputError(
+            Problem(file, f"YAML nested deeper than {MAX_DEPTH} levels", line=exc.line)
+        ) from None
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         line = mark.line + 1 if mark is not None else None
@@ -233,9 +253,14 @@ def parse_yaml(text: str, file: str) -> _Tree:
         raise InputError(Problem(file, "empty document, expected a mission (a YAML mapping)"))
     if not isinstance(root, yaml.MappingNode):
         kind = "a list" if isinstance(root, yaml.SequenceNode) else "a single value"
-        raise InputError(Problem(file, f"the document is {kind}; a mission file must be a "
-                                       "mapping of sections (name:, vehicle:, map:, ...)",
-                                 line=_line(root)))
+        raise InputError(
+            Problem(
+                file,
+                f"the document is {kind}; a mission file must be a "
+                "mapping of sections (name:, vehicle:, map:, ...)",
+                line=_line(root),
+            )
+        )
     tree = _Tree(data=None, lines={}, problems=[])
     tree.data = _build(loader, root, (), tree, file)
     return tree
@@ -405,8 +430,10 @@ def _notes(mission: Mission) -> list[str]:
         inside = mission.area.contains(means)
         for i, ok in enumerate(inside):
             if not ok:
-                notes.append(f"map.components[{i}].mean lies outside the area; the UAV "
-                             "can only cover the part inside")
+                notes.append(
+                    f"map.components[{i}].mean lies outside the area; the UAV "
+                    "can only cover the part inside"
+                )
     return notes
 
 
@@ -423,8 +450,7 @@ def load_mission_text(text: str, file: str = "<string>", path: Path | None = Non
     if problems or mission is None:
         problems.sort(key=lambda p: (p.line is None, p.line or 0))
         raise InputError(problems)
-    return LoadedMission(mission=mission, path=path or Path(file), text=text,
-                         notes=_notes(mission))
+    return LoadedMission(mission=mission, path=path or Path(file), text=text, notes=_notes(mission))
 
 
 def load_mission(path: str | Path) -> LoadedMission:

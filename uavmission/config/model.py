@@ -115,8 +115,12 @@ def _polygon_problems(vertices: list[Vec2], field: str, *, convex: bool) -> list
     if abs(float(geometry.polygon_signed_area(v))) <= 1e-12 * max(float(np.ptp(v)), 1.0) ** 2:
         return [(field, "polygon has zero area (its vertices are collinear or repeated)")]
     if convex and not geometry.is_convex(geometry.ensure_ccw(v)):
-        return [(field, "polygon must be convex (the MPC keeps the UAV inside it with linear "
-                        "constraints)")]
+        return [
+            (
+                field,
+                "polygon must be convex (the MPC keeps the UAV inside it with linear constraints)",
+            )
+        ]
     return []
 
 
@@ -151,8 +155,7 @@ class Box(_Strict):
     @model_validator(mode="after")
     def _ordered(self) -> Box:
         items = [
-            ("max", f"max {name} must be greater than min {name} "
-                    f"({_fmt(hi)} <= {_fmt(lo)})")
+            ("max", f"max {name} must be greater than min {name} ({_fmt(hi)} <= {_fmt(lo)})")
             for name, lo, hi in (("x", self.min[0], self.max[0]), ("y", self.min[1], self.max[1]))
             if not hi > lo
         ]
@@ -211,13 +214,15 @@ class NoFlyZone(_Strict):
     def _one_shape(self) -> NoFlyZone:
         has_circle = self.center is not None or self.radius is not None
         if has_circle == (self.polygon is not None):
-            raise FieldProblemError([("", "give exactly one of 'center' + 'radius' (a circle) "
-                                    "or 'polygon'")])
+            raise FieldProblemError(
+                [("", "give exactly one of 'center' + 'radius' (a circle) or 'polygon'")]
+            )
         if has_circle:
             missing = "radius" if self.radius is None else "center" if self.center is None else ""
             if missing:
-                raise FieldProblemError([(missing, f"a circle needs both 'center' and 'radius' "
-                                             f"(missing '{missing}')")])
+                raise FieldProblemError(
+                    [(missing, f"a circle needs both 'center' and 'radius' (missing '{missing}')")]
+                )
         else:
             _raise_if(_polygon_problems(self.polygon, "polygon", convex=False))
         return self
@@ -268,22 +273,31 @@ class MapComponent(_Strict):
         c = np.asarray(cov, dtype=float)
         scale = max(float(np.max(np.abs(c))), 1e-300)
         if abs(c[0, 1] - c[1, 0]) > 1e-9 * scale:
-            raise FieldProblemError([("", f"not symmetric (sxy = {_fmt(c[0, 1])}, "
-                                    f"syx = {_fmt(c[1, 0])})")])
+            raise FieldProblemError(
+                [("", f"not symmetric (sxy = {_fmt(c[0, 1])}, syx = {_fmt(c[1, 0])})")]
+            )
         eig = np.linalg.eigvalsh(0.5 * (c + c.T))
         if not eig[0] > 0:
-            raise FieldProblemError([("", "not positive definite (eigenvalues "
-                                    f"{_fmt(eig[0])}, {_fmt(eig[1])})")])
+            raise FieldProblemError(
+                [("", f"not positive definite (eigenvalues {_fmt(eig[0])}, {_fmt(eig[1])})")]
+            )
         return cov
 
     @model_validator(mode="after")
     def _one_shape(self) -> MapComponent:
         if (self.covariance is None) == (self.sigma is None):
-            raise FieldProblemError([("", "give exactly one of 'covariance' or 'sigma' "
-                                    "(with optional 'angle_deg')")])
+            raise FieldProblemError(
+                [("", "give exactly one of 'covariance' or 'sigma' (with optional 'angle_deg')")]
+            )
         if self.covariance is not None and "angle_deg" in self.model_fields_set:
-            raise FieldProblemError([("angle_deg", "'angle_deg' only applies with 'sigma'; "
-                                             "rotate the covariance instead")])
+            raise FieldProblemError(
+                [
+                    (
+                        "angle_deg",
+                        "'angle_deg' only applies with 'sigma'; rotate the covariance instead",
+                    )
+                ]
+            )
         return self
 
     def covariance_matrix(self) -> np.ndarray:
@@ -381,27 +395,37 @@ class Mission(_Strict):
         ]
         p = self.planner
         if not items and p.horizon * p.sample_time > p.duration * (1 + 1e-12):
-            items.append((
-                "planner.horizon",
-                f"the horizon spans {_fmt(p.horizon * p.sample_time)} s "
-                f"(horizon {p.horizon} × sample_time {_fmt(p.sample_time)} s), longer than "
-                f"the mission duration {_fmt(p.duration)} s",
-            ))
+            items.append(
+                (
+                    "planner.horizon",
+                    f"the horizon spans {_fmt(p.horizon * p.sample_time)} s "
+                    f"(horizon {p.horizon} × sample_time {_fmt(p.sample_time)} s), longer than "
+                    f"the mission duration {_fmt(p.duration)} s",
+                )
+            )
         speed = math.hypot(*self.start.velocity)
         if speed > self.vehicle.max_speed * (1 + 1e-12):
-            items.append((
-                "start.velocity",
-                f"initial speed {_fmt(speed)} m/s exceeds vehicle.max_speed "
-                f"{_fmt(self.vehicle.max_speed)} m/s",
-            ))
+            items.append(
+                (
+                    "start.velocity",
+                    f"initial speed {_fmt(speed)} m/s exceeds vehicle.max_speed "
+                    f"{_fmt(self.vehicle.max_speed)} m/s",
+                )
+            )
         pos = np.asarray(self.start.position, dtype=float)
         if self.area is not None and not bool(self.area.contains(pos[None, :])[0]):
-            items.append(("start.position", f"start [{_fmt(pos[0])}, {_fmt(pos[1])}] is "
-                                            "outside the area"))
+            items.append(
+                ("start.position", f"start [{_fmt(pos[0])}, {_fmt(pos[1])}] is outside the area")
+            )
         for i, zone in enumerate(self.no_fly):
             if bool(zone.contains(pos[None, :])[0]):
-                items.append(("start.position", f"start [{_fmt(pos[0])}, {_fmt(pos[1])}] is "
-                                                f"inside no-fly zone {zone.label(i)!r}"))
+                items.append(
+                    (
+                        "start.position",
+                        f"start [{_fmt(pos[0])}, {_fmt(pos[1])}] is "
+                        f"inside no-fly zone {zone.label(i)!r}",
+                    )
+                )
         _raise_if(items)
         return self
 

@@ -92,8 +92,11 @@ def summarise(mission: Mission) -> MissionSummary:
         )
     no_fly = []
     for i, z in enumerate(mission.no_fly):
-        shape = (f"circle r={z.radius:g} m at [{z.center[0]:g}, {z.center[1]:g}]"
-                 if z.is_circle else f"polygon, {len(z.polygon)} vertices")
+        shape = (
+            f"circle r={z.radius:g} m at [{z.center[0]:g}, {z.center[1]:g}]"
+            if z.is_circle
+            else f"polygon, {len(z.polygon)} vertices"
+        )
         no_fly.append(f"{z.label(i)} ({shape})")
     p = mission.planner
     planner = PlannerSummary(
@@ -109,7 +112,8 @@ def summarise(mission: Mission) -> MissionSummary:
         gamma=p.gamma,
     )
     origin = (
-        None if mission.origin is None
+        None
+        if mission.origin is None
         else (mission.origin.lat, mission.origin.lon, mission.origin.alt)
     )
     return MissionSummary(
