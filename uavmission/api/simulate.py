@@ -95,6 +95,7 @@ class SimulateOptions:
     duration: float | None = None
     timing: bool = True  # False: no wall-clock figures (byte-identical reruns)
     record: bool = True
+    simulation: Simulation | None = None  # replaces the mission's section (API callers)
 
 
 @dataclass(frozen=True)
@@ -108,7 +109,7 @@ class SimulateRun:
 # ----------------------------------------------------------------------------- settings
 def simulation_settings(loaded: LoadedMission, options: SimulateOptions) -> Simulation:
     """The mission's ``simulation`` section (defaults if absent) with ``options`` applied."""
-    base = getattr(loaded.mission, "simulation", None)
+    base = options.simulation or getattr(loaded.mission, "simulation", None)
     sim = base if isinstance(base, Simulation) else Simulation()
     problems = []
     for name, value, allowed in (("--plant", options.plant, PLANTS),

@@ -1,0 +1,119 @@
+"""`simulate` use case: (2.27) check, outputs, determinism, closed-loop tracking."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+from pathlib import Path
+
+import pytest
+
+from uavmission.api.mission import open_mission
+from uavmission.api.simulate import SimulateOptions, run_simulate
+from uavmission.config.simulation import Simulation
+from uavmission.errors import InputError
+from uavmission.planners.lawnmower import LawnmowerPlanner
+from uavmission.plants.airframe import load_airframe, max_horizontal_accel
+
+MISSION = Path(__file__).resolve().parents[2] / "missions" / "gazebo-experiment-1.yaml"
+
+
+@pytest.fixture(scope="module")
+def loaded():
+    return open_mission(MISSION)
+
+
+def _with_accel(loaded, a_max):
+    vehicle = loaded.mission.vehicle.model_copy(update={"max_accel": a_max})
+    return dataclasses.replace(loaded, mission=loaded.mission.model_copy(
+        update={"vehicle": vehicle}))
+
+
+def test_planner_accel_above_2_27_is_an_input_error(loaded, tmp_path):
+    available = max_horizontal_accel(load_airframe("iris"), 4.0)
+    too_much = _with_accel(loaded, round(available + 0.5, 1))
+    with pytest.raises(InputError) as exc:
+        run_simulate(too_much, tmp_path / "out", SimulateOptions(plant="quadrotor"))
+    (problem,) = exc.value.problems
+    assert problem.path == "vehicle.max_accel"
+    assert f"{available + 0.5:.1f}" in problem.message and f"{available:.3g}" in problem.message
+    assert not (tmp_path / "out").exists()
+    # the double integrator has no such limit
+    run_simulate(too_much, tmp_path / "di", SimulateOptions(plant="double-integrator",
+                                                            duration=3.0, record=False),
+                 planner=LawnmowerPlanner(20))
+
+
+def test_bad_option_values_name_the_option(loaded, tmp_path):
+    with pytest.raises(InputError) as exc:
+        run_simulate(loaded, tmp_path, SimulateOptions(plant="boat", gps="galileo"))
+    assert {p.path for p in exc.value.problems} == {"--plant", "--gps"}
+
+
+def _read(outdir: Path):
+    with open(outdir / "trajectory.csv", newline="") as fh:
+        rows = list(csv.reader(fh))
+    return rows, json.loads((outdir / "summary.json").read_text())
+
+
+def test_same_seed_gives_identical_files_and_the_log_has_the_topics(loaded, tmp_path):
+    opts = SimulateOptions(plant="quadrotor", command="setpoint", wind_speed=3.0,
+                           wind_direction=200.0, turbulence="light", gps="gps", seed=4,
+                           duration=3.0, timing=False)
+    files = ("trajectory.csv", "summary.json", "run.mcap", "mission.yaml")
+    runs = [tmp_path / "a"]
+    first = None
+    for _ in range(2):  # the same command twice into the same folder
+        run_simulate(loaded, runs[0], opts, planner=LawnmowerPlanner(20))
+        now = {f: (runs[0] / f).read_bytes() for f in files}
+        if first is not None:
+            for f in files:
+                assert now[f] == first[f], f
+        first = now
+    run_simulate(loaded, tmp_path / "c", dataclasses.replace(opts, seed=5),
+                 planner=LawnmowerPlanner(20))
+    assert (tmp_path / "c" / "trajectory.csv").read_bytes() != (
+        runs[0] / "trajectory.csv").read_bytes()
+
+    rows, summary = _read(runs[0])
+    assert rows[0][:8] == ["t", "x", "y", "vx", "vy", "ax", "ay", "coverage"]
+    assert {"est_x", "ref_x", "roll_deg", "motor_0_cmd", "wind_x"} <= set(rows[0])
+    assert len(rows) == 1 + 31
+    # the estimate differs from the truth by the GPS error
+    est = [float(r[rows[0].index("est_x")]) - float(r[1]) for r in rows[1:]]
+    assert max(abs(e) for e in est) > 0.01
+    for key in ("coverage_final", "coverage_at", "tracking_error_m", "max_tilt_deg",
+                "motor_saturation_fraction", "solve_time_ms", "solver_failures", "wall_s",
+                "real_time_factor"):
+        assert key in summary
+    assert summary["wall_s"] is None  # timing off
+
+    from uavmission.recording.reader import read_run
+    counts = read_run(runs[0]).message_counts()
+    for topic in ("/uav/attitude", "/uav/reference", "/uav/motors", "/wind", "/metrics"):
+        assert counts.get(topic) == 30, topic
+
+
+def test_double_integrator_flying_the_plan_reproduces_it(loaded, tmp_path):
+    run = run_simulate(loaded, tmp_path, SimulateOptions(plant="double-integrator",
+                                                         command="trajectory", duration=5.0,
+                                                         record=False),
+                       planner=LawnmowerPlanner(20))
+    s = run.summary
+    assert s["coverage_final"] == pytest.approx(s["coverage_planned_final"], abs=1e-12)
+    assert s["tracking_error_m"]["max"] < 1e-9
+
+
+def test_quadrotor_tracks_the_planned_trajectory(loaded, tmp_path):
+    """PX4-like loop on the Iris (aerodynamic drag off, no wind, no GPS error) flying a
+    2 m/s plan: RMS position error ≤ 0.15 m and about the planned coverage."""
+    sim = Simulation(command="trajectory",
+                     airframe_overrides={"motor": {"rotor_drag_coefficient": 0.0}})
+    run = run_simulate(loaded, tmp_path, SimulateOptions(simulation=sim, duration=20.0,
+                                                         record=False),
+                       planner=LawnmowerPlanner(20))
+    s = run.summary
+    assert s["tracking_error_m"]["rms"] <= 0.15
+    assert s["coverage_final"] == pytest.approx(s["coverage_planned_final"], rel=0.10)
+    assert 5.0 < s["max_tilt_deg"] < 30.0
