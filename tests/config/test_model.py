@@ -162,6 +162,14 @@ def test_bad_area_polygons(polygon: str, needle: str) -> None:
     assert p.line == line_of(text, "polygon:")
 
 
+def test_repeated_vertex_is_named() -> None:
+    text = area_text("  polygon: [[0, 0], [10, 0], [10, 0], [10, 10], [0, 10]]\n")
+    [p] = problems_of(text)
+    assert p.path == "area.polygon[2]" and "repeats" in p.message
+    [p] = problems_of(area_text("  polygon: [[0, 0], [10, 0], [10, 10], [0, 0]]\n"))
+    assert p.path == "area.polygon[0]" and "repeats the one before it (3)" in p.message
+
+
 def test_area_needs_exactly_one_shape() -> None:
     both = area_text("  box: {min: [0, 0], max: [9, 9]}\n  polygon: [[0, 0], [9, 0], [0, 9]]\n")
     for text in (both, area_text("  {}\n")):

@@ -110,6 +110,10 @@ def _polygon_problems(vertices: list[Vec2], field: str, *, convex: bool) -> list
     if len(vertices) < 3:
         return [(field, f"a polygon needs at least 3 vertices, got {len(vertices)}")]
     v = np.asarray(vertices, dtype=float)
+    repeated = np.hypot(*(np.roll(v, -1, axis=0) - v).T) <= 1e-12 * max(float(np.ptp(v)), 1.0)
+    if np.any(repeated):
+        k = int(np.argmax(repeated))  # vertex k+1 (cyclically) equals vertex k
+        return [(f"{field}[{(k + 1) % len(v)}]", f"vertex repeats the one before it ({k})")]
     if _segments_cross(v):
         return [(field, "polygon edges cross or touch each other (self-intersecting)")]
     if abs(float(geometry.polygon_signed_area(v))) <= 1e-12 * max(float(np.ptp(v)), 1.0) ** 2:
