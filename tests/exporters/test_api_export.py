@@ -36,7 +36,7 @@ def test_max_deviation_is_reported_for_both_selections(tmp_path: Path) -> None:
     every = export_run(tmp_path / "a", every=2.0)
     rdp = export_run(tmp_path / "b", tolerance=0.25)
     assert 0 < rdp.max_deviation <= 0.25
-    assert rdp.selection.startswith("within 0.25 m")
+    assert rdp.selection == "Ramer–Douglas–Peucker within 0.25 m"
     # Chord sag of the ellipse over 2 s (0.2 rad): at most a * (1 - cos 0.1) with a = 30 m.
     assert 0 < every.max_deviation <= 30 * (1 - np.cos(0.1)) + 1e-9
 

@@ -150,3 +150,37 @@ def test_many_problems_are_capped(tmp_path: Path) -> None:
     assert "more safety problems; nothing was written" in exc.value.problems[-1].message
     written = sorted(p.name for p in (tmp_path / "run").iterdir())
     assert written == ["mission.yaml", "trajectory.csv"]  # the run folder as it was
+
+
+def _min_clearance(xy: np.ndarray, center: np.ndarray) -> float:
+    """Brute force: the closest any straight segment between waypoints comes to ``center``."""
+    s = np.linspace(0.0, 1.0, 401)[None, :, None]
+    pts = xy[:-1, None, :] + s * (xy[1:, None, :] - xy[:-1, None, :])
+    return float(np.min(np.linalg.norm(pts - center, axis=-1)))
+
+
+def test_chords_cutting_a_zone_the_path_goes_round_get_extra_waypoints(tmp_path: Path) -> None:
+    # The ellipse keeps >= 20 m from its centre; 2 s chords sag ~0.1 m inwards at the top.
+    zone = "{name: pen, center: [50.0, 40.0], radius: 19.95}"
+    m = mission(no_fly=[zone])
+    traj = ellipse_trajectory()
+    center = np.array([50.0, 40.0])
+    plain = traj.positions[::20]
+    assert _min_clearance(plain, center) < 19.95 - TOLERANCE_M  # the naive export would cut
+    export = build_export(m, traj, file="m.yaml", every=2.0)
+    assert export.added_for_safety > 0
+    assert len(export.waypoints) == len(plain) + export.added_for_safety
+    assert _min_clearance(export.waypoints.xy, center) >= 19.95 - TOLERANCE_M
+    result = export_run(tmp_path, mission_text=mission_yaml(no_fly=[zone]), every=2.0)
+    assert any("added" in note for note in result.notes)
+
+
+def test_a_plan_that_crosses_between_its_own_samples_is_refused() -> None:
+    # Samples every 0.5 m along x = 80; a 0.2 m zone sits between two of them.
+    m = mission(no_fly=["{name: post, center: [80.0, 50.25], radius: 0.2}"])
+    traj = polyline_trajectory([[80, 40], [80, 70]], speed=5.0)
+    with pytest.raises(InputError) as exc:
+        build_export(m, traj, file="m.yaml", tolerance=1.0, end="land")
+    (problem,) = exc.value.problems
+    assert "straight segment from waypoint" in problem.message
+    assert "(80.00, 50.00) m" in problem.message and "'post' by 0.20 m" in problem.message

@@ -91,3 +91,16 @@ def test_every_shorter_than_the_sample_time_keeps_every_sample() -> None:
 def test_every_rejects_non_positive_periods(bad: float) -> None:
     with pytest.raises(ValueError):
         select_every(np.arange(5.0), bad)
+
+
+def test_refine_splits_refused_segments_down_to_single_steps() -> None:
+    from uavmission.exporters.selection import refine
+
+    def ok(i: int, j: int) -> bool:  # refuse any segment spanning sample 37
+        return not (i < 37 < j)
+
+    out = refine(np.array([0, 50, 100]), ok)
+    assert out[0] == 0 and out[-1] == 100 and 50 in out and np.all(np.diff(out) > 0)
+    assert all(ok(int(i), int(j)) for i, j in zip(out[:-1], out[1:], strict=True))
+    assert 37 in out  # reached by halving: the segments touching it pass
+    assert refine(np.array([0, 50, 100]), lambda i, j: True).tolist() == [0, 50, 100]

@@ -26,8 +26,14 @@ from uavmission.exporters import EXPORTERS, EndAction, FenceZone, Firmware, Wayp
 from uavmission.exporters.base import Waypoints
 from uavmission.exporters.geodesy import GeoOrigin, enu_to_geodetic
 from uavmission.exporters.items import mission_items
-from uavmission.exporters.safety import Zone, check_waypoints, ensure_safe
-from uavmission.exporters.selection import max_deviation, select_every, select_rdp
+from uavmission.exporters.safety import (
+    Zone,
+    check_waypoints,
+    ensure_safe,
+    points_clear,
+    segment_clear,
+)
+from uavmission.exporters.selection import max_deviation, refine, select_every, select_rdp
 from uavmission.util.atomic import atomic_write_text
 
 DEFAULT_EVERY_S = 0.5  # the thesis' field trials: a waypoint every five 0.1 s steps (2.6.6)
@@ -268,13 +274,25 @@ def build_export(
         kept = select_rdp(pos, tolerance)
     else:
         kept = select_every(trajectory.t, every if every is not None else DEFAULT_EVERY_S)
+    area, no_fly = _zones(mission)
+    # Where the path curves round a no-fly zone (or along the area's edge) the straight
+    # segment between two waypoints can cut inside although every planned position is
+    # clear: add the planned positions in between there. Where the plan itself is in a
+    # zone nothing is added; the safety check reports it on the waypoints as selected.
+    blocked = np.concatenate([[0], np.cumsum(~points_clear(pos, area, no_fly))])
+
+    def segment_ok(i: int, j: int) -> bool:
+        plan_crosses = blocked[j + 1] - blocked[i] > 0
+        return plan_crosses or segment_clear(pos[i], pos[j], area, no_fly)
+
+    selected = len(kept)
+    kept = refine(kept, segment_ok)
     xy = pos[kept]
     t = trajectory.t[kept]
     up = float(mission.vehicle.altitude)
     alt = np.full(len(kept), up)
     lat, lon, _ = enu_to_geodetic(xy, origin, up)
 
-    area, no_fly = _zones(mission)
     ensure_safe(check_waypoints(
         xy, t, alt, area=area, no_fly=no_fly, max_speed=mission.vehicle.max_speed,
         file=file, latlon=np.stack([lat, lon], axis=1), return_home=end == "rtl",
@@ -300,6 +318,7 @@ def build_export(
         end=end,
         firmware=firmware,
         max_deviation=max_deviation(pos, kept),
+        added_for_safety=len(kept) - selected,
     )
 
 
@@ -341,7 +360,7 @@ def export_waypoints(
             atomic_write_text(path, text)
         except OSError as exc:
             raise RunError(f"cannot write {path}: {exc.strerror or exc}") from None
-    selection = (f"within {options.tolerance:g} m (Ramer–Douglas–Peucker)"
+    selection = (f"Ramer–Douglas–Peucker within {options.tolerance:g} m"
                  if options.tolerance is not None
                  else f"every {options.every or DEFAULT_EVERY_S:g} s")
     return ExportResult(
@@ -353,5 +372,8 @@ def export_waypoints(
         cruise_speed=export.cruise_speed,
         mission_name=export.mission_name,
         source=source.source,
-        notes=list(source.loaded.notes),
+        notes=list(source.loaded.notes) + ([
+            f"added {export.added_for_safety} waypoint(s) from the planned path where a "
+            "straight segment would have cut a no-fly zone or left the area"
+        ] if export.added_for_safety else []),
     )

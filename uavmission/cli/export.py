@@ -59,6 +59,8 @@ def run(
         f"largest deviation from the planned path {result.max_deviation:.3f} m; "
         f"speed {result.cruise_speed:.2f} m/s"
     )
+    for note in result.notes:
+        typer.echo(f"note: {note}")
     for path in result.files:
         typer.echo(f"wrote {path}")
 

@@ -65,6 +65,7 @@ class WaypointExport:
     end: EndAction = "rtl"
     firmware: Firmware = "px4"
     max_deviation: float = 0.0  # m, largest distance of the planned path from the segments
+    added_for_safety: int = 0  # waypoints inserted so no segment cuts a zone (see refine)
 
 
 class Exporter(Protocol):

@@ -177,3 +177,22 @@ def ensure_safe(problems: list[Problem]) -> None:
         shown.append(Problem(last.file, f"... and {len(problems) - MAX_PROBLEMS} more "
                                         "safety problems; nothing was written"))
     raise InputError(shown)
+
+
+def segment_clear(p0: np.ndarray, p1: np.ndarray, area: Zone | None, no_fly: list[Zone]) -> bool:
+    """True when the straight segment stays in the area and out of every no-fly zone
+    (within :data:`TOLERANCE_M`)."""
+    if area is not None and segment_depth(p0, p1, area, outside=True)[0] > TOLERANCE_M:
+        return False
+    return all(segment_depth(p0, p1, z, outside=False)[0] <= TOLERANCE_M for z in no_fly)
+
+
+def points_clear(points: np.ndarray, area: Zone | None, no_fly: list[Zone]) -> np.ndarray:
+    """Mask of the points inside the area and outside every no-fly zone (within tolerance)."""
+    p = np.asarray(points, dtype=float)
+    ok = np.ones(len(p), dtype=bool)
+    if area is not None:
+        ok &= point_depth(p, area, outside=True) <= TOLERANCE_M
+    for zone in no_fly:
+        ok &= point_depth(p, zone, outside=False) <= TOLERANCE_M
+    return ok

@@ -13,6 +13,8 @@ from the straight segment between the two waypoints that bracket them.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from uavmission.core.geometry import distance_point_to_segment
@@ -79,3 +81,25 @@ def max_deviation(points: np.ndarray, kept: np.ndarray) -> float:
     for i, j in zip(kept[:-1], kept[1:], strict=True):
         worst = max(worst, _segment_spread(p, int(i), int(j))[0])
     return worst
+
+
+def refine(kept: np.ndarray, segment_ok: Callable[[int, int], bool]) -> np.ndarray:
+    """Insert trajectory samples into every waypoint segment ``segment_ok`` refuses.
+
+    A segment i -> j that fails is split at the sample halfway between, recursively,
+    until each piece passes or joins two consecutive samples (the plan itself, which is
+    then left for the safety check to report). Used so a straight segment does not cut a
+    no-fly zone the planned path went round (a chord across a curved fence).
+    """
+    kept = np.asarray(kept, dtype=int)
+
+    def split(i: int, j: int) -> list[int]:
+        if j - i < 2 or segment_ok(i, j):
+            return [j]
+        m = (i + j) // 2
+        return split(i, m) + split(m, j)
+
+    out = [int(kept[0])]
+    for i, j in zip(kept[:-1], kept[1:], strict=True):
+        out += split(int(i), int(j))
+    return np.array(out, dtype=int)
