@@ -26,6 +26,7 @@ from pydantic import (
 )
 
 from uavmission.config.planner import PlannerSettings
+from uavmission.config.simulation import Simulation
 
 if TYPE_CHECKING:
     from uavmission.core.mixture import GaussianMixture
@@ -388,6 +389,11 @@ class Mission(_Strict):
         None, description="Where the local ENU frame sits on Earth (for waypoint export)."
     )
     target: dict | None = Field(None, description="Reserved for search-and-track.")
+    simulation: Simulation = Field(
+        default_factory=Simulation,
+        description="How `uavmission simulate` flies the mission: plant, commanding, "
+        "disturbances, PX4 gains (all optional).",
+    )
 
     @model_validator(mode="after")
     def _cross_checks(self) -> Mission:

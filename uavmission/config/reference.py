@@ -6,41 +6,52 @@ reference" is this output), so the documentation follows the code.
 
 from __future__ import annotations
 
+import types
 import typing
+from typing import Any
 
 from pydantic import BaseModel
 from pydantic.fields import FieldInfo
 
 from uavmission.config import model
-from uavmission.config.planner import PastPenaltySettings, PlannerSettings, SolverSettings
-
-# (dotted YAML path, model) in the order a mission file is written.
-SECTIONS: list[tuple[str, type[BaseModel]]] = [
-    ("top level", model.Mission),
-    ("vehicle", model.Vehicle),
-    ("sensor", model.Sensor),
-    ("start", model.Start),
-    ("area", model.Area),
-    ("area.box", model.Box),
-    ("no_fly[i]", model.NoFlyZone),
-    ("map", model.UncertaintyMap),
-    ("map.components[i]", model.MapComponent),
-    ("planner", PlannerSettings),
-    ("planner.past", PastPenaltySettings),
-    ("planner.solver", SolverSettings),
-    ("origin", model.Origin),
-]
 
 
-def _extra_sections() -> list[tuple[str, type[BaseModel]]]:
-    """Nested planner models added later (e.g. ``planner.terminal``) that SECTIONS lacks."""
-    known = {cls for _, cls in SECTIONS}
-    out = []
-    for name, info in PlannerSettings.model_fields.items():
-        for ann in typing.get_args(info.annotation) or (info.annotation,):
-            if isinstance(ann, type) and issubclass(ann, BaseModel) and ann not in known:
-                out.append((f"planner.{info.alias or name}", ann))
+def _models_in(annotation: Any) -> tuple[list[type[BaseModel]], str]:
+    """Models inside ``annotation`` (through Optional/Union/Annotated) and a path suffix
+    ("[i]" when the models are the items of a list)."""
+    origin = typing.get_origin(annotation)
+    if origin is typing.Annotated:
+        return _models_in(typing.get_args(annotation)[0])
+    if origin in (typing.Union, types.UnionType):
+        found = [_models_in(a) for a in typing.get_args(annotation)]
+        models = [m for ms, _ in found for m in ms]
+        suffix = next((sfx for ms, sfx in found if ms), "")
+        return models, suffix
+    if origin is list:
+        models, _ = _models_in(typing.get_args(annotation)[0])
+        return models, "[i]"
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return [annotation], ""
+    return [], ""
+
+
+def _walk(path: str, cls: type[BaseModel], out: list[tuple[str, type[BaseModel]]]) -> None:
+    out.append((path, cls))
+    for name, info in cls.model_fields.items():
+        models, suffix = _models_in(info.annotation)
+        key = info.alias or name
+        for sub in models:
+            _walk(f"{path}.{key}{suffix}" if path != "top level" else f"{key}{suffix}", sub, out)
+
+
+def sections() -> list[tuple[str, type[BaseModel]]]:
+    """(dotted YAML path, model) of every section, in the order a mission file is written."""
+    out: list[tuple[str, type[BaseModel]]] = []
+    _walk("top level", model.Mission, out)
     return out
+
+
+SECTIONS = sections()
 
 
 def _default(info: FieldInfo) -> str:
@@ -74,7 +85,7 @@ def _describe(name: str, info: FieldInfo) -> str:
 
 def markdown() -> str:
     lines: list[str] = []
-    for heading, cls in [*SECTIONS[:-1], *_extra_sections(), SECTIONS[-1]]:
+    for heading, cls in sections():
         lines += [f"#### `{heading}`", ""]
         doc = (cls.__doc__ or "").strip().splitlines()
         if doc and not doc[0].startswith("Usage docs"):
