@@ -38,7 +38,12 @@ from uavmission.config.loader import LoadedMission
 from uavmission.config.planner import PlannerSettings
 from uavmission.core.coverage import CoverageGrid
 from uavmission.core.discretise import double_integrator
-from uavmission.core.geometry import points_in_circle, points_in_polygon
+from uavmission.core.geometry import (
+    convex_halfplanes,
+    is_convex,
+    points_in_circle,
+    points_in_polygon,
+)
 from uavmission.core.trajectory import Trajectory
 from uavmission.errors import InputError, Problem, RunError
 from uavmission.planners import PLANNER_KINDS, make_planner
@@ -125,11 +130,25 @@ class _Guard:
     def __init__(self, problem: CoverageProblem) -> None:
         self.p = problem
         self.A, self.B = double_integrator(problem.sample_time)
+        self._halfplanes = None
+        if problem.area is not None and is_convex(problem.area):
+            # Convex areas (all validated missions): A p ≤ b, the boundary counts as inside.
+            normals, offsets = convex_halfplanes(problem.area)
+            span = float(np.max(np.ptp(problem.area, axis=0)))
+            self._halfplanes = (normals, offsets + 1e-9 * max(span, 1.0))
+
+    def _inside_area(self, pos: np.ndarray) -> bool:
+        if self.p.area is None:
+            return True
+        if self._halfplanes is not None:
+            normals, offsets = self._halfplanes
+            return bool(np.all(normals @ pos <= offsets))
+        return bool(points_in_polygon(pos, self.p.area))
 
     def position_ok(self, pos: np.ndarray) -> str | None:
         """None when ``pos`` is allowed, else why not."""
         p = self.p
-        if p.area is not None and not bool(points_in_polygon(pos, p.area)):
+        if not self._inside_area(pos):
             return "outside the area"
         for i, (cx, cy, rad) in enumerate(p.no_fly_circles):
             if bool(points_in_circle(pos, np.array([cx, cy]), rad)):
@@ -281,7 +300,7 @@ def _closed_loop(
         # Commit row k's control and row k+1 together, then count them.
         loop.controls[k] = u
         loop.states[k + 1] = nxt
-        loop.coverage[k + 1] = grid.covered_mass / grid.total_mass if grid.total_mass else 0.0
+        loop.coverage[k + 1] = grid.covered_mass  # H_k (2.20) of the normalised map
         loop.solve_ms.append(1000.0 * float(res.solve_time_s))
         loop.n = k + 2
         rec.step(t, x, u, pred, _metrics(res, loop.coverage[k], x, u, fallback), grid)
@@ -318,7 +337,7 @@ def trajectory_violations(traj: Trajectory, problem: CoverageProblem) -> list[st
 
 def _coverage_of(problem: CoverageProblem, positions: np.ndarray) -> np.ndarray:
     grid = CoverageGrid(problem.mixture, problem.bounds, problem.cell_size, problem.radius)
-    return grid.add_path(positions) / grid.total_mass
+    return grid.add_path(positions)
 
 
 # ----------------------------------------------------------------------------- outputs
@@ -442,7 +461,7 @@ def run_plan(
     loop.states[0] = problem.start
     grid = CoverageGrid(problem.mixture, problem.bounds, problem.cell_size, problem.radius)
     grid.add(problem.start[:2])
-    loop.coverage[0] = grid.covered_mass / grid.total_mass if grid.total_mass > 0 else 0.0
+    loop.coverage[0] = grid.covered_mass
 
     origin = None
     if mission.origin is not None:
@@ -610,6 +629,7 @@ def _summary(
         "mission_file": str(loaded.path),
         "mode": mode,
         "planner": kind,
+        "status": _status(reason),
         "interrupted": reason != "completed",
         "stop_reason": reason,
         "settings": _settings_dump(settings, problem),
@@ -638,6 +658,13 @@ def _summary(
         summary["offline"] = {k: v for k, v in offline.items() if k != "message"}
     return json.loads(json.dumps(summary, default=_json_default, allow_nan=True),
                       parse_constant=lambda c: None)
+
+
+def _status(reason: str) -> str:
+    """completed, interrupted (Ctrl-C, SIGTERM) or failed (an exception)."""
+    if reason == "completed":
+        return "completed"
+    return "interrupted" if reason.startswith(("interrupted", "terminated")) else "failed"
 
 
 def _json_default(value: Any) -> Any:

@@ -27,7 +27,7 @@ import numpy as np
 from scipy.signal import fftconvolve
 
 from uavmission.core.coverage import cell_masses
-from uavmission.core.geometry import convex_halfplanes, distance_point_to_segment, is_convex
+from uavmission.core.geometry import convex_halfplanes, is_convex
 from uavmission.planners._tracking import DiscreteModel, braking_control, feasible_control
 from uavmission.planners.base import CoverageProblem, StepResult
 
@@ -107,6 +107,9 @@ class GreedyPlanner:
             c = 0.5 * (v.min(axis=0) + v.max(axis=0))
             circles.append((c, float(np.max(np.hypot(*(v - c).T)))))
         self._circles = circles
+        self._circles_py = [(float(c[0]), float(c[1]), float(rad)) for c, rad in circles]
+        self._halfplanes_py = [((float(n[0]), float(n[1])), float(b))
+                               for n, b in zip(self._normals, self._offsets, strict=True)]
         # Goals a straight flight can use: inside the area and clear of the zones.
         pts = self._centres.reshape(-1, 2)
         ok = self._allowed_points(pts, 2.0 * self._margin)
@@ -126,14 +129,27 @@ class GreedyPlanner:
             ok &= np.hypot(*(pts - c).T) >= rad + margin
         return ok
 
+    def _point_clear(self, x: float, y: float) -> bool:
+        """Scalar version of ``_allowed_points`` with the plain margin (hot path: plain
+        floats, no numpy call overhead)."""
+        m = self._margin
+        for (nx, ny), b in self._halfplanes_py:
+            if nx * x + ny * y > b - m:
+                return False
+        return all(math.hypot(x - cx, y - cy) >= rad + m for cx, cy, rad in self._circles_py)
+
     def _segment_clear(self, a: np.ndarray, b: np.ndarray) -> bool:
         """Both ends inside the (convex) area and the segment clear of every zone."""
-        if not bool(np.all(self._allowed_points(np.stack([a, b]), self._margin))):
+        ax, ay, bx, by = float(a[0]), float(a[1]), float(b[0]), float(b[1])
+        if not (self._point_clear(ax, ay) and self._point_clear(bx, by)):
             return False
-        return all(
-            float(distance_point_to_segment(c, a, b)) >= rad + self._margin
-            for c, rad in self._circles
-        )
+        dx, dy = bx - ax, by - ay
+        dd = dx * dx + dy * dy
+        for cx, cy, rad in self._circles_py:
+            t = 0.0 if dd == 0 else min(max(((cx - ax) * dx + (cy - ay) * dy) / dd, 0.0), 1.0)
+            if math.hypot(ax + t * dx - cx, ay + t * dy - cy) < rad + self._margin:
+                return False
+        return True
 
     def _brake_safe(self, state: np.ndarray) -> bool:
         """Full braking from ``state`` stays within the limits of position.

@@ -1,0 +1,283 @@
+"""The plan use case: closed loop on the ZOH model, the run folder, interruptions, limits."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from uavmission.api.plan import coverage_figures, run_plan
+from uavmission.api.problem import coverage_problem
+from uavmission.config.loader import load_mission, load_mission_text
+from uavmission.core.coverage import coverage_metric
+from uavmission.core.discretise import double_integrator
+from uavmission.core.geometry import points_in_polygon
+from uavmission.core.trajectory import Trajectory
+from uavmission.errors import InputError, RunError
+from uavmission.planners.base import StepResult
+
+ROOT = Path(__file__).resolve().parents[2]
+MISSIONS = sorted((ROOT / "missions").glob("*.yaml"))
+
+MISSION = """\
+name: plan test
+vehicle: {max_speed: 4.0, max_accel: 4.0}
+sensor: {footprint_radius: 1.0}
+start: {position: [1.0, 1.0]}
+area:
+  box: {min: [0.0, 0.0], max: [12.0, 12.0]}
+no_fly:
+  - {name: mast, center: [8.0, 4.0], radius: 1.0}
+map:
+  components:
+    - {weight: 2.0, mean: [5.0, 5.0], covariance: [[2.0, 0.0], [0.0, 2.0]]}
+    - {weight: 1.0, mean: [9.0, 9.0], sigma: [1.0, 0.5], angle_deg: 30}
+planner: {kind: lawnmower, duration: 6.0, horizon: 10}
+"""
+
+
+def _loaded(text: str = MISSION, tmp: Path | None = None):
+    if tmp is None:
+        return load_mission_text(text, "test.yaml")
+    path = tmp / "m.yaml"
+    path.write_text(text, encoding="utf-8")
+    return load_mission(path)
+
+
+def _read_csv(path: Path) -> tuple[list[str], np.ndarray]:
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    return rows[0], np.array(rows[1:], dtype=float)
+
+
+def _assert_dynamics(data: np.ndarray, Ts: float) -> None:
+    """x_{k+1} = A x_k + B u_k on every row (2.29), to the CSV's repr precision."""
+    A, B = double_integrator(Ts)
+    X, U = data[:, 1:5], data[:, 5:7]
+    resid = X[1:] - (X[:-1] @ A.T + U[:-1] @ B.T)
+    assert np.max(np.abs(resid)) < 1e-9
+    np.testing.assert_allclose(np.diff(data[:, 0]), Ts, rtol=0, atol=1e-12)
+
+
+class _Hover:
+    """A scripted planner: brakes to a hover; raises ``exc`` (or calls ``hook``) at a step."""
+
+    name = "fake"
+
+    def __init__(self, at: int = -1, exc: BaseException | None = None, hook=None,
+                 control=None) -> None:
+        self.at, self.exc, self.hook, self.control = at, exc, hook, control
+        self.k = 0
+
+    def reset(self, problem) -> None:
+        self.problem = problem
+
+    def observe(self, state) -> None:
+        self.k += 1
+
+    def step(self, state) -> StepResult:
+        if self.k == self.at:
+            if self.hook is not None:
+                self.hook()
+            if self.exc is not None:
+                raise self.exc
+        self.k += 1
+        u = np.zeros(2) if self.control is None else np.asarray(self.control(self.k, state))
+        return StepResult(control=u, predicted=np.tile(state, (3, 1)), solve_time_s=1e-4)
+
+
+# ------------------------------------------------------------------------ run folder
+def test_run_folder_is_consistent(tmp_path):
+    loaded = _loaded(tmp=tmp_path)
+    out = tmp_path / "run"
+    result = run_plan(loaded, out)
+    s = result.summary
+    assert (out / "mission.yaml").read_bytes() == (tmp_path / "m.yaml").read_bytes()
+    header, data = _read_csv(out / "trajectory.csv")
+    assert header == ["t", "x", "y", "vx", "vy", "ax", "ay", "coverage"]
+    problem = coverage_problem(loaded.mission)
+    assert len(data) == problem.steps + 1 == s["steps"] + 1
+    _assert_dynamics(data, problem.sample_time)
+    # The summary's figures against the core metric recomputed from the CSV alone.
+    H = coverage_metric(problem.mixture, data[:, 1:3], problem.radius, problem.cell_size,
+                        problem.bounds)
+    assert s["coverage_final"] == pytest.approx(H[-1], abs=1e-12)
+    np.testing.assert_allclose(data[:, 7], H, rtol=0, atol=1e-12)
+    for key, frac in (("T/4", 0.25), ("T/2", 0.5), ("3T/4", 0.75)):
+        k = round(frac * problem.steps)
+        assert s["coverage_at_t"][key] == pytest.approx(data[k, 0])
+        assert s["coverage_at"][key] == pytest.approx(H[k], abs=1e-12)
+    assert s["coverage_mean"] == pytest.approx(np.trapezoid(H, data[:, 0]) / 6.0, rel=1e-12)
+    assert s["mode"] == "receding" and s["planner"] == "lawnmower" and s["mission"] == "plan test"
+    assert s["status"] == "completed" and s["interrupted"] is False
+    assert s["settings"]["limits"] == {"max_speed": 4.0, "max_accel": 4.0}
+    assert s["settings"]["radius"] == 1.0 and s["settings"]["planner"]["horizon"] == 10
+    assert set(s["solve_time_ms"]) >= {"median", "p95", "max"}
+    assert s["solver_failures"] == 0 and s["limit_fallbacks"] == 0
+    assert "numpy" in s["versions"]
+    assert json.loads((out / "summary.json").read_text()) == s
+    # The log holds the same trajectory.
+    from uavmission.recording import read_run
+
+    log = read_run(out / "run.mcap")
+    traj = log.trajectory
+    np.testing.assert_allclose(traj.states, data[:, 1:5], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(traj.controls, data[:, 5:7], rtol=0, atol=1e-12)
+    assert log.status == "completed" and log.planner == "lawnmower"
+    assert len(log.remaining) >= 6  # about one snapshot per second of the 6 s mission
+
+
+def test_overrides_apply(tmp_path):
+    result = run_plan(_loaded(), tmp_path, planner_kind="greedy", duration=2.0, horizon=5,
+                      start=(2.0, 3.0), record=False)
+    s = result.summary
+    assert s["planner"] == "greedy" and s["steps"] == 20
+    assert s["settings"]["horizon"] == 5 and s["settings"]["start"] == [2.0, 3.0, 0.0, 0.0]
+    np.testing.assert_array_equal(result.trajectory.states[0], [2.0, 3.0, 0.0, 0.0])
+    assert not (tmp_path / "run.mcap").exists()
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"duration": -1.0}, "duration"),
+        ({"horizon": 0}, "horizon"),
+        ({"horizon": 100}, "horizon"),  # 10 s of horizon in a 6 s mission
+        ({"mode": "foo"}, "mode"),
+        ({"planner_kind": "astar"}, "planner"),
+        ({"start": (20.0, 1.0)}, "start"),  # outside the area
+        ({"start": (8.0, 4.0)}, "start"),  # inside the mast
+    ],
+)
+def test_bad_options_are_input_errors(tmp_path, kwargs, field):
+    with pytest.raises(InputError) as info:
+        run_plan(_loaded(), tmp_path / "x", record=False, **kwargs)
+    assert any(p.path == field for p in info.value.problems)
+    assert not (tmp_path / "x" / "trajectory.csv").exists()
+
+
+def test_coverage_figures_closed_form():
+    # H(t) = t / T: mean 1/2, H(T/4) = 1/4, ...
+    t = 0.1 * np.arange(101)
+    traj = Trajectory(t, np.zeros((101, 4)), np.zeros((101, 2)), t / 10.0)
+    fig = coverage_figures(traj, 10.0)
+    assert fig["coverage_mean"] == pytest.approx(0.5, rel=1e-12)
+    assert fig["coverage_at"]["T/4"] == pytest.approx(0.25)
+    assert fig["coverage_at"]["3T/4"] == pytest.approx(0.75)
+    assert fig["coverage_at_t"]["T/2"] == pytest.approx(5.0)
+
+
+# ------------------------------------------------------------------------ robustness
+def test_interrupted_run_keeps_a_valid_folder(tmp_path):
+    out = tmp_path / "run"
+    result = run_plan(_loaded(), out, planner=_Hover(at=5, exc=KeyboardInterrupt()))
+    assert result.interrupted
+    header, data = _read_csv(out / "trajectory.csv")
+    assert len(data) == 6  # the start and the 5 steps planned before Ctrl-C
+    _assert_dynamics(data, 0.1)
+    s = json.loads((out / "summary.json").read_text())
+    assert s["interrupted"] is True and s["status"] == "interrupted" and s["steps"] == 5
+    assert "SIGINT" in s["stop_reason"]
+    assert s["coverage_final"] == pytest.approx(data[-1, 7])
+    from uavmission.recording import read_run
+
+    log = read_run(out / "run.mcap")
+    assert log.status == "interrupted" and "SIGINT" in log.stop_reason
+    np.testing.assert_allclose(log.trajectory.states, data[:, 1:5], atol=1e-12)
+
+
+def test_sigterm_stops_cleanly_and_the_handler_is_restored(tmp_path):
+    before = signal.getsignal(signal.SIGTERM)
+    planner = _Hover(at=3, hook=lambda: os.kill(os.getpid(), signal.SIGTERM))
+    result = run_plan(_loaded(), tmp_path, planner=planner)
+    assert result.interrupted and "SIGTERM" in result.stop_reason
+    assert result.summary["steps"] == 3
+    assert signal.getsignal(signal.SIGTERM) is before
+    assert (tmp_path / "summary.json").exists()
+
+
+def test_planner_exception_saves_then_raises_run_error(tmp_path):
+    with pytest.raises(RunError, match="ZeroDivisionError"):
+        run_plan(_loaded(), tmp_path, planner=_Hover(at=4, exc=ZeroDivisionError("boom")))
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["status"] == "failed" and s["steps"] == 4
+    _, data = _read_csv(tmp_path / "trajectory.csv")
+    assert len(data) == 5
+    from uavmission.recording import read_run
+
+    assert read_run(tmp_path / "run.mcap").status == "failed"
+
+
+def test_violating_controls_are_replaced_by_braking(tmp_path):
+    # Ask for 3 a_max toward +x, forever: the guard must clip every step to braking, and
+    # whatever the planner says, the vehicle never leaves the area.
+    planner = _Hover(control=lambda k, x: np.array([12.0, 0.0]) if k % 2 else np.array([4.0, 0]))
+    result = run_plan(_loaded(), tmp_path, planner=planner)
+    s = result.summary
+    assert s["limit_fallbacks"] >= result.summary["steps"] // 2
+    traj = result.trajectory
+    assert np.max(np.hypot(*traj.controls.T)) <= 4.0 * (1 + 1e-9)
+    assert np.max(np.hypot(*traj.states[:, 2:].T)) <= 4.0 * (1 + 1e-9)
+    box = np.array([[0.0, 0.0], [12.0, 0.0], [12.0, 12.0], [0.0, 12.0]])
+    assert np.all(points_in_polygon(traj.positions, box))
+    from uavmission.recording import read_run
+
+    events = read_run(tmp_path / "run.mcap").events
+    assert sum("control rejected" in e.message for e in events) == s["limit_fallbacks"]
+
+
+# ------------------------------------------------------------------------ bundled missions
+@pytest.mark.skipif(not MISSIONS, reason="no bundled missions yet")
+@pytest.mark.parametrize("kind", ["lawnmower", "greedy"])
+@pytest.mark.parametrize("path", MISSIONS, ids=[p.stem for p in MISSIONS])
+def test_baselines_respect_every_limit_on_bundled_missions(tmp_path, path, kind):
+    loaded = load_mission(path)
+    m = loaded.mission
+    result = run_plan(loaded, tmp_path, planner_kind=kind, record=False)
+    _, data = _read_csv(tmp_path / "trajectory.csv")
+    assert np.all(np.isfinite(data))
+    _assert_dynamics(data, m.planner.sample_time)
+    assert np.max(np.hypot(data[:, 5], data[:, 6])) <= m.vehicle.max_accel * (1 + 1e-9)
+    assert np.max(np.hypot(data[:, 3], data[:, 4])) <= m.vehicle.max_speed * (1 + 1e-9)
+    if m.area is not None:
+        assert np.all(m.area.contains(data[:, 1:3]))
+    for zone in m.no_fly:
+        assert not np.any(zone.contains(data[:, 1:3]))
+    # The baselines are feasible by construction: the guard never had to step in.
+    assert result.summary["limit_fallbacks"] == 0
+    assert 0.0 < result.summary["coverage_final"] <= 1.0
+
+
+# ------------------------------------------------------------------------ MPC and offline
+def test_short_mpc_run_is_feasible(tmp_path):
+    pytest.importorskip("uavmission.planners.coverage_mpc")
+    loaded = _loaded(MISSION.replace("kind: lawnmower", "kind: mpc"))
+    result = run_plan(loaded, tmp_path, duration=2.0, record=False)
+    _, data = _read_csv(tmp_path / "trajectory.csv")
+    assert len(data) == 21
+    _assert_dynamics(data, 0.1)
+    assert np.max(np.hypot(data[:, 5], data[:, 6])) <= 4.0 * (1 + 1e-9)
+    assert np.max(np.hypot(data[:, 3], data[:, 4])) <= 4.0 * (1 + 1e-9)
+    assert result.summary["coverage_final"] > 0.05
+
+
+def test_offline_mode_keeps_the_better_trajectory(tmp_path):
+    pytest.importorskip("uavmission.planners.offline")
+    result = run_plan(_loaded(), tmp_path, mode="offline", duration=2.0, horizon=5)
+    s = result.summary
+    off = s["offline"]
+    assert off["kept"] in ("offline", "receding")
+    assert s["coverage_final"] >= off["coverage_warm"] - 1e-12
+    assert off["improved"] == (off["kept"] == "offline")
+    _, data = _read_csv(tmp_path / "trajectory.csv")
+    _assert_dynamics(data, 0.1)
+    assert np.max(np.hypot(data[:, 5], data[:, 6])) <= 4.0 * (1 + 1e-9)
+    from uavmission.recording import read_run
+
+    log = read_run(tmp_path / "run.mcap")
+    np.testing.assert_allclose(log.trajectory.states, data[:, 1:5], atol=1e-12)
