@@ -114,6 +114,9 @@ def test_a_run_mcap_is_read_through_the_recorder(tmp_path: Path) -> None:
     assert result.count == 41
     items = json.loads(result.files[0].read_text())["mission"]["items"]
     assert len(items) == result.items == 2 + 40 + 1
+    # A folder holding only the log is read through it as well.
+    again = export_waypoints(path.parent, ExportOptions(formats=["qgc-plan"]))
+    assert again.source == "run log" and again.count == result.count
 
 
 def test_a_mission_file_is_planned_first(tmp_path: Path, monkeypatch) -> None:

@@ -170,9 +170,12 @@ def read_run_input(run: Path, progress: Progress | None = None) -> RunInput:
     if run.is_dir():
         mission_path = run / MISSION_COPY
         if not mission_path.is_file():
-            raise InputError(Problem(str(run), f"not a run folder: no {MISSION_COPY} in it "
-                                               "(give a folder written by `uavmission plan` or "
-                                               "`simulate`, its run.mcap, or a mission file)"))
+            if (run / RUN_MCAP).is_file():  # the log holds the mission text too
+                return read_run_input(run / RUN_MCAP, progress)
+            raise InputError(Problem(str(run), f"not a run folder: no {MISSION_COPY} or "
+                                               f"{RUN_MCAP} in it (give a folder written by "
+                                               "`uavmission plan` or `simulate`, its run.mcap, "
+                                               "or a mission file)"))
         loaded = load_mission(mission_path)
         if (run / TRAJECTORY_CSV).is_file():
             trajectory = read_trajectory_csv(run / TRAJECTORY_CSV)
@@ -270,6 +273,10 @@ def build_export(
     if len(trajectory) < 2:
         raise InputError(Problem(file, "the trajectory has fewer than 2 samples"))
     pos = trajectory.positions
+    if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(trajectory.t))
+            and np.all(np.diff(trajectory.t) > 0)):
+        raise InputError(Problem(file, "the trajectory has non-finite positions or times, or "
+                                       "times that do not increase"))
     if tolerance is not None:
         kept = select_rdp(pos, tolerance)
     else:
