@@ -85,20 +85,24 @@ def test_grids_are_the_coverage_grid(run) -> None:
     log = read_run(run.path)
     p = run.problem
     prior = CoverageGrid(p.mixture, p.bounds, p.cell_size, p.radius).mass
+    half_level = prior.max() / 65535 / 2  # uint16 quantisation of the largest prior cell
     first = log.grids[0]
     assert first.kind == "prior" and first.t == 0.0
     assert first.origin == (p.bounds[0], p.bounds[1]) and first.cell == p.cell_size
-    np.testing.assert_allclose(first.mass, prior, rtol=1e-6, atol=1e-12)  # float32 on the wire
+    np.testing.assert_allclose(first.mass, prior, rtol=0, atol=half_level * (1 + 1e-9))
     last = log.remaining[-1]
     t_last, expected = run.remaining[-1]
     assert last.t == pytest.approx(t_last)
-    np.testing.assert_allclose(last.mass, expected, rtol=1e-6, atol=1e-12)
-    # independent decode of the packed cells: float32 little-endian, y-major rows
+    np.testing.assert_allclose(last.mass, expected, rtol=0, atol=half_level * (1 + 1e-9))
+    assert np.all(last.mass[expected == 0] == 0)  # covered cells are exactly zero
+    assert np.all(last.mass[expected > half_level] > 0)
+    # independent decode of the packed cells: uint16 little-endian, y-major rows
     _, payload = log.topic("/map/uncertainty")[-1]
-    raw = np.frombuffer(base64.b64decode(payload["data"]), dtype="<f4")
-    cells = raw.reshape(expected.shape[0], expected.shape[1], 2)
-    np.testing.assert_allclose(cells[..., 1], expected, rtol=1e-6, atol=1e-12)
-    assert payload["row_stride"] == expected.shape[1] * 8 and payload["column_count"] == 40
+    raw = np.frombuffer(base64.b64decode(payload["data"]), dtype="<u2")
+    cells = raw.reshape(expected.shape).astype(float) * payload["mass_per_unit"]
+    np.testing.assert_array_equal(cells, last.mass)
+    assert payload["row_stride"] == expected.shape[1] * 2 and payload["column_count"] == 40
+    assert payload["fields"] == [{"name": "uncertainty", "offset": 0, "type": 3}]
 
 
 def test_decode_grid_round_trip_non_square() -> None:
@@ -107,6 +111,10 @@ def test_decode_grid_round_trip_non_square() -> None:
     out = decode_grid(grid(1.5, {"a": a, "b": b}, (2.0, -1.0), 0.5))
     np.testing.assert_allclose(out["a"], a, rtol=1e-6)
     np.testing.assert_allclose(out["b"], b, rtol=1e-6)
+    ints = rng.integers(0, 60000, (4, 2))
+    out = decode_grid(grid(0.0, {"n": ints, "m": ints + 1}, (0.0, 0.0), 1.0, dtype="uint16"))
+    np.testing.assert_array_equal(out["n"], ints)
+    np.testing.assert_array_equal(out["m"], ints + 1)
 
 
 def test_every_message_validates_against_its_schema_with_crc_check(run) -> None:

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import base64
+import html
 import re
 from pathlib import Path
 
 import numpy as np
 import pytest
 from matplotlib.image import imread
-from recording.synthetic import write_synthetic_run
+from recording.synthetic import MISSION_TEXT, write_synthetic_run
 
 from uavmission.api.report import build_report, disambiguate_labels
 from uavmission.errors import InputError
@@ -69,6 +70,9 @@ def test_one_run_writes_every_figure_and_the_html(one_report) -> None:
         assert np.std(img[..., :3]) > 0.05  # not a blank canvas
     # summary row: mission, planner and settings are shown
     assert "synthetic" in page and "mpc" in page and "horizon = 10" in page
+    # reproducible from the page: the mission file as run and the solver fallbacks
+    assert html.escape(MISSION_TEXT) in page
+    assert "solver failed at step 5; shifted plan used" in page
     assert not list(result.outdir.glob("*.tmp"))  # atomic writes left no temp files
 
 

@@ -14,7 +14,7 @@ import matplotlib
 from uavmission.errors import InputError, Problem
 from uavmission.recording.reader import RunLog, read_run
 from uavmission.report.figures import BuiltFigure, build_figures
-from uavmission.report.html import EmbeddedFigure, png_markup, render, svg_markup
+from uavmission.report.html import EmbeddedFigure, RunDetails, png_markup, render, svg_markup
 from uavmission.report.summary import RunSummary, summarise
 from uavmission.util.atomic import atomic_path, atomic_write_text
 
@@ -111,7 +111,21 @@ def build_report(
 
     missions = sorted({log.mission_name for log in logs})
     title = "uavmission report — " + ", ".join(missions)
-    page = render(title, summaries, embedded, [str(log.path) for log in logs])
+    details = [
+        RunDetails(
+            label=log.label,
+            source=str(log.path),
+            mission_text=log.mission_text,
+            versions=log.versions,
+            events=[
+                (e.t, e.level, e.message)
+                for e in log.events
+                if e.level in ("warning", "error", "fatal")
+            ],  # fmt: skip
+        )
+        for log in logs
+    ]
+    page = render(title, summaries, embedded, [str(log.path) for log in logs], details)
     html_path = out / HTML_NAME
     atomic_write_text(html_path, page)
     return ReportResult(out, html_path, written, summaries)

@@ -138,20 +138,25 @@ def grid(
     origin_xy: tuple[float, float],
     cell_size: float,
     frame_id: str = WORLD_FRAME,
+    dtype: str = "float32",
 ) -> Json:
-    """A foxglove.Grid of float32 fields, each (ny, nx), row j = y index (y-major, as Foxglove).
+    """A foxglove.Grid of fields, each (ny, nx), row j = y index (y-major, as Foxglove wants).
 
     Cell (j, i) covers [x0 + i c, x0 + (i+1) c) x [y0 + j c, y0 + (j+1) c) with
-    (x0, y0) = ``origin_xy``, the grid's corner, which is the Grid's pose.
+    (x0, y0) = ``origin_xy``, the grid's corner, which is the Grid's pose.  Every field is
+    stored little-endian as ``dtype`` (a key of NUMERIC_TYPES), cells interleaved.
     """
+    if dtype not in NUMERIC_TYPES:
+        raise ValueError(f"unknown grid dtype {dtype!r}")
+    dt = np.dtype(dtype).newbyteorder("<")
     names = list(fields)
-    arrays = [np.asarray(fields[n], dtype="<f4") for n in names]
+    arrays = [np.asarray(fields[n]) for n in names]
     shape = arrays[0].shape
     if len(shape) != 2 or any(a.shape != shape for a in arrays):
         raise ValueError("grid fields must all be 2-D arrays of one shape")
     ny, nx = shape
-    packed = np.stack(arrays, axis=-1)  # (ny, nx, F): interleaved cells
-    cell_stride = 4 * len(names)
+    packed = np.stack([a.astype(dt) for a in arrays], axis=-1)  # (ny, nx, F)
+    cell_stride = dt.itemsize * len(names)
     return {
         "timestamp": stamp(t),
         "frame_id": frame_id,
@@ -161,7 +166,7 @@ def grid(
         "row_stride": int(nx * cell_stride),
         "cell_stride": int(cell_stride),
         "fields": [
-            {"name": n, "offset": 4 * k, "type": NUMERIC_TYPES["float32"]}
+            {"name": n, "offset": dt.itemsize * k, "type": NUMERIC_TYPES[dtype]}
             for k, n in enumerate(names)
         ],
         "data": base64.b64encode(np.ascontiguousarray(packed).tobytes()).decode("ascii"),

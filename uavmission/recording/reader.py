@@ -140,7 +140,8 @@ class RunLog:
         out = []
         for t, p in self.topic(rec.TOPIC_MAP):
             fields = decode_grid(p)
-            mass = fields.get("mass", next(iter(fields.values())))
+            values = fields.get("uncertainty", next(iter(fields.values())))
+            mass = values * float(p.get("mass_per_unit", 1.0))
             pos = p["pose"]["position"]
             out.append(
                 GridSnapshot(

@@ -7,7 +7,7 @@ File layout (all JSON channels: schema encoding ``jsonschema``, message encoding
   strip replaced every step) and entity ``footprint`` (the sensor disc (2.3));
 - ``/map/uncertainty`` foxglove.Grid: the prior cell masses at t = 0, then the remaining
   (uncovered) masses, at most one snapshot per ``remaining_period`` seconds (the last one
-  is always kept);
+  is always kept); uint16 levels of 1/65535 of the prior's largest cell;
 - ``/uav/fix`` foxglove.LocationFix and ``/plan/geojson`` foxglove.GeoJSON when an origin
   (lat, lon, alt) is given (ENU -> WGS84 with pymap3d);
 - ``/metrics`` uavmission.Metrics, one per planner step; ``/log`` foxglove.Log;
@@ -84,6 +84,8 @@ ATTACH_PROBLEM = "problem.json"
 _VERSION_PACKAGES = (
     "uavmission", "numpy", "scipy", "casadi", "mcap", "matplotlib", "pymap3d", "pydantic",
 )  # fmt: skip
+
+GRID_LEVELS = 65535  # uint16 levels of the /map/uncertainty grid
 
 _HORIZON_RGBA = msg.color(0.1, 0.4, 1.0, 1.0)
 _FOOTPRINT_RGBA = msg.color(1.0, 0.55, 0.0, 0.35)
@@ -294,15 +296,24 @@ class RunRecorder:
         self._write_grid(0.0, np.asarray(grid.mass), "prior")
 
     def _write_grid(self, t: float, mass: np.ndarray, kind: str) -> None:
-        scale = self._prior_max if self._prior_max > 0 else float(np.max(mass)) or 1.0
+        """One map snapshot as uint16 field ``uncertainty``: the cell mass in units of
+        1/65535 of the prior's largest cell (so the prior peaks at 65535, covered cells are
+        exactly 0).  Quantised, because float32 noise does not compress and a map grid is
+        most of the file; the exact H_k is in /metrics.  ``mass_per_unit`` converts back.
+        """
+        peak = self._prior_max if self._prior_max > 0 else float(np.max(mass))
+        unit = peak / GRID_LEVELS if peak > 0 else 1.0
+        levels = np.clip(np.rint(np.asarray(mass, dtype=float) / unit), 0, GRID_LEVELS)
         payload = msg.grid(
             t,
-            {"relative": mass / scale, "mass": mass},
+            {"uncertainty": levels},
             (self.problem.bounds[0], self.problem.bounds[1]),
             self.problem.cell_size,
+            dtype="uint16",
         )
-        # Extra key (ignored by Foxglove): tells the reader the prior from a remaining map.
+        # Extra keys (Foxglove ignores them): prior or remaining map, and the unit.
         payload["kind"] = kind
+        payload["mass_per_unit"] = unit
         self._write(TOPIC_MAP, "foxglove.Grid", t, payload)
         self._last_remaining_t = t
 

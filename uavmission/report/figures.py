@@ -155,7 +155,8 @@ def _finish_map(ax: Axes, extent: tuple[float, float, float, float]) -> None:
     ax.set_aspect("equal")
     ax.set_xlabel("x east (m)")
     ax.set_ylabel("y north (m)")
-    ax.legend(loc="upper right", fontsize=8, framealpha=0.85)
+    # Below the axes, so it never hides the path or the zones.
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=6, fontsize=8, frameon=False)
 
 
 def path_distance(run: RunLog, X: np.ndarray, Y: np.ndarray) -> np.ndarray:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import base64
 import html
+import json
 import math
 import re
 from collections.abc import Sequence
@@ -19,7 +20,7 @@ from uavmission.report.summary import RunSummary
 _CSS = """
 body { font-family: system-ui, -apple-system, Segoe UI, Roboto, sans-serif; margin: 2em;
        color: #222; max-width: 1100px; }
-h1 { font-size: 1.5em; } h2 { font-size: 1.2em; margin-top: 1.6em; }
+h1 { font-size: 1.5em; } h2 { font-size: 1.2em; margin-top: 1.6em; } h3 { font-size: 1em; }
 table { border-collapse: collapse; font-size: 0.9em; }
 th, td { border: 1px solid #ccc; padding: 0.3em 0.6em; text-align: right; vertical-align: top; }
 th { background: #f2f2f2; } td.text { text-align: left; }
@@ -60,6 +61,25 @@ def _coverage(h: float, total: float) -> str:
     return f"{h:.4f}{pct}"
 
 
+def _settings_cell(settings: dict[str, str]) -> str:
+    """Plain ``key = value`` lines; JSON-object values fold into a <details> block."""
+    plain, nested = [], []
+    for key, value in sorted(settings.items()):
+        try:
+            parsed = json.loads(value)
+        except ValueError:
+            parsed = None
+        if isinstance(parsed, dict):
+            pretty = json.dumps(parsed, indent=1, sort_keys=True)
+            nested.append(
+                f"<details><summary>{html.escape(key)}</summary>"
+                f'<pre style="text-align:left">{html.escape(pretty)}</pre></details>'
+            )
+        else:
+            plain.append(f"{html.escape(key)} = {html.escape(value)}")
+    return "<br>".join(plain) + "".join(nested)
+
+
 def summary_table(rows: Sequence[RunSummary]) -> str:
     head = (
         "<tr><th>mission</th><th>planner</th><th>settings</th><th>status</th><th>steps</th>"
@@ -69,9 +89,7 @@ def summary_table(rows: Sequence[RunSummary]) -> str:
     )
     body = []
     for r in rows:
-        settings = "<br>".join(
-            f"{html.escape(k)} = {html.escape(v)}" for k, v in sorted(r.settings.items())
-        )
+        settings = _settings_cell(r.settings)
         status = html.escape(r.status)
         if r.status != "completed":
             status = f'<span class="bad">{status}</span><br>{html.escape(r.stop_reason)}'
@@ -95,11 +113,53 @@ def summary_table(rows: Sequence[RunSummary]) -> str:
     return "<table>\n" + head + "\n" + "\n".join(body) + "\n</table>"
 
 
+@dataclass(frozen=True)
+class RunDetails:
+    """Per-run facts shown below the figures: where it came from and how to reproduce it."""
+
+    label: str
+    source: str
+    mission_text: str
+    versions: dict[str, str]
+    events: list[tuple[float, str, str]]  # (t, level, message), warnings and errors
+
+
+_MAX_EVENTS = 200
+
+
+def _details_section(d: RunDetails) -> str:
+    versions = ", ".join(f"{html.escape(k)} {html.escape(v)}" for k, v in d.versions.items())
+    parts = [
+        f"<h3>{html.escape(d.label)}</h3>",
+        f'<p class="note">log: {html.escape(d.source)}<br>versions: {versions or "—"}</p>',
+    ]
+    if d.events:
+        shown = d.events[:_MAX_EVENTS]
+        rows = "".join(
+            f'<tr><td>{t:.2f}</td><td class="text">{html.escape(level)}</td>'
+            f'<td class="text">{html.escape(message)}</td></tr>'
+            for t, level, message in shown
+        )
+        more = len(d.events) - len(shown)
+        tail = f'<p class="note">… and {more} more in the log</p>' if more > 0 else ""
+        parts.append(
+            f"<details><summary>{len(d.events)} warning/error event(s)</summary><table>"
+            f"<tr><th>t (s)</th><th>level</th><th>message</th></tr>{rows}</table>{tail}"
+            "</details>"
+        )
+    parts.append(
+        "<details><summary>mission file (as run)</summary>"
+        f"<pre>{html.escape(d.mission_text)}</pre></details>"
+    )
+    return "\n".join(parts)
+
+
 def render(
     title: str,
     rows: Sequence[RunSummary],
     figures: Sequence[EmbeddedFigure],
     sources: Sequence[str],
+    details: Sequence[RunDetails] = (),
 ) -> str:
     """The report page."""
     parts = [
@@ -121,5 +181,8 @@ def render(
         parts.append(
             f"<figure><figcaption>{html.escape(f.caption)}{link}</figcaption>{f.markup}</figure>"
         )
+    if details:
+        parts.append("<h2>Runs</h2>")
+        parts.extend(_details_section(d) for d in details)
     parts.append("</body></html>")
     return "\n".join(parts) + "\n"
