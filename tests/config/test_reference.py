@@ -56,3 +56,38 @@ def test_replace_block_keeps_the_rest() -> None:
     assert replace_block(text, "new\n") == f"head\n{START}\n\nnew\n\n{END}\ntail\n"
     with pytest.raises(ValueError):
         replace_block("no markers", "x")
+
+
+def test_readme_example_mission_validates() -> None:
+    from uavmission.config.loader import load_mission_text
+
+    readme = README.read_text("utf-8")
+    section = readme[readme.index("## Mission files") :]
+    example = section[section.index("```yaml\n") + 8 : section.index("```\n", 8)]
+    mission = load_mission_text(example, "README.md").mission
+    assert len(mission.map.components) == 2 and mission.no_fly[0].name == "mast"
+
+
+def test_readme_error_example_is_what_validate_prints(tmp_path: Path, monkeypatch) -> None:
+    import shlex
+
+    from typer.testing import CliRunner
+
+    from uavmission.cli import app
+
+    readme = README.read_text("utf-8")
+    section = readme[readme.index("### Errors") : readme.index("Other one-liners:")]
+    for name in ("bad/typo.yaml", "bad/bomb.yaml"):
+        after = section[section.index(f"`{name}`") :]
+        body = after[
+            after.index("```yaml\n") + 8 : after.index("```\n", after.index("```yaml\n") + 8)
+        ]
+        (tmp_path / name).parent.mkdir(exist_ok=True)
+        (tmp_path / name).write_text(body, encoding="utf-8")
+    shown = section[section.index("```text\n") + 8 :].split("```")[0].splitlines()
+    command, expected = shown[0], shown[1:]
+    args = shlex.split(command.removeprefix("$ uavmission "))
+    monkeypatch.chdir(tmp_path)
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 2
+    assert result.stderr.splitlines() == expected
