@@ -449,6 +449,11 @@ def run_plan(
     _validate_choice(mode, MODES, "mode")
     kind = _validate_choice(planner_kind or mission.planner.kind, PLANNER_KINDS, "planner")
     T, N = check_overrides(mission, duration=duration, horizon=horizon)
+    if mode == "offline":
+        try:
+            from uavmission.planners.offline import optimise_offline  # noqa: F401
+        except ImportError as exc:
+            raise RunError(f"offline mode is not available: {exc}") from None
     settings = mission.planner.model_copy(update={"kind": kind, "duration": T, "horizon": N})
     problem = coverage_problem(mission, duration=T, horizon=N, start=start)
     out = Path(outdir)
@@ -491,6 +496,7 @@ def run_plan(
         )
 
     reason = "completed"
+    record_error: str | None = None
     failure: BaseException | None = None
     setup_s = 0.0
     offline_info: dict[str, Any] | None = None
@@ -515,13 +521,20 @@ def run_plan(
                 failure = exc
             if final is None:
                 final = loop.trajectory()
-            if live:
-                rec.finish(final, loop.logged, grid, reason)
-            else:
-                raw_rec = open_recorder()
-                rec = _Recorder(raw_rec, remaining_period)
-                replay_grid = _replay(rec, final, problem, loop, offline_info, settings.horizon)
-                rec.finish(final, len(final) - 1, replay_grid, reason)
+            try:
+                if live:
+                    rec.finish(final, loop.logged, grid, reason)
+                else:
+                    raw_rec = open_recorder()
+                    rec = _Recorder(raw_rec, remaining_period)
+                    replay_grid = _replay(rec, final, problem, loop, offline_info,
+                                          settings.horizon)
+                    rec.finish(final, len(final) - 1, replay_grid, reason)
+            except Exception as exc:  # the log failed: still write the CSV and summary
+                record_error = f"{type(exc).__name__}: {exc}"
+                if raw_rec is not None:
+                    with contextlib.suppress(Exception):
+                        raw_rec.close(reason=f"failed: {record_error}")
         except (KeyboardInterrupt, Terminated) as exc:
             # A second interrupt while saving: still close the log, then write the files.
             reason = stop_reason(exc)
@@ -537,6 +550,8 @@ def run_plan(
             reason=reason, wall_s=wall_s, setup_s=setup_s,
             mcap=mcap_path, outdir=out,
         )
+        if record_error is not None:
+            summary["recording_error"] = record_error
         traj_path = out / TRAJECTORY_NAME
         summary_path = out / SUMMARY_NAME
         atomic_write_text(traj_path, trajectory_csv(final))
@@ -548,6 +563,9 @@ def run_plan(
             f"planner {kind!r} failed after {loop.n - 1} of {K} steps: "
             f"{type(failure).__name__}: {failure} (partial run saved in {out})"
         ) from failure
+    if record_error is not None:
+        raise RunError(f"the run was planned and saved in {out}, but its log {mcap_path} "
+                       f"could not be written: {record_error}")
     return PlanRun(final, summary, paths, interrupted=reason != "completed", stop_reason=reason)
 
 
@@ -581,14 +599,24 @@ def _offline(problem: CoverageProblem, settings: PlannerSettings, warm: Trajecto
     from uavmission.planners.offline import optimise_offline
 
     t0 = time.perf_counter()
-    res = optimise_offline(problem, warm, settings)
+    try:
+        res = optimise_offline(problem, warm, settings)
+    except Exception as exc:  # the receding result stands; say why there is no other
+        res = None
+        error = f"{type(exc).__name__}: {exc}"
     wall = time.perf_counter() - t0
-    cand = res.trajectory
+    if res is None:
+        info = {"status": f"failed: {error}", "solve_time_s": wall, "kept": "receding",
+                "improved": False, "coverage_warm": float(warm.coverage[-1])}
+        info["message"] = f"offline optimisation failed ({error}); kept the receding trajectory"
+        loop.events.append((float(warm.t[-1]), "error", info["message"]))
+        return warm, info
+    cand = getattr(res, "trajectory", None)
     info: dict[str, Any] = {
-        "status": str(res.status),
+        "status": str(getattr(res, "status", "unknown")),
         "solve_time_s": float(getattr(res, "solve_time_s", wall)),
         "coverage_warm": float(warm.coverage[-1]),
-        "improved": bool(res.improved),
+        "improved": bool(getattr(res, "improved", False)),
     }
     problems = trajectory_violations(cand, problem) if cand is not None else ["no trajectory"]
     chosen = warm
