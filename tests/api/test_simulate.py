@@ -117,3 +117,46 @@ def test_quadrotor_tracks_the_planned_trajectory(loaded, tmp_path):
     assert s["tracking_error_m"]["rms"] <= 0.15
     assert s["coverage_final"] == pytest.approx(s["coverage_planned_final"], rel=0.10)
     assert 5.0 < s["max_tilt_deg"] < 30.0
+
+
+# ----------------------------------------------------------------------------- CLI
+def _lawnmower_mission(tmp_path: Path) -> Path:
+    text = MISSION.read_text().replace("kind: mpc", "kind: lawnmower")
+    path = tmp_path / "lawn.yaml"
+    path.write_text(text)
+    return path
+
+
+def test_cli_runs_and_prints_the_figures(tmp_path):
+    from typer.testing import CliRunner
+
+    from uavmission.cli import app
+
+    mission = _lawnmower_mission(tmp_path)
+    result = CliRunner().invoke(app, ["simulate", str(mission), "-o", str(tmp_path / "q"),
+                                      "--plant", "quadrotor", "--command", "waypoint-slice",
+                                      "--wind", "3@90", "--gps", "rtk", "--seed", "1",
+                                      "--duration", "3"])
+    assert result.exit_code == 0, result.output
+    assert "tracking error rms / max" in result.output and "coverage H(T = 3 s)" in result.output
+    summary = json.loads((tmp_path / "q" / "summary.json").read_text())
+    assert summary["simulation"]["wind"]["speed"] == 3.0
+    assert summary["simulation"]["wind"]["direction_deg"] == 90.0
+    assert summary["command"] == "waypoint-slice" and summary["steps"] == 30
+
+
+@pytest.mark.parametrize("args, option", [
+    (["--wind", "fast"], "--wind"),
+    (["--turbulence", "extreme"], "--turbulence"),
+    (["--duration", "-1"], "--duration"),
+])
+def test_cli_bad_options_exit_2_naming_the_option(tmp_path, args, option):
+    from typer.testing import CliRunner
+
+    from uavmission.cli import app
+
+    mission = _lawnmower_mission(tmp_path)
+    result = CliRunner().invoke(app, ["simulate", str(mission), "-o", str(tmp_path / "x"),
+                                      *args])
+    assert result.exit_code == 2, result.output
+    assert option in result.output and "Traceback" not in result.output

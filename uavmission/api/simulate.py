@@ -58,6 +58,7 @@ from uavmission.config.loader import LoadedMission
 from uavmission.config.simulation import Simulation
 from uavmission.controllers.px4 import Px4Controller, Setpoint
 from uavmission.core.coverage import CoverageGrid
+from uavmission.core.discretise import double_integrator
 from uavmission.core.trajectory import Trajectory
 from uavmission.disturbances.gps import PROFILES, GpsProfile, make_gps_error
 from uavmission.disturbances.wind import Gust, make_wind
@@ -221,6 +222,7 @@ class _Vehicle:
         else:
             self.dt = self.Ts
             self.substeps = 1
+            self.A, self.B = double_integrator(self.Ts)
             self.x = [float(s[0]), float(s[1]), 0.0, float(s[2]), float(s[3]), 0.0,
                       1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
         self.n_motors = 0 if self.kind != "quadrotor" else self.plant.n
@@ -240,13 +242,10 @@ class _Vehicle:
         """Fly from t0 to t0 + Ts."""
         if self.kind != "quadrotor":
             x = self.x
-            ax, ay = float(u_di[0]), float(u_di[1])
-            Ts = self.Ts
-            x[0] += Ts * x[3] + 0.5 * Ts * Ts * ax  # exact ZOH (2.26)
-            x[1] += Ts * x[4] + 0.5 * Ts * Ts * ay
-            x[3] += Ts * ax
-            x[4] += Ts * ay
-            self._track(ref, t0 + Ts)
+            # exact ZOH of (2.26), the same arithmetic as the plan's closed loop
+            nxt = self.A @ np.array([x[0], x[1], x[3], x[4]]) + self.B @ np.asarray(u_di)
+            x[0], x[1], x[3], x[4] = (float(v) for v in nxt)
+            self._track(ref, t0 + self.Ts)
             return
         dt = self.dt
         x = self.x
@@ -348,7 +347,7 @@ def run_simulate(
     sim_dump = sim.model_dump(mode="json")
     rec = None
     solve_ms: list[float] = []
-    failures = fallbacks = 0
+    failures = fallbacks = area_violations = 0
     rows: list[list[float]] = []
     states = np.zeros((K + 1, 4))
     coverage = np.zeros(K + 1)
@@ -371,7 +370,7 @@ def run_simulate(
             x4 = vehicle.state4()
             states[0] = x4
             grid.add(x4[:2])
-            coverage[0] = grid.covered_mass / grid.total_mass if grid.total_mass else 0.0
+            coverage[0] = grid.covered_mass  # H (2.20) of the normalised map, as plan
             res: StepResult | None = None
             slice_pred: np.ndarray | None = None
             slice_start = 0
@@ -416,9 +415,15 @@ def run_simulate(
                         u_di = (slice_pred[j, 2:] - slice_pred[j - 1, 2:]) / Ts
                 vehicle.advance(t, ref, wind, nav, u_di)
                 x_new = vehicle.state4()
+                why = guard.position_ok(x_new[:2])
+                if why is not None:
+                    if area_violations == 0:
+                        _event(rec, t + Ts, "warning", f"t={t + Ts:.2f} s: the vehicle is "
+                               f"{why} (first of the steps counted in area_violations)")
+                    area_violations += 1
                 grid.add(x_new[:2])
                 states[k + 1] = x_new
-                coverage[k + 1] = grid.covered_mass / grid.total_mass if grid.total_mass else 0.0
+                coverage[k + 1] = grid.covered_mass
                 acc = (x_new[2:] - x4[2:]) / Ts
                 rows.append(_row(t, x4, acc, coverage[k], est, ref, vehicle, wind))
                 if rec is not None:
@@ -455,6 +460,7 @@ def run_simulate(
         summary = _summary(loaded, sim, problem, traj, vehicle, solve_ms, failures, fallbacks,
                            available, plan_traj, reason, wall_s, options.timing, out,
                            mcap_path)
+        summary["area_violations"] = area_violations
         atomic_write_text(out / TRAJECTORY_NAME, _csv(rows, vehicle.n_motors))
         atomic_write_text(out / SUMMARY_NAME,
                           json.dumps(summary, indent=2, allow_nan=False) + "\n")
@@ -477,6 +483,7 @@ def _nominal_plan(problem: CoverageProblem, planner: CoveragePlanner):
     loop.states[0] = problem.start
     grid = CoverageGrid(problem.mixture, problem.bounds, problem.cell_size, problem.radius)
     grid.add(problem.start[:2])
+    loop.coverage[0] = grid.covered_mass
     _closed_loop(problem, planner, grid, _Recorder(None, 1.0), None, loop)
     traj = loop.trajectory()
     if len(traj) < K + 1:
@@ -570,6 +577,10 @@ def _summary(loaded, sim: Simulation, problem: CoverageProblem, traj, vehicle: _
     }
     if plan_traj is not None:
         summary["coverage_planned_final"] = float(plan_traj.coverage[-1])
+    if sim.plant == "double-integrator" and (sim.wind.speed > 0 or sim.wind.turbulence != "none"
+                                             or sim.wind.gusts):
+        summary["notes"] = ["wind does not act on the double integrator (2.26); only the "
+                            "navigation error does"]
     return json.loads(json.dumps(summary, default=_json_default, allow_nan=True),
                       parse_constant=lambda c: None)
 

@@ -8,12 +8,13 @@ Exit 0 ok, 1 runtime failure, 2 bad input, 130 when interrupted (after saving).
 from __future__ import annotations
 
 import math
+import sys
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 
-from uavmission.cli._common import guarded
+from uavmission.cli._common import err, guarded
 from uavmission.errors import InputError, Problem
 
 EXIT_INTERRUPTED = 130
@@ -92,10 +93,13 @@ def register(app: typer.Typer) -> None:
         no_timing: Annotated[bool, typer.Option(
             "--no-timing", help="Leave wall-clock figures out (byte-identical reruns).")]
         = False,
+        quiet: Annotated[bool, typer.Option(
+            "--quiet", "-q", help="No progress bar and no summary table.")] = False,
     ) -> None:
         """Fly a mission in closed loop (double integrator or quadrotor) in wind and GPS error."""
         from uavmission.api.mission import open_mission
         from uavmission.api.simulate import SimulateOptions, run_simulate
+        from uavmission.cli.plan import _as_option_problems
 
         def call() -> Any:
             speed, direction = parse_wind(wind)
@@ -103,17 +107,30 @@ def register(app: typer.Typer) -> None:
             opts = SimulateOptions(plant=plant, command=command, wind_speed=speed,
                                    wind_direction=direction, turbulence=turbulence, gps=gps,
                                    seed=seed, duration=duration, timing=not no_timing)
-            with typer.progressbar(length=1, label="simulating", file=None) as bar:
-                state = {"done": 0}
+            bar: Any = None
+            last = [0]
 
-                def progress(done: int, total: int) -> None:
-                    bar.length = total
-                    bar.update(done - state["done"])
-                    state["done"] = done
+            def progress(done: int, total: int) -> None:
+                nonlocal bar
+                if quiet:
+                    return
+                if bar is None:
+                    bar = typer.progressbar(length=total, label="simulating", file=sys.stderr)
+                    bar.__enter__()
+                bar.update(done - last[0])
+                last[0] = done
+
+            try:
                 return run_simulate(loaded, output, opts, progress=progress)
+            except InputError as exc:
+                raise _as_option_problems(exc) from None
+            finally:
+                if bar is not None:
+                    bar.__exit__(None, None, None)
 
         result = guarded(call)
-        typer.echo(format_summary(result.summary))
+        if not quiet:
+            typer.echo(format_summary(result.summary))
         if result.interrupted:
-            typer.echo(f"stopped: {result.stop_reason}", err=True)
+            err(f"stopped: {result.stop_reason} (what was flown is saved)")
             raise typer.Exit(EXIT_INTERRUPTED)
