@@ -281,3 +281,64 @@ def test_offline_mode_keeps_the_better_trajectory(tmp_path):
 
     log = read_run(tmp_path / "run.mcap")
     np.testing.assert_allclose(log.trajectory.states, data[:, 1:5], atol=1e-12)
+
+
+def _fake_offline(monkeypatch, make):
+    """Install ``uavmission.planners.offline`` whose optimise_offline returns make(warm)."""
+    import sys
+    import types
+    from types import SimpleNamespace
+
+    module = types.ModuleType("uavmission.planners.offline")
+
+    def optimise_offline(problem, warm, settings, progress=None):
+        traj = make(warm)
+        return SimpleNamespace(trajectory=traj, improved=True, status="fake", solve_time_s=0.01,
+                               coverage_warm=float(warm.coverage[-1]),
+                               coverage_optimised=float("nan"), kept="offline")
+
+    module.optimise_offline = optimise_offline
+    monkeypatch.setitem(sys.modules, "uavmission.planners.offline", module)
+
+
+def test_offline_keeps_a_better_feasible_trajectory(tmp_path, monkeypatch):
+    # The "optimiser" returns the lawnmower's trajectory; the receding run only hovers.
+    sweep = run_plan(_loaded(), tmp_path / "sweep", record=False).trajectory
+    _fake_offline(monkeypatch, lambda warm: sweep)
+    result = run_plan(_loaded(), tmp_path / "run", mode="offline", planner=_Hover())
+    s = result.summary
+    assert s["offline"]["kept"] == "offline" and s["offline"]["improved"] is True
+    assert s["coverage_final"] == pytest.approx(sweep.coverage[-1], abs=1e-12)
+    assert s["coverage_final"] > s["offline"]["coverage_warm"]
+    _, data = _read_csv(tmp_path / "run" / "trajectory.csv")
+    np.testing.assert_allclose(data[:, 1:5], sweep.states, atol=1e-12)
+    from uavmission.recording import read_run
+
+    log = read_run(tmp_path / "run" / "run.mcap")
+    np.testing.assert_allclose(log.trajectory.states, data[:, 1:5], atol=1e-12)
+    assert any("kept the offline trajectory" in e.message for e in log.events)
+
+
+def test_offline_rejects_an_infeasible_result(tmp_path, monkeypatch):
+    def too_fast(warm):
+        states = warm.states.copy()
+        states[:, 2] = 10.0  # above v_max, and inconsistent with the controls
+        return Trajectory(warm.t, states, warm.controls, warm.coverage)
+
+    _fake_offline(monkeypatch, too_fast)
+    result = run_plan(_loaded(), tmp_path, mode="offline", record=False)
+    off = result.summary["offline"]
+    assert off["kept"] == "receding" and off["improved"] is False
+    assert "speed above v_max" in off["rejected"] and "dynamics" in off["rejected"]
+    assert result.summary["coverage_final"] == pytest.approx(off["coverage_warm"])
+
+
+def test_offline_failure_keeps_the_receding_result(tmp_path, monkeypatch):
+    def boom(warm):
+        raise RuntimeError("IPOPT gave up")
+
+    _fake_offline(monkeypatch, boom)
+    result = run_plan(_loaded(), tmp_path, mode="offline", record=False)
+    off = result.summary["offline"]
+    assert result.summary["status"] == "completed"
+    assert off["kept"] == "receding" and "IPOPT gave up" in off["status"]
