@@ -15,6 +15,7 @@ from uavmission.planners.base import CoverageProblem
 from uavmission.planners.lawnmower import (
     LawnmowerPlanner,
     LawnmowerSettings,
+    clip_convex,
     default_lane_spacing,
 )
 
@@ -193,3 +194,31 @@ def test_default_lane_spacing_leaves_no_gap_between_sampled_footprints():
     assert covered(half * (1 - 1e-9))
     assert not covered(half * (1 + 1e-3))
     assert half <= R
+
+
+def test_clip_convex_against_point_membership():
+    rng = np.random.default_rng(3)
+    pentagon = np.array([[0.0, 0.0], [20.0, 0.0], [24.0, 12.0], [12.0, 22.0], [0.0, 16.0]])
+    box = box_polygon(5.0, -3.0, 30.0, 14.0)
+    clipped = pentagon
+    from uavmission.core.geometry import convex_halfplanes
+
+    for normal, offset in zip(*convex_halfplanes(box), strict=True):
+        clipped = clip_convex(clipped, normal, float(offset))
+    pts = rng.uniform(-5.0, 30.0, size=(4000, 2))
+    both = points_in_polygon(pts, pentagon) & points_in_polygon(pts, box)
+    np.testing.assert_array_equal(points_in_polygon(pts, clipped), both)
+
+
+def test_map_region_sweeps_only_where_the_map_is():
+    mix = GaussianMixture(np.array([1.0]), np.array([[6.0, 6.0]]), np.array([np.eye(2)]))
+    prob = _problem(24.0, 12.0, 60.0, mix=mix)
+    planner = LawnmowerPlanner(15, LawnmowerSettings(region="map"))
+    X, U = _fly(planner, prob)
+    _assert_feasible(X, U, prob)
+    inside = np.all(np.abs(planner.path - 6.0) <= 3.0 + 1e-9, axis=1)  # the 3σ box [3, 9]²
+    first = int(np.argmax(inside))  # the end of the transit from the start
+    assert first > 0 and np.all(inside[first:])
+    assert planner.path_duration < 15.0  # far shorter than the whole 24 x 12 area
+    grid = CoverageGrid(mix, prob.bounds, 0.05, R)
+    assert grid.add_path(X[:, :2])[-1] > 0.99

@@ -46,6 +46,7 @@ class LawnmowerSettings:
     accel_fraction: float = 0.9  # a_ref / a_max used by the speed profile
     margin_fraction: float = 0.002  # least clearance from the area edge, in units of r
     sample_fraction: float = 0.04  # polyline spacing, in units of r
+    region: str = "area"  # "area": the whole area; "map": its part within the map's 3σ box
 
 
 def default_lane_spacing(radius: float, max_speed: float, sample_time: float) -> float:
@@ -60,11 +61,38 @@ def default_lane_spacing(radius: float, max_speed: float, sample_time: float) ->
     return 2.0 * math.sqrt(radius * radius - half_step * half_step)
 
 
-def sweep_region(problem: CoverageProblem) -> np.ndarray:
-    """The polygon (CCW) the sweep covers: the area, else the 3σ box of the map."""
-    if problem.area is not None:
-        return ensure_ccw(np.asarray(problem.area, dtype=float))
-    return box_polygon(*default_bounds(problem.mixture, 0.0))
+def clip_convex(polygon: np.ndarray, normal: np.ndarray, offset: float) -> np.ndarray:
+    """The part of a convex polygon with normal · p ≤ offset (Sutherland–Hodgman, one edge)."""
+    out: list[np.ndarray] = []
+    n = len(polygon)
+    for i in range(n):
+        p, q = polygon[i], polygon[(i + 1) % n]
+        sp, sq = float(normal @ p) - offset, float(normal @ q) - offset
+        if sp <= 0:
+            out.append(p)
+        if (sp < 0 < sq) or (sq < 0 < sp):
+            out.append(p + (sp / (sp - sq)) * (q - p))
+    return np.asarray(out, dtype=float).reshape(-1, 2)
+
+
+def sweep_region(problem: CoverageProblem, region: str = "area") -> np.ndarray:
+    """The polygon (CCW) the sweep covers.
+
+    ``area``: the mission area, else the box of the map's 3σ ellipses; ``map``: that box
+    clipped to the area (only where the map has mass — shorter, when the map is compact).
+    """
+    box = box_polygon(*default_bounds(problem.mixture, 0.0))
+    if problem.area is None:
+        return box
+    area = ensure_ccw(np.asarray(problem.area, dtype=float))
+    if region != "map":
+        return area
+    clipped = area
+    for normal, offset in zip(*convex_halfplanes(box), strict=True):
+        clipped = clip_convex(clipped, normal, float(offset))
+        if len(clipped) < 3:
+            return area  # the map's box misses the area: sweep the whole area
+    return ensure_ccw(clipped)
 
 
 # --------------------------------------------------------------------------- path shape
@@ -340,7 +368,7 @@ class LawnmowerPlanner:
         spacing_max = s.lane_spacing or default_lane_spacing(
             r, problem.max_speed, problem.sample_time
         )
-        region = sweep_region(problem)
+        region = sweep_region(problem, s.region)
         if not is_convex(region):
             raise ValueError("the lawnmower needs a convex area")
         span = np.ptp(region, axis=0)
