@@ -12,6 +12,12 @@ from uavmission.config.loader import load_mission, load_mission_text
 from uavmission.errors import InputError
 
 MISSIONS = sorted((Path(__file__).resolve().parents[2] / "missions").glob("*.yaml"))
+# Fragments spliced into valid missions: YAML syntax, hazards and explicit tags.
+INSERTS = (
+    ("-", ":", "[", "]", "{", "}", "x", "0", "'", "#", "*a", "&a ", ".nan", "1e9", "-e", ".e")
+    + ("!!", "- ", "!!int ", "!!bool ", "!!float ", "!!timestamp ", "!!binary ")
+    + ("\t", "\n", " ", "")
+)
 SETTINGS = settings(
     max_examples=100,
     deadline=None,
@@ -37,30 +43,7 @@ def check(text: str) -> None:
         st.tuples(
             st.floats(0, 1),
             st.integers(0, 8),
-            st.sampled_from(
-                [
-                    "",
-                    "-",
-                    ":",
-                    "[",
-                    "]",
-                    "{",
-                    "}",
-                    "x",
-                    "0",
-                    " ",
-                    "\n",
-                    "'",
-                    "*a",
-                    "&a ",
-                    ".nan",
-                    "1e9",
-                    "!!",
-                    "- ",
-                    "\t",
-                    "#",
-                ]
-            ),
+            st.sampled_from(INSERTS),
         ),
         min_size=1,
         max_size=4,

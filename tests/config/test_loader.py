@@ -251,3 +251,13 @@ def test_problem_prints_as_file_line_path_message() -> None:
     [p] = problems_of(text, "dir/m.yaml")
     line = line_of(text, "max_speed")
     assert str(p) == f"dir/m.yaml:{line}: vehicle.max_speed: must be > 0, got 0"
+
+
+@pytest.mark.parametrize(
+    "value", ["!!int abc", "!!float abc", "!!bool maybe", "!!timestamp foo", "-e5", ".e5"]
+)
+def test_values_that_do_not_fit_their_tag(value: str) -> None:
+    text = MINIMAL.replace("max_speed: 4.0", f"max_speed: {value}")
+    [p] = problems_of(text)
+    assert p.path == "vehicle.max_speed" and p.line == line_of(text, "max_speed")
+    assert "not a valid" in p.message or "expected a number" in p.message

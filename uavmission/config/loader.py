@@ -124,7 +124,7 @@ class _MissionYamlLoader(yaml.SafeLoader):
 
 # PyYAML follows YAML 1.1, where "1e-4" (no dot) is a string; users write it for λ.
 # Add the YAML 1.2 core-schema float pattern (SafeLoader's own resolver stays in front).
-_FLOAT_12 = re.compile(r"^[-+]?(?:[0-9][0-9_]*)?(?:\.[0-9_]*)?(?:[eE][-+]?[0-9]+)$")
+_FLOAT_12 = re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9][0-9_]*)[eE][-+]?[0-9]+$")
 _MissionYamlLoader.add_implicit_resolver(
     "tag:yaml.org,2002:float", _FLOAT_12, list("-+0123456789.")
 )
@@ -204,6 +204,12 @@ def _build(loader: _MissionYamlLoader, node: yaml.Node, loc: Loc, tree: _Tree, f
         value = loader.construct_object(node, deep=True)
     except yaml.constructor.ConstructorError as exc:
         tree.problems.append(Problem(file, _yaml_message(exc), _fmt_loc(loc), _line(node)))
+        return None
+    except Exception:  # noqa: BLE001 — PyYAML's scalar constructors raise ValueError,
+        # KeyError, AttributeError ... on values that do not fit an explicit tag (`!!int x`).
+        tag = node.tag.removeprefix("tag:yaml.org,2002:")
+        message = f"invalid YAML: {node.value!r} is not a valid !!{tag}"
+        tree.problems.append(Problem(file, message, _fmt_loc(loc), _line(node)))
         return None
     if value is None or isinstance(value, bool | int | float | str):
         return value
