@@ -160,3 +160,28 @@ def test_cli_bad_options_exit_2_naming_the_option(tmp_path, args, option):
                                       *args])
     assert result.exit_code == 2, result.output
     assert option in result.output and "Traceback" not in result.output
+
+
+def test_sigterm_swallowed_by_a_solver_still_stops_and_saves(loaded, tmp_path):
+    """CasADi turns an exception raised in a signal handler into a failed solve; the run
+    must stop anyway and save what was flown."""
+    import contextlib
+    import os
+    import signal
+
+    class SwallowingPlanner(LawnmowerPlanner):
+        calls = 0
+
+        def step(self, state):
+            SwallowingPlanner.calls += 1
+            if SwallowingPlanner.calls == 5:
+                with contextlib.suppress(Exception):  # what the solver does
+                    os.kill(os.getpid(), signal.SIGTERM)
+            return super().step(state)
+
+    run = run_simulate(loaded, tmp_path, SimulateOptions(plant="quadrotor", duration=3.0),
+                       planner=SwallowingPlanner(20))
+    assert run.interrupted and "SIGTERM" in run.stop_reason
+    rows, summary = _read(tmp_path)
+    assert summary["interrupted"] and summary["steps"] == 4
+    assert (tmp_path / "run.mcap").exists()

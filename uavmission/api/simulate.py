@@ -29,8 +29,9 @@ from __future__ import annotations
 import contextlib
 import json
 import math
+import signal
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -49,7 +50,6 @@ from uavmission.api.plan import (
     _prepare_outdir,
     _quantiles,
     _Recorder,
-    _sigterm_raises,
     coverage_figures,
 )
 from uavmission.api.problem import coverage_problem
@@ -105,6 +105,29 @@ class SimulateRun:
     outdir: Path
     interrupted: bool = False
     stop_reason: str = "completed"
+
+
+# ----------------------------------------------------------------------------- signals
+@contextlib.contextmanager
+def _stop_requests(flag: dict[str, BaseException | None]) -> Iterator[None]:
+    """SIGINT/SIGTERM raise as usual *and* set ``flag``: a solver (CasADi/IPOPT) that
+    swallows the exception as a failed solve cannot make the run ignore the request."""
+    def handler(signum: int, frame: Any) -> None:
+        exc: BaseException = KeyboardInterrupt() if signum == signal.SIGINT else Terminated(
+            "SIGTERM")
+        flag["stop"] = exc
+        raise exc
+
+    try:
+        previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
 
 
 # ----------------------------------------------------------------------------- settings
@@ -355,7 +378,8 @@ def run_simulate(
     failure: BaseException | None = None
     plan_traj = None
     k_done = 0
-    with _sigterm_raises():
+    stop: dict[str, BaseException | None] = {"stop": None}
+    with _stop_requests(stop):
         try:
             if mcap_path is not None:
                 rec = RunRecorder(mcap_path, mission_text=loaded.text, mission_name=mission.name,
@@ -366,7 +390,7 @@ def run_simulate(
             plan_obj = planner if planner is not None else make_planner(settings)
             plan_obj.reset(problem)
             if sim.command == "trajectory":
-                plan_traj = _nominal_plan(problem, plan_obj)
+                plan_traj = _nominal_plan(problem, plan_obj, stop)
             x4 = vehicle.state4()
             states[0] = x4
             grid.add(x4[:2])
@@ -413,6 +437,8 @@ def run_simulate(
                             feed_forward=False)
                     if vehicle.kind != "quadrotor":  # the DI flies the predicted controls
                         u_di = (slice_pred[j, 2:] - slice_pred[j - 1, 2:]) / Ts
+                if stop["stop"] is not None:  # a solver swallowed the interrupt
+                    raise stop["stop"]
                 vehicle.advance(t, ref, wind, nav, u_di)
                 x_new = vehicle.state4()
                 why = guard.position_ok(x_new[:2])
@@ -476,7 +502,8 @@ def _event(rec: Any, t: float, level: str, message: str) -> None:
         rec.log_event(t, level, message)
 
 
-def _nominal_plan(problem: CoverageProblem, planner: CoveragePlanner):
+def _nominal_plan(problem: CoverageProblem, planner: CoveragePlanner,
+                  stop: dict[str, BaseException | None]) -> Trajectory:
     """The whole mission planned beforehand on the nominal model (plan's closed loop)."""
     K = problem.steps
     loop = _Loop(problem, np.zeros((K + 1, 4)), np.zeros((K + 1, 2)), np.zeros(K + 1))
@@ -484,7 +511,11 @@ def _nominal_plan(problem: CoverageProblem, planner: CoveragePlanner):
     grid = CoverageGrid(problem.mixture, problem.bounds, problem.cell_size, problem.radius)
     grid.add(problem.start[:2])
     loop.coverage[0] = grid.covered_mass
-    _closed_loop(problem, planner, grid, _Recorder(None, 1.0), None, loop)
+    def check(_done: int, _total: int) -> None:
+        if stop["stop"] is not None:
+            raise stop["stop"]
+
+    _closed_loop(problem, planner, grid, _Recorder(None, 1.0), check, loop)
     traj = loop.trajectory()
     if len(traj) < K + 1:
         raise RunError("the nominal plan stopped early")
