@@ -197,9 +197,10 @@ class GreedyPlanner:
         top = np.argpartition(flat_score, -min(64, flat_score.size))[-64:]
         flat = top[np.argsort(flat_score[top])[::-1]]
         self.goal = None
+        negligible = 1e-12 * max(float(np.sum(self.remaining)), 1e-300)
         for idx in flat:
             j, i = np.unravel_index(idx, score.shape)
-            if not np.isfinite(score[j, i]) or gain[j, i] <= 1e-12 * max(self._total(), 1e-300):
+            if not np.isfinite(score[j, i]) or gain[j, i] <= negligible:
                 break
             cand = self._centres[j, i]
             if self._segment_clear(position, cand):
@@ -208,9 +209,6 @@ class GreedyPlanner:
                 self._goal_gain0 = self._gain_at(cand)
                 self.picks += 1
                 return
-
-    def _total(self) -> float:
-        return float(np.sum(self.remaining))
 
     # ---------------------------------------------------------------- control
     def _control(self, state: np.ndarray, goal: np.ndarray | None) -> tuple[np.ndarray, bool]:
