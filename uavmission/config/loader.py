@@ -452,7 +452,12 @@ def load_mission_text(text: str, file: str = "<string>", path: Path | None = Non
         # JSON mode + strict: "4" is not a number, but [x, y] lists are fine for tuples.
         mission = Mission.model_validate_json(json.dumps(tree.data), strict=True)
     except ValidationError as exc:
-        problems += validation_problems(exc, tree, file)
+        # A value the YAML layer already rejected reaches the model as null: do not
+        # report it twice.
+        rejected = {(p.path, p.line) for p in tree.problems}
+        problems += [
+            p for p in validation_problems(exc, tree, file) if (p.path, p.line) not in rejected
+        ]
     if problems or mission is None:
         problems.sort(key=lambda p: (p.line is None, p.line or 0))
         raise InputError(problems)
