@@ -77,7 +77,9 @@ class TerminalSettings(_Strict):
         "(dimensionless).",
     )
     sigma: PositiveFloat = Field(
-        3.0, description="Std of the Gaussian that smooths the uncovered mass (m)."
+        3.0,
+        description="Std of the Gaussian that smooths the uncovered mass, in units of the "
+        "footprint radius r (dimensionless; 3 = 3 m at r = 1 m).",
     )
     stages: Literal["all", "last"] = Field(
         "all",
@@ -106,13 +108,15 @@ class AttractorSettings(_Strict):
     )
     threshold: NonNegativeFloat = Field(
         0.3,
-        description="Engage when the uncovered density seen along the plan is below this "
-        "fraction of the largest uncovered density on the map (dimensionless).",
+        description="Engage when the uncovered mass the current plan would cover is below "
+        "this fraction of what a full-speed pass through the densest uncovered region "
+        "would (dimensionless); the pull grows linearly as it falls to 0.",
     )
     distance_scale: PositiveFloat = Field(
         10.0,
         description="Length over which a component's uncovered mass is discounted by "
-        "distance when choosing the target: mass / (1 + d / scale) (m).",
+        "distance when choosing the target, mass / (1 + d / (scale r)), in units of r "
+        "(dimensionless).",
     )
 
 

@@ -77,6 +77,12 @@ class UncoveredField:
         a[: len(order)] = self.masses[order] / (2.0 * np.pi * self.sigma**2)
         return xy, a
 
+    def peak_density(self) -> float:
+        """Largest smoothed uncovered density (mass / m²) over the bins."""
+        if not self.smoothed.size:
+            return 0.0
+        return float(np.max(self.smoothed)) / (2.0 * np.pi * self.sigma**2)
+
     def value(self, points: np.ndarray) -> np.ndarray:
         """F at points (..., 2) using every bin (normalised, max over bins = 1)."""
         p = np.asarray(points, float)

@@ -141,7 +141,7 @@ class CoverageMPC:
             past_slots=slots,
             extended=self.extended,
             bumps=int(s.terminal.bumps),
-            bump_sigma=float(s.terminal.sigma),
+            bump_sigma=float(s.terminal.sigma) * problem.radius,
             attractor_scale=max(problem.max_speed * self.N * self.Ts, problem.radius),
             halfplanes=halfplanes,
             circles=self.circles,
@@ -160,9 +160,14 @@ class CoverageMPC:
         if self.extended:
             self.grid = CoverageGrid(problem.mixture, problem.bounds, problem.cell_size,
                                      problem.radius)
-            self.field = UncoveredField(self.grid, problem.mixture, s.terminal.sigma,
+            self.field = UncoveredField(self.grid, problem.mixture,
+                                        s.terminal.sigma * problem.radius,
                                         s.terminal.bumps)
         self._h_argmax = max_density(problem.mixture)[1]
+        self._dist_scale = s.attractor.distance_scale * problem.radius
+        # Uncovered mass of a full-speed pass over the horizon at unit density: the
+        # reference the attractor's gate compares the plan's gain with.
+        self._pass_area = 2.0 * problem.radius * problem.max_speed * self.N * self.Ts
         self.k = -1  # index of the last recorded sample
         self.solves = 0
         self.failures = 0
@@ -265,19 +270,32 @@ class CoverageMPC:
             p[lay.p_bump_xy] = self._bump_xy.ravel()
             p[lay.p_bump_a] = self._bump_a
             p[lay.p_term_w] = s.terminal.weight
-            # How much uncovered mass the plan sees, relative to the best on the map.
+            # How much uncovered mass the plan would cover, relative to a full-speed pass
+            # through the densest uncovered region (the smoothed field's peak density).
             _, X = lay.split_w(guess)
-            seen = float(np.mean(self.field.value(X[:, :2]))) if self.field.scale else 0.0
+            seen = self._plan_gain(X[:, :2])
             thr = s.attractor.threshold
             gate = min(max((thr - seen) / thr, 0.0), 1.0) if thr > 0 else 0.0
-            target = self.field.target(x[:2], s.attractor.distance_scale) if gate else None
+            target = self.field.target(x[:2], self._dist_scale) if gate else None
             if target is None:
                 gate = 0.0
                 target = x[:2]
             p[lay.p_att_xy] = target
-            p[lay.p_att_w] = s.attractor.weight * gate
+            # In the units of the stage values: relative to the density there is to gain.
+            rel = self.field.peak_density() / self.spec.h_max
+            p[lay.p_att_w] = s.attractor.weight * gate * rel
             extras.update({"seen": seen, "attractor": gate})
         return p, extras
+
+    def _plan_gain(self, positions: np.ndarray) -> float:
+        """Uncovered mass under the plan's footprints / that of a pass at peak density."""
+        assert self.grid is not None and self.field is not None
+        peak = self.field.peak_density()
+        if peak <= 0.0:
+            return 0.0
+        trial = self.grid.copy()
+        gained = sum(trial.add(p) for p in positions)
+        return float(gained / (peak * self._pass_area))
 
     # ------------------------------------------------------------------ warm start
     def _guess(self, x: np.ndarray) -> np.ndarray:
@@ -290,16 +308,23 @@ class CoverageMPC:
             U = np.concatenate([U[sh:], np.repeat(U[-1:], sh, axis=0)])  # (1.5)
             # Re-roll the states from the measured x_k: on the nominal model this equals
             # the shifted states (1.4) and otherwise keeps the guess dynamically consistent.
-            return self.layout.join_w(U, rollout(self.A, self.B, x, U))
+            X = rollout(self.A, self.B, x, U)
+            spread = np.ptp(np.vstack([x[None, :2], X[:, :2]]), axis=0)
+            if float(np.max(spread)) > 0.25 * self.spec.radius:
+                return self.layout.join_w(U, X)
+            # A plan that hovers is a degenerate stationary point of the overlap terms:
+            # restart from a guess that moves.
         return self._initial_guess(x)
 
     def _initial_guess(self, x: np.ndarray) -> np.ndarray:
-        """Accelerate toward the map's peak, turned by 7° (breaks the symmetry trap)."""
+        """Accelerate toward the map's peak (first solve) or the attractor target (after a
+        stall), turned by 7° (breaks the symmetry trap)."""
         d = self._h_argmax - x[:2]
         if self.field is not None and self.grid is not None:
             self.field.refresh(self.grid)
-            tgt = self.field.target(x[:2], self.settings.attractor.distance_scale)
-            if tgt is not None and np.linalg.norm(self._h_argmax - x[:2]) < 1e-3:
+            tgt = self.field.target(x[:2], self._dist_scale)
+            first = self._last is None
+            if tgt is not None and (not first or np.linalg.norm(d) < 1e-3):
                 d = tgt - x[:2]
         if float(np.linalg.norm(d)) < 1e-3:
             d = np.array([1.0, 0.0])
