@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -59,6 +60,7 @@ def write_synthetic_run(
     origin: tuple[float, float, float] | None = ORIGIN,
     steps: int | None = None,
     record_wall_time: bool = True,
+    extra: Callable[[RunRecorder, int, float, np.ndarray, np.ndarray], None] | None = None,
 ) -> SyntheticRun:
     """A double integrator (2.26) driven by a smooth sweep, its coverage from CoverageGrid."""
     problem = small_problem()
@@ -115,6 +117,8 @@ def write_synthetic_run(
             if fallback:
                 rec.log_event(t, "warning", f"solver failed at step {k}; shifted plan used")
             rec.log_remaining(t, grid.remaining())
+            if extra is not None:
+                extra(rec, k, t, s, u)
             out.remaining.append((t, grid.remaining()))
             out.t[k], out.states[k], out.controls[k] = t, s, u
             out.coverage[k], out.solve_ms[k] = h, solve_ms
