@@ -257,7 +257,7 @@ def test_baselines_respect_every_limit_on_bundled_missions(tmp_path, path, kind)
 def test_short_mpc_run_is_feasible(tmp_path):
     pytest.importorskip("uavmission.planners.coverage_mpc")
     loaded = _loaded(MISSION.replace("kind: lawnmower", "kind: mpc"))
-    result = run_plan(loaded, tmp_path, duration=2.0, record=False)
+    result = run_plan(loaded, tmp_path, duration=2.0, horizon=8, record=False)
     _, data = _read_csv(tmp_path / "trajectory.csv")
     assert len(data) == 21
     _assert_dynamics(data, 0.1)
