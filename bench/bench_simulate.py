@@ -41,17 +41,20 @@ def plant_and_controller(duration: float = 30.0, rate_hz: float = 250.0) -> floa
     return time.perf_counter() - t0
 
 
-def whole_run(mission: Path) -> tuple[float, float]:
+def whole_run(mission: Path, duration: float | None = None) -> tuple[float, float]:
     """(plan wall s, simulate wall s) of the same mission."""
+    from uavmission.api.mission import open_mission
     from uavmission.api.plan import run_plan
     from uavmission.api.simulate import SimulateOptions, run_simulate
 
+    loaded = open_mission(mission)
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        run_plan(mission, Path(tmp) / "plan")
+        run_plan(loaded, Path(tmp) / "plan", duration=duration)
         t_plan = time.perf_counter() - t0
         t0 = time.perf_counter()
-        run_simulate(mission, Path(tmp) / "sim", SimulateOptions(plant="quadrotor"))
+        run_simulate(loaded, Path(tmp) / "sim", SimulateOptions(plant="quadrotor",
+                                                                duration=duration))
         t_sim = time.perf_counter() - t0
     return t_plan, t_sim
 
@@ -60,12 +63,15 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--mission", type=Path)
     parser.add_argument("--rate-hz", type=float, default=250.0)
+    parser.add_argument("--duration", type=float, help="fly only this long (s)")
+    parser.add_argument("--skip-loop", action="store_true", help="only the whole-run ratio")
     args = parser.parse_args()
-    wall = min(plant_and_controller(rate_hz=args.rate_hz) for _ in range(3))
-    print(f"plant+controller: 30 s flight at {args.rate_hz:g} Hz in {wall:.3f} s wall, "
-          f"real-time factor {30.0 / wall:.1f}x (target >= 20x)")
+    if not args.skip_loop:
+        wall = min(plant_and_controller(rate_hz=args.rate_hz) for _ in range(3))
+        print(f"plant+controller: 30 s flight at {args.rate_hz:g} Hz in {wall:.3f} s wall, "
+              f"real-time factor {30.0 / wall:.1f}x (target >= 20x)")
     if args.mission:
-        t_plan, t_sim = whole_run(args.mission)
+        t_plan, t_sim = whole_run(args.mission, args.duration)
         print(f"plan {t_plan:.2f} s, simulate --plant quadrotor {t_sim:.2f} s, "
               f"ratio {t_sim / t_plan:.2f} (target <= 1.5)")
 
