@@ -219,6 +219,16 @@ class _Reference:
 
 
 # ----------------------------------------------------------------------------- the vehicle
+@dataclass(frozen=True)
+class _Snapshot:
+    """What the logs show of the vehicle at one planner sample."""
+
+    z: float
+    q: tuple[float, float, float, float]
+    commands: list[float]  # rotor-speed commands in force (rad/s)
+    speeds: list[float]  # rotor speeds (rad/s)
+    saturated: bool
+
 class _Vehicle:
     """The true vehicle: plant (+ controller) integrated over one planner step."""
 
@@ -246,7 +256,7 @@ class _Vehicle:
             self.dt = self.Ts
             self.substeps = 1
             self.A, self.B = double_integrator(self.Ts)
-            self.x = [float(s[0]), float(s[1]), 0.0, float(s[2]), float(s[3]), 0.0,
+            self.x = [float(s[0]), float(s[1]), altitude, float(s[2]), float(s[3]), 0.0,
                       1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
         self.n_motors = 0 if self.kind != "quadrotor" else self.plant.n
         self.sat_ticks = 0
@@ -256,6 +266,12 @@ class _Vehicle:
         self.err_max = 0.0
         self.err_n = 0
         self.last_cmd = [0.0] * self.n_motors
+
+    def snapshot(self) -> _Snapshot:
+        x = self.x
+        saturated = self.kind == "quadrotor" and self.ctl.status.saturated
+        return _Snapshot(x[2], (x[6], x[7], x[8], x[9]), list(self.last_cmd), list(x[13:]),
+                         saturated)
 
     def state4(self) -> np.ndarray:
         x = self.x
@@ -439,6 +455,7 @@ def run_simulate(
                         u_di = (slice_pred[j, 2:] - slice_pred[j - 1, 2:]) / Ts
                 if stop["stop"] is not None:  # a solver swallowed the interrupt
                     raise stop["stop"]
+                snap = vehicle.snapshot()  # attitude, altitude, motors at t (for the logs)
                 vehicle.advance(t, ref, wind, nav, u_di)
                 x_new = vehicle.state4()
                 why = guard.position_ok(x_new[:2])
@@ -451,9 +468,9 @@ def run_simulate(
                 states[k + 1] = x_new
                 coverage[k + 1] = grid.covered_mass
                 acc = (x_new[2:] - x4[2:]) / Ts
-                rows.append(_row(t, x4, acc, coverage[k], est, ref, vehicle, wind))
+                rows.append(_row(t, x4, acc, coverage[k], est, ref, snap, wind))
                 if rec is not None:
-                    _log(rec, t, x4, acc, pred, vehicle, ref, wind, coverage[k],
+                    _log(rec, t, x4, acc, pred, snap, ref, wind, coverage[k],
                          res if solved else None, options.timing, grid)
                 x4 = x_new
                 k_done = k + 1
@@ -472,7 +489,8 @@ def run_simulate(
         e = nav.at(t_end)
         x4 = states[k_done]
         est = np.array([x4[0] + e[0], x4[1] + e[1], x4[2] + e[3], x4[3] + e[4]])
-        rows.append(_row(t_end, x4, np.zeros(2), coverage[k_done], est, ref, vehicle, wind))
+        rows.append(_row(t_end, x4, np.zeros(2), coverage[k_done], est, ref,
+                         vehicle.snapshot(), wind))
         if rec is not None:
             with contextlib.suppress(Exception):
                 rec.log_event(t_end, "info", f"coverage H(T) = {coverage[k_done]:.4f}")
@@ -522,31 +540,29 @@ def _nominal_plan(problem: CoverageProblem, planner: CoveragePlanner,
     return traj
 
 
-def _attitude(vehicle: _Vehicle) -> tuple[list[float], np.ndarray]:
-    q = vehicle.x[6:10]
-    return q, np.degrees(quat_to_euler(np.array(q)))
+def _euler_deg(q: tuple) -> np.ndarray:
+    return np.degrees(quat_to_euler(np.array(q)))
 
 
-def _row(t, x4, acc, cov, est, ref: _Reference, vehicle: _Vehicle, wind) -> list[float]:
+def _row(t, x4, acc, cov, est, ref: _Reference, snap: _Snapshot, wind) -> list[float]:
     p, v, _ = ref.at(t)
-    q, eul = _attitude(vehicle)
-    tilt = math.degrees(float(tilt_angle(np.array(q))))
+    tilt = math.degrees(float(tilt_angle(np.array(snap.q))))
     w = wind.at(t)
-    return [t, *x4, *acc, cov, *est, p[0], p[1], v[0], v[1], vehicle.x[2], *eul, tilt,
-            *vehicle.last_cmd, *w]
+    return [t, *x4, *acc, cov, *est, p[0], p[1], v[0], v[1], snap.z, *_euler_deg(snap.q),
+            tilt, *snap.commands, *w]
 
 
-def _log(rec, t, x4, acc, pred, vehicle: _Vehicle, ref: _Reference, wind, cov,
+def _log(rec, t, x4, acc, pred, snap: _Snapshot, ref: _Reference, wind, cov,
          res: StepResult | None, timing: bool, grid: CoverageGrid) -> None:
-    q, eul = _attitude(vehicle)
+    q, eul = snap.q, _euler_deg(snap.q)
     metrics = {
         "solve_time_ms": (1000.0 * float(res.solve_time_s)) if (res and timing) else None,
         "status": "observe" if res is None else str(res.status),
         "success": True if res is None else bool(res.success),
         "coverage": float(cov),
     }
-    alt = vehicle.x[2] if vehicle.kind == "quadrotor" else None
-    rec.log_step(t, x4, acc, pred, metrics, orientation=tuple(q), altitude=alt)
+    rec.log_step(t, x4, acc, pred, metrics, orientation=tuple(q),
+                 altitude=snap.z if snap.commands else None)
     p, v, _ = ref.at(t)
     err = math.dist((x4[0], x4[1]), (p[0], p[1]))
     ts = _stamp(t)
@@ -557,9 +573,8 @@ def _log(rec, t, x4, acc, pred, vehicle: _Vehicle, ref: _Reference, wind, cov,
         "timestamp": ts, "x": p[0], "y": p[1], "z": p[2], "vx": v[0], "vy": v[1],
         "error_m": err})
     rec.log_message("/uav/motors", t, "uavmission.Motors", {
-        "timestamp": ts, "commands": [float(c) for c in vehicle.last_cmd],
-        "speeds": [float(s) for s in vehicle.x[13:]],
-        "saturated": bool(vehicle.kind == "quadrotor" and vehicle.ctl.status.saturated)})
+        "timestamp": ts, "commands": [float(c) for c in snap.commands],
+        "speeds": [float(c) for c in snap.speeds], "saturated": bool(snap.saturated)})
     w = wind.at(t)
     rec.log_message("/wind", t, "uavmission.Wind", {"timestamp": ts, "x": w[0], "y": w[1],
                                                     "z": w[2]})
