@@ -342,3 +342,21 @@ def test_offline_failure_keeps_the_receding_result(tmp_path, monkeypatch):
     off = result.summary["offline"]
     assert result.summary["status"] == "completed"
     assert off["kept"] == "receding" and "IPOPT gave up" in off["status"]
+
+
+def test_ctrl_c_swallowed_by_the_solver_still_stops_the_run(tmp_path):
+    # CasADi's IPOPT interface catches a KeyboardInterrupt raised in a solve and returns;
+    # the loop must still stop after that step.
+    def swallow():
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(1000):  # give the handler a chance to run, like a C callback
+                pass
+        except KeyboardInterrupt:
+            pass
+
+    before = signal.getsignal(signal.SIGINT)
+    result = run_plan(_loaded(), tmp_path, planner=_Hover(at=4, hook=swallow), record=False)
+    assert result.interrupted and "SIGINT" in result.stop_reason
+    assert result.summary["steps"] == 4
+    assert signal.getsignal(signal.SIGINT) is before

@@ -103,24 +103,59 @@ class PlanRun:
 
 
 # ----------------------------------------------------------------------------- signals
+class _StopRequest:
+    """The last stop signal, kept so that a library swallowing the exception cannot hide it.
+
+    CasADi's IPOPT interface catches a KeyboardInterrupt raised during a solve, prints a
+    warning and returns; the loop calls :meth:`check` after every step to re-raise it.
+    """
+
+    def __init__(self) -> None:
+        self.exc: BaseException | None = None
+
+    def check(self) -> None:
+        if self.exc is not None:
+            exc, self.exc = self.exc, None
+            raise exc
+
+    def clear(self) -> None:
+        self.exc = None
+
+
+_STOP = _StopRequest()
+
+
 @contextlib.contextmanager
 def _sigterm_raises() -> Iterator[None]:
-    """Within the block SIGTERM raises :class:`Terminated` (main thread only); the
-    previous handler is restored on the way out."""
+    """Within the block SIGTERM raises :class:`Terminated` and SIGINT KeyboardInterrupt
+    (main thread only; a SIGINT the process ignores stays ignored); both are also noted in
+    ``_STOP``.  The previous handlers are restored on the way out."""
+
+    def on_term(signum: int, frame: Any) -> None:
+        _STOP.exc = Terminated("SIGTERM")
+        raise Terminated("SIGTERM")
+
+    def on_int(signum: int, frame: Any) -> None:
+        _STOP.exc = KeyboardInterrupt()
+        raise KeyboardInterrupt
+
     try:
-        previous = signal.getsignal(signal.SIGTERM)
-
-        def handler(signum: int, frame: Any) -> None:
-            raise Terminated("SIGTERM")
-
-        signal.signal(signal.SIGTERM, handler)
+        prev_term = signal.getsignal(signal.SIGTERM)
+        prev_int = signal.getsignal(signal.SIGINT)
+        signal.signal(signal.SIGTERM, on_term)
+        if prev_int is not signal.SIG_IGN:
+            signal.signal(signal.SIGINT, on_int)
     except ValueError:  # not in the main thread: signals cannot be handled here
         yield
         return
+    _STOP.clear()
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        signal.signal(signal.SIGTERM, prev_term)
+        if prev_int is not signal.SIG_IGN:
+            signal.signal(signal.SIGINT, prev_int)
+        _STOP.clear()
 
 
 # ----------------------------------------------------------------------------- safety
@@ -274,6 +309,7 @@ def _closed_loop(
         x = loop.states[k]
         t = k * Ts
         res = planner.step(x.copy())
+        _STOP.check()  # a Ctrl-C the planner's solver swallowed still stops the run
         u = np.asarray(res.control, dtype=float).reshape(-1)
         if not res.success:
             loop.failures += 1
@@ -516,6 +552,7 @@ def run_plan(
                     final, offline_info = _offline(problem, settings, final, loop)
             except (KeyboardInterrupt, Terminated) as exc:
                 reason = stop_reason(exc)
+                _STOP.clear()
             except Exception as exc:  # a planner (or solver) failure: save, then raise
                 reason = stop_reason(exc)
                 failure = exc
@@ -605,6 +642,7 @@ def _offline(problem: CoverageProblem, settings: PlannerSettings, warm: Trajecto
         res = None
         error = f"{type(exc).__name__}: {exc}"
     wall = time.perf_counter() - t0
+    _STOP.check()  # interrupted inside the solver: the receding result stands
     if res is None:
         info = {"status": f"failed: {error}", "solve_time_s": wall, "kept": "receding",
                 "improved": False, "coverage_warm": float(warm.coverage[-1])}

@@ -164,7 +164,7 @@ def register(app: typer.Typer) -> None:
             if not quiet:
                 typer.echo(format_summary(result.summary))
             if result.interrupted:
-                err(f"interrupted ({result.stop_reason}); the run so far is saved in {output}")
+                err(f"{result.stop_reason}: the run so far is saved in {output}")
                 return EXIT_INTERRUPTED
             return 0
 
