@@ -222,3 +222,11 @@ def test_map_region_sweeps_only_where_the_map_is():
     assert planner.path_duration < 15.0  # far shorter than the whole 24 x 12 area
     grid = CoverageGrid(mix, prob.bounds, 0.05, R)
     assert grid.add_path(X[:, :2])[-1] > 0.99
+
+
+@pytest.mark.parametrize("circle", [(20.0, 10.0, 2.0), (10.0, 6.0, 3.0), (19.0, 11.0, 1.5)])
+def test_no_fly_zones_on_the_edge_and_at_the_end_of_the_sweep(circle):
+    prob = _problem(20.0, 12.0, 90.0, circles=[circle])
+    X, U = _fly(LawnmowerPlanner(15), prob)
+    _assert_feasible(X, U, prob)
+    assert np.min(np.hypot(X[:, 0] - circle[0], X[:, 1] - circle[1])) >= circle[2]

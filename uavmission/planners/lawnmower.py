@@ -222,8 +222,11 @@ def _detour_circle(
         j = i
         while j < n and inside[j]:
             j += 1
-        a = path[i - 1] if i > 0 else path[i]
-        b = path[j] if j < n else path[j - 1]
+        if j == n or i == 0:  # the sweep ends (or starts) in the zone: stop at its edge
+            i = j
+            continue
+        a = path[i - 1]
+        b = path[j]
         th0 = math.atan2(*(a - center)[::-1])
         th1 = math.atan2(*(b - center)[::-1])
         mid = path[i:j].mean(axis=0) - center
