@@ -61,6 +61,7 @@ def write_synthetic_run(
     steps: int | None = None,
     record_wall_time: bool = True,
     extra: Callable[[RunRecorder, int, float, np.ndarray, np.ndarray], None] | None = None,
+    extra_metrics: Callable[[int], dict[str, float]] | None = None,
 ) -> SyntheticRun:
     """A double integrator (2.26) driven by a smooth sweep, its coverage from CoverageGrid."""
     problem = small_problem()
@@ -112,6 +113,7 @@ def write_synthetic_run(
                     "success": not fallback,
                     "iterations": int(rng.integers(3, 12)),
                     "objective": -h if k else float("nan"),
+                    **(extra_metrics(k) if extra_metrics else {}),
                 },
             )
             if fallback:

@@ -154,6 +154,17 @@ class RunLog:
             )
         return out
 
+    def grid_fields(
+        self, topic: str
+    ) -> list[tuple[float, dict[str, np.ndarray], tuple[float, float], float]]:
+        """Every foxglove.Grid on ``topic``: (t, fields (ny, nx) by name, corner, cell size)."""
+        out = []
+        for t, p in self.topic(topic):
+            pos = p["pose"]["position"]
+            corner = (float(pos["x"]), float(pos["y"]))
+            out.append((t, decode_grid(p), corner, float(p["cell_size"]["x"])))
+        return out
+
     @property
     def remaining(self) -> list[GridSnapshot]:
         return [g for g in self.grids if g.kind == "remaining"]

@@ -447,6 +447,24 @@ class RunRecorder:
         self._write(topic, schema_name, t, payload)
         self._maybe_flush(float(t))
 
+    def log_grid(
+        self,
+        topic: str,
+        t: float,
+        fields: dict[str, np.ndarray],
+        origin_xy: tuple[float, float],
+        cell_size: float,
+        *,
+        dtype: str = "float32",
+        extra: dict[str, Any] | None = None,
+    ) -> None:
+        """A foxglove.Grid on any topic (e.g. a belief density): fields (ny, nx), row j = y,
+        cell (j, i) from ``origin_xy`` + (i, j) * cell_size.  ``extra`` keys are added to the
+        message (Foxglove ignores them; the reader keeps them)."""
+        payload = msg.grid(t, fields, origin_xy, cell_size, dtype=dtype)
+        payload.update(extra or {})
+        self.log_message(topic, t, "foxglove.Grid", payload)
+
     def close(self, reason: str = "completed") -> None:
         """Finish the file (idempotent): final map and GeoJSON, the stop entry, summary."""
         if self.closed:

@@ -1,0 +1,179 @@
+"""Report figures for search-and-track runs (thesis Fig. 3.5-3.7), from the log only.
+
+The topics these figures read (the contract with the tracking simulation):
+
+- ``/target/truth``: the true target, JSON ``{timestamp, x, y, vx, vy}``, one per step;
+- ``/target/measurement``: a detection, JSON ``{timestamp, x, y}`` (only when detected);
+- ``/target/belief``: foxglove.Grid of the belief's position density (first field, any
+  numeric type), logged with :meth:`RunRecorder.log_grid` at a snapshot rate;
+- ``/metrics`` extras per step: ``components`` (mixture size after reduction) and
+  ``filter_time_ms`` (optional); ``solve_time_ms`` as for coverage runs.
+
+A figure is drawn only when its topics are present, so coverage runs never show them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
+
+from uavmission.recording.reader import RunLog
+from uavmission.report.figures import draw_zones, figure, new_figure, run_title
+
+TRUTH = "/target/truth"
+MEASUREMENT = "/target/measurement"
+BELIEF = "/target/belief"
+MAX_SNAPSHOTS = 6
+
+
+def target_track(run: RunLog) -> tuple[np.ndarray, np.ndarray]:
+    """(t (K,), positions (K, 2)) of the true target."""
+    rows = run.topic(TRUTH)
+    t = np.array([t for t, _ in rows], dtype=float)
+    xy = np.array([[float(p["x"]), float(p["y"])] for _, p in rows], dtype=float).reshape(-1, 2)
+    return t, xy
+
+
+def uav_distance(run: RunLog) -> tuple[np.ndarray, np.ndarray]:
+    """(t, |p_uav - p_target|) at the steps where both are logged (matched by time)."""
+    traj = run.trajectory
+    tt, target = target_track(run)
+    if not len(tt) or not len(traj):
+        return np.zeros(0), np.zeros(0)
+    idx = np.clip(np.searchsorted(tt, traj.t - 1e-9), 0, len(tt) - 1)
+    same = np.abs(tt[idx] - traj.t) < 1e-6
+    d = np.hypot(*(traj.positions[same] - target[idx[same]]).T)
+    return traj.t[same], d
+
+
+def first_detection(run: RunLog) -> float | None:
+    rows = run.topic(MEASUREMENT)
+    return rows[0][0] if rows else None
+
+
+def _snapshot_indices(n: int, k: int = MAX_SNAPSHOTS) -> list[int]:
+    return sorted(set(np.linspace(0, n - 1, min(n, k)).round().astype(int).tolist()))
+
+
+@figure(
+    "belief_snapshots",
+    "Belief snapshots with UAV and target (cf. thesis Fig. 3.5)",
+    needs=("/metrics", BELIEF, TRUTH),
+    order=60,
+)
+def belief_snapshots_figure(runs: Sequence[RunLog]) -> Figure | None:
+    (run,) = runs
+    grids = run.grid_fields(BELIEF)
+    if not grids:
+        return None
+    picks = _snapshot_indices(len(grids))
+    cols = min(3, len(picks))
+    rows = int(np.ceil(len(picks) / cols))
+    fig, axes = new_figure(rows, cols, figsize=(3.2 * cols + 0.6, 3.1 * rows + 0.4))
+    traj = run.trajectory
+    tt, target = target_track(run)
+    r = float(run.problem_json["radius"])
+    for ax in axes.ravel()[len(picks) :]:
+        ax.set_visible(False)
+    for ax, gi in zip(axes.ravel(), picks, strict=False):
+        t, fields, corner, cell = grids[gi]
+        dens = next(iter(fields.values()))
+        ny, nx = dens.shape
+        ext = (corner[0], corner[0] + nx * cell, corner[1], corner[1] + ny * cell)
+        ax.imshow(dens, origin="lower", extent=ext, cmap="viridis", interpolation="nearest")
+        k = int(np.clip(np.searchsorted(traj.t, t + 1e-9) - 1, 0, max(len(traj) - 1, 0)))
+        if len(traj):
+            pos = traj.positions[: k + 1]
+            ax.plot(pos[:, 0], pos[:, 1], "-", color="white", lw=0.8)
+            ax.add_patch(Circle(tuple(pos[-1]), r, fill=False, ec="orange", lw=1.2))
+            ax.plot(*pos[-1], "o", ms=4, color="orange")
+        if len(tt):
+            j = int(np.clip(np.searchsorted(tt, t + 1e-9) - 1, 0, len(tt) - 1))
+            ax.plot(*target[j], "*", ms=10, mfc="red", mec="white", mew=0.6)
+        draw_zones(ax, run)
+        ax.set_xlim(ext[0], ext[1])
+        ax.set_ylim(ext[2], ext[3])
+        ax.set_aspect("equal")
+        ax.set_title(f"t = {t:.1f} s", fontsize=9)
+        ax.tick_params(labelsize=7)
+    fig.suptitle(f"Belief (position density), UAV (orange) and target (red) — {run_title(run)}",
+                 fontsize=10)  # fmt: skip
+    return fig
+
+
+@figure(
+    "target_distance",
+    "UAV and target paths, distance against time (cf. thesis Fig. 3.6)",
+    needs=("/metrics", TRUTH),
+    order=61,
+)
+def target_distance_figure(runs: Sequence[RunLog]) -> Figure | None:
+    (run,) = runs
+    tt, target = target_track(run)
+    t, d = uav_distance(run)
+    if not len(tt):
+        return None
+    fig, axes = new_figure(1, 2, figsize=(11.0, 4.6))
+    ax0, ax1 = axes[0, 0], axes[0, 1]
+    pos = run.trajectory.positions
+    ax0.plot(pos[:, 0], pos[:, 1], "-", color="tab:orange", lw=1.2, label="UAV")
+    ax0.plot(target[:, 0], target[:, 1], "-", color="tab:red", lw=1.2, label="target")
+    ax0.plot(*pos[0], "o", mfc="limegreen", mec="k", label="UAV start")
+    ax0.plot(*target[0], "*", ms=10, mfc="red", mec="k", label="target start")
+    meas = run.topic(MEASUREMENT)
+    if meas:
+        m = np.array([[p["x"], p["y"]] for _, p in meas], dtype=float)
+        ax0.plot(m[:, 0], m[:, 1], ".", ms=2, color="k", alpha=0.5, label="measurements")
+    draw_zones(ax0, run)
+    ax0.set_aspect("equal", adjustable="datalim")
+    ax0.set_xlabel("x east (m)")
+    ax0.set_ylabel("y north (m)")
+    ax0.legend(fontsize=7, loc="best")
+    ax0.set_title("Paths")
+    r = float(run.problem_json["radius"])
+    ax1.plot(t, d, lw=1.0, label="distance UAV–target")
+    ax1.axhline(r, color="tab:orange", ls="--", lw=1.0, label=f"footprint radius r = {r:g} m")
+    det = first_detection(run)
+    if det is not None:
+        ax1.axvline(det, color="k", ls=":", lw=1.0, label=f"first detection {det:.1f} s")
+    ax1.set_xlabel("time (s)")
+    ax1.set_ylabel("distance (m)")
+    ax1.set_ylim(bottom=0)
+    ax1.grid(alpha=0.3)
+    ax1.legend(fontsize=8)
+    ax1.set_title("Distance")
+    fig.suptitle(run_title(run), fontsize=10)
+    return fig
+
+
+@figure(
+    "components_time",
+    "Solve time and number of mixture components against time (cf. thesis Fig. 3.7)",
+    needs=("/metrics", TRUTH),
+    order=62,
+)
+def components_figure(runs: Sequence[RunLog]) -> Figure | None:
+    (run,) = runs
+    comps = run.metric("components")
+    if not np.isfinite(comps).any():
+        return None
+    t = run.trajectory.t
+    fig, axes = new_figure(2, 1, sharex=True, figsize=(7.0, 5.0))
+    ax0, ax1 = axes[0, 0], axes[1, 0]
+    for key, label in (("solve_time_ms", "MPC solve"), ("filter_time_ms", "filter update")):
+        v = run.metric(key)
+        if np.isfinite(v).any():
+            ax0.plot(t, v, lw=0.8, label=f"{label} (median {np.nanmedian(v):.3g} ms)")
+    ax0.set_ylabel("time per step (ms)")
+    ax0.grid(alpha=0.3)
+    ax0.legend(fontsize=8)
+    ax1.step(t, comps, where="post", color="tab:purple", lw=1.0)
+    ax1.set_ylabel("components")
+    ax1.set_xlabel("time (s)")
+    ax1.set_ylim(bottom=0)
+    ax1.grid(alpha=0.3)
+    ax0.set_title(f"Computation and belief size — {run_title(run)}")
+    return fig
