@@ -138,3 +138,12 @@ def test_brakes_at_the_area_edge_instead_of_leaving():
     assert np.all(points_in_polygon(X[:, :2], prob.area))
     assert np.max(np.hypot(*U.T)) <= A_MAX * (1 + 1e-12)
     assert X[-1, 0] > 8.5 and X[-1, 1] > 8.5  # it went as close as allowed
+
+
+def test_without_an_area_it_stays_over_the_map():
+    prob = _problem(_three(), 10.0, area=False)
+    X, U = _fly(GreedyPlanner(15), prob)
+    assert np.max(np.hypot(*U.T)) <= A_MAX * (1 + 1e-12)
+    assert np.max(np.hypot(*X[:, 2:].T)) <= V * (1 + 1e-12)
+    # Goals are cell centres of the metric grid, so the flight stays near its bounds.
+    assert np.all((X[:, :2] > -2.0) & (X[:, :2] < 22.0))
