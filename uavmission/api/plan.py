@@ -484,6 +484,7 @@ def run_plan(
     mission = loaded.mission
     _validate_choice(mode, MODES, "mode")
     kind = _validate_choice(planner_kind or mission.planner.kind, PLANNER_KINDS, "planner")
+    label = kind if planner is None else str(getattr(planner, "name", kind))
     T, N = check_overrides(mission, duration=duration, horizon=horizon)
     if mode == "offline":
         try:
@@ -512,7 +513,7 @@ def run_plan(
     # In offline mode the log holds the trajectory that is kept, written at the end.
     live = mode == "receding"
     metadata = {
-        "planner": kind,
+        "planner": label,
         "mode": mode,
         "settings": json.dumps(_settings_dump(settings, problem)),
     }
@@ -583,7 +584,7 @@ def run_plan(
         wall_s = time.perf_counter() - wall0
 
         summary = _summary(
-            loaded, mode, kind, settings, problem, final, loop, offline_info,
+            loaded, mode, label, settings, problem, final, loop, offline_info,
             reason=reason, wall_s=wall_s, setup_s=setup_s,
             mcap=mcap_path, outdir=out,
         )
@@ -597,7 +598,7 @@ def run_plan(
     paths = PlanPaths(out, traj_path, summary_path, mission_copy, mcap_path)
     if failure is not None:
         raise RunError(
-            f"planner {kind!r} failed after {loop.n - 1} of {K} steps: "
+            f"planner {label!r} failed after {loop.n - 1} of {K} steps: "
             f"{type(failure).__name__}: {failure} (partial run saved in {out})"
         ) from failure
     if record_error is not None:
