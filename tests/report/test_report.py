@@ -202,3 +202,11 @@ def test_bad_input(runs, tmp_path: Path) -> None:
     with pytest.raises(InputError, match="truncated"):
         build_report([runs[0].path, bad], tmp_path / "rep")
     assert not (tmp_path / "rep" / "report.html").exists()
+
+
+def test_run_stopped_before_its_first_step(tmp_path: Path) -> None:
+    run = write_synthetic_run(tmp_path / "run", steps=0)
+    result = build_report([run.path], tmp_path / "rep")
+    assert result.figures == [] and result.html.is_file()
+    s = result.runs[0]
+    assert s.steps == 0 and np.isnan(s.coverage_at["T"]) and np.isnan(s.solve_ms_median)

@@ -13,6 +13,7 @@ import math
 import os
 from collections.abc import Iterable
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -107,7 +108,7 @@ class RunLog:
     def wall_s(self) -> float:
         return _float(self.end.get("wall_s"))
 
-    @property
+    @cached_property
     def metrics(self) -> list[dict[str, Any]]:
         return [payload for _, payload in self.topic(rec.TOPIC_METRICS)]
 
@@ -115,7 +116,7 @@ class RunLog:
         """One ``/metrics`` field per step as floats (NaN where missing or null)."""
         return np.array([_float(row.get(key)) for row in self.metrics], dtype=float)
 
-    @property
+    @cached_property
     def trajectory(self) -> Trajectory:
         rows = self.metrics
         t = np.array([float(r["t"]) for r in rows], dtype=float)
@@ -128,14 +129,14 @@ class RunLog:
         coverage = np.array([_float(r.get("coverage")) for r in rows], dtype=float)
         return Trajectory(t, states, controls, coverage if len(rows) else np.zeros(0))
 
-    @property
+    @cached_property
     def events(self) -> list[Event]:
         return [
             Event(t, LOG_LEVEL_NAMES.get(int(p.get("level", 0)), "unknown"), str(p["message"]))
             for t, p in self.topic(rec.TOPIC_LOG)
         ]
 
-    @property
+    @cached_property
     def grids(self) -> list[GridSnapshot]:
         out = []
         for t, p in self.topic(rec.TOPIC_MAP):
@@ -170,7 +171,7 @@ class RunLog:
         return [g for g in self.grids if g.kind == "remaining"]
 
     # -------------------------------------------------------------- the map
-    @property
+    @cached_property
     def mixture(self) -> GaussianMixture:
         m = self.problem_json["mixture"]
         return GaussianMixture(
@@ -184,7 +185,7 @@ class RunLog:
         o = self.problem_json.get("origin")
         return None if o is None else (float(o[0]), float(o[1]), float(o[2]))
 
-    @property
+    @cached_property
     def problem(self) -> CoverageProblem:
         """The coverage problem the run was planned on, rebuilt from ``problem.json``."""
         p = self.problem_json
