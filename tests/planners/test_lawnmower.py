@@ -230,3 +230,18 @@ def test_no_fly_zones_on_the_edge_and_at_the_end_of_the_sweep(circle):
     X, U = _fly(LawnmowerPlanner(15), prob)
     _assert_feasible(X, U, prob)
     assert np.min(np.hypot(X[:, 0] - circle[0], X[:, 1] - circle[1])) >= circle[2]
+
+
+def test_feasible_control_respects_both_limits_and_keeps_feasible_requests():
+    from uavmission.planners._tracking import feasible_control
+
+    rng = np.random.default_rng(7)
+    for _ in range(2000):
+        speed = V * rng.uniform(0.0, 1.0) ** 0.3  # many samples near the speed limit
+        v = speed * np.array([np.cos(a := rng.uniform(0, 2 * np.pi)), np.sin(a)])
+        desired = rng.normal(scale=3.0 * A_MAX, size=2)
+        u = feasible_control(v, desired, V, A_MAX, TS)
+        assert np.hypot(*u) <= A_MAX * (1 + 1e-12)
+        assert np.hypot(*(v + TS * u)) <= V * (1 + 1e-12)
+        if np.hypot(*desired) <= 0.99 * A_MAX and np.hypot(*(v + TS * desired)) <= 0.99 * V:
+            np.testing.assert_allclose(u, desired, rtol=0, atol=1e-12)
