@@ -35,7 +35,16 @@ class PastPenaltySettings(_Strict):
         "can reach, in a fixed number of slots, nearest first (flat per-step cost).",
     )
     slots: PositiveInt = Field(
-        300, description="Parameter slots for past positions in `bounded` mode (count)."
+        300,
+        description="`bounded` mode: parameter slots for past positions of the last "
+        "predicted stage; stage j gets slots in proportion to the area of the disc its "
+        "position can reach (count).",
+    )
+    cull_margin: NonNegativeFloat = Field(
+        1.0,
+        description="`bounded` mode: a past position enters stage j only if it lies within "
+        "2r + this (in units of r) of the disc φ_j can reach; a culled pair overlaps by at "
+        "most exp(γ(4 − (2 + margin)²)) (dimensionless).",
     )
     merge_distance: NonNegativeFloat = Field(
         0.2,
@@ -60,6 +69,11 @@ class SolverSettings(_Strict):
     )
     rti_iterations: PositiveInt = Field(
         1, le=5, description="`rti`: SQP iterations per sample (count, 1–2 is the RTI scheme)."
+    )
+    rti_qp: Literal["qpoases", "qrqp"] = Field(
+        "qpoases",
+        description="`rti`: QP solver of the SQP step (CasADi plugin); qpOASES solved this "
+        "QP ≈ 25× faster than qrqp here.",
     )
     retry_cold: bool = Field(
         True,

@@ -141,6 +141,32 @@ class PastMemory:
     def kept(self) -> tuple[np.ndarray, np.ndarray]:
         return self._xy[: self.count], self._w[: self.count]
 
+    def stage_parameters(self, centres: np.ndarray, radii: np.ndarray, counts: tuple[int, ...]
+                         ) -> tuple[np.ndarray, np.ndarray, int]:
+        """Per-stage slots (bounded mode): for stage j the kept points within radii[j] of
+        centres[j] (the centre of φ_j's reachable disc), nearest first, counts[j] of them.
+
+        Returns (positions (Σ counts, 2), weights (Σ counts,), points dropped for lack of
+        slots, summed over stages).
+        """
+        total = int(sum(counts))
+        xy = np.full((total, 2), FAR)
+        w = np.zeros(total)
+        n = self.count
+        dropped = 0
+        off = 0
+        pts = self._xy[:n]
+        for c, rad, cnt in zip(centres, radii, counts, strict=True):
+            d2 = np.sum((pts - c) ** 2, axis=1)
+            near = np.flatnonzero(d2 <= rad * rad)
+            if len(near) > cnt:
+                dropped += len(near) - cnt
+                near = near[np.argpartition(d2[near], cnt - 1)[:cnt]]
+            xy[off : off + len(near)] = pts[near]
+            w[off : off + len(near)] = self._w[near]
+            off += cnt
+        return xy, w, dropped
+
     def parameters(self, position: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
         """(slot positions (S, 2), slot weights (S,), dropped count) for the NLP."""
         xy = np.full((self.slots, 2), FAR)

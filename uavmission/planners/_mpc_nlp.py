@@ -41,14 +41,29 @@ class NLPSpec:
     horizon: int
     lam: float  # normalised λ
     gamma: float  # normalised γ (exponent γ/r² (4r² − d²))
-    past_slots: int
+    past_slots: int  # shared slots, every stage sees all of them (reference mode)
     extended: bool
     bumps: int
     bump_sigma: float
     attractor_scale: float  # L of the pseudo-Huber pull (m)
     field_weights: tuple[float, ...] = ()  # (N,) stage weights of field and attractor
+    # Bounded mode: slots per stage (N,), each stage j sees only its own slots, those
+    # within reach of φ_j; empty = shared ``past_slots`` for every stage.
+    stage_slots: tuple[int, ...] = ()
     halfplanes: tuple[np.ndarray, np.ndarray] | None = None  # (A (nA,2), b (nA,)) area
     circles: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (cx, cy, R+margin)
+
+    @property
+    def slot_offsets(self) -> list[tuple[int, int]]:
+        """(first slot, count) of each stage's past slots in the slot arrays."""
+        if not self.stage_slots:
+            return [(0, self.past_slots)] * self.horizon
+        starts = np.concatenate([[0], np.cumsum(self.stage_slots)[:-1]])
+        return [(int(a), int(c)) for a, c in zip(starts, self.stage_slots, strict=True)]
+
+    @property
+    def n_slots(self) -> int:
+        return int(sum(self.stage_slots)) if self.stage_slots else self.past_slots
 
     @property
     def n_area(self) -> int:
@@ -100,8 +115,8 @@ def make_layout(spec: NLPSpec) -> Layout:
         return s
 
     p_x0 = take(4)
-    p_past_xy = take(2 * spec.past_slots)
-    p_past_w = take(spec.past_slots)
+    p_past_xy = take(2 * spec.n_slots)
+    p_past_w = take(spec.n_slots)
     nb = spec.bumps if spec.extended else 0
     p_bump_xy = take(2 * nb)
     p_bump_a = take(nb)
@@ -156,18 +171,6 @@ def _mixture_density_sx(mix: GaussianMixture, p: ca.SX) -> ca.SX:
     return out
 
 
-def _penalty_sx(a: ca.SX, b: ca.SX, r: float, gamma: float) -> ca.SX:
-    """(2.18) with γ normalised by r²: exp(γ/r² ((2r)² − |a − b|²)) − 1, exponent ≤ 4γ."""
-    d2 = (a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2
-    return ca.exp((gamma / (r * r)) * (4.0 * r * r - d2)) - 1.0
-
-
-def _overlap_sx(a: ca.SX, b: ca.SX, r: float, gamma: float) -> ca.SX:
-    """(2.18) + 1 = exp(γ/r² ((2r)² − |a − b|²)): → 0 for far pairs, exponent ≤ 4γ."""
-    d2 = (a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2
-    return ca.exp((gamma / (r * r)) * (4.0 * r * r - d2))
-
-
 SOFT_FLOOR_EPS = 0.05
 
 
@@ -194,38 +197,39 @@ def build_nlp(spec: NLPSpec) -> tuple[dict, Layout, np.ndarray, np.ndarray]:
 
     pos = [X[0:2, j] for j in range(n)]  # φ_1 .. φ_N
     dens = [_mixture_density_sx(spec.mixture, pos[j]) / spec.h_max for j in range(n)]
-    past_xy = ca.reshape(p[lay.p_past_xy], 2, spec.past_slots)
-    past_w = p[lay.p_past_w]
-    if spec.extended:
-        # Gain form: stage j is worth h(φ_j)/h_max times the fresh fraction of its footprint,
-        # 1 − λ Σ overlaps, floored smoothly at 0 (a covered stage is worth nothing, not
-        # less). The overlaps are (2.18) without its −1 so that far pairs add nothing.
-        J = 0
-        for j in range(n):
-            over = 0
-            for s in range(spec.past_slots):
-                over = over + past_w[s] * _overlap_sx(pos[j], past_xy[:, s], r, spec.gamma)
-            for i in range(j):
-                over = over + _overlap_sx(pos[j], pos[i], r, spec.gamma)
-            J = J + dens[j] * _soft_floor(1.0 - spec.lam * over)
-    else:
-        reward = 0
-        for j in range(n):
-            reward = reward + dens[j]  # (2.16) / (π r² h_max)
-        # P^B (2.14): predicted φ_1..φ_N against the weighted past slots.
-        pb = 0
-        for s in range(spec.past_slots):
-            q = past_xy[:, s]
-            acc = 0
-            for j in range(n):
-                acc = acc + _penalty_sx(pos[j], q, r, spec.gamma)
-            pb = pb + past_w[s] * acc
-        # P^H (2.15): pairs inside the horizon, j = 2..N, i = 1..j-1.
-        ph = 0
-        for j in range(1, n):
-            for i in range(j):
-                ph = ph + _penalty_sx(pos[j], pos[i], r, spec.gamma)
-        J = reward - spec.lam * (pb + ph)
+    pxy = p[lay.p_past_xy]
+    pw = p[lay.p_past_w]
+    g_over = spec.gamma / (r * r)
+
+    def overlaps(j: int, qx: ca.SX, qy: ca.SX) -> ca.SX:
+        """exp(γ/r² (4r² − |φ_j − q|²)) for a column of points q, exponent ≤ 4γ."""
+        d2 = (pos[j][0] - qx) ** 2 + (pos[j][1] - qy) ** 2
+        return ca.exp(g_over * (4.0 * r * r - d2))
+
+    def past(j: int) -> tuple[ca.SX, ca.SX, ca.SX]:
+        first, count = spec.slot_offsets[j]
+        if count == 0:
+            return ca.SX(0, 1), ca.SX(0, 1), ca.SX(0, 1)
+        return (pxy[2 * first : 2 * (first + count) : 2],
+                pxy[2 * first + 1 : 2 * (first + count) : 2],
+                pw[first : first + count])
+
+    J = 0
+    for j in range(n):
+        qx, qy, wq = past(j)
+        ob = ca.dot(wq, overlaps(j, qx, qy)) if qx.numel() else 0  # P^B (2.14) terms
+        # P^H (2.15) terms: pairs i < j inside the horizon.
+        oh = ca.sum1(overlaps(j, X[0, :j].T, X[1, :j].T)) if j else 0
+        if spec.extended:
+            # Gain form: stage j is worth h(φ_j)/h_max times the fresh fraction of its
+            # footprint, 1 − λ Σ overlaps, floored smoothly at 0 (a covered stage is worth
+            # nothing, not less). The overlaps are (2.18) + 1, so far pairs add nothing.
+            J = J + dens[j] * _soft_floor(1.0 - spec.lam * (ob + oh))
+        else:
+            # (2.11): π r² h (2.16) − λ (P^B + P^H) with p = (2.18) = overlap − 1.
+            pb = ob - ca.sum1(wq) if qx.numel() else 0
+            ph = oh - j
+            J = J + dens[j] - spec.lam * (pb + ph)
 
     if spec.extended:
         # Field reward and attractor on the stages weighted by ``field_weights`` (sum 1):
@@ -326,19 +330,18 @@ def objective_numpy(spec: NLPSpec, lay: Layout, X: np.ndarray, p: np.ndarray) ->
     pos = np.asarray(X, float)[:, :2]
     r = spec.radius
     dens = spec.mixture.pdf(pos) / spec.h_max
-    past_xy = p[lay.p_past_xy].reshape(spec.past_slots, 2)
+    past_xy = p[lay.p_past_xy].reshape(spec.n_slots, 2)
     past_w = p[lay.p_past_w]
-    pen_b = penalty_numpy(pos[:, None, :], past_xy[None, :, :], r, spec.gamma)  # (N, S)
-    pen_h = penalty_numpy(pos[:, None, :], pos[None, :, :], r, spec.gamma)  # (N, N)
-    lower = np.tril(np.ones((len(pos), len(pos)), dtype=bool), k=-1)  # i < j
-    if spec.extended:
-        over = (pen_b + 1.0) @ past_w + np.sum(np.where(lower, pen_h + 1.0, 0.0), axis=1)
-        z = 1.0 - spec.lam * over
-        J = float(np.sum(dens * 0.5 * (z + np.sqrt(z * z + SOFT_FLOOR_EPS**2))))
-    else:
-        pb = float(np.sum(pen_b @ past_w))
-        ph = float(np.sum(np.where(lower, pen_h, 0.0)))
-        J = float(np.sum(dens)) - spec.lam * (pb + ph)
+    J = 0.0
+    for j, (first, count) in enumerate(spec.slot_offsets):
+        q, wq = past_xy[first : first + count], past_w[first : first + count]
+        ob = float(np.sum(wq * (penalty_numpy(pos[j], q, r, spec.gamma) + 1.0)))
+        oh = float(np.sum(penalty_numpy(pos[j], pos[:j], r, spec.gamma) + 1.0))
+        if spec.extended:
+            z = 1.0 - spec.lam * (ob + oh)
+            J += float(dens[j] * 0.5 * (z + np.sqrt(z * z + SOFT_FLOOR_EPS**2)))
+        else:
+            J += float(dens[j]) - spec.lam * ((ob - float(np.sum(wq))) + (oh - j))
     if spec.extended:
         wts = np.asarray(spec.field_weights, float)
         bxy = p[lay.p_bump_xy].reshape(spec.bumps, 2)

@@ -12,8 +12,12 @@ Whatever is returned satisfies ‖u‖ ≤ a_max and ‖v + Ts u‖ ≤ v_max.
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
+import sys
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import casadi as ca
@@ -34,6 +38,24 @@ _FEAS_TOL = 1e-6
 # Relative shrink applied when projecting a control onto the limits (so the runner's
 # checks, done in floating point, never see the limit exceeded).
 _SHRINK = 1.0 - 1e-9
+
+
+@contextlib.contextmanager
+def _quiet_stdout() -> Iterator[None]:
+    """Silence C-level writes to stdout (file descriptor 1) inside the block."""
+    try:
+        sys.stdout.flush()
+        saved = os.dup(1)
+    except (OSError, ValueError):  # no real stdout (e.g. captured): nothing to silence
+        yield
+        return
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 @dataclass
@@ -123,8 +145,18 @@ class CoverageMPC:
 
         reach = reach_radius(problem.max_speed, self.N, self.Ts, problem.radius)
         steps = problem.steps
-        # reference: every past position preallocated (2.3.3)
+        # reference: every past position preallocated (2.3.3), shared by all stages;
+        # bounded: per-stage slots for the past positions φ_j can reach.
         slots = steps + 2 if s.past.mode == "reference" else int(s.past.slots)
+        t = self.Ts * np.arange(1, self.N + 1)
+        # φ_j lies within a_max t_j² / 2 of x + v t_j (ZOH double integrator).
+        self._reach_r = 0.5 * problem.max_accel * t**2
+        self._reach_t = t
+        self._cull = (2.0 + s.past.cull_margin) * problem.radius
+        stage_slots: tuple[int, ...] = ()
+        if s.past.mode == "bounded":
+            area = (self._reach_r + self._cull) ** 2
+            stage_slots = tuple(int(max(4, math.ceil(slots * a / area[-1]))) for a in area)
         self.memory = PastMemory(s.past.mode, slots, s.past.merge_distance * problem.radius,
                                  reach, capacity=steps + 2)
         self.spec = NLPSpec(
@@ -139,6 +171,7 @@ class CoverageMPC:
             lam=s.effective_lambda,
             gamma=float(s.gamma),
             past_slots=slots,
+            stage_slots=stage_slots,
             extended=self.extended,
             bumps=int(s.terminal.bumps),
             bump_sigma=float(s.terminal.sigma) * problem.radius,
@@ -188,10 +221,14 @@ class CoverageMPC:
             return self._solvers[kind]
         s = self.settings.solver
         if kind == "rti":
+            if s.rti_qp == "qpoases":
+                qp_opts = {"printLevel": "none", "error_on_fail": False, "sparse": True}
+            else:
+                qp_opts = {"print_iter": False, "print_header": False, "print_info": False,
+                           "error_on_fail": False}
             opts = {
-                "qpsol": "qrqp",
-                "qpsol_options": {"print_iter": False, "print_header": False,
-                                  "print_info": False, "error_on_fail": False},
+                "qpsol": s.rti_qp,
+                "qpsol_options": qp_opts,
                 "hessian_approximation": "exact",
                 "convexify_strategy": "eigen-reflect",
                 "max_iter": int(s.rti_iterations),
@@ -202,7 +239,8 @@ class CoverageMPC:
                 "print_time": False,
                 "error_on_fail": False,
             }
-            solver = ca.nlpsol(f"mpc_{kind}", "sqpmethod", self._nlp, opts)
+            with _quiet_stdout():  # qpOASES prints a licence banner when its plugin loads
+                solver = ca.nlpsol(f"mpc_{kind}", "sqpmethod", self._nlp, opts)
         else:
             ipopt = {
                 "print_level": 0,
@@ -256,7 +294,12 @@ class CoverageMPC:
         lay, s = self.layout, self.settings
         p = np.zeros(lay.n_p)
         p[lay.p_x0] = x
-        pxy, pw, dropped = self.memory.parameters(x)
+        if self.spec.stage_slots:
+            centres = x[None, :2] + self._reach_t[:, None] * x[None, 2:]
+            pxy, pw, dropped = self.memory.stage_parameters(
+                centres, self._reach_r + self._cull, self.spec.stage_slots)
+        else:
+            pxy, pw, dropped = self.memory.parameters(x)
         p[lay.p_past_xy] = pxy.ravel()
         p[lay.p_past_w] = pw
         extras: dict[str, float] = {"past_dropped": float(dropped),
@@ -403,10 +446,12 @@ class CoverageMPC:
         if not (np.all(np.isfinite(w)) and np.all(np.isfinite(lg)) and math.isfinite(f)):
             return f"{status}; non-finite result", False, it, None
         if kind == "rti":
-            # One or two SQP steps never "converge"; accept a finite step whose linearised
-            # constraints held, i.e. whose nonlinear violation is small.
+            # One or two SQP steps need not "converge". Accept a finite step whose QP was
+            # solved: its linear constraints (dynamics, area) hold, the quadratic ones to
+            # first order, and the applied control is projected onto the limits anyway.
             viol = self._violation(w, params)
-            ok = viol <= 1e-3 * max(1.0, self.problem.max_speed ** 2)
+            qp_ok = status in {"Solve_Succeeded", "Maximum_Iterations_Exceeded"}
+            ok = qp_ok and viol <= 0.05 * max(1.0, self.problem.max_speed**2)
             status = f"rti: {status}; violation {viol:.2e}"
         else:
             ok = status in _IPOPT_OK
