@@ -1,0 +1,256 @@
+"""The Gaussian-mixture Bayes filter (3.17)–(3.34) against independent computations."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.stats import chi2, multivariate_normal
+
+from uavmission.core.mixture import GaussianMixture
+from uavmission.estimators.gm_filter import (
+    GMFilter,
+    NotSeenModel,
+    ProcessNoise,
+    confidence_rectangle,
+    constant_velocity_matrices,
+    detection_update,
+    inscribed_circle_cov,
+    kalman_mixture_update,
+    not_seen_grid,
+    not_seen_update,
+    position_matrix,
+    predict_linear,
+    predict_linearised,
+)
+from uavmission.estimators.reduction import merge
+
+C = position_matrix(4)
+
+
+def sample(mix: GaussianMixture, n: int, rng: np.random.Generator) -> np.ndarray:
+    idx = rng.choice(mix.n_components, size=n, p=mix.weights / mix.weights.sum())
+    L = np.linalg.cholesky(mix.covs)
+    z = rng.standard_normal((n, mix.dim))
+    return mix.means[idx] + np.einsum("nij,nj->ni", L[idx], z)
+
+
+def kalman(mu: np.ndarray, P: np.ndarray, y: np.ndarray, H: np.ndarray, R: np.ndarray
+           ) -> tuple[np.ndarray, np.ndarray]:
+    S = H @ P @ H.T + R
+    K = P @ H.T @ np.linalg.inv(S)
+    return mu + K @ (y - H @ mu), (np.eye(len(mu)) - K @ H) @ P
+
+
+def belief_1() -> GaussianMixture:
+    return GaussianMixture(np.ones(1), np.array([[4.0, 6.0, 0.5, 0.5]]),
+                           np.diag([3.0, 3.0, 1.0, 1.0])[None])
+
+
+def belief_2() -> GaussianMixture:
+    means = np.array([[2.5, 5, 0.5, 0], [2.5, 10, 0.5, 0], [6, 7.5, 0.5, 0]], float)
+    return GaussianMixture(np.ones(3) / 3, means,
+                           np.repeat(np.diag([0.25, 0.25, 0.1, 0.1])[None], 3, 0))
+
+
+# ----------------------------------------------------------------------------- detection
+def test_single_component_detection_is_a_kalman_filter() -> None:
+    b = belief_1()
+    y = np.array([5.0, 7.0])
+    R = 0.01 * np.eye(2)
+    post = detection_update(b, y, R)
+    mu, P = kalman(b.means[0], b.covs[0], y, C, R)
+    assert post.n_components == 1
+    np.testing.assert_allclose(post.means[0], mu, atol=1e-12)
+    np.testing.assert_allclose(post.covs[0], P, atol=1e-12)
+    assert post.weights[0] == pytest.approx(1.0)
+
+
+def test_mixture_detection_is_bayes_rule() -> None:
+    # posterior(x) ∝ prior(x) N(y; Cx, R): the ratio must be constant over x.
+    rng = np.random.default_rng(2)
+    b = belief_2()
+    y = np.array([2.7, 9.6])
+    R = np.array([[0.2, 0.05], [0.05, 0.1]])
+    post = detection_update(b, y, R)
+    xs = post.means + rng.normal(scale=0.2, size=(3, 4))
+    lik = multivariate_normal(mean=y, cov=R).pdf(xs @ C.T)
+    ratio = post.pdf(xs) / (b.pdf(xs) * lik)
+    np.testing.assert_allclose(ratio, ratio[0], rtol=1e-9)
+    # The evidence (3.9) is the normaliser of Bayes' rule.
+    _, log_ev = kalman_mixture_update(b.weights, b.means, b.covs, C, R, y[None])
+    ev = sum(w * multivariate_normal(m @ C.T, C @ P @ C.T + R).pdf(y)
+             for w, m, P in zip(b.weights, b.means, b.covs, strict=True))
+    assert np.exp(log_ev) == pytest.approx(ev, rel=1e-10)
+    assert 1 / ratio[0] == pytest.approx(ev, rel=1e-9)
+
+
+def test_detection_far_from_every_component_does_not_underflow() -> None:
+    b = belief_2()
+    post = detection_update(b, np.array([500.0, -800.0]), 0.01 * np.eye(2))
+    assert np.all(np.isfinite(post.weights)) and post.weights.sum() == pytest.approx(1.0)
+    # Whichever component is least far in Mahalanobis terms takes (almost) all the weight.
+    S = b.covs[:, :2, :2] + 0.01 * np.eye(2)
+    e = np.array([500.0, -800.0]) - b.means[:, :2]
+    maha = np.einsum("mi,mij,mj->m", e, np.linalg.inv(S), e)
+    assert int(np.argmax(post.weights)) == int(np.argmin(maha))
+
+
+# ----------------------------------------------------------------------------- not seen
+def test_inscribed_circle_rule() -> None:
+    for q in (0.004, 0.4):
+        var = inscribed_circle_cov(1.0, q)
+        # ‖z‖²/σ² ~ χ²₂ for z ~ N(0, σ² I₂): the circle of radius 1/2 holds q.
+        assert chi2.cdf(0.25 / var, df=2) == pytest.approx(q, rel=1e-12)
+
+
+def test_confidence_rectangle_bounds_every_ellipse() -> None:
+    b = belief_2().marginal([0, 1])
+    lo, hi = confidence_rectangle(b.means, b.covs, 0.95)
+    k = np.sqrt(chi2.ppf(0.95, 2))
+    t = np.linspace(0, 2 * np.pi, 721)
+    circle = np.stack([np.cos(t), np.sin(t)], 1)
+    extremes = []
+    for m, P in zip(b.means, b.covs, strict=True):
+        pts = m + k * circle @ np.linalg.cholesky(P).T
+        extremes.append((pts.min(0), pts.max(0)))
+        assert np.all(pts >= lo - 1e-9) and np.all(pts <= hi + 1e-9)
+    # ... and it is tight: it touches the union of the ellipses.
+    np.testing.assert_allclose(lo, np.min([e[0] for e in extremes], 0), atol=1e-3)
+    np.testing.assert_allclose(hi, np.max([e[1] for e in extremes], 0), atol=1e-3)
+
+
+def test_grid_leaves_out_cells_inside_the_footprint_and_bypass() -> None:
+    b = belief_1().marginal([0, 1])
+    model = NotSeenModel(radius=1.0)
+    centres, left_out = not_seen_grid(b.means, b.covs, np.array([4.0, 6.0]), model)
+    assert left_out == 4  # s = r: the 4 cells around the sensor (centres at 0.71 r)
+    assert np.all(np.linalg.norm(centres - [4.0, 6.0], axis=1) >= 1.0)
+    post, info = not_seen_update(belief_1(), np.array([40.0, 60.0]), model)
+    assert info.bypassed and post is belief_1() or post.n_components == 1
+    np.testing.assert_array_equal(post.means, belief_1().means)
+
+
+def disc_mass(mix: GaussianMixture, centre: np.ndarray, r: float) -> float:
+    """∫ over the disc of the position density, by midpoint quadrature in polar coordinates."""
+    n = 200
+    rho = (np.arange(n) + 0.5) * r / n
+    th = (np.arange(n) + 0.5) * 2 * np.pi / n
+    R, T = np.meshgrid(rho, th, indexing="ij")
+    pts = centre + np.stack([R * np.cos(T), R * np.sin(T)], -1)
+    dens = mix.marginal([0, 1]).pdf(pts)
+    return float(np.sum(dens * R) * (r / n) * (2 * np.pi / n))
+
+
+@pytest.mark.parametrize("q", [0.004, 0.4])
+def test_not_seen_moves_mass_out_of_the_footprint(q: float) -> None:
+    sensor = np.array([4.5, 6.2])
+    b = belief_1()
+    post, info = not_seen_update(b, sensor, NotSeenModel(radius=1.0, inscribed_mass=q))
+    assert not info.bypassed
+    before = disc_mass(b, sensor, 1.0)
+    after = disc_mass(post, sensor, 1.0)
+    assert before == pytest.approx(0.147, abs=0.002)  # cross-check of the quadrature
+    assert after < before
+    # Sharper cell Gaussians (q = 0.4) carve a deeper hole than the thesis' 0.4 %.
+    if q == 0.4:
+        assert after < 0.5 * before
+
+
+def test_not_seen_groups_preserve_the_full_grid_posteriors_moments() -> None:
+    # Every grouping step is a moment-preserving merge of one parent's children, so the
+    # result must have the mean and covariance of the plain M·N-component update (3.17).
+    b = belief_2()
+    sensor = np.array([2.7, 9.5])
+    model = NotSeenModel(radius=1.0, cell_size=0.5, inscribed_mass=0.4)
+    post, info = not_seen_update(b, sensor, model, prune_weight=0.0)
+    centres, _ = not_seen_grid(b.means[:, :2], b.covs[:, :2, :2], sensor, model)
+    full, _ = kalman_mixture_update(b.weights, b.means, b.covs, C,
+                                    model.cell_var * np.eye(2), centres)
+    _, m, P = merge(*full)
+    np.testing.assert_allclose(post.mean(), m, atol=1e-9)
+    np.testing.assert_allclose(post.covariance(), P, atol=1e-9)
+    assert info.children == post.n_components < len(full.weights)
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 10_000), m=st.integers(1, 6),
+       sx=st.floats(-3, 3), sy=st.floats(-3, 3), q=st.sampled_from([0.004, 0.1, 0.4]),
+       cell=st.sampled_from([0.5, 1.0]))
+def test_not_seen_properties(seed: int, m: int, sx: float, sy: float, q: float,
+                             cell: float) -> None:
+    rng = np.random.default_rng(seed)
+    w = rng.random(m) + 0.1
+    mu = np.column_stack([rng.normal(size=(m, 2)) * 2, rng.normal(size=(m, 2))])
+    L = rng.normal(size=(m, 4, 4)) * 0.5
+    P = L @ np.swapaxes(L, 1, 2) + 0.05 * np.eye(4)
+    b = GaussianMixture(w / w.sum(), mu, P)
+    post, _ = not_seen_update(b, np.array([sx, sy]),
+                              NotSeenModel(radius=1.0, cell_size=cell, inscribed_mass=q))
+    assert np.all(post.weights > 0) and post.weights.sum() == pytest.approx(1.0)
+    assert np.all(np.isfinite(post.means)) and np.all(np.isfinite(post.covs))
+    np.testing.assert_allclose(post.covs, np.swapaxes(post.covs, 1, 2), atol=1e-12)
+    assert np.all(np.linalg.eigvalsh(post.covs) > 0)
+
+
+# ----------------------------------------------------------------------------- prediction
+def test_prediction_with_noise_mixture_matches_formula_and_monte_carlo() -> None:
+    rng = np.random.default_rng(6)
+    A, _ = constant_velocity_matrices(0.1)
+    b = belief_2()
+    noise = ProcessNoise(np.array([0.2, 0.5, 0.3]),
+                         np.array([[0, 0, 0.1, 0], [0, 0, 0, 0], [0, 0, -0.1, 0]]),
+                         np.repeat(0.01 * np.eye(4)[None], 3, 0))
+    pred = predict_linear(b, A, noise)
+    assert pred.n_components == 9
+    # Component l = K(s − 1) + m (3.21).
+    np.testing.assert_allclose(pred.means[4], A @ b.means[1] + noise.means[1])
+    np.testing.assert_allclose(pred.covs[4], A @ b.covs[1] @ A.T + noise.covs[1])
+    assert pred.weights[4] == pytest.approx(b.weights[1] * 0.5)
+    # Monte Carlo of x⁺ = A x + w.
+    n = 200_000
+    x = sample(b, n, rng)
+    k = rng.choice(3, size=n, p=noise.weights)
+    wk = noise.means[k] + rng.standard_normal((n, 4)) * 0.1
+    xp = x @ A.T + wk
+    np.testing.assert_allclose(pred.mean(), xp.mean(0), atol=0.02)
+    np.testing.assert_allclose(pred.covariance(), np.cov(xp.T), atol=0.05)
+
+
+def test_linearised_prediction_equals_linear_for_a_linear_model_and_uses_jacobian() -> None:
+    A, _ = constant_velocity_matrices(0.1)
+    b = belief_2()
+    noise = ProcessNoise.gaussian(np.zeros(4), 0.01 * np.eye(4))
+    lin = predict_linear(b, A, noise)
+    nl = predict_linearised(b, lambda x: A @ x, lambda x: A, noise)
+    np.testing.assert_allclose(nl.means, lin.means)
+    np.testing.assert_allclose(nl.covs, lin.covs)
+
+    def f(x: np.ndarray) -> np.ndarray:  # a gentle turn: velocity rotated by its speed
+        th = 0.1 * np.hypot(x[2], x[3])
+        c, s = np.cos(th), np.sin(th)
+        return np.array([x[0] + 0.1 * x[2], x[1] + 0.1 * x[3], c * x[2] - s * x[3],
+                         s * x[2] + c * x[3]])
+
+    def jac(x: np.ndarray, h: float = 1e-6) -> np.ndarray:
+        return np.column_stack([(f(x + h * e) - f(x - h * e)) / (2 * h) for e in np.eye(4)])
+
+    out = predict_linearised(b, f, jac, noise)
+    for s in range(3):
+        F = jac(b.means[s])
+        np.testing.assert_allclose(out.means[s], f(b.means[s]))  # (3.29)
+        np.testing.assert_allclose(out.covs[s], F @ b.covs[s] @ F.T + noise.covs[0], atol=1e-9)
+
+
+def test_filter_cycle_keeps_a_valid_bounded_belief() -> None:
+    A, _ = constant_velocity_matrices(0.1)
+    f = GMFilter(A, ProcessNoise.gaussian(np.zeros(4), 0.01 * np.eye(4)), 0.01 * np.eye(2),
+                 NotSeenModel(radius=1.0, inscribed_mass=0.4))
+    b = belief_1()
+    for k in range(8):
+        b = f.predict(f.reduce(f.update(b, np.array([3.0 + 0.3 * k, 5.5]), None)))
+        assert b.n_components <= f.reduction.max_components
+        assert b.weights.sum() == pytest.approx(1.0)
+    b = f.reduce(f.update(b, np.array([5.0, 6.0]), np.array([5.2, 6.1])))
+    assert np.linalg.norm(b.mean()[:2] - [5.2, 6.1]) < 0.2

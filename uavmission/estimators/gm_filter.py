@@ -1,0 +1,440 @@
+"""Gaussian-mixture Bayes filter of the thesis, chapter 3 (pure numpy, no I/O).
+
+- :func:`detection_update` — the target was seen: (3.17)–(3.18) with the measurement
+  model (3.31), weights in the log domain (logsumexp), so a component far from the
+  measurement gets a tiny weight instead of a 0/0.
+- :func:`not_seen_update` — the target was not in the footprint: the ideal likelihood
+  (3.32) is approximated by a grid of equal Gaussians (3.33) on the cells of the
+  rectangle that bounds every component's confidence ellipse (3.34), leaving out the
+  cells whose centre lies in the footprint. Bypassed when no cell centre is inside.
+- :func:`predict_linear` (3.21) with a process-noise mixture (M components → M·K) and
+  :func:`predict_linearised` (3.28)–(3.29) for a nonlinear motion function.
+
+Structure used for speed: every component of one measurement model shares C and R, so
+the innovation covariance S, gain K and posterior covariance P⁺ are computed once per
+prior component ("parent") and shared by its children (one per grid cell).
+
+Array functions take and return ``(weights, means, covs)``; the public functions take
+and return :class:`~uavmission.core.mixture.GaussianMixture`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.special import logsumexp
+from scipy.stats import chi2
+
+from uavmission.core.mixture import GaussianMixture
+from uavmission.estimators.reduction import Components, runnalls_reduce
+
+_LOG_2PI = float(np.log(2.0 * np.pi))
+
+
+def _sym(c: np.ndarray) -> np.ndarray:
+    return 0.5 * (c + np.swapaxes(c, -1, -2))
+
+
+def position_matrix(dim: int = 4) -> np.ndarray:
+    """C_e = [I₂ 0] (3.42): the position [x, y] of a state [x, y, vx, vy, ...]."""
+    c = np.zeros((2, dim))
+    c[0, 0] = c[1, 1] = 1.0
+    return c
+
+
+# ----------------------------------------------------------------------------- Kalman core
+@dataclass(frozen=True)
+class ParentGains:
+    """Per-parent quantities of (3.17), shared by all children of a parent."""
+
+    S: np.ndarray  # (M, ny, ny) innovation covariance C P Cᵀ + R
+    K: np.ndarray  # (M, d, ny) gain P Cᵀ S⁻¹
+    P_post: np.ndarray  # (M, d, d) posterior covariance (Joseph form)
+    S_chol: np.ndarray  # (M, ny, ny) Cholesky factor of S
+    log_norm: np.ndarray  # (M,) −½ log|2π S|
+    Cmu: np.ndarray  # (M, ny) predicted measurement C μ
+
+
+def parent_gains(means: np.ndarray, covs: np.ndarray, C: np.ndarray, R: np.ndarray
+                 ) -> ParentGains:
+    """S, K and P⁺ of (3.17) once per component (vectorised)."""
+    P = np.asarray(covs, float)
+    PCt = P @ C.T  # (M, d, ny)
+    S = _sym(C @ PCt + R)
+    L = np.linalg.cholesky(S)
+    # K = P Cᵀ S⁻¹, solved (S is symmetric: K = (S⁻¹ C P)ᵀ).
+    K = np.swapaxes(np.linalg.solve(S, np.swapaxes(PCt, 1, 2)), 1, 2)
+    # Joseph form (I − K C) P (I − K C)ᵀ + K R Kᵀ: = P − K S Kᵀ in exact arithmetic,
+    # but stays symmetric positive definite under round-off.
+    I_KC = np.eye(P.shape[-1]) - K @ C
+    P_post = _sym(I_KC @ P @ np.swapaxes(I_KC, 1, 2) + K @ R @ np.swapaxes(K, 1, 2))
+    log_det = 2.0 * np.sum(np.log(np.diagonal(L, axis1=1, axis2=2)), axis=1)
+    ny = C.shape[0]
+    return ParentGains(S, K, P_post, L, -0.5 * (ny * _LOG_2PI + log_det),
+                       np.asarray(means, float) @ C.T)
+
+
+def child_log_weights(weights: np.ndarray, gains: ParentGains, z: np.ndarray,
+                      log_gamma: np.ndarray) -> np.ndarray:
+    """Unnormalised log weights of (3.18), shape (M, N), for effective measurements z (N, ny).
+
+    log w̄ = log w_l + log γ_n + log N(z_n; C μ_l, S_l).
+    """
+    e = z[None, :, :] - gains.Cmu[:, None, :]  # (M, N, ny) innovations e = z − Cμ
+    sol = np.linalg.solve(gains.S_chol, np.swapaxes(e, 1, 2))  # (M, ny, N)
+    maha = np.sum(sol * sol, axis=1)  # (M, N)
+    with np.errstate(divide="ignore"):
+        log_w = np.log(np.asarray(weights, float))
+    return log_w[:, None] + log_gamma[None, :] + gains.log_norm[:, None] - 0.5 * maha
+
+
+def kalman_mixture_update(weights: np.ndarray, means: np.ndarray, covs: np.ndarray,
+                          C: np.ndarray, R: np.ndarray, z: np.ndarray,
+                          log_gamma: np.ndarray | None = None
+                          ) -> tuple[Components, float]:
+    """(3.17)–(3.18) for the likelihood Σ_n γ_n N(z_n; C x, R) (common C and R).
+
+    ``z`` (N, ny) are the effective measurements y − v̄_n. Returns the M·N posterior
+    components in the order s = N(l − 1) + n and the log evidence log p(y | Y_{k−1}).
+    """
+    z = np.atleast_2d(np.asarray(z, float))
+    lg = np.zeros(len(z)) if log_gamma is None else np.asarray(log_gamma, float)
+    g = parent_gains(means, covs, C, R)
+    lw = child_log_weights(weights, g, z, lg)  # (M, N)
+    log_ev = float(logsumexp(lw))
+    w = np.exp(lw - log_ev).reshape(-1)
+    e = z[None, :, :] - g.Cmu[:, None, :]
+    mu = np.asarray(means, float)[:, None, :] + np.einsum("mdy,mny->mnd", g.K, e)
+    d = mu.shape[-1]
+    P = np.broadcast_to(g.P_post[:, None], (len(g.S), len(z), d, d)).reshape(-1, d, d)
+    return Components(w, mu.reshape(-1, d), P.copy()), log_ev
+
+
+def detection_update(belief: GaussianMixture, measurement: np.ndarray, R: np.ndarray,
+                     C: np.ndarray | None = None) -> GaussianMixture:
+    """The target was seen at ``measurement`` (2,): (3.17)–(3.18) with (3.31).
+
+    A one-component belief gives exactly the Kalman filter update.
+    """
+    C = position_matrix(belief.dim) if C is None else np.asarray(C, float)
+    out, _ = kalman_mixture_update(belief.weights, belief.means, belief.covs, C,
+                                   np.asarray(R, float), np.asarray(measurement, float)[None])
+    return GaussianMixture(*out)
+
+
+# ----------------------------------------------------------------------------- not seen
+def inscribed_circle_cov(cell_size: float, inscribed_mass: float) -> float:
+    """Variance σ² of the isotropic cell Gaussian whose inscribed circle holds the mass.
+
+    For N(0, σ² I₂), P(‖z‖ < ρ) = 1 − exp(−ρ² / 2σ²); with ρ = cell/2 and the required
+    mass q: σ² = ρ² / (−2 log(1 − q)). The thesis (3.5.1) chose q = 0.4 %.
+    """
+    if not 0.0 < inscribed_mass < 1.0:
+        raise ValueError("inscribed_mass must be in (0, 1)")
+    rho = 0.5 * cell_size
+    return rho * rho / (-2.0 * np.log1p(-inscribed_mass))
+
+
+def confidence_rectangle(means: np.ndarray, covs: np.ndarray, confidence: float
+                         ) -> tuple[np.ndarray, np.ndarray]:
+    """Axis-aligned rectangle (lo (2,), hi (2,)) bounding each 2-D ellipse (3.34).
+
+    The ellipse (z − μ)ᵀ Σ⁻¹ (z − μ) ≤ χ²₂(confidence) reaches exactly μ_x ± sqrt(χ²₂ Σ_xx)
+    along x: the tightest axis-aligned box holding every ellipse (the thesis' Fig. 3.4
+    takes the vertices of each ellipse's own-axes rectangle, a box at least as large).
+    """
+    k2 = float(chi2.ppf(confidence, df=2))
+    half = np.sqrt(k2 * np.diagonal(covs, axis1=1, axis2=2))  # (M, 2)
+    return np.min(means - half, axis=0), np.max(means + half, axis=0)
+
+
+@dataclass(frozen=True)
+class NotSeenModel:
+    """Settings of the grid approximation (3.33) of the not-seen likelihood (3.32)."""
+
+    radius: float  # footprint radius r (m)
+    cell_size: float | None = None  # grid cell side (m); None = r (thesis 3.5.1)
+    inscribed_mass: float = 0.004  # mass of a cell Gaussian in the cell's inscribed circle
+    confidence: float = 0.95  # probability of each component's ellipse (3.34)
+    margin_cells: int | None = None  # extra rings of cells; None = ceil(3σ / s)
+
+    @property
+    def cell(self) -> float:
+        return self.radius if self.cell_size is None else float(self.cell_size)
+
+    @property
+    def margin(self) -> int:
+        """Rings of cells added around the rectangle (3.34).
+
+        The sum of the cell Gaussians (3.33) only approximates a constant more than about
+        3σ inside the grid's edge; without a margin the likelihood would fall off across
+        the confidence region and pull the belief toward the rectangle's centre (with wide
+        cell Gaussians more than the footprint's hole pushes it away). Default ceil(3σ/s).
+        """
+        if self.margin_cells is not None:
+            return int(self.margin_cells)
+        return int(np.ceil(3.0 * np.sqrt(self.cell_var) / self.cell - 1e-9))
+
+    @property
+    def cell_var(self) -> float:
+        return inscribed_circle_cov(self.cell, self.inscribed_mass)
+
+
+def not_seen_grid(pos_means: np.ndarray, pos_covs: np.ndarray, sensor: np.ndarray,
+                  model: NotSeenModel) -> tuple[np.ndarray, int]:
+    """Centres (N, 2) of the cells outside the footprint, and the number left out.
+
+    The lattice is anchored on the sensor position (cell centres at sensor + s(i + ½, j + ½)),
+    so the left-out cells sit symmetrically in the footprint; it covers the confidence
+    rectangle (3.34) expanded to whole cells plus ``model.margin`` rings.
+    """
+    s = model.cell
+    lo, hi = confidence_rectangle(pos_means, pos_covs, model.confidence)
+    sensor = np.asarray(sensor, float)
+    i_lo = np.floor((lo - sensor) / s - 0.5).astype(int) - model.margin
+    i_hi = np.ceil((hi - sensor) / s - 0.5).astype(int) + model.margin
+    gx = sensor[0] + s * (np.arange(i_lo[0], i_hi[0] + 1) + 0.5)
+    gy = sensor[1] + s * (np.arange(i_lo[1], i_hi[1] + 1) + 0.5)
+    cx, cy = np.meshgrid(gx, gy, indexing="ij")
+    centres = np.column_stack([cx.ravel(), cy.ravel()])
+    inside = np.sum((centres - sensor) ** 2, axis=1) < model.radius**2
+    return centres[~inside], int(np.count_nonzero(inside))
+
+
+@dataclass(frozen=True)
+class NotSeenInfo:
+    """What :func:`not_seen_update` did (for logging and tests)."""
+
+    bypassed: bool
+    cells: int  # grid cells carrying a Gaussian
+    left_out: int  # cells inside the footprint (no Gaussian)
+    expanded_parents: int  # parents whose children were kept apart
+    children: int  # components after the update, before any reduction
+
+
+def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenModel,
+                    C: np.ndarray | None = None, *, collapse_threshold: float = 1e-3,
+                    prune_weight: float = 1e-9) -> tuple[GaussianMixture, NotSeenInfo]:
+    """The target was not in the footprint B_r(sensor): (3.17)–(3.18) with (3.33).
+
+    Pseudo-measurement y = 0 with offsets v̄_n = −c_n, i.e. effective measurements z_n = c_n,
+    all with γ equal and R = σ² I (σ² from ``model.inscribed_mass``). The weights (3.18) of
+    all M·N children are computed and normalised in the log domain.
+
+    Children of one parent share P⁺ and differ only in z_n, so any group of them merges
+    (3.22) in closed form: mean μ + K(z̄ − Cμ), covariance P⁺ + K Cov(z) Kᵀ. We use that
+    to avoid the grid's pixelation (a wide parent would otherwise become a lattice of
+    narrow children that no reduction threshold merges back):
+
+    - the children are first merged into 8 groups: the 4 quadrants around the sensor,
+      each split into the band within r + s of the sensor and the rest. Away from the
+      footprint the likelihood is flat, so this only removes pixelation; the ring of
+      quadrants keeps the hole's shape;
+    - a parent keeps one component, the merge of all its children, when (a) its 99.9 %
+      ellipse stays clear of the left-out cells by 3σ (the likelihood is flat across it),
+      (c) its largest position variance is at most s² (no wider than a cell: the
+      likelihood cannot split it), or (b) Runnalls' group bound (3.23)
+      ½ (W log|Σ_merged| − Σ_G W_G log|Σ_G|) of merging its groups is below
+      ``collapse_threshold`` (the threshold of the reduction, normalised weights);
+      otherwise its non-empty groups are kept.
+    Children of normalised weight < ``prune_weight`` are dropped. Reduce afterwards.
+    """
+    C = position_matrix(belief.dim) if C is None else np.asarray(C, float)
+    w0, mu0, P0 = belief.weights, belief.means, belief.covs
+    pos_mu = mu0 @ C.T
+    pos_P = _sym(C @ P0 @ C.T)
+    sensor = np.asarray(sensor, float)
+    centres, left_out = not_seen_grid(pos_mu, pos_P, sensor, model)
+    if left_out == 0 or len(centres) == 0:
+        return belief, NotSeenInfo(True, len(centres), left_out, 0, belief.n_components)
+    var = model.cell_var
+    s = model.cell
+    g = parent_gains(mu0, P0, C, var * np.eye(C.shape[0]))
+    lw = child_log_weights(w0, g, centres, np.zeros(len(centres)))  # (M, N)
+    wc = np.exp(lw - logsumexp(lw))  # normalised over all children (3.18)
+    wc[wc < prune_weight] = 0.0
+
+    # Groups: 4 quadrants around the sensor × 2 bands (within r + s, beyond).
+    rel = centres - sensor
+    band = (np.linalg.norm(rel, axis=1) >= model.radius + s).astype(int)
+    sector = np.floor((np.arctan2(rel[:, 1], rel[:, 0]) + np.pi) / (np.pi / 2)).astype(int) % 4
+    group = 2 * sector + band
+    n_groups = 8
+
+    W = wc.sum(axis=1)
+    lam_max = np.linalg.eigvalsh(pos_P)[:, -1]
+    hole_reach = model.radius + s / np.sqrt(2.0) + 3.0 * np.sqrt(var)
+    ell = np.sqrt(float(chi2.ppf(0.999, df=2)) * lam_max)
+    far = np.linalg.norm(pos_mu - sensor, axis=1) - ell > hole_reach  # (a)
+    smooth = lam_max <= s * s  # (c)
+    live = W > 0
+    mu_all, P_all = _group_merge(wc, centres, g, mu0, np.zeros(len(centres), int), 1)
+    mu_all, P_all = mu_all[:, 0], P_all[:, 0]
+    cand = np.flatnonzero(~(far | smooth) & live)
+    expand = np.zeros(0, int)
+    if len(cand):
+        gw = np.zeros((len(cand), n_groups))
+        np.add.at(gw.T, group, wc[cand].T)
+        mu_g, P_g = _group_merge(wc[cand], centres, g, mu0, group, n_groups, cand)
+        # (b) Runnalls' group bound of merging the groups into one, ½ (W log|Σ| − Σ W_G log|Σ_G|).
+        _, ld_all = np.linalg.slogdet(P_all[cand])
+        _, ld_g = np.linalg.slogdet(P_g)
+        cost = 0.5 * (W[cand] * ld_all - np.sum(gw * np.where(gw > 0, ld_g, 0.0), axis=1))
+        split = cost >= collapse_threshold
+        expand = cand[split]
+        keep = (gw > 0) & split[:, None]
+    collapse = live.copy()
+    collapse[expand] = False
+    out_w = [W[collapse]]
+    out_mu = [mu_all[collapse]]
+    out_P = [P_all[collapse]]
+    if len(expand):
+        out_w.append(gw[keep])
+        out_mu.append(mu_g[keep])
+        out_P.append(P_g[keep])
+    w = np.concatenate(out_w)
+    mix = GaussianMixture(w / w.sum(), np.concatenate(out_mu), np.concatenate(out_P))
+    return mix, NotSeenInfo(False, len(centres), left_out, len(expand), mix.n_components)
+
+
+def _group_merge(wc: np.ndarray, centres: np.ndarray, g: ParentGains, mu0: np.ndarray,
+                 group: np.ndarray, n_groups: int, parents: np.ndarray | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Moment-preserving merge (3.22) of each parent's children within each group.
+
+    Children of parent l share P⁺_l and have means μ_l + K_l (z_n − Cμ_l); a group G merges
+    to mean μ_l + K_l (z̄_G − Cμ_l) and covariance P⁺_l + K_l Cov_G(z) K_lᵀ. Returns
+    means (P, G, d) and covariances (P, G, d, d) (empty groups get P⁺_l).
+    """
+    idx = np.arange(len(mu0)) if parents is None else parents
+    one_hot = np.zeros((len(centres), n_groups))
+    one_hot[np.arange(len(centres)), group] = 1.0
+    # Group sums of w, w z and w z zᵀ as matrix products (P, N) @ (N, G).
+    cx, cy = centres[:, 0:1], centres[:, 1:2]
+    gw = wc @ one_hot  # (P, G)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = np.where(gw > 0, 1.0 / gw, 0.0)
+    mx, my = (wc @ (one_hot * cx)) * inv, (wc @ (one_hot * cy)) * inv
+    sxx = (wc @ (one_hot * cx * cx)) * inv - mx * mx
+    sxy = (wc @ (one_hot * cx * cy)) * inv - mx * my
+    syy = (wc @ (one_hot * cy * cy)) * inv - my * my
+    zbar = np.stack([mx, my], axis=-1)  # (P, G, 2)
+    zcov = np.stack([np.stack([sxx, sxy], -1), np.stack([sxy, syy], -1)], -2)  # (P, G, 2, 2)
+    # Clip round-off of E[zzᵀ] − z̄z̄ᵀ (a single-cell group has zero spread).
+    zcov = np.where(np.eye(2, dtype=bool), np.maximum(zcov, 0.0), zcov)
+    K = g.K[idx]  # (P, d, 2)
+    mu = mu0[idx][:, None, :] + np.einsum("pdy,pky->pkd", K, zbar - g.Cmu[idx][:, None, :])
+    P = g.P_post[idx][:, None] + np.einsum("pdy,pkyz,pez->pkde", K, zcov, K)
+    return mu, _sym(P)
+
+
+# ----------------------------------------------------------------------------- prediction
+@dataclass(frozen=True)
+class ProcessNoise:
+    """The disturbance mixture (3.25): weights β (K,), means w̄ (K, d), covariances Q (K, d, d)."""
+
+    weights: np.ndarray
+    means: np.ndarray
+    covs: np.ndarray
+
+    @classmethod
+    def gaussian(cls, mean: np.ndarray, cov: np.ndarray) -> ProcessNoise:
+        return cls(np.ones(1), np.asarray(mean, float)[None], np.asarray(cov, float)[None])
+
+    @property
+    def n_components(self) -> int:
+        return len(self.weights)
+
+
+def predict_linear_arrays(weights: np.ndarray, means: np.ndarray, covs: np.ndarray,
+                          A: np.ndarray, noise: ProcessNoise) -> Components:
+    """(3.21): components l = K(s − 1) + m, mean A μ_s + w̄_m, cov A P_s Aᵀ + Q_m, weight w_s β_m."""
+    mu = means @ A.T  # (M, d)
+    P = A @ covs @ A.T  # (M, d, d)
+    return _add_noise(weights, mu, P, noise)
+
+
+def _add_noise(weights: np.ndarray, mu: np.ndarray, P: np.ndarray, noise: ProcessNoise
+               ) -> Components:
+    beta = np.asarray(noise.weights, float)
+    beta = beta / beta.sum()
+    d = mu.shape[1]
+    w = (np.asarray(weights, float)[:, None] * beta[None, :]).reshape(-1)
+    m = (mu[:, None, :] + np.asarray(noise.means, float)[None]).reshape(-1, d)
+    c = _sym(P[:, None] + np.asarray(noise.covs, float)[None]).reshape(-1, d, d)
+    return Components(w, m, c)
+
+
+def predict_linear(belief: GaussianMixture, A: np.ndarray, noise: ProcessNoise
+                   ) -> GaussianMixture:
+    """Prediction (3.21) through x⁺ = A x + w, w ~ the noise mixture (M → M·K components)."""
+    return GaussianMixture(*predict_linear_arrays(belief.weights, belief.means, belief.covs,
+                                                  np.asarray(A, float), noise))
+
+
+def predict_linearised(belief: GaussianMixture,
+                       f: Callable[[np.ndarray], np.ndarray],
+                       jacobian: Callable[[np.ndarray], np.ndarray],
+                       noise: ProcessNoise) -> GaussianMixture:
+    """Linearised prediction (3.28)–(3.29) for x⁺ = f(x) + w.
+
+    ``f`` and ``jacobian`` take a single state (d,) and return (d,) and (d, d); each
+    component is propagated about its own mean: mean f(μ_s) + w̄_m, cov F P_s Fᵀ + Q_m.
+    """
+    mu = np.array([np.asarray(f(m), float) for m in belief.means])
+    F = np.array([np.asarray(jacobian(m), float) for m in belief.means])  # (3.28)
+    P = F @ belief.covs @ np.swapaxes(F, 1, 2)
+    return GaussianMixture(*_add_noise(belief.weights, mu, P, noise))
+
+
+# ----------------------------------------------------------------------------- the filter
+def constant_velocity_matrices(sample_time: float) -> tuple[np.ndarray, np.ndarray]:
+    """A_e, B_e of (3.41) for the state [x, y, vx, vy]."""
+    t = float(sample_time)
+    A = np.eye(4)
+    A[0, 2] = A[1, 3] = t
+    B = np.vstack([0.5 * t * t * np.eye(2), t * np.eye(2)])
+    return A, B
+
+
+@dataclass(frozen=True)
+class ReductionSettings:
+    max_components: int = 200
+    min_components: int = 1
+    threshold: float = 1e-3
+    prune_weight: float = 1e-9
+
+
+@dataclass
+class GMFilter:
+    """One step of the thesis' filter: update (seen / not seen), reduce, predict.
+
+    Implements the :mod:`uavmission.estimators.base` protocols.
+    """
+
+    A: np.ndarray
+    noise: ProcessNoise
+    R: np.ndarray  # measurement noise R_v (2, 2) (3.31)
+    not_seen: NotSeenModel
+    reduction: ReductionSettings = ReductionSettings()
+
+    def update(self, belief: GaussianMixture, sensor_position: np.ndarray,
+               measurement: np.ndarray | None) -> GaussianMixture:
+        if measurement is not None:
+            return detection_update(belief, measurement, self.R)
+        out, _ = not_seen_update(belief, sensor_position, self.not_seen,
+                                 collapse_threshold=self.reduction.threshold,
+                                 prune_weight=self.reduction.prune_weight)
+        return out
+
+    def reduce(self, belief: GaussianMixture) -> GaussianMixture:
+        r = self.reduction
+        return GaussianMixture(*runnalls_reduce(
+            belief.weights, belief.means, belief.covs, max_components=r.max_components,
+            min_components=r.min_components, threshold=r.threshold,
+            prune_weight=r.prune_weight))
+
+    def predict(self, belief: GaussianMixture) -> GaussianMixture:
+        return predict_linear(belief, self.A, self.noise)

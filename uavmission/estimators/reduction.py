@@ -1,0 +1,269 @@
+"""Gaussian-mixture reduction: moment-preserving merge (3.22) and Runnalls' KL reduction.
+
+Pure numpy. The array functions work on ``(weights (M,), means (M, d), covs (M, d, d))``;
+:func:`reduce_mixture` wraps them for :class:`~uavmission.core.mixture.GaussianMixture`.
+
+Threshold and normalisation. The Runnalls cost (3.23)
+
+    c_ij = ½ ((w_i + w_j) log|Σ_ij| − w_i log|Σ_i| − w_j log|Σ_j|)
+
+is linear in the weights: scaling every weight by α scales every cost by α. A threshold
+λ on c_ij therefore only means something for a fixed normalisation. Here λ is defined for
+weights that sum to one (as in Wills et al. 2023 and the thesis, λ = 0.001): the
+reduction normalises the weights first, so multiplying all weights by a constant changes
+neither which pairs are merged nor when it stops (the output has the input's total
+weight). Equivalently, on unnormalised weights W = Σ w the stop rule is c_ij < λ·W.
+
+Algorithm 1 (Wills et al. 2023): after pruning negligible weights, merge the pair with the
+least cost while M > M_max, or M > M_min and the least cost < λ. The cost matrix is built
+once (½M(M−1) pairs, vectorised) and after each merge only the merged row/column is
+recomputed; a per-row minimum (value and column) makes finding the least pair O(M), so a
+merge costs O(M) instead of a full O(M²) recomputation.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from uavmission.core.mixture import GaussianMixture
+
+
+class Components(NamedTuple):
+    """Raw mixture arrays: weights (M,), means (M, d), covs (M, d, d)."""
+
+    weights: np.ndarray
+    means: np.ndarray
+    covs: np.ndarray
+
+
+def _sym(c: np.ndarray) -> np.ndarray:
+    return 0.5 * (c + np.swapaxes(c, -1, -2))
+
+
+def merge(weights: np.ndarray, means: np.ndarray, covs: np.ndarray
+          ) -> tuple[float, np.ndarray, np.ndarray]:
+    """Moment-preserving merge (3.22) of components (L,), (L, d), (L, d, d) into one.
+
+    Returns (w_merged, μ_merged (d,), Σ_merged (d, d)); the merged Gaussian has the mean
+    and covariance of the sub-mixture.
+    """
+    w = np.asarray(weights, float)
+    mu = np.asarray(means, float)
+    cov = np.asarray(covs, float)
+    wm = float(np.sum(w))
+    if not wm > 0:
+        raise ValueError("cannot merge components whose weights sum to zero")
+    pi = w / wm
+    m = pi @ mu
+    diff = mu - m
+    c = np.einsum("l,lij->ij", pi, cov) + np.einsum("l,li,lj->ij", pi, diff, diff)
+    return wm, m, _sym(c)
+
+
+def _pair_merge(wi: np.ndarray, mi: np.ndarray, ci: np.ndarray,
+                wj: np.ndarray, mj: np.ndarray, cj: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(3.22) for two components, vectorised over leading axes."""
+    w = wi + wj
+    a = (wi / w)[..., None]
+    b = (wj / w)[..., None]
+    mu = a * mi + b * mj
+    d = mi - mj
+    # Σ_ij = a Σ_i + b Σ_j + a b (μ_i − μ_j)(μ_i − μ_j)^T
+    outer = d[..., :, None] * d[..., None, :]
+    c = a[..., None] * ci + b[..., None] * cj + (a * b)[..., None] * outer
+    return w, mu, _sym(c)
+
+
+def _logdet(c: np.ndarray) -> np.ndarray:
+    sign, ld = np.linalg.slogdet(c)
+    return np.where(sign > 0, ld, np.inf)
+
+
+def _logdet_entries(entry: list[list[np.ndarray]]) -> np.ndarray:
+    """log|S| of a batch of SPD matrices given entry-wise (entry[k][l] arrays, k ≥ l).
+
+    A Cholesky factorisation written over the batch (d is small: 2 or 4) with one numpy
+    operation per matrix entry: far faster than a LAPACK call per small matrix.
+    """
+    d = len(entry)
+    low: list[list[np.ndarray]] = [[None] * d for _ in range(d)]  # type: ignore[list-item]
+    logdet = np.zeros_like(entry[0][0])
+    bad = np.zeros(logdet.shape, dtype=bool)
+    for j in range(d):
+        sjj = entry[j][j] - sum((low[j][k] ** 2 for k in range(j)), start=0.0)
+        bad |= ~(sjj > 0)
+        sjj = np.where(sjj > 0, sjj, 1.0)
+        ljj = np.sqrt(sjj)
+        logdet = logdet + np.log(sjj)
+        low[j][j] = ljj
+        for i in range(j + 1, d):
+            sij = entry[i][j] - sum((low[i][k] * low[j][k] for k in range(j)), start=0.0)
+            low[i][j] = sij / ljj
+    return np.where(bad, np.inf, logdet)
+
+
+def merged_logdet(wi: np.ndarray, mi: np.ndarray, ci: np.ndarray,
+                  wj: np.ndarray, mj: np.ndarray, cj: np.ndarray) -> np.ndarray:
+    """log|Σ_ij| of the pairwise merge (3.22), vectorised, without forming Σ_ij."""
+    w = wi + wj
+    a = wi / w
+    b = wj / w
+    ab = a * b
+    dm = mi - mj
+    d = dm.shape[-1]
+    entry = [[a * ci[..., k, l] + b * cj[..., k, l] + ab * dm[..., k] * dm[..., l]
+              if l <= k else None for l in range(d)] for k in range(d)]
+    return _logdet_entries(entry)  # type: ignore[arg-type]
+
+
+def runnalls_cost(wi: np.ndarray, mi: np.ndarray, ci: np.ndarray,
+                  wj: np.ndarray, mj: np.ndarray, cj: np.ndarray,
+                  logdet_i: np.ndarray | None = None, logdet_j: np.ndarray | None = None
+                  ) -> np.ndarray:
+    """Runnalls' bound on the KL increase of merging i and j (3.23), vectorised.
+
+    c_ij = ½ ((w_i + w_j) log|Σ_ij| − w_i log|Σ_i| − w_j log|Σ_j|) ≥ 0.
+    """
+    wi = np.asarray(wi, float)
+    wj = np.asarray(wj, float)
+    mi, mj = np.asarray(mi, float), np.asarray(mj, float)
+    ci, cj = np.asarray(ci, float), np.asarray(cj, float)
+    ldi = _logdet(ci) if logdet_i is None else logdet_i
+    ldj = _logdet(cj) if logdet_j is None else logdet_j
+    ldm = merged_logdet(wi, mi, ci, wj, mj, cj)
+    cost = 0.5 * ((wi + wj) * ldm - wi * ldi - wj * ldj)
+    # The bound is ≥ 0 in exact arithmetic (log-det is concave); clip round-off.
+    return np.maximum(cost, 0.0)
+
+
+def _bank_costs(i: np.ndarray, j: np.ndarray, w: np.ndarray, muT: np.ndarray,
+                cT: np.ndarray, ld: np.ndarray, d: int) -> np.ndarray:
+    """(3.23) for index pairs (i, j) from a bank of components stored entry-major.
+
+    ``muT`` (d, M) and ``cT`` (d·d, M) hold means and covariances with the component index
+    last, so every gather below is a contiguous 1-D take.
+    """
+    wi, wj = w[i], w[j]
+    wsum = wi + wj
+    a = wi / wsum
+    b = wj / wsum
+    ab = a * b
+    dm = [muT[k, i] - muT[k, j] for k in range(d)]
+    entry = [[a * cT[k * d + l, i] + b * cT[k * d + l, j] + ab * dm[k] * dm[l]
+              if l <= k else None for l in range(d)] for k in range(d)]
+    ldm = _logdet_entries(entry)  # type: ignore[arg-type]
+    return np.maximum(0.5 * (wsum * ldm - wi * ld[i] - wj * ld[j]), 0.0)
+
+
+def prune(weights: np.ndarray, means: np.ndarray, covs: np.ndarray,
+          min_weight: float) -> Components:
+    """Drop components whose normalised weight is below ``min_weight`` (the largest stays).
+
+    The total weight is kept (the survivors are rescaled), so callers see the same mass.
+    """
+    w = np.asarray(weights, float)
+    total = float(np.sum(w))
+    keep = w >= min_weight * total
+    if not np.any(keep):
+        keep = w == np.max(w)
+    kept = w[keep]
+    return Components(kept * (total / float(np.sum(kept))), np.asarray(means)[keep],
+                      np.asarray(covs)[keep])
+
+
+def runnalls_reduce(weights: np.ndarray, means: np.ndarray, covs: np.ndarray, *,
+                    max_components: int, min_components: int = 1,
+                    threshold: float = 1e-3, prune_weight: float = 1e-9) -> Components:
+    """Algorithm 1 (thesis 3.3.3; Wills et al. 2023) on raw arrays.
+
+    Negligible components (normalised weight < ``prune_weight``) are dropped first; then
+    the least-cost pair (3.23) is merged (3.22) while M > ``max_components`` or
+    (M > ``min_components`` and least cost < ``threshold``). ``threshold`` applies to
+    normalised weights (see the module docstring); the result keeps the input's total
+    weight. Returns the reduced arrays.
+    """
+    if max_components < 1 or min_components < 1:
+        raise ValueError("max_components and min_components must be at least 1")
+    if threshold < 0:
+        raise ValueError("threshold must be non-negative")
+    w, mu, cov = prune(weights, means, covs, prune_weight)
+    total = float(np.sum(w))
+    w = w / total
+    m = len(w)
+    lo = min(min_components, max_components)
+    if m <= lo:
+        return Components(w * total, mu.copy(), cov.copy())
+    mu = mu.copy()
+    cov = cov.copy()
+    ld = _logdet(cov)
+    active = np.ones(m, dtype=bool)
+    d = mu.shape[1]
+    muT = np.ascontiguousarray(mu.T)
+    cT = np.ascontiguousarray(cov.reshape(m, d * d).T)
+
+    # Full cost matrix once: ½M(M−1) pairs, mirrored; inf on the diagonal.
+    cost = np.full((m, m), np.inf)
+    iu, ju = np.triu_indices(m, k=1)
+    if len(iu):
+        cu = _bank_costs(iu, ju, w, muT, cT, ld, d)
+        cost[iu, ju] = cu
+        cost[ju, iu] = cu
+    row_arg = np.argmin(cost, axis=1)
+    row_min = cost[np.arange(m), row_arg]
+
+    n = m
+    while n > lo:
+        i = int(np.argmin(row_min))
+        c_min = float(row_min[i])
+        if not (n > max_components or c_min < threshold):
+            break
+        j = int(row_arg[i])
+        if not np.isfinite(c_min):
+            # Degenerate costs (non-PD merge): still honour M_max by merging i with any.
+            others = np.flatnonzero(active)
+            j = int(others[others != i][0])
+        # Merge j into i (3.22); i keeps the result, j is retired.
+        wn, mn, cn = _pair_merge(w[i], mu[i], cov[i], w[j], mu[j], cov[j])
+        w[i], mu[i], cov[i] = wn, mn, cn
+        muT[:, i] = mn
+        cT[:, i] = cn.reshape(-1)
+        ld[i] = _logdet(cn[None])[0]
+        active[j] = False
+        w[j] = 0.0
+        cost[j, :] = np.inf
+        cost[:, j] = np.inf
+        row_min[j] = np.inf
+        n -= 1
+        # O(M): new costs of the merged component against every active one.
+        others = np.flatnonzero(active)
+        others = others[others != i]
+        if len(others):
+            new = _bank_costs(np.full(len(others), i), others, w, muT, cT, ld, d)
+            cost[i, others] = new
+            cost[others, i] = new
+        row_arg[i] = int(np.argmin(cost[i]))
+        row_min[i] = cost[i, row_arg[i]]
+        # Rows whose minimum pointed at i or j must rescan; others may only improve via i.
+        if len(others):
+            stale = others[(row_arg[others] == i) | (row_arg[others] == j)]
+            for k in stale:
+                row_arg[k] = int(np.argmin(cost[k]))
+                row_min[k] = cost[k, row_arg[k]]
+            better = others[cost[others, i] < row_min[others]]
+            row_arg[better] = i
+            row_min[better] = cost[better, i]
+    keep = np.flatnonzero(active)
+    return Components(w[keep] * total, mu[keep], _sym(cov[keep]))
+
+
+def reduce_mixture(mixture: GaussianMixture, *, max_components: int,
+                   min_components: int = 1, threshold: float = 1e-3,
+                   prune_weight: float = 1e-9) -> GaussianMixture:
+    """Runnalls/thresholded-KL reduction (Algorithm 1) of a :class:`GaussianMixture`."""
+    out = runnalls_reduce(mixture.weights, mixture.means, mixture.covs,
+                          max_components=max_components, min_components=min_components,
+                          threshold=threshold, prune_weight=prune_weight)
+    return GaussianMixture(*out)
