@@ -11,9 +11,11 @@ Ways of commanding the vehicle (``command``):
 - ``setpoint``: every Ts the MPC solves from the estimate; the controller gets the planned
   path over the next Ts (position, velocity and acceleration feed-forward, PX4 offboard
   pos+vel+acc), i.e. p̂ + v̂ τ + ½ u τ² from the estimate p̂, v̂ with the first control u.
-- ``waypoint-slice`` (thesis 2.6.6): solve every m steps (``slice_steps``); the next m
-  predicted positions become position-only setpoints, one per Ts; in between the planner
-  only observes the estimate, so its warm start shifts by m.
+- ``waypoint-slice`` (thesis 2.6.6): solve every m steps (``slice_steps``) from the
+  estimate and command the next m predicted positions, one per Ts, with the predicted
+  velocity as feed-forward (``waypoint_feed_forward``, default on; off = position-only
+  waypoints, which PX4's position P loop alone follows about v / MPC_XY_P behind); in
+  between the planner only observes the estimate, so its warm start shifts by m.
 - ``trajectory``: first plan the whole mission on the nominal model (the ``plan`` closed
   loop), then track it with position, velocity and acceleration feed-forward.
 
@@ -448,11 +450,16 @@ def run_simulate(
                 if sim.command == "waypoint-slice":
                     assert slice_pred is not None
                     j = min(k - slice_start + 1, len(slice_pred) - 1)
-                    # Position-only waypoint, one per Ts (the thesis' Gazebo method).
-                    ref.set(t + Ts, slice_pred[j, :2], (0.0, 0.0), (0.0, 0.0),
-                            feed_forward=False)
+                    prev, nxt = slice_pred[j - 1], slice_pred[j]
+                    if sim.waypoint_feed_forward:
+                        # The slice as a timed trajectory: the ZOH path from waypoint j-1
+                        # to j with the predicted velocity (PX4 position + velocity setpoint).
+                        ref.set(t, prev[:2], prev[2:], (nxt[2:] - prev[2:]) / Ts)
+                    else:
+                        # Position-only waypoint j, held for one Ts.
+                        ref.set(t + Ts, nxt[:2], (0.0, 0.0), (0.0, 0.0), feed_forward=False)
                     if vehicle.kind != "quadrotor":  # the DI flies the predicted controls
-                        u_di = (slice_pred[j, 2:] - slice_pred[j - 1, 2:]) / Ts
+                        u_di = (nxt[2:] - prev[2:]) / Ts
                 if stop["stop"] is not None:  # a solver swallowed the interrupt
                     raise stop["stop"]
                 snap = vehicle.snapshot()  # attitude, altitude, motors at t (for the logs)

@@ -108,6 +108,12 @@ class Simulation(_Strict):
         "positions (thesis 2.6.6); `trajectory`: track the plan computed beforehand.",
     )
     slice_steps: PositiveInt = Field(5, description="Planner steps per slice (count).")
+    waypoint_feed_forward: bool = Field(
+        True,
+        description="`waypoint-slice`: send each predicted position with its predicted "
+        "velocity (PX4 position+velocity setpoint); false: position only, which the PX4 "
+        "position loop follows about v / MPC_XY_P behind.",
+    )
     airframe: str = Field(
         "iris", description="Built-in airframe name or path of an airframe YAML file."
     )
