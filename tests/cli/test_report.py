@@ -59,3 +59,44 @@ def test_bad_format_exit_2(run_dir: Path, tmp_path: Path) -> None:
     assert result.stderr.strip().splitlines() == [
         "error: --format: must be one of png, svg, pdf, got 'bmp'"
     ]
+
+
+MISSION = """\
+name: cli report test
+vehicle: {max_speed: 4.0, max_accel: 4.0}
+sensor: {footprint_radius: 1.0}
+start: {position: [1.0, 1.0]}
+area:
+  box: {min: [0.0, 0.0], max: [12.0, 12.0]}
+no_fly:
+  - {name: mast, center: [8.0, 4.0], radius: 1.0}
+map:
+  components:
+    - {weight: 2.0, mean: [5.0, 5.0], covariance: [[2.0, 0.0], [0.0, 2.0]]}
+planner: {kind: lawnmower, duration: 4.0, horizon: 10}
+"""
+
+
+def test_plan_then_report_from_the_log_alone(tmp_path: Path) -> None:
+    """The README flow: `plan` writes a run folder, `report` rebuilds it from run.mcap."""
+    import csv
+
+    import numpy as np
+
+    from uavmission.recording import read_run
+
+    mission = tmp_path / "m.yaml"
+    mission.write_text(MISSION, encoding="utf-8")
+    run = tmp_path / "run"
+    planned = CliRunner().invoke(app, ["plan", str(mission), "-o", str(run), "-q"])
+    assert planned.exit_code == 0, planned.stderr
+    (run / "trajectory.csv").rename(tmp_path / "trajectory.csv")  # the report must not need it
+    result = invoke(str(run), "-o", str(run / "report"))
+    assert result.exit_code == 0, result.stderr
+    assert (run / "report" / "report.html").is_file()
+    with open(tmp_path / "trajectory.csv", newline="") as fh:
+        rows = list(csv.reader(fh))
+    data = np.array(rows[1:], dtype=float)
+    traj = read_run(run).trajectory
+    logged = np.column_stack([traj.t, traj.states, traj.controls, traj.coverage])
+    np.testing.assert_array_equal(logged, data)  # the CSV's repr floats, bit for bit

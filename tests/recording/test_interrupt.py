@@ -133,6 +133,12 @@ def test_hard_kill_leaves_partial_file_with_clear_error(tmp_path: Path) -> None:
     assert not path.exists() and path.with_name("run.mcap.partial").exists()
     with pytest.raises(InputError, match="never finalised"):
         read_run(tmp_path)
+    # what was flushed (every second of simulation time) can still be read
+    log = read_run(tmp_path, salvage=True)
+    assert log.status == "salvaged" and log.path.name == "run.mcap.partial"
+    steps = len(log.trajectory)
+    assert steps >= 20  # "ready" came after 25 steps, flushed at least up to t = 2 s
+    np.testing.assert_allclose(log.trajectory.t, 0.1 * np.arange(steps))
 
 
 # ---------------------------------------------------------------------- bad files
@@ -155,6 +161,16 @@ def test_truncated_file(tmp_path: Path, good_bytes: bytes) -> None:
         with pytest.raises(InputError) as info:
             read_run(bad)
         assert "truncated" in _one_line(info.value, bad)
+
+
+def test_salvage_reads_a_truncated_file_up_to_the_damage(tmp_path: Path, good_bytes) -> None:
+    bad = tmp_path / "cut.mcap"
+    bad.write_bytes(good_bytes[: len(good_bytes) * 2 // 3])
+    log = read_run(bad, salvage=True)
+    assert log.status == "salvaged" and "ends early" in log.stop_reason
+    steps = len(log.trajectory)
+    assert 0 < steps < 30
+    np.testing.assert_allclose(log.trajectory.t, 0.1 * np.arange(steps))
 
 
 def test_corrupted_chunk_fails_crc(tmp_path: Path, good_bytes: bytes) -> None:

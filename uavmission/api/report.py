@@ -69,12 +69,14 @@ def build_report(
     outdir: str | os.PathLike[str],
     *,
     fmt: str = "png",
+    salvage: bool = False,
     progress: Callable[[str], None] | None = None,
 ) -> ReportResult:
     """Read every run log, write one figure file per figure and ``report.html``.
 
     RUN is a run folder (its ``run.mcap``) or an ``.mcap`` file.  Raises InputError for an
-    unknown format, no runs, or a missing, corrupt, truncated or foreign log.
+    unknown format, no runs, or a missing, corrupt, truncated or foreign log.  ``salvage``
+    reports what a damaged or unfinished log (a killed run's ``run.mcap.partial``) holds.
     """
     if fmt not in FORMATS:
         raise InputError(Problem("--format", f"must be one of {', '.join(FORMATS)}, got {fmt!r}"))
@@ -84,7 +86,7 @@ def build_report(
     logs = []
     for path in runs:
         say(f"reading {path}")
-        logs.append(read_run(path))
+        logs.append(read_run(path, salvage=salvage))
     disambiguate_labels(logs)
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)

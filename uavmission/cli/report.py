@@ -13,10 +13,10 @@ import typer
 from uavmission.cli._common import guarded
 
 
-def run(runs: list[Path], outdir: Path, fmt: str) -> int:
+def run(runs: list[Path], outdir: Path, fmt: str, salvage: bool = False) -> int:
     from uavmission.api.report import build_report
 
-    result = build_report(runs, outdir, fmt=fmt)
+    result = build_report(runs, outdir, fmt=fmt, salvage=salvage)
     for s in result.runs:
         h = s.coverage_at["T"]
         cover = "—" if h != h else f"{h:.4f}"
@@ -37,8 +37,14 @@ def register(app: typer.Typer) -> None:
         fmt: str = typer.Option(
             "png", "--format", "-f", help="Figure file format: png, svg or pdf."
         ),
+        salvage: bool = typer.Option(
+            False,
+            "--salvage",
+            help="Also read damaged or unfinished logs (a killed run's run.mcap.partial) "
+            "up to their first bad record.",
+        ),
     ) -> None:
         """Build figures and a self-contained report.html from run logs (MCAP only)."""
-        code = guarded(lambda: run(runs, outdir, fmt))
+        code = guarded(lambda: run(runs, outdir, fmt, salvage))
         if code:
             raise typer.Exit(code)

@@ -11,7 +11,6 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Iterable
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -215,8 +214,9 @@ def _float(value: Any) -> float:
         return math.nan
 
 
-def resolve_run_path(path: str | os.PathLike[str]) -> Path:
-    """``path`` itself if it is a file, else ``path/run.mcap``; InputError if missing."""
+def resolve_run_path(path: str | os.PathLike[str], salvage: bool = False) -> Path:
+    """``path`` itself if it is a file, else ``path/run.mcap`` (with ``salvage``, also
+    ``path/run.mcap.partial``, the file of a run that was killed); InputError if missing."""
     p = Path(path)
     if p.is_dir():
         candidate = p / RUN_FILE
@@ -224,11 +224,13 @@ def resolve_run_path(path: str | os.PathLike[str]) -> Path:
             return candidate
         partial = p / (RUN_FILE + ".partial")
         if partial.is_file():
+            if salvage:
+                return partial
             raise InputError(
                 Problem(
                     str(partial),
                     "run log was never finalised (the process was killed); "
-                    "salvage it with `mcap recover`",
+                    "use --salvage to read what was written",
                 )
             )
         raise InputError(Problem(str(p), f"no {RUN_FILE} in this run folder"))
@@ -241,38 +243,56 @@ def _bad(path: Path, message: str) -> InputError:
     return InputError(Problem(str(path), message))
 
 
-def _read_records(path: Path) -> Iterable[Any]:
-    """All records of the file, CRCs validated; truncation/corruption -> InputError."""
+def _detail(exc: Exception) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+def _read_records(path: Path, salvage: bool = False) -> tuple[list[Any], str | None]:
+    """All records of the file, CRCs validated, and None; truncation/corruption raise
+    InputError.  With ``salvage``, the records before the first damaged one and a note
+    saying what was lost instead (a killed run's chunks up to its last flush)."""
+    records: list[Any] = []
     try:
         with open(path, "rb") as fh:
             head = fh.read(8)
             if head != b"\x89MCAP0\r\n":
                 raise _bad(path, "not an MCAP file (bad magic bytes)")
             fh.seek(0)
-            records = list(StreamReader(fh, validate_crcs=True).records)
+            for record in StreamReader(fh, validate_crcs=True).records:
+                records.append(record)
     except InputError:
         raise
     except OSError as exc:
         raise _bad(path, f"cannot read: {exc.strerror or exc}") from None
     except Exception as exc:  # mcap raises many types (EndOfFile, struct.error, CRC ...)
-        detail = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise _bad(path, f"corrupt or truncated MCAP file ({detail})") from None
-    if not any(isinstance(r, Footer) for r in records) or not any(
+        if not salvage:
+            raise _bad(path, f"corrupt or truncated MCAP file ({_detail(exc)})") from None
+        return records, f"salvaged: the log ends early ({_detail(exc)})"
+    has_end = any(isinstance(r, Footer) for r in records) and any(
         isinstance(r, DataEnd) for r in records
-    ):
-        raise _bad(path, "truncated MCAP file (no footer)")
-    return records
+    )
+    if not has_end:
+        if not salvage:
+            raise _bad(path, "truncated MCAP file (no footer)")
+        return records, "salvaged: the log has no footer"
+    return records, None
 
 
-def read_run(path: str | os.PathLike[str]) -> RunLog:
-    """Read a run folder (its ``run.mcap``) or an ``.mcap`` file written by RunRecorder."""
-    file = resolve_run_path(path)
+def read_run(path: str | os.PathLike[str], *, salvage: bool = False) -> RunLog:
+    """Read a run folder (its ``run.mcap``) or an ``.mcap`` file written by RunRecorder.
+
+    ``salvage`` reads a damaged or unfinished log (e.g. ``run.mcap.partial`` of a killed
+    run) up to its first bad record; the result's ``status`` is then ``salvaged``.
+    """
+    file = resolve_run_path(path, salvage)
+    records, salvage_note = _read_records(file, salvage)
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
     messages: dict[str, list[tuple[float, dict[str, Any]]]] = {}
     attachments: dict[str, bytes] = {}
     metadata: dict[str, dict[str, str]] = {}
-    for record in _read_records(file):
+    for record in records:
         if isinstance(record, Schema):
             schemas[record.id] = record
         elif isinstance(record, Channel):
@@ -307,6 +327,9 @@ def read_run(path: str | os.PathLike[str]) -> RunLog:
     for topic in messages:
         messages[topic].sort(key=lambda item: item[0])  # stable: keeps write order per time
     run_info = metadata[rec.META_RUN]
+    end = metadata.get(rec.META_END, {})
+    if salvage_note is not None:
+        end = {"reason": salvage_note, "status": "salvaged"}
     return RunLog(
         path=file,
         mission_name=run_info.get("mission_name", ""),
@@ -314,7 +337,7 @@ def read_run(path: str | os.PathLike[str]) -> RunLog:
         settings=metadata.get(rec.META_SETTINGS, {}),
         versions=metadata.get(rec.META_VERSIONS, {}),
         run_info=run_info,
-        end=metadata.get(rec.META_END, {}),
+        end=end,
         problem_json=problem_json,
         schemas=topic_schema,
         messages=messages,
