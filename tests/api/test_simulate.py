@@ -185,3 +185,24 @@ def test_sigterm_swallowed_by_a_solver_still_stops_and_saves(loaded, tmp_path):
     rows, summary = _read(tmp_path)
     assert summary["interrupted"] and summary["steps"] == 4
     assert (tmp_path / "run.mcap").exists()
+
+
+def test_simulation_section_defaults_overrides_and_checks(loaded):
+    from pydantic import ValidationError
+
+    from uavmission.api.simulate import simulation_settings
+    from uavmission.controllers.px4 import Px4Gains
+
+    sim = Simulation.model_validate({"controller": {"mpc_xy_p": 1.2},
+                                     "wind": {"speed": 2.0, "direction_deg": 90.0}})
+    gains = sim.controller.to_gains()
+    assert gains.mpc_xy_p == 1.2 and gains.mc_roll_p == Px4Gains().mc_roll_p == 6.5
+    merged = simulation_settings(loaded, SimulateOptions(simulation=sim, wind_speed=5.0,
+                                                         gps="rtk", seed=3))
+    assert (merged.wind.speed, merged.wind.direction_deg) == (5.0, 90.0)
+    assert merged.gps.profile == "rtk" and merged.seed == 3
+    assert merged.controller.mpc_xy_p == 1.2
+    with pytest.raises(ValidationError, match="position_hz"):
+        Simulation.model_validate({"rates": {"position_hz": 60.0}})
+    with pytest.raises(ValidationError, match="mpc_xy_pp"):
+        Simulation.model_validate({"controller": {"mpc_xy_pp": 1.0}})
