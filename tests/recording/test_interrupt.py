@@ -127,6 +127,7 @@ def test_close_is_idempotent_and_later_logging_fails(tmp_path: Path) -> None:
 
 
 def test_hard_kill_leaves_partial_file_with_clear_error(tmp_path: Path) -> None:
+    (tmp_path / "run.mcap").write_bytes(b"an older run's log")  # must not survive
     proc, path = _start_child(tmp_path)
     proc.kill()
     proc.communicate(timeout=30)

@@ -172,6 +172,9 @@ class RunRecorder:
         self._sequence: dict[int, int] = {}
 
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        # A log left by an earlier run in this folder must not pass for this run's if this
+        # one is killed before close() renames the new file into place.
+        self.path.unlink(missing_ok=True)
         self._stream = open(self.partial_path, "wb")  # noqa: SIM115 - closed in close()
         try:
             self._writer = Writer(

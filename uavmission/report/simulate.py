@@ -105,6 +105,7 @@ def tracking_error_figure(runs: Sequence[RunLog]) -> Figure | None:
         axw = axes[1, 0]
         axw.plot(tw, np.hypot(wx, wy), color="tab:green", lw=0.8, label="horizontal wind speed")
         axw.set_ylabel("wind (m/s)")
+        axw.set_ylim(bottom=0)
         axw.grid(alpha=0.3)
         axw.legend(loc="upper right", fontsize=8)
         axw.set_xlabel("time (s)")
