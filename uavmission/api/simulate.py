@@ -389,6 +389,7 @@ def run_simulate(
     rec = None
     solve_ms: list[float] = []
     failures = fallbacks = area_violations = 0
+    nav_err: list[float] = []
     rows: list[list[float]] = []
     states = np.zeros((K + 1, 4))
     coverage = np.zeros(K + 1)
@@ -420,6 +421,7 @@ def run_simulate(
                 t = k * Ts
                 e = nav.at(t)
                 est = np.array([x4[0] + e[0], x4[1] + e[1], x4[2] + e[3], x4[3] + e[4]])
+                nav_err.append(math.hypot(e[0], e[1]))
                 u_di = np.zeros(2)
                 pred = None
                 solved = False
@@ -512,6 +514,10 @@ def run_simulate(
                            available, plan_traj, reason, wall_s, options.timing, out,
                            mcap_path)
         summary["area_violations"] = area_violations
+        # The reference lives in the estimate's frame: tracking error includes this.
+        summary["navigation_error_m"] = {
+            "rms": math.sqrt(float(np.mean(np.square(nav_err)))) if nav_err else 0.0,
+            "max": max(nav_err, default=0.0)}
         atomic_write_text(out / TRAJECTORY_NAME, _csv(rows, vehicle.n_motors))
         atomic_write_text(out / SUMMARY_NAME,
                           json.dumps(summary, indent=2, allow_nan=False) + "\n")

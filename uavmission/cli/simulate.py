@@ -52,6 +52,10 @@ def format_summary(s: dict[str, Any]) -> str:
     te = s["tracking_error_m"]
     rows.append(("tracking error rms / max", f"{_num(te['rms'], '.3f')} / "
                                              f"{_num(te['max'], '.3f')} m"))
+    ne = s.get("navigation_error_m")
+    if ne is not None and ne["max"] > 0:
+        rows.append(("navigation error rms / max", f"{_num(ne['rms'], '.3f')} / "
+                                                   f"{_num(ne['max'], '.3f')} m"))
     rows.append(("max tilt", f"{_num(s['max_tilt_deg'], '.1f')} deg"))
     rows.append(("motor saturation", f"{100 * s['motor_saturation_fraction']:.1f} % of steps"))
     rows.append(("solve time median / p95 / max",
