@@ -126,6 +126,18 @@ def test_close_is_idempotent_and_later_logging_fails(tmp_path: Path) -> None:
         rec.log_event(0.1, "info", "late")
 
 
+def test_remaining_of_another_grid_is_refused(tmp_path: Path) -> None:
+    problem = small_problem()
+    with RunRecorder(
+        tmp_path / "run.mcap", mission_text="m", mission_name="x", metadata={},
+        problem=problem, origin=None,
+    ) as rec:  # fmt: skip
+        with pytest.raises(ValueError, match=r"metric grid \(36, 40\)"):
+            rec.log_remaining(0.5, np.zeros((40, 36)))
+        rec.log_remaining(1.0, np.zeros((36, 40)))
+    assert len(read_run(tmp_path).remaining) == 1
+
+
 def test_hard_kill_leaves_partial_file_with_clear_error(tmp_path: Path) -> None:
     (tmp_path / "run.mcap").write_bytes(b"an older run's log")  # must not survive
     proc, path = _start_child(tmp_path)

@@ -165,6 +165,7 @@ class RunRecorder:
         self._last_remaining_t: float | None = None
         self._pending_remaining: tuple[float, np.ndarray] | None = None
         self._prior_max = 0.0
+        self._grid_shape: tuple[int, ...] | None = None
         self._yaw = 0.0
         self._path_xy: list[tuple[float, float]] = []
         self._channels: dict[str, int] = {}
@@ -296,6 +297,7 @@ class RunRecorder:
         p = self.problem
         grid = CoverageGrid(p.mixture, p.bounds, p.cell_size, p.radius)
         self._prior_max = float(np.max(grid.mass)) if grid.mass.size else 0.0
+        self._grid_shape = tuple(grid.mass.shape)
         self._write_grid(0.0, np.asarray(grid.mass), "prior")
 
     def _write_grid(self, t: float, mass: np.ndarray, kind: str) -> None:
@@ -306,7 +308,8 @@ class RunRecorder:
         """
         peak = self._prior_max if self._prior_max > 0 else float(np.max(mass))
         unit = peak / GRID_LEVELS if peak > 0 else 1.0
-        levels = np.clip(np.rint(np.asarray(mass, dtype=float) / unit), 0, GRID_LEVELS)
+        finite = np.nan_to_num(np.asarray(mass, dtype=float), nan=0.0, posinf=peak, neginf=0.0)
+        levels = np.clip(np.rint(finite / unit), 0, GRID_LEVELS)
         payload = msg.grid(
             t,
             {"uncertainty": levels},
@@ -416,6 +419,10 @@ class RunRecorder:
         r = np.array(remaining, dtype=float)
         if r.ndim != 2:
             raise ValueError(f"remaining must be (ny, nx), got {r.shape}")
+        if self._grid_shape is not None and r.shape != self._grid_shape:
+            raise ValueError(
+                f"remaining has shape {r.shape}, the problem's metric grid {self._grid_shape}"
+            )
         tf = float(t)
         due = self._last_remaining_t is None or (
             tf - self._last_remaining_t >= self.remaining_period - 1e-9
