@@ -29,7 +29,7 @@ def register(app: typer.Typer) -> None:
     @app.command()
     def report(
         runs: list[Path] = typer.Argument(  # noqa: B008 (typer's declaration style)
-            ..., metavar="RUN...", help="Run folders or .mcap files.", show_default=False
+            ..., metavar="RUN", help="Run folders or .mcap files.", show_default=False
         ),
         outdir: Path = typer.Option(  # noqa: B008
             ..., "--output", "-o", metavar="REPORTDIR", help="Folder for the report."

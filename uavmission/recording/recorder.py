@@ -185,7 +185,8 @@ class RunRecorder:
                 use_summary_offsets=False,  # else pymcap-cli doctor: SUMMARY_OFFSET_WITHOUT_GROUP
                 enable_data_crcs=True,
             )
-            self._writer.start(profile=PROFILE, library=f"uavmission {FORMAT_VERSION}")
+            library = f"uavmission {package_versions()['uavmission']} (log format {FORMAT_VERSION})"
+            self._writer.start(profile=PROFILE, library=library)
             self._write_header_records(mission_text, mission_name, metadata)
             if log_prior:
                 self._log_prior()
