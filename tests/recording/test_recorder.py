@@ -199,3 +199,21 @@ def test_chunks_are_written_as_the_run_goes(tmp_path: Path) -> None:
     with open(run.path, "rb") as fh:
         summary = make_reader(fh).get_summary()
     assert summary is not None and len(summary.chunk_indexes) >= 4
+
+
+def test_covariance_ellipse_lies_on_the_confidence_contour() -> None:
+    from scipy.stats import chi2
+
+    from uavmission.recording.messages import covariance_ellipse
+
+    mean, cov = np.array([2.0, -1.0]), np.array([[2.0, 0.7], [0.7, 0.5]])
+    pts = covariance_ellipse(mean, cov, 0.95, n=30)
+    d = pts - mean
+    maha = np.einsum("ni,ij,nj->n", d, np.linalg.inv(cov), d)
+    np.testing.assert_allclose(maha, chi2.ppf(0.95, 2), rtol=1e-12)
+    # the polygon's area approaches the ellipse's pi q sqrt(det Sigma)
+    fine = covariance_ellipse(mean, cov, 0.95, n=2000) - mean
+    area = 0.5 * abs(
+        np.sum(fine[:, 0] * np.roll(fine[:, 1], -1) - np.roll(fine[:, 0], -1) * fine[:, 1])
+    )
+    assert area == pytest.approx(np.pi * chi2.ppf(0.95, 2) * np.sqrt(np.linalg.det(cov)), rel=1e-5)

@@ -88,6 +88,24 @@ def line_strip(
     }
 
 
+def covariance_ellipse(
+    mean: np.ndarray, cov: np.ndarray, confidence: float = 0.95, n: int = 48
+) -> np.ndarray:
+    """Points (n, 2) on the boundary of a 2-D Gaussian's ``confidence`` region.
+
+    The region is {p : (p - mu)^T Sigma^-1 (p - mu) <= chi2_2^-1(confidence)}; its boundary
+    is mu + sqrt(q) L [cos a, sin a] with L the Cholesky factor of Sigma.  Draw it with
+    ``line_strip(points, z, rgba, loop=True)`` in a SceneEntity (e.g. belief components).
+    """
+    from scipy.stats import chi2
+
+    q = float(chi2.ppf(confidence, df=2))
+    chol = np.linalg.cholesky(np.asarray(cov, dtype=float)[:2, :2])
+    a = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
+    circle = np.stack([np.cos(a), np.sin(a)])  # (2, n)
+    return np.asarray(mean, dtype=float)[:2] + math.sqrt(q) * (chol @ circle).T
+
+
 def disc(x: float, y: float, z: float, radius: float, rgba: Json, height: float = 0.05) -> Json:
     """A flat CylinderPrimitive: the sensor footprint (2.3) of radius r at (x, y)."""
     d = 2.0 * float(radius)
