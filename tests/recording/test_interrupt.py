@@ -226,3 +226,14 @@ def test_foreign_files(tmp_path: Path) -> None:
         read_run(empty)
     with pytest.raises(InputError, match="no such"):
         read_run(tmp_path / "missing")
+
+
+def test_mission_bytes_are_kept_exactly(tmp_path: Path) -> None:
+    raw = b"\xef\xbb\xbfname: crlf\r\nmap: {}\r\n"
+    with RunRecorder(
+        tmp_path / "run.mcap", mission_text=raw, mission_name="x", metadata={},
+        problem=small_problem(), origin=None,
+    ):  # fmt: skip
+        pass
+    log = read_run(tmp_path)
+    assert log.mission_bytes == raw and log.mission_text == raw.decode("utf-8")

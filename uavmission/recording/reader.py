@@ -107,6 +107,11 @@ class RunLog:
     def wall_s(self) -> float:
         return _float(self.end.get("wall_s"))
 
+    @property
+    def mission_bytes(self) -> bytes:
+        """The mission file exactly as attached (``mission_text`` is its UTF-8 decoding)."""
+        return self.attachments.get(rec.ATTACH_MISSION, b"")
+
     @cached_property
     def metrics(self) -> list[dict[str, Any]]:
         return [payload for _, payload in self.topic(rec.TOPIC_METRICS)]

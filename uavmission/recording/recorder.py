@@ -137,7 +137,7 @@ class RunRecorder:
         self,
         path: str | os.PathLike[str],
         *,
-        mission_text: str,
+        mission_text: str | bytes,
         mission_name: str,
         metadata: dict[str, str],
         problem: CoverageProblem,
@@ -259,7 +259,7 @@ class RunRecorder:
         self._writer.flush()
 
     def _write_header_records(
-        self, mission_text: str, mission_name: str, settings: dict[str, str]
+        self, mission_text: str | bytes, mission_name: str, settings: dict[str, str]
     ) -> None:
         w = self._writer
         w.add_metadata(
@@ -280,7 +280,8 @@ class RunRecorder:
             log_time=0,
             name=ATTACH_MISSION,
             media_type="application/yaml",
-            data=mission_text.encode("utf-8"),
+            # bytes are stored as given (byte for byte, e.g. CRLF or a BOM); text as UTF-8
+            data=mission_text if isinstance(mission_text, bytes) else mission_text.encode("utf-8"),
         )
         problem_json = json.dumps(problem_to_json(self.problem, self.origin), allow_nan=False)
         w.add_attachment(
@@ -399,7 +400,7 @@ class RunRecorder:
             if key not in row:
                 row[key] = value
         if predicted is not None:
-            row["horizon"] = int(np.asarray(predicted).shape[0] - 1)
+            row.setdefault("horizon", int(np.asarray(predicted).shape[0] - 1))
         self._write(TOPIC_METRICS, METRICS_SCHEMA_NAME, t, row)
 
         if self.origin is not None:
