@@ -206,3 +206,23 @@ def test_simulation_section_defaults_overrides_and_checks(loaded):
         Simulation.model_validate({"rates": {"position_hz": 60.0}})
     with pytest.raises(ValidationError, match="mpc_xy_pp"):
         Simulation.model_validate({"controller": {"mpc_xy_pp": 1.0}})
+
+
+def test_user_airframe_file_next_to_the_mission(tmp_path):
+    from importlib import resources
+
+    iris = (resources.files("uavmission") / "data" / "airframes" / "iris.yaml").read_text()
+    (tmp_path / "heavy.yaml").write_text(iris.replace("name: iris", "name: heavy"))
+    mission = tmp_path / "m.yaml"
+    mission.write_text(MISSION.read_text())
+    loaded = open_mission(mission)
+    sim = Simulation(airframe="heavy.yaml", airframe_overrides={"mass": 1.8})
+    # heavier: (2.27) leaves less horizontal acceleration, 2 m/s² still fits
+    run = run_simulate(loaded, tmp_path / "out", SimulateOptions(simulation=sim, duration=2.0,
+                                                                 record=False),
+                       planner=LawnmowerPlanner(20))
+    expected = max_horizontal_accel(load_airframe(tmp_path / "heavy.yaml", {"mass": 1.8}), 4.0)
+    assert run.summary["max_horizontal_accel_available"] == pytest.approx(expected)
+    with pytest.raises(InputError, match="cannot lift"):
+        run_simulate(loaded, tmp_path / "out2", SimulateOptions(
+            simulation=Simulation(airframe="heavy.yaml", airframe_overrides={"mass": 3.0})))

@@ -179,6 +179,14 @@ def check_acceleration_limit(mission_file: str, a_max: float, airframe: Airframe
     return available
 
 
+def _airframe_source(name: str, mission_path: Path) -> str | Path:
+    """A built-in name as is; a file path relative to the mission file's folder."""
+    if name.endswith((".yaml", ".yml")) or "/" in name:
+        path = Path(name)
+        return path if path.is_absolute() else Path(mission_path).parent / path
+    return name
+
+
 def _gps_profile(sim: Simulation) -> GpsProfile:
     base = PROFILES[sim.gps.profile]
     over = {k: getattr(sim.gps, k) for k in ("bias_sigma", "bias_tau", "noise_sigma",
@@ -359,7 +367,8 @@ def run_simulate(
     airframe = None
     available = None
     if sim.plant == "quadrotor":
-        airframe = load_airframe(sim.airframe, sim.airframe_overrides or None)
+        airframe = load_airframe(_airframe_source(sim.airframe, loaded.path),
+                                 sim.airframe_overrides or None)
         available = check_acceleration_limit(file, float(mission.vehicle.max_accel), airframe,
                                              sim.max_vertical_accel)
     problem = coverage_problem(mission, duration=options.duration)

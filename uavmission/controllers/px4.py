@@ -441,7 +441,13 @@ class Px4Controller:
     def _allocate(self, torque: tuple, thrust: float) -> list[float]:
         roll, pitch, yaw, coll = self._mix_cols
         n = self.n
-        u = [coll[i] * thrust + roll[i] * torque[0] + pitch[i] * torque[1] for i in range(n)]
+        tx, ty, tz = torque
+        u = [coll[i] * thrust + roll[i] * tx + pitch[i] * ty for i in range(n)]
+        # Fast path: nothing saturates, so every desaturation gain below would be zero.
+        full = [u[i] + yaw[i] * tz for i in range(n)]
+        if min(full) > 1e-9 and max(full) < 1.0 - 1e-9:
+            self._saturated = False
+            return full
         # Roll/pitch first: shift the collective, then reduce roll and pitch if needed.
         _desaturate(u, coll)
         _desaturate(u, roll)
