@@ -217,3 +217,30 @@ def test_covariance_ellipse_lies_on_the_confidence_contour() -> None:
         np.sum(fine[:, 0] * np.roll(fine[:, 1], -1) - np.roll(fine[:, 0], -1) * fine[:, 1])
     )
     assert area == pytest.approx(np.pi * chi2.ppf(0.95, 2) * np.sqrt(np.linalg.det(cov)), rel=1e-5)
+
+
+def test_large_maps_are_logged_as_block_sums(tmp_path: Path) -> None:
+    from uavmission.recording import RunRecorder
+    from uavmission.recording.recorder import block_sum
+
+    from .synthetic import small_problem
+
+    p = small_problem()
+    full = CoverageGrid(p.mixture, p.bounds, p.cell_size, p.radius).mass  # (36, 40)
+    coarse, f = block_sum(full, 16)
+    assert f == 3 and coarse.shape == (12, 14)
+    brute = np.zeros((12, 14))
+    for j in range(36):
+        for i in range(40):
+            brute[j // 3, i // 3] += full[j, i]
+    np.testing.assert_allclose(coarse, brute, rtol=1e-12)
+    assert block_sum(full, 40) == (full, 1)
+
+    with RunRecorder(
+        tmp_path / "run.mcap", mission_text="m", mission_name="x", metadata={},
+        problem=p, origin=None, map_max_side=16,
+    ):  # fmt: skip
+        pass
+    prior = read_run(tmp_path).grids[0]
+    assert prior.mass.shape == (12, 14) and prior.cell == pytest.approx(0.75)
+    np.testing.assert_allclose(prior.mass, brute, rtol=0, atol=brute.max() / 65535)

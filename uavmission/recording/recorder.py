@@ -148,8 +148,10 @@ class RunRecorder:
         chunk_size: int = 512 * 1024,
         log_prior: bool = True,
         record_wall_time: bool = True,
+        map_max_side: int = 128,
     ) -> None:
         self.path = Path(path)
+        self.map_max_side = int(map_max_side)
         self.partial_path = self.path.with_name(self.path.name + ".partial")
         self.problem = problem
         self.origin = None if origin is None else tuple(float(v) for v in origin)
@@ -164,7 +166,7 @@ class RunRecorder:
         self._last_flush_t = 0.0
         self._last_remaining_t: float | None = None
         self._pending_remaining: tuple[float, np.ndarray] | None = None
-        self._prior_max = 0.0
+        self._prior_peak = 0.0
         self._grid_shape: tuple[int, ...] | None = None
         self._yaw = 0.0
         self._path_xy: list[tuple[float, float]] = []
@@ -298,25 +300,28 @@ class RunRecorder:
 
         p = self.problem
         grid = CoverageGrid(p.mixture, p.bounds, p.cell_size, p.radius)
-        self._prior_max = float(np.max(grid.mass)) if grid.mass.size else 0.0
         self._grid_shape = tuple(grid.mass.shape)
         self._write_grid(0.0, np.asarray(grid.mass), "prior")
 
     def _write_grid(self, t: float, mass: np.ndarray, kind: str) -> None:
         """One map snapshot as uint16 field ``uncertainty``: the cell mass in units of
         1/65535 of the prior's largest cell (so the prior peaks at 65535, covered cells are
-        exactly 0).  Quantised, because float32 noise does not compress and a map grid is
-        most of the file; the exact H_k is in /metrics.  ``mass_per_unit`` converts back.
+        exactly 0).  Quantised, because float32 noise does not compress and map grids are
+        most of the file, and summed over blocks of cells so that no side exceeds
+        ``map_max_side`` cells (a display map; the exact H_k is in /metrics).
+        ``mass_per_unit`` converts levels back to mass.
         """
-        peak = self._prior_max if self._prior_max > 0 else float(np.max(mass))
-        unit = peak / GRID_LEVELS if peak > 0 else 1.0
-        finite = np.nan_to_num(np.asarray(mass, dtype=float), nan=0.0, posinf=peak, neginf=0.0)
-        levels = np.clip(np.rint(finite / unit), 0, GRID_LEVELS)
+        finite = np.nan_to_num(np.asarray(mass, dtype=float), nan=0.0, posinf=0.0, neginf=0.0)
+        coarse, factor = block_sum(finite, self.map_max_side)
+        if self._prior_peak <= 0:  # the first grid (the prior) fixes the scale of all
+            self._prior_peak = float(np.max(coarse)) if coarse.size else 0.0
+        unit = self._prior_peak / GRID_LEVELS if self._prior_peak > 0 else 1.0
+        levels = np.clip(np.rint(coarse / unit), 0, GRID_LEVELS)
         payload = msg.grid(
             t,
             {"uncertainty": levels},
             (self.problem.bounds[0], self.problem.bounds[1]),
-            self.problem.cell_size,
+            self.problem.cell_size * factor,
             dtype="uint16",
         )
         # Extra keys (Foxglove ignores them): prior or remaining map, and the unit.
@@ -583,6 +588,20 @@ class RunRecorder:
             t,
             {"geojson": json.dumps(msg.to_json_value(collection), separators=(",", ":"))},
         )
+
+
+def block_sum(mass: np.ndarray, max_side: int) -> tuple[np.ndarray, int]:
+    """Sum (ny, nx) cell masses over f x f blocks, f the smallest factor that brings both
+    sides to at most ``max_side`` (the array is zero-padded to whole blocks).  Block sums
+    keep the total mass, and every block's mass, exact.  Returns (coarse, f)."""
+    ny, nx = mass.shape
+    f = max(1, math.ceil(max(ny, nx) / max(1, max_side)))
+    if f == 1:
+        return mass, 1
+    py, px = -ny % f, -nx % f
+    padded = np.pad(mass, ((0, py), (0, px)))
+    coarse = padded.reshape((ny + py) // f, f, (nx + px) // f, f).sum(axis=(1, 3))
+    return coarse, f
 
 
 # ---------------------------------------------------------------------- stop reasons
