@@ -134,6 +134,26 @@ class AttractorSettings(_Strict):
     )
 
 
+class OfflineSettings(_Strict):
+    """The whole-mission trajectory optimisation (``plan --mode offline``)."""
+
+    max_iter: PositiveInt = Field(100, description="IPOPT iteration cap (count).")
+    tol: PositiveFloat = Field(1e-5, description="IPOPT tolerance (dimensionless).")
+    band: PositiveInt = Field(
+        10, description="Penalty pairs kept: every pair at most this many samples apart "
+        "(count) ..."
+    )
+    near: NonNegativeFloat = Field(
+        1.0, description="... and every pair closer than 2r + near·r in the warm start; "
+        "positions then move at most near·r/2 from the warm start (dimensionless)."
+    )
+    discount: NonNegativeFloat = Field(
+        1.0,
+        description="Weight of covering sooner: stage k counts 1 + discount (K − k)/K "
+        "(dimensionless; 0 = only H(T)).",
+    )
+
+
 class PlannerSettings(_Strict):
     """The ``planner`` section."""
 
@@ -170,6 +190,7 @@ class PlannerSettings(_Strict):
     solver: SolverSettings = Field(default_factory=SolverSettings)
     terminal: TerminalSettings = Field(default_factory=TerminalSettings)
     attractor: AttractorSettings = Field(default_factory=AttractorSettings)
+    offline: OfflineSettings = Field(default_factory=OfflineSettings)
 
     @property
     def effective_lambda(self) -> float:

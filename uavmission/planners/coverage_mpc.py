@@ -73,6 +73,28 @@ def circumscribed_circle(vertices: np.ndarray) -> tuple[float, float, float]:
     return float(c[0]), float(c[1]), float(np.max(np.linalg.norm(v - c, axis=1)))
 
 
+def constraint_geometry(problem: CoverageProblem, settings: PlannerSettings
+                        ) -> tuple[tuple[np.ndarray, np.ndarray] | None, np.ndarray]:
+    """The area's half-planes (A p ≤ b, unit rows) and the no-fly circles to keep out of.
+
+    Circles are (cx, cy, R_eff) with R_eff = R + margin + the sag of a chord of one
+    sample's travel, so the straight path between two samples outside R_eff stays outside
+    R. A no-fly polygon is replaced by a circle around it (conservative, and smooth for
+    IPOPT, unlike the max of its half-planes).
+    """
+    halfplanes = None
+    if problem.area is not None:
+        halfplanes = convex_halfplanes(np.asarray(problem.area, float))
+    chord = problem.max_speed * problem.sample_time
+    zones = [tuple(c) for c in problem.no_fly_circles]
+    zones += [circumscribed_circle(p) for p in problem.no_fly_polygons]
+    eff = []
+    for cx, cy, rad in zones:
+        sag = rad - math.sqrt(max(rad * rad - (0.5 * chord) ** 2, 0.0))
+        eff.append((cx, cy, rad + settings.no_fly_margin + sag))
+    return halfplanes, np.array(eff, float).reshape(-1, 3)
+
+
 def project_control(u: np.ndarray, v: np.ndarray, a_max: float, v_max: float,
                     Ts: float) -> np.ndarray:
     """The control nearest along the ray to ``u`` with ‖u‖ ≤ a_max and ‖v + Ts u‖ ≤ v_max.
@@ -129,19 +151,8 @@ class CoverageMPC:
         self.A, self.B = double_integrator(self.Ts)
         self.extended = s.formulation == "extended"
         h_max, _ = max_density(problem.mixture)
-        halfplanes = None
-        if problem.area is not None:
-            halfplanes = convex_halfplanes(np.asarray(problem.area, float))
+        halfplanes, self.circles = constraint_geometry(problem, s)
         self.halfplanes = halfplanes
-        chord = problem.max_speed * self.Ts
-        circles = [c for c in problem.no_fly_circles]
-        circles += [circumscribed_circle(p) for p in problem.no_fly_polygons]
-        eff = []
-        for cx, cy, rad in circles:
-            # Samples outside R + sag keep the straight chord between them outside R.
-            sag = rad - math.sqrt(max(rad * rad - (0.5 * chord) ** 2, 0.0)) if rad > 0 else 0
-            eff.append((cx, cy, rad + s.no_fly_margin + sag))
-        self.circles = np.array(eff, float).reshape(-1, 3)
 
         reach = reach_radius(problem.max_speed, self.N, self.Ts, problem.radius)
         steps = problem.steps
