@@ -406,7 +406,6 @@ class RunRecorder:
                 row[key] = value
         if predicted is not None:
             row.setdefault("horizon", int(np.asarray(predicted).shape[0] - 1))
-        self._write(TOPIC_METRICS, METRICS_SCHEMA_NAME, t, row)
 
         if self.origin is not None:
             lat, lon, alt = self._geodetic(np.array([[x, y]]), z)
@@ -414,6 +413,9 @@ class RunRecorder:
                 TOPIC_FIX, "foxglove.LocationFix", t, msg.location_fix(t, lat[0], lon[0], alt[0])
             )
         self._path_xy.append((x, y))
+        # /metrics last and the count right after it: ``steps`` is the number of /metrics
+        # rows in the file, so a caller resuming after an interrupt knows where it stopped.
+        self._write(TOPIC_METRICS, METRICS_SCHEMA_NAME, t, row)
         self.steps += 1
         self._maybe_flush(float(t))
 
