@@ -35,4 +35,14 @@ def test_seeded():
     c = make_gps_error(30.0, 0.02, "gps", seed=6)
     assert np.array_equal(a.position, b.position)
     assert not np.allclose(a.position, c.position)
-    assert a.at(1.0) == a.position[50].tolist() + a.velocity[50].tolist()
+    assert a.at(1.0) == pytest.approx(a.position[50].tolist() + a.velocity[50].tolist())
+
+
+def test_error_is_drawn_at_the_receiver_rate_and_interpolated():
+    err = make_gps_error(20.0, None, "gps", seed=2)
+    assert err.dt == pytest.approx(1.0 / PROFILES["gps"].rate_hz)
+    mid = err.at(1.05)  # halfway between the samples at 1.0 s and 1.1 s
+    expected = 0.5 * (np.hstack([err.position[10], err.velocity[10]])
+                      + np.hstack([err.position[11], err.velocity[11]]))
+    assert np.allclose(mid, expected)
+    assert err.at(-1.0) == err.at(0.0) and err.at(1e6) == err.at(err.t[-1])

@@ -275,7 +275,7 @@ class _Vehicle:
         self.err_sq = 0.0
         self.err_max = 0.0
         self.err_n = 0
-        self.last_cmd = [0.0] * self.n_motors
+        self.last_cmd = list(self.x[13:])  # at rest in hover: the hover speeds
 
     def snapshot(self) -> _Snapshot:
         x = self.x
@@ -386,7 +386,7 @@ def run_simulate(
                      altitude=altitude, airspeed=problem.max_speed, w20=sim.wind.w20,
                      gusts=tuple(Gust(**g.model_dump()) for g in sim.wind.gusts),
                      seed=sim.seed)
-    nav = make_gps_error(problem.duration + Ts, vehicle.dt, _gps_profile(sim), seed=sim.seed)
+    nav = make_gps_error(problem.duration + Ts, None, _gps_profile(sim), seed=sim.seed)
     grid = CoverageGrid(problem.mixture, problem.bounds, problem.cell_size, problem.radius)
     guard = _Guard(problem)
     ref = _Reference(altitude)

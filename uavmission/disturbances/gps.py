@@ -1,6 +1,9 @@
 """GPS-like navigation error: a Gauss–Markov bias plus white noise, and velocity noise.
 
-The estimate the planner and controller see is ``truth + error(t)``. The bias is a
+The estimate the planner and controller see is ``truth + error(t)``. The error is drawn at
+the receiver's rate (``rate_hz``, 10 Hz) and interpolated linearly in between, as a
+navigation filter's output is continuous (white noise drawn at the controller's 250 Hz
+would be far rougher than any EKF estimate). The bias is a
 first-order Gauss–Markov process per axis, b' = -b / τ + w, discretised exactly:
 b[k+1] = a b[k] + σ sqrt(1 - a²) n[k], a = exp(-dt / τ), started in its stationary
 distribution (so its standard deviation is σ at every time). White position noise and
@@ -36,6 +39,7 @@ class GpsProfile:
     noise_sigma: float  # m, white, per axis
     velocity_sigma: float  # m/s, white, per axis
     vertical_factor: float = 1.5  # vertical σ relative to horizontal
+    rate_hz: float = 10.0  # receiver update rate: samples of the error
 
 
 PROFILES: dict[str, GpsProfile] = {
@@ -55,7 +59,7 @@ def gauss_markov(sigma: float, tau: float, dt: float, n: int,
 
 
 class NavigationError:
-    """Position and velocity error (m, m/s, ENU) on a grid of step ``dt``, zero-order hold."""
+    """Position and velocity error (m, m/s, ENU) sampled every ``dt``, linear in between."""
 
     def __init__(self, t: np.ndarray, position: np.ndarray, velocity: np.ndarray):
         self.t = np.asarray(t, dtype=float)
@@ -65,15 +69,27 @@ class NavigationError:
         self._rows = np.hstack([self.position, self.velocity]).tolist()
 
     def at(self, t: float) -> list[float]:
-        """[ex, ey, ez, evx, evy, evz] at time ``t``."""
-        i = int((t - self.t[0]) / self.dt + 1e-9)
-        return self._rows[min(max(i, 0), len(self._rows) - 1)]
+        """[ex, ey, ez, evx, evy, evz] at time ``t`` (held constant outside the grid)."""
+        s = (t - self.t[0]) / self.dt
+        last = len(self._rows) - 1
+        if s <= 0.0 or last == 0:
+            return self._rows[0]
+        i = int(s)
+        if i >= last:
+            return self._rows[last]
+        f = s - i
+        if f < 1e-9:
+            return self._rows[i]
+        a, b = self._rows[i], self._rows[i + 1]
+        return [x + f * (y - x) for x, y in zip(a, b, strict=True)]
 
 
-def make_gps_error(duration: float, dt: float, profile: str | GpsProfile = "none",
-                   seed: int = 0) -> NavigationError:
-    """Navigation error over [0, duration] sampled every ``dt`` for a named profile."""
+def make_gps_error(duration: float, dt: float | None = None,
+                   profile: str | GpsProfile = "none", seed: int = 0) -> NavigationError:
+    """Navigation error over [0, duration] for a profile, sampled every ``dt`` (default:
+    the profile's receiver period 1 / rate_hz)."""
     p = PROFILES[profile] if isinstance(profile, str) else profile
+    dt = 1.0 / p.rate_hz if dt is None else dt
     n = int(math.floor(duration / dt + 1e-9)) + 2
     t = np.arange(n) * dt
     # Own stream, separate from the wind's, so changing one never changes the other.
