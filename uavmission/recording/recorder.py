@@ -17,6 +17,11 @@ File layout (all JSON channels: schema encoding ``jsonschema``, message encoding
   mission file, byte for byte) and ``problem.json`` (the coverage problem's geometry and
   map, so the report needs nothing but this file).
 
+Why the ``mcap`` package and JSON rather than ``foxglove-sdk`` (protobuf): it is pure
+Python and already a dependency; JSON messages are readable by our own reader without
+generated classes and are checked against their JSON schemas in the tests; and the writer
+gives direct control over chunking and flushing, which the durability rules below need.
+
 Time: simulation time, t = 0 ns at the mission start (see :mod:`.messages`).  The only
 wall-clock quantities in the file are measured durations: the solve times the caller logs
 and ``wall_s`` in ``uavmission.end`` (left out with ``record_wall_time=False``); with those
