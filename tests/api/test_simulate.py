@@ -138,7 +138,8 @@ def test_cli_runs_and_prints_the_figures(tmp_path):
                                       "--wind", "3@90", "--gps", "rtk", "--seed", "1",
                                       "--duration", "3"])
     assert result.exit_code == 0, result.output
-    assert "tracking error rms / max" in result.output and "coverage H(T = 3 s)" in result.output
+    assert "horizontal tracking error rms / max" in result.output
+    assert "coverage H(T = 3 s)" in result.output
     summary = json.loads((tmp_path / "q" / "summary.json").read_text())
     assert summary["simulation"]["wind"]["speed"] == 3.0
     assert summary["simulation"]["wind"]["direction_deg"] == 90.0

@@ -275,6 +275,8 @@ class _Vehicle:
         self.err_sq = 0.0
         self.err_max = 0.0
         self.err_n = 0
+        self.z_err_sq = 0.0
+        self.z_err_max = 0.0
         self.last_cmd = list(self.x[13:])  # at rest in hover: the hover speeds
 
     def snapshot(self) -> _Snapshot:
@@ -319,13 +321,16 @@ class _Vehicle:
         self.last_cmd = cmd
 
     def _track(self, ref: _Reference, t: float) -> None:
+        """Accumulate the horizontal tracking error and the altitude error at ``t``."""
         p, _, _ = ref.at(t)
         x = self.x
-        z_err = (x[2] - p[2]) if self.kind == "quadrotor" else 0.0
-        e = math.sqrt((x[0] - p[0]) ** 2 + (x[1] - p[1]) ** 2 + z_err * z_err)
+        e = math.hypot(x[0] - p[0], x[1] - p[1])
         self.err_sq += e * e
         self.err_n += 1
         self.err_max = max(self.err_max, e)
+        dz = abs(x[2] - p[2])
+        self.z_err_sq += dz * dz
+        self.z_err_max = max(self.z_err_max, dz)
 
 
 # ----------------------------------------------------------------------------- outputs
@@ -624,7 +629,10 @@ def _summary(loaded, sim: Simulation, problem: CoverageProblem, traj, vehicle: _
         "simulation": sim.model_dump(mode="json"),
         "coverage_final": float(traj.coverage[-1]),
         **coverage_figures(traj, problem.duration),
-        "tracking_error_m": {"rms": rms, "max": vehicle.err_max},
+        "tracking_error_m": {"rms": rms, "max": vehicle.err_max},  # horizontal
+        "altitude_error_m": {
+            "rms": math.sqrt(vehicle.z_err_sq / vehicle.err_n) if vehicle.err_n else 0.0,
+            "max": vehicle.z_err_max},
         "max_tilt_deg": math.degrees(vehicle.max_tilt),
         "motor_saturation_fraction": (vehicle.sat_ticks / vehicle.ticks) if vehicle.ticks
         else 0.0,

@@ -50,8 +50,12 @@ def format_summary(s: dict[str, Any]) -> str:
     if "coverage_planned_final" in s:
         rows.append(("planned coverage H(T)", _num(s["coverage_planned_final"])))
     te = s["tracking_error_m"]
-    rows.append(("tracking error rms / max", f"{_num(te['rms'], '.3f')} / "
+    rows.append(("horizontal tracking error rms / max", f"{_num(te['rms'], '.3f')} / "
                                              f"{_num(te['max'], '.3f')} m"))
+    ae = s.get("altitude_error_m")
+    if ae is not None and s["plant"] == "quadrotor":
+        rows.append(("altitude error rms / max", f"{_num(ae['rms'], '.3f')} / "
+                                                 f"{_num(ae['max'], '.3f')} m"))
     ne = s.get("navigation_error_m")
     if ne is not None and ne["max"] > 0:
         rows.append(("navigation error rms / max", f"{_num(ne['rms'], '.3f')} / "
