@@ -237,3 +237,16 @@ def test_mission_bytes_are_kept_exactly(tmp_path: Path) -> None:
         pass
     log = read_run(tmp_path)
     assert log.mission_bytes == raw and log.mission_text == raw.decode("utf-8")
+
+
+def test_our_metadata_with_a_broken_problem_is_refused(tmp_path: Path) -> None:
+    bad = tmp_path / "fake.mcap"
+    with open(bad, "wb") as fh:
+        w = Writer(fh, use_summary_offsets=False)
+        w.start()
+        w.add_metadata("uavmission.run", {"mission_name": "fake"})
+        w.add_attachment(0, 0, "problem.json", "application/json", b'{"radius": 1}')
+        w.finish()
+    with pytest.raises(InputError) as info:
+        read_run(bad)
+    assert "problem.json lacks mixture" in _one_line(info.value, bad)

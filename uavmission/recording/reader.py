@@ -284,6 +284,32 @@ def _read_records(path: Path, salvage: bool = False) -> tuple[list[Any], str | N
     return records, None
 
 
+_PROBLEM_KEYS = ("mixture", "radius", "max_speed", "max_accel", "sample_time", "duration",
+                 "start", "bounds", "cell_size", "no_fly_circles", "no_fly_polygons")  # fmt: skip
+
+
+def _check_problem(file: Path, problem: Any) -> None:
+    """problem.json must describe a coverage problem (else the log is not one of ours)."""
+    where = f"attachment {rec.ATTACH_PROBLEM}"
+    if not isinstance(problem, dict):
+        raise _bad(file, f"{where} is not a JSON object")
+    missing = [k for k in _PROBLEM_KEYS if k not in problem]
+    if missing:
+        raise _bad(file, f"{where} lacks {', '.join(missing)}")
+    m = problem["mixture"]
+    try:
+        GaussianMixture(
+            np.array(m["weights"], dtype=float),
+            np.array(m["means"], dtype=float),
+            np.array(m["covs"], dtype=float),
+        )
+        bounds = [float(b) for b in problem["bounds"]]
+        if len(bounds) != 4:
+            raise ValueError("bounds must have 4 numbers")
+    except (KeyError, TypeError, ValueError) as exc:
+        raise _bad(file, f"{where}: invalid map ({_detail(exc)})") from None
+
+
 def read_run(path: str | os.PathLike[str], *, salvage: bool = False) -> RunLog:
     """Read a run folder (its ``run.mcap``) or an ``.mcap`` file written by RunRecorder.
 
@@ -325,6 +351,7 @@ def read_run(path: str | os.PathLike[str], *, salvage: bool = False) -> RunLog:
         problem_json = json.loads(attachments[rec.ATTACH_PROBLEM])
     except ValueError:
         raise _bad(file, f"attachment {rec.ATTACH_PROBLEM} is not valid JSON") from None
+    _check_problem(file, problem_json)
     topic_schema = {
         c.topic: (schemas[c.schema_id].name if c.schema_id in schemas else "")
         for c in channels.values()
