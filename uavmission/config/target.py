@@ -1,0 +1,232 @@
+"""The mission's ``target`` section: search and track a moving ground target (chapter 3).
+
+State of the target: x = [x, y, vx, vy] (m, m/s, local ENU), moving by the linear model
+(3.39)–(3.41) on the planner's sample time, x⁺ = A_e x + w with w a Gaussian mixture
+(3.25). The sections below are validated like the rest of the mission (unknown keys
+forbidden, finite numbers, symmetric positive-definite covariances, weights > 0).
+
+A covariance is given either as a full matrix (``covariance``) or by its diagonal
+(``diag``), never both.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, ClassVar, Literal
+
+import numpy as np
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    NonNegativeFloat,
+    PositiveFloat,
+    PositiveInt,
+    model_validator,
+)
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(
+        extra="forbid", frozen=True, populate_by_name=True, allow_inf_nan=False
+    )
+
+
+def _problems(items: list[tuple[str, str]]) -> None:
+    if items:
+        # Imported here: model.py imports this module (the Mission model's ``target`` field).
+        from uavmission.config import model
+
+        raise model.FieldProblemError(items)
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.6g}"
+
+
+def _spd_problem(c: np.ndarray, *, allow_zero: bool = False) -> str | None:
+    scale = max(float(np.max(np.abs(c))), 1e-300)
+    if not np.allclose(c, c.T, rtol=0.0, atol=1e-9 * scale):
+        return "not symmetric"
+    eig = np.linalg.eigvalsh(0.5 * (c + c.T))
+    if allow_zero and eig[0] >= -1e-12 * scale:
+        return None
+    if not eig[0] > 0:
+        what = "positive semi-definite" if allow_zero else "positive definite"
+        return f"not {what} (smallest eigenvalue {_fmt(eig[0])})"
+    return None
+
+
+Vec4 = tuple[float, float, float, float]
+Mat4 = tuple[Vec4, Vec4, Vec4, Vec4]
+Vec2 = tuple[float, float]
+Mat2 = tuple[Vec2, Vec2]
+
+
+class StateComponent(_Strict):
+    """One Gaussian component over the state [x, y, vx, vy]."""
+
+    weight: PositiveFloat = Field(1.0, description="Weight (> 0; normalised to sum 1).")
+    mean: Vec4 = Field(description="Mean [x, y, vx, vy] (m, m/s).")
+    covariance: Mat4 | None = Field(None, description="4×4 covariance (m², m²/s², ...), SPD.")
+    diag: Vec4 | None = Field(None, description="Diagonal of the covariance instead (each > 0).")
+
+    @model_validator(mode="after")
+    def _shape(self) -> StateComponent:
+        if (self.covariance is None) == (self.diag is None):
+            _problems([("", "give exactly one of 'covariance' or 'diag'")])
+        if self.diag is not None:
+            ok = all((d >= 0) if self.allow_semidefinite else (d > 0) for d in self.diag)
+            if not ok:
+                bound = ">= 0" if self.allow_semidefinite else "> 0"
+                _problems([("diag", f"every diagonal entry must be {bound}")])
+        if self.covariance is not None:
+            msg = _spd_problem(np.asarray(self.covariance, float),
+                               allow_zero=self.allow_semidefinite)
+            if msg:
+                _problems([("covariance", msg)])
+        return self
+
+    # A prior component must be positive definite; a noise covariance may be singular
+    # (e.g. noise on the velocity only): the prediction P⁺ = A P Aᵀ + Q stays definite.
+    allow_semidefinite: ClassVar[bool] = False
+
+    def cov(self) -> np.ndarray:
+        if self.diag is not None:
+            return np.diag(np.asarray(self.diag, float))
+        c = np.asarray(self.covariance, float)
+        return 0.5 * (c + c.T)
+
+
+class NoiseComponent(StateComponent):
+    """One component of the process noise (3.25): w ~ N(mean, Q) with weight β.
+
+    ``input`` [ax, ay] (m/s²) adds B_e u to the mean, a known target input (3.39).
+    """
+
+    mean: Vec4 = Field((0.0, 0.0, 0.0, 0.0), description="Mean w̄ [x, y, vx, vy].")
+    input: Vec2 | None = Field(None, description="Known input u (m/s²): the mean gets B_e u.")
+    diag: Vec4 | None = Field(None, description="Diagonal of Q instead (each >= 0).")
+
+    allow_semidefinite: ClassVar[bool] = True
+
+
+class Prior(_Strict):
+    components: list[StateComponent] = Field(
+        min_length=1, description="The prior p(x₀) (3.24), at least one component."
+    )
+
+
+class Motion(_Strict):
+    noise: list[NoiseComponent] = Field(
+        default_factory=lambda: [NoiseComponent(diag=(0.01, 0.01, 0.01, 0.01))],
+        min_length=1,
+        description="Process-noise mixture (3.25); default N(0, 0.01·I) as the thesis.",
+    )
+
+
+class Truth(_Strict):
+    """The real initial target state: given, or drawn from the prior with the run's seed."""
+
+    state: Vec4 | None = Field(None, description="Initial state [x, y, vx, vy] (m, m/s).")
+    sample: bool = Field(False, description="Draw the initial state from the prior.")
+
+    @model_validator(mode="after")
+    def _one(self) -> Truth:
+        if (self.state is None) == (not self.sample):
+            _problems([("", "give exactly one of 'state' or 'sample: true'")])
+        return self
+
+
+class NotSeen(_Strict):
+    """The grid approximation (3.33) of the not-seen likelihood (3.32)."""
+
+    cell_size: PositiveFloat | None = Field(
+        None, description="Grid cell side (m); default the footprint radius (thesis 3.5.1)."
+    )
+    inscribed_mass: Annotated[float, Field(gt=0.0, lt=1.0)] = Field(
+        0.4,
+        description="Fraction of each cell Gaussian inside the cell's inscribed circle "
+        "(sets its covariance). The thesis text says '0.4 %'; we read it as 0.4: with "
+        "0.004 the cell Gaussians are ~11 cells wide, the footprint's hole is a 0.5 % dent "
+        "and negative information is almost lost (tests/estimators show both).",
+    )
+    confidence: Annotated[float, Field(gt=0.0, lt=1.0)] = Field(
+        0.95, description="Probability of each component's ellipse bounding the grid (3.34)."
+    )
+
+
+class Reduction(_Strict):
+    """Runnalls / thresholded-KL reduction, Algorithm 1."""
+
+    max_components: PositiveInt = Field(200, description="Hard limit M_max (count).")
+    min_components: PositiveInt = Field(1, description="M_min (count).")
+    threshold: NonNegativeFloat = Field(
+        0.001, description="λ: merge while the least cost (3.23) is below it (normalised "
+        "weights, so it is independent of how the weights are scaled)."
+    )
+
+    @model_validator(mode="after")
+    def _order(self) -> Reduction:
+        if self.min_components > self.max_components:
+            _problems([("min_components", f"min_components {self.min_components} exceeds "
+                                          f"max_components {self.max_components}")])
+        return self
+
+
+class TrackingMPC(_Strict):
+    """Tracking MPC (3.43): the objective over the predicted belief."""
+
+    objective: Literal["density", "disc"] = Field(
+        "density",
+        description="`density`: (3.38), the position density at the predicted UAV "
+        "positions; `disc`: (3.37), the probability inside the footprint (closed-form "
+        "approximation).",
+    )
+    components: PositiveInt = Field(
+        20, description="Slots K per horizon step: the propagated belief is reduced to at "
+        "most K components per step before it enters the NLP (count)."
+    )
+
+
+class Target(_Strict):
+    """The ``target`` section of a mission."""
+
+    prior: Prior
+    motion: Motion = Field(default_factory=Motion)
+    truth: Truth
+    measurement_noise: Mat2 = Field(
+        ((0.01, 0.0), (0.0, 0.01)), description="R_v of (3.31) (m²), SPD; default 0.01·I."
+    )
+    not_seen: NotSeen = Field(default_factory=NotSeen)
+    reduction: Reduction = Field(default_factory=Reduction)
+    mpc: TrackingMPC = Field(default_factory=TrackingMPC)
+
+    @model_validator(mode="after")
+    def _checks(self) -> Target:
+        msg = _spd_problem(np.asarray(self.measurement_noise, float))
+        if msg:
+            _problems([("measurement_noise", msg)])
+        return self
+
+    # ------------------------------------------------------------------ numeric views
+    def prior_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(weights normalised (M,), means (M, 4), covs (M, 4, 4))."""
+        comps = self.prior.components
+        w = np.array([c.weight for c in comps], float)
+        return (w / w.sum(), np.array([c.mean for c in comps], float),
+                np.stack([c.cov() for c in comps]))
+
+    def noise_arrays(self, sample_time: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(β normalised (K,), w̄ (K, 4) incl. B_e u, Q (K, 4, 4)) on sample time Ts."""
+        t = float(sample_time)
+        B = np.vstack([0.5 * t * t * np.eye(2), t * np.eye(2)])
+        comps = self.motion.noise
+        w = np.array([c.weight for c in comps], float)
+        means = np.array([np.asarray(c.mean, float)
+                          + (B @ np.asarray(c.input, float) if c.input is not None else 0.0)
+                          for c in comps])
+        return w / w.sum(), means, np.stack([c.cov() for c in comps])
+
+    def measurement_cov(self) -> np.ndarray:
+        c = np.asarray(self.measurement_noise, float)
+        return 0.5 * (c + c.T)

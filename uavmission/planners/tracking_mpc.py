@@ -1,0 +1,323 @@
+"""Tracking MPC (3.43): fly where the target's predicted position density is high.
+
+Objective (3.38): J = Σ_{j=1..N} p(φ^e_{k+j} | Y_k) evaluated at the predicted UAV
+positions φ_j (j = 0 is a constant and left out). The belief is propagated over the
+horizon *outside* the NLP — prediction (3.21) and, when it has more components than the
+NLP has slots, a Runnalls reduction (Algorithm 1) to K — and enters as parameters in
+K fixed-size slots per stage (unused slots get weight 0), so the solver is built once.
+
+Scaling: IPOPT maximises log J, computed as a log-sum-exp over every (stage, slot) term
+log w + log N(φ_j; μ, Σ). log is monotone, so the maximiser is the thesis' (3.38); far
+from the belief the density underflows to 0 and has no gradient, but its log is ≈ −½ the
+least Mahalanobis distance — a smooth pull toward the belief from anywhere.
+
+Option ``objective="disc"`` (3.37): the probability inside the footprint B_r(φ_j),
+approximated in closed form by π r² N(φ_j; μ, Σ + (r²/4) I) (the Gaussian convolved with
+the footprint's own second moment, r²/4 per axis; exact for wide components). It only
+changes the parameters, not the NLP.
+
+Limits, warm start and fallback as the coverage MPC: ‖v_j‖² ≤ v_max², ‖u_j‖² ≤ a_max²;
+the previous solution shifted (1.4)–(1.5), primal and multipliers; a failed solve uses the
+shifted plan if still feasible, else brakes (``coverage_mpc.braking_control``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from uavmission.core.discretise import double_integrator
+from uavmission.core.mixture import GaussianMixture
+from uavmission.estimators.gm_filter import ProcessNoise, predict_linear_arrays
+from uavmission.estimators.reduction import runnalls_reduce
+from uavmission.planners.base import StepResult
+from uavmission.planners.coverage_mpc import braking_control, project_control
+
+_IPOPT_OK = {"Solve_Succeeded", "Solved_To_Acceptable_Level"}
+_LOG_ZERO = -1.0e4  # log-weight of an unused slot: exp underflows to exactly 0
+_PER_SLOT = 7  # log w, μx, μy, Λxx, Λxy, Λyy, log-normaliser
+_ROWS = 6  # constraint rows per stage: dynamics (4), speed, accel
+
+
+@dataclass(frozen=True)
+class TrackingProblem:
+    """Everything the tracking MPC needs, in SI units."""
+
+    radius: float  # footprint radius r (m)
+    max_speed: float  # v_max (m/s)
+    max_accel: float  # a_max (m/s²)
+    sample_time: float  # Ts (s)
+    horizon: int  # N
+    target_matrix: np.ndarray  # (4, 4) target model A_e (3.41)
+    noise: ProcessNoise  # target process noise (3.25)
+    slots: int = 20  # K components per stage in the NLP
+    objective: str = "density"  # "density" (3.38) or "disc" (3.37)
+    tol: float = 1e-6
+    max_iter: int = 100
+    first_max_iter: int = 500
+
+
+@dataclass
+class _Solution:
+    w: np.ndarray
+    lam_g: np.ndarray
+    k: int
+
+
+def horizon_beliefs(belief: GaussianMixture, A: np.ndarray, noise: ProcessNoise, n: int,
+                    slots: int) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Position marginals of p(x_{k+j} | Y_k), j = 1..N, each with at most ``slots`` parts.
+
+    Each stage predicts the (reduced) previous one (3.21) and reduces it to ``slots``
+    components by Runnalls (threshold 0: only the hard limit), so a multi-component noise
+    (M → M·K per step) stays tractable over the horizon (the thesis' open problem, 4.2).
+    """
+    w, mu, P = belief.weights, belief.means, belief.covs
+    out = []
+    for _ in range(n):
+        w, mu, P = _limit(*predict_linear_arrays(w, mu, P, A, noise), slots)
+        out.append((w / w.sum(), mu[:, :2].copy(), P[:, :2, :2].copy()))
+    return out
+
+
+def _limit(w: np.ndarray, mu: np.ndarray, P: np.ndarray, slots: int
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    if len(w) <= slots:
+        return w, mu, P
+    return tuple(runnalls_reduce(w, mu, P, max_components=slots, threshold=0.0))
+
+
+def slot_parameters(stages: list[tuple[np.ndarray, np.ndarray, np.ndarray]], slots: int,
+                    objective: str, radius: float) -> np.ndarray:
+    """(N, K, 7) slot parameters [log w, μ, Λ (xx, xy, yy), log-normaliser] per stage."""
+    out = np.zeros((len(stages), slots, _PER_SLOT))
+    out[:, :, 0] = _LOG_ZERO
+    out[:, :, 3] = out[:, :, 5] = 1.0  # a harmless unit precision in unused slots
+    for j, (w, mu, P) in enumerate(stages):
+        cov = P
+        logw = np.log(np.maximum(w, 1e-300))
+        if objective == "disc":
+            # (3.37) ≈ π r² N(φ; μ, Σ + r²/4 I): convolve with the disc's second moment.
+            cov = P + (radius * radius / 4.0) * np.eye(2)
+            logw = logw + math.log(math.pi * radius * radius)
+        m = len(w)
+        inv = np.linalg.inv(cov)
+        _, logdet = np.linalg.slogdet(cov)
+        out[j, :m, 0] = logw
+        out[j, :m, 1:3] = mu
+        out[j, :m, 3] = inv[:, 0, 0]
+        out[j, :m, 4] = inv[:, 0, 1]
+        out[j, :m, 5] = inv[:, 1, 1]
+        out[j, :m, 6] = -math.log(2.0 * math.pi) - 0.5 * logdet
+    return out
+
+
+def log_objective_numpy(positions: np.ndarray, params: np.ndarray) -> float:
+    """log J (3.38) of positions φ_1..φ_N (N, 2) under slot parameters (N, K, 7)."""
+    d = positions[:, None, :] - params[:, :, 1:3]
+    q = (params[:, :, 3] * d[..., 0] ** 2 + 2 * params[:, :, 4] * d[..., 0] * d[..., 1]
+         + params[:, :, 5] * d[..., 1] ** 2)
+    z = params[:, :, 0] + params[:, :, 6] - 0.5 * q
+    zmax = float(np.max(z))
+    return zmax + math.log(float(np.sum(np.exp(z - zmax))))
+
+
+class TrackingMPC:
+    """The tracking MPC (3.43) on the double integrator (3.40)–(3.41)."""
+
+    name = "track_mpc"
+
+    def __init__(self, problem: TrackingProblem) -> None:
+        if problem.objective not in ("density", "disc"):
+            raise ValueError(f"unknown objective {problem.objective!r}")
+        self.problem = problem
+        self.N = int(problem.horizon)
+        self.K = int(problem.slots)
+        self.Ts = float(problem.sample_time)
+        self.A, self.B = double_integrator(self.Ts)
+        self._build()
+        self.reset()
+
+    # ------------------------------------------------------------------ NLP, built once
+    def _build(self) -> None:
+        n, k = self.N, self.K
+        w = ca.SX.sym("w", 6 * n)  # [u_0..u_{N-1}, x_1..x_N]
+        p = ca.SX.sym("p", 4 + n * k * _PER_SLOT)
+        U = ca.reshape(w[: 2 * n], 2, n)
+        X = ca.reshape(w[2 * n :], 4, n)
+        x0 = p[:4]
+        slots = ca.reshape(p[4:], _PER_SLOT, n * k)  # column j*K + c
+        A, B = ca.DM(self.A), ca.DM(self.B)
+        terms = []
+        g = []
+        prev = x0
+        for j in range(n):
+            xn = X[:, j]
+            for c in range(k):
+                s = slots[:, j * k + c]
+                dx = xn[0] - s[1]
+                dy = xn[1] - s[2]
+                q = s[3] * dx * dx + 2 * s[4] * dx * dy + s[5] * dy * dy
+                terms.append(s[0] + s[6] - 0.5 * q)
+            g += [xn - (A @ prev + B @ U[:, j]),
+                  xn[2] ** 2 + xn[3] ** 2,
+                  U[0, j] ** 2 + U[1, j] ** 2]
+            prev = xn
+        z = ca.vertcat(*terms)
+        # log-sum-exp; the shift by max(z) cancels in value and gradient.
+        zmax = ca.mmax(z)
+        logj = zmax + ca.log(ca.sum1(ca.exp(z - zmax)))
+        nlp = {"x": w, "p": p, "f": -logj, "g": ca.vertcat(*g)}
+        inf = np.inf
+        pr = self.problem
+        lbg = np.tile([0, 0, 0, 0, -inf, -inf], n).astype(float)
+        ubg = np.tile([0, 0, 0, 0, pr.max_speed**2, pr.max_accel**2], n).astype(float)
+        self.lbg, self.ubg = lbg, ubg
+        self.n_w, self.n_g = 6 * n, len(lbg)
+        self._solvers = {}
+        for kind in ("cold", "warm"):
+            ipopt = {"print_level": 0, "sb": "yes", "hessian_approximation": "exact",
+                     "mu_strategy": "adaptive", "tol": float(pr.tol),
+                     "max_iter": int(pr.max_iter if kind == "warm" else pr.first_max_iter)}
+            if kind == "warm":
+                ipopt.update({"warm_start_init_point": "yes",
+                              "warm_start_bound_push": 1e-6, "warm_start_bound_frac": 1e-6,
+                              "warm_start_slack_bound_push": 1e-6,
+                              "warm_start_slack_bound_frac": 1e-6,
+                              "warm_start_mult_bound_push": 1e-6})
+            self._solvers[kind] = ca.nlpsol(f"track_{kind}", "ipopt", nlp,
+                                            {"ipopt": ipopt, "print_time": False,
+                                             "error_on_fail": False})
+
+    def reset(self) -> None:
+        self.k = -1
+        self._last: _Solution | None = None
+        self.failures = 0
+        self.last_params: np.ndarray | None = None
+
+    # ------------------------------------------------------------------ helpers
+    def split(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        n = self.N
+        return w[: 2 * n].reshape(n, 2), w[2 * n :].reshape(n, 4)
+
+    def join(self, U: np.ndarray, X: np.ndarray) -> np.ndarray:
+        return np.concatenate([np.ravel(U), np.ravel(X)])
+
+    def rollout(self, x: np.ndarray, U: np.ndarray) -> np.ndarray:
+        out = np.empty((len(U), 4))
+        for j, u in enumerate(U):
+            x = self.A @ x + self.B @ u
+            out[j] = x
+        return out
+
+    def parameters(self, state: np.ndarray, belief: GaussianMixture) -> np.ndarray:
+        """The NLP's parameter vector: x_k and the horizon's slot parameters."""
+        pr = self.problem
+        stages = horizon_beliefs(belief, pr.target_matrix, pr.noise, self.N, self.K)
+        slot = slot_parameters(stages, self.K, pr.objective, pr.radius)
+        return np.concatenate([np.asarray(state, float), slot.reshape(-1)])
+
+    def log_objective(self, U: np.ndarray, state: np.ndarray, params: np.ndarray) -> float:
+        """log J of controls U (N, 2) from ``state`` (numpy twin of the NLP's objective)."""
+        X = self.rollout(np.asarray(state, float), np.asarray(U, float))
+        return log_objective_numpy(X[:, :2], params[4:].reshape(self.N, self.K, _PER_SLOT))
+
+    def _guess(self, x: np.ndarray, belief: GaussianMixture) -> tuple[np.ndarray, bool]:
+        last = self._last
+        if last is not None and 0 < self.k - last.k < self.N:
+            sh = self.k - last.k
+            U, _ = self.split(last.w)
+            U = np.concatenate([U[sh:], np.repeat(U[-1:], sh, axis=0)])  # (1.5)
+            return self.join(U, self.rollout(x, U)), True
+        # First solve: accelerate toward the belief's mean at half the limit.
+        pr = self.problem
+        d = belief.mean()[:2] - x[:2]
+        nd = float(np.linalg.norm(d))
+        d = d / nd if nd > 1e-9 else np.array([1.0, 0.0])
+        U = np.zeros((self.N, 2))
+        v = x[2:].copy()
+        for j in range(self.N):
+            U[j] = project_control(0.5 * pr.max_accel * d, v, pr.max_accel, pr.max_speed,
+                                   self.Ts)
+            v = v + self.Ts * U[j]
+        return self.join(U, self.rollout(x, U)), False
+
+    # ------------------------------------------------------------------ per sample
+    def step(self, state: np.ndarray, belief: GaussianMixture) -> StepResult:
+        """Plan from UAV ``state`` (4,) on the target ``belief`` (updated at this sample)."""
+        t0 = time.perf_counter()
+        x = np.asarray(state, float).reshape(4)
+        self.k += 1
+        params = self.parameters(x, belief)
+        self.last_params = params
+        guess, warm = self._guess(x, belief)
+        lam_g = np.zeros(self.n_g)
+        if warm:
+            assert self._last is not None
+            sh = self.k - self._last.k
+            blk = self._last.lam_g.reshape(self.N, _ROWS)
+            lam_g = np.concatenate([blk[sh:], np.repeat(blk[-1:], sh, axis=0)]).ravel()
+        status, ok, it, sol = self._call("warm" if warm else "cold", guess, params, lam_g)
+        if not ok and warm:
+            status2, ok, it2, sol = self._call("cold", guess, params, np.zeros(self.n_g))
+            status, it = f"{status}; retry: {status2}", it + it2
+        if ok:
+            assert sol is not None
+            w, lg, f = sol
+            self._last = _Solution(w, lg, self.k)
+            U, X = self.split(w)
+            res = self._result(x, U, X, True, status, it, -f)
+        else:
+            self.failures += 1
+            res = self._fallback(x, status, it)
+        res.solve_time_s = time.perf_counter() - t0
+        return res
+
+    def _call(self, kind: str, guess: np.ndarray, params: np.ndarray, lam_g: np.ndarray):
+        solver = self._solvers[kind]
+        try:
+            r = solver(x0=guess, p=params, lbg=self.lbg, ubg=self.ubg, lam_g0=lam_g,
+                       lam_x0=np.zeros(self.n_w))
+        except Exception as exc:  # casadi raises RuntimeError on evaluation errors
+            return f"exception: {exc}".splitlines()[0][:200], False, 0, None
+        stats = solver.stats()
+        status = str(stats.get("return_status", "unknown"))
+        it = int(stats.get("iter_count", 0) or 0)
+        w = np.asarray(r["x"]).ravel()
+        lg = np.asarray(r["lam_g"]).ravel()
+        f = float(r["f"])
+        if not (np.all(np.isfinite(w)) and np.all(np.isfinite(lg)) and math.isfinite(f)):
+            return f"{status}; non-finite result", False, it, None
+        return status, status in _IPOPT_OK, it, (w, lg, f)
+
+    def _result(self, x: np.ndarray, U: np.ndarray, X: np.ndarray, ok: bool, status: str,
+                it: int, objective: float) -> StepResult:
+        pr = self.problem
+        u = project_control(U[0], x[2:], pr.max_accel, pr.max_speed, self.Ts)
+        return StepResult(control=u, predicted=np.vstack([x, X]), success=ok, status=status,
+                          iterations=it, objective=objective)
+
+    def _fallback(self, x: np.ndarray, status: str, it: int) -> StepResult:
+        """The shifted previous plan if still within the limits, else braking."""
+        pr = self.problem
+        last = self._last
+        if last is not None and 0 < self.k - last.k < self.N:
+            sh = self.k - last.k
+            U, _ = self.split(last.w)
+            U = np.concatenate([U[sh:], np.repeat(U[-1:], sh, axis=0)])
+            X = self.rollout(x, U)
+            if (np.all(np.sum(U * U, 1) <= pr.max_accel**2 + 1e-6)
+                    and np.all(np.sum(X[:, 2:] ** 2, 1) <= pr.max_speed**2 + 1e-6)):
+                return self._result(x, U, X, False, f"{status}; fallback: shifted plan", it,
+                                    float("nan"))
+        U = np.zeros((self.N, 2))
+        v = x[2:].copy()
+        for j in range(self.N):
+            U[j] = braking_control(v, pr.max_accel, self.Ts)
+            v = v + self.Ts * U[j]
+        return self._result(x, U, self.rollout(x, U), False, f"{status}; fallback: braking",
+                            it, float("nan"))
