@@ -268,8 +268,13 @@ def test_short_mpc_run_is_feasible(tmp_path):
 
 def test_offline_mode_keeps_the_better_trajectory(tmp_path):
     pytest.importorskip("uavmission.planners.offline")
-    result = run_plan(_loaded(), tmp_path, mode="offline", duration=2.0, horizon=5)
+    calls: list[tuple[int, int]] = []
+    result = run_plan(_loaded(), tmp_path, mode="offline", duration=2.0, horizon=5,
+                      progress=lambda done, total: calls.append((done, total)))
     s = result.summary
+    # One bar for both phases: 20 loop steps then the optimiser, out of 40.
+    assert {t for _, t in calls} == {40} and calls[-1] == (40, 40)
+    assert all(a[0] <= b[0] for a, b in zip(calls, calls[1:], strict=False))
     off = s["offline"]
     assert off["kept"] in ("offline", "receding")
     assert s["coverage_final"] >= off["coverage_warm"] - 1e-12

@@ -547,10 +547,16 @@ def run_plan(
                 plan_obj = planner if planner is not None else make_planner(settings)
                 plan_obj.reset(problem)
                 setup_s = time.perf_counter() - t_setup
-                _closed_loop(problem, plan_obj, grid, rec, progress, loop)
+                loop_progress = progress
+                if mode == "offline" and progress is not None:
+                    # One bar for both phases: the loop is the first half.
+                    def loop_progress(done: int, total: int) -> None:
+                        progress(done, 2 * total)
+
+                _closed_loop(problem, plan_obj, grid, rec, loop_progress, loop)
                 final = loop.trajectory()
                 if mode == "offline":
-                    final, offline_info = _offline(problem, settings, final, loop)
+                    final, offline_info = _offline(problem, settings, final, loop, progress)
             except (KeyboardInterrupt, Terminated) as exc:
                 reason = stop_reason(exc)
                 _STOP.clear()
@@ -632,13 +638,25 @@ def _replay(rec: _Recorder, traj: Trajectory, problem: CoverageProblem, loop: _L
 
 
 def _offline(problem: CoverageProblem, settings: PlannerSettings, warm: Trajectory,
-             loop: _Loop) -> tuple[Trajectory, dict[str, Any]]:
-    """Optimise the whole mission from the receding result; keep the better trajectory."""
+             loop: _Loop, progress: Progress | None = None
+             ) -> tuple[Trajectory, dict[str, Any]]:
+    """Optimise the whole mission from the receding result; keep the better trajectory.
+
+    ``progress(done, total)`` continues the receding loop's count: K steps done of 2K, the
+    optimiser's fraction f of its work then shown as K + f K.
+    """
+    K = problem.steps
+
+    def report(fraction: float) -> None:
+        if progress is not None:
+            f = min(max(float(fraction), 0.0), 1.0)
+            progress(K + int(round(f * K)), 2 * K)
+
     from uavmission.planners.offline import optimise_offline
 
     t0 = time.perf_counter()
     try:
-        res = optimise_offline(problem, warm, settings)
+        res = optimise_offline(problem, warm, settings, progress=report)
     except Exception as exc:  # the receding result stands; say why there is no other
         res = None
         error = f"{type(exc).__name__}: {exc}"
@@ -657,9 +675,14 @@ def _offline(problem: CoverageProblem, settings: PlannerSettings, warm: Trajecto
         "coverage_warm": float(warm.coverage[-1]),
         "improved": bool(getattr(res, "improved", False)),
     }
+    reported = getattr(res, "coverage_optimised", None)
+    if reported is not None and np.isfinite(reported):
+        info["coverage_optimised"] = float(reported)
     problems = trajectory_violations(cand, problem) if cand is not None else ["no trajectory"]
     chosen = warm
-    if problems:
+    if getattr(res, "kept", None) == "warm":
+        pass  # the optimiser found nothing better itself
+    elif problems:
         info["rejected"] = "; ".join(problems)
     elif len(cand) == len(warm):
         # Score both with the run's own metric so the comparison is like for like.
