@@ -64,6 +64,8 @@ def test_plan_writes_the_run_folder_and_prints_the_table(mission, tmp_path):
         (["--horizon", "5"], lambda s: s["settings"]["horizon"] == 5),
         (["--start", "2,3"], lambda s: s["settings"]["start"][:2] == [2.0, 3.0]),
         (["--mode", "receding"], lambda s: s["mode"] == "receding"),
+        (["--mode", "offline", "--duration", "1"],
+         lambda s: s["mode"] == "offline" and s["offline"]["kept"] in ("offline", "receding")),
     ],
 )
 def test_each_option_takes_effect(mission, tmp_path, args, check):
