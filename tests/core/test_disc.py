@@ -56,9 +56,7 @@ def test_narrow_component_vs_noncentral_chi2(s_over_r, dist_over_r, phi) -> None
     c = np.array([-1.0, 0.5])
     mu = c + dist_over_r * r * np.array([np.cos(phi), np.sin(phi)])
     want = ncx2.cdf(r**2 / s**2, 2, (dist_over_r * r / s) ** 2)
-    np.testing.assert_allclose(disc_mass(iso(1.0, mu, s), c, r), want, atol=1e-3)
-    # Doubling the angular nodes tightens the worst case substantially.
-    np.testing.assert_allclose(disc_mass(iso(1.0, mu, s), c, r, n_angular=64), want, atol=1e-4)
+    np.testing.assert_allclose(disc_mass(iso(1.0, mu, s), c, r), want, atol=2e-6)
 
 
 def _thin_axis_aligned_reference(mu, sx, sy, c, r) -> float:
@@ -73,16 +71,22 @@ def _thin_axis_aligned_reference(mu, sx, sy, c, r) -> float:
     lo, hi = max(c[0] - r, mu[0] - 12 * sx), min(c[0] + r, mu[0] + 12 * sx)
     if lo >= hi:
         return 0.0
-    val, _ = integrate.quad(f, lo, hi, epsabs=1e-13, epsrel=1e-11, limit=400)
+    # Many break points so the adaptive rule cannot step over a thin feature.
+    pts = np.linspace(lo, hi, 60)[1:-1]
+    val, _ = integrate.quad(f, lo, hi, epsabs=1e-14, epsrel=1e-12, limit=2000, points=pts)
     return val
 
 
 @pytest.mark.parametrize("angle", [0.0, 30.0, 90.0, 137.0])
-@pytest.mark.parametrize("offset", [(0.0, 0.0), (0.7, 0.1), (0.98, 0.0), (0.3, 0.95)])
-def test_thin_anisotropic_component(angle: float, offset) -> None:
-    # A needle (sx = r/2, sy = r/50) rotated about the disc centre: the disc is rotation
-    # invariant, so every rotation must match the axis-aligned semi-analytic reference.
-    r, sx, sy = 1.0, 0.5, 0.02
+@pytest.mark.parametrize(
+    "offset",
+    [(0.0, 0.0), (0.7, 0.1), (0.98, 0.0), (0.3, 0.95), (1.02, 0.0), (0.8, 0.8), (0.0, 1.0)],
+)
+@pytest.mark.parametrize("sy", [0.02, 0.001])
+def test_thin_anisotropic_component(angle: float, offset, sy: float) -> None:
+    # A needle (sx = r/2, sy = r/50 or r/1000) rotated about the disc centre: the disc is
+    # rotation invariant, so every rotation must match the axis-aligned reference.
+    r, sx = 1.0, 0.5
     c = np.array([3.0, -2.0])
     mu0 = c + np.array(offset)
     want = _thin_axis_aligned_reference(mu0, sx, sy, c, r)
@@ -90,7 +94,16 @@ def test_thin_anisotropic_component(angle: float, offset) -> None:
     rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
     mu = c + rot @ np.array(offset)
     g = GaussianMixture([1.0], [mu], [covariance_from_sigma((sx, sy), angle)])
-    np.testing.assert_allclose(disc_mass(g, c, r), want, atol=1e-3)
+    np.testing.assert_allclose(disc_mass(g, c, r), want, atol=5e-5)
+
+
+@pytest.mark.parametrize("s_over_r", [0.19999, 0.2, 0.20001])
+def test_rules_agree_at_the_switch(s_over_r: float) -> None:
+    r = 1.5
+    s = s_over_r * r
+    centres = np.array([[0.0, 0.0], [1.0, 0.3], [1.5, 0.0], [1.9, -0.4]])
+    want = ncx2.cdf(r**2 / s**2, 2, np.sum(centres**2, axis=-1) / s**2)
+    np.testing.assert_allclose(disc_mass(iso(1.0, [0.0, 0.0], s), centres, r), want, atol=1e-7)
 
 
 def test_polar_rule_exact_for_wide_but_loses_narrow_components() -> None:
@@ -189,4 +202,4 @@ def test_narrow_components_vectorised_over_centres() -> None:
     got = disc_mass(g, centres, r)
     assert got.shape == (30, 4)
     want = ncx2.cdf(r**2 / s**2, 2, np.sum(centres**2, axis=-1) / s**2)
-    np.testing.assert_allclose(got, want, atol=1e-3)
+    np.testing.assert_allclose(got, want, atol=2e-6)

@@ -10,6 +10,7 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
+from scipy.special import ndtr
 
 from uavmission.core.mixture import GaussianMixture
 
@@ -101,100 +102,68 @@ def _check_centers(centers: np.ndarray) -> np.ndarray:
     return c
 
 
-@lru_cache(maxsize=32)
-def _arc_rule(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Nodes s in (-1, 1) and weights for int_{-1}^{1} f(s) ds after s = sin(phi).
+# Narrow-component rule: Gauss-Legendre nodes per sub-interval, how far along the major
+# axis the Gaussian is integrated (in sigma), and the grading of sub-intervals about the
+# points where the rim crosses the component's major axis (in layer widths).
+_CHORD_NODES = 8
+_CHORD_SPAN = 8.0
+_CHORD_GRADES = (1.0, 5.0, 25.0)
 
-    Gauss-Legendre in phi on [-pi/2, pi/2]; the substitution clusters nodes at both ends,
-    where the angular integrands below have square-root behaviour or thin layers.
+
+def _chord_disc_probs(mixture: GaussianMixture, c: np.ndarray, r: float) -> np.ndarray:
+    """P(X_m in B_r(c_k)) for centres (K, 2) and components m, (K, M), any width.
+
+    In the component's principal frame X = (u, v) ~ N(0, diag(s_maj^2, s_min^2)) and the
+    disc (centre (cu, cv)) is still a disc, so
+        P = int N(u; s_maj) [Phi((cv + h(u)) / s_min) - Phi((cv - h(u)) / s_min)] du
+    with the inner integral exact.  With u = cu + r sin(phi), h = r cos(phi) the chord
+    ends' square-root behaviour disappears; phi is then integrated by Gauss-Legendre on
+    sub-intervals split where the Gaussian lives (0, +-2.5 s_maj, +-8 s_maj) and graded
+    about the angles where the rim meets the axis v = 0 (the inner Phi steps there over
+    a width ~ s_min / (r sin phi*)).  Error < 2e-5 per unit weight on needles down to
+    s_min = r/1000 in any pose, < 4e-7 on isotropic components.
     """
-    x, w = np.polynomial.legendre.leggauss(n)
-    phi = 0.5 * np.pi * x
-    s = np.sin(phi)
-    ws = 0.5 * np.pi * w * np.cos(phi)
-    s.setflags(write=False)
-    ws.setflags(write=False)
-    return s, ws
-
-
-def _ray_terms(
-    theta: np.ndarray, chol: np.ndarray, delta: np.ndarray, q: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Coefficients of |rho L u - delta|^2 - r^2 = a rho^2 - 2 b rho + q along u(theta).
-
-    theta (K, M, n); chol (M, 2, 2); delta (K, M, 2); q (K, M).  Returns a, b, D = b^2 - a q.
-    """
-    u = np.stack([np.cos(theta), np.sin(theta)], axis=-1)  # (K, M, n, 2)
-    lu = np.einsum("mij,kmnj->kmni", chol, u)
-    a = np.sum(lu * lu, axis=-1)
-    b = np.einsum("kmni,kmi->kmn", lu, delta)
-    return a, b, b * b - a * q[..., None]
-
-
-def _component_disc_probs(
-    mixture: GaussianMixture, c: np.ndarray, r: float, n_angular: int
-) -> np.ndarray:
-    """P(X_m in B_r(c_k)) for every centre k (K, 2) and component m: (K, M)."""
-    chol = np.linalg.cholesky(mixture.covs)  # Sigma = L L^T
-    chol_inv = np.linalg.inv(chol)
+    lam, vec = np.linalg.eigh(mixture.covs)  # ascending: column 0 minor, 1 major
+    s_min = np.sqrt(lam[:, 0])[None, :]
+    s_maj = np.sqrt(lam[:, 1])[None, :]
     delta = c[:, None, :] - mixture.means[None, :, :]  # (K, M, 2)
-    q = np.sum(delta * delta, axis=-1) - r * r  # < 0: the mean is inside the disc
-    s, ws = _arc_rule(max(2, n_angular // 2))
+    cu = np.einsum("mi,kmi->km", vec[:, :, 1], delta)
+    cv = np.einsum("mi,kmi->km", vec[:, :, 0], delta)
 
-    # Mean inside: P = 1/2pi int (1 - exp(-rho_out^2 / 2)) dtheta in whitened polar
-    # coordinates z = L^-1 (p - mu) (exact in rho).  Split the turn into two half-turns
-    # at the directions parallel to the rim's tangent at the rim point nearest the mean:
-    # the integrand's thin layers, when the mean hugs the rim, sit at those split points.
-    dist = np.sqrt(np.sum(delta * delta, axis=-1))
-    safe = np.where(dist > 0, dist, 1.0)[..., None]
-    tangent = np.where(
-        (dist > 0)[..., None],
-        np.stack([-delta[..., 1], delta[..., 0]], axis=-1) / safe,
-        np.array([1.0, 0.0]),
-    )
-    zt = np.einsum("mij,kmj->kmi", chol_inv, tangent)
-    th0 = np.arctan2(zt[..., 1], zt[..., 0])[..., None]
-    half = 0.5 * np.pi * s
-    theta_in = np.concatenate([th0 + 0.5 * np.pi + half, th0 + 1.5 * np.pi + half], axis=-1)
-    w_in = np.concatenate([0.5 * np.pi * ws] * 2)
-    a, b, disc = _ray_terms(theta_in, chol, delta, q)
-    sq = np.sqrt(np.maximum(disc, 0.0))
-    qn = q[..., None]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        # Stable larger root of a rho^2 - 2 b rho + q = 0 (q < 0, so it is positive).
-        rho_out = np.where(b >= 0, (b + sq) / a, -qn / (sq - b))
-    p_in = np.sum(w_in * -np.expm1(-0.5 * rho_out * rho_out), axis=-1) / (2.0 * np.pi)
+    def phi_at(u: np.ndarray) -> np.ndarray:
+        return np.arcsin(np.clip((u - cu) / r, -1.0, 1.0))
 
-    # Mean outside: rays meet the disc for rho in [rho_in, rho_out] only inside the sector
-    # of directions u with u^T Q u >= 0, Q = g g^T - q L^T L, g = L^T delta (tangent rays
-    # at its edges, found in closed form); P = 1/2pi int exp(-rho_in^2/2) - exp(-rho_out^2/2).
-    g = np.einsum("mji,kmj->kmi", chol, delta)
-    ltl = np.einsum("mki,mkj->mij", chol, chol)
-    qm = np.einsum("kmi,kmj->kmij", g, g) - q[..., None, None] * ltl[None]
-    amean = 0.5 * (qm[..., 0, 0] + qm[..., 1, 1])
-    bdiff = 0.5 * (qm[..., 0, 0] - qm[..., 1, 1])
-    rad = np.hypot(bdiff, qm[..., 0, 1])
-    psi = 0.5 * np.arctan2(qm[..., 0, 1], bdiff)
-    toward = np.cos(psi) * g[..., 0] + np.sin(psi) * g[..., 1]
-    psi = np.where(toward < 0, psi + np.pi, psi)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        beta = np.arccos(np.clip(-amean / np.where(rad > 0, rad, 1.0), -1.0, 1.0))
-    s_out, ws_out = s, ws
-    theta_out = psi[..., None] + 0.5 * beta[..., None] * s_out
-    a, b, disc = _ray_terms(theta_out, chol, delta, q)
-    sq = np.sqrt(np.maximum(disc, 0.0))
-    root_sum = np.maximum(b + sq, 1e-300)
-    rho_in = np.maximum(qn, 0.0) / root_sum
-    rho_out = root_sum / a
-    f = np.maximum(np.exp(-0.5 * rho_in**2) - np.exp(-0.5 * rho_out**2), 0.0)
-    f = np.where(b > 0, f, 0.0)
-    p_out = 0.5 * beta * np.sum(ws_out * f, axis=-1) / (2.0 * np.pi)
-    return np.clip(np.where(q < 0, p_in, p_out), 0.0, 1.0)
+    lo, hi = phi_at(-_CHORD_SPAN * s_maj), phi_at(_CHORD_SPAN * s_maj)
+    crossing = np.arccos(np.clip(np.abs(cv) / r, 0.0, 1.0))
+    # Layer width in phi: s_min / (r sin phi*), or sqrt(2 s_min / r) where the rim is
+    # tangent to the axis (phi* = 0).
+    layer = np.minimum(s_min / (r * np.maximum(np.sin(crossing), 1e-12)), np.sqrt(2.0 * s_min / r))
+    cuts = [lo, hi, -crossing, crossing]
+    cuts += [phi_at(k * s_maj) for k in (-2.5, 0.0, 2.5)]
+    for grade in _CHORD_GRADES:
+        for sign in (-1.0, 1.0):
+            cuts += [crossing + sign * grade * layer, -crossing + sign * grade * layer]
+    edges = np.sort(np.clip(np.stack(cuts, axis=-1), lo[..., None], hi[..., None]), axis=-1)
+    x, w = np.polynomial.legendre.leggauss(_CHORD_NODES)
+    left, right = edges[..., :-1, None], edges[..., 1:, None]  # (K, M, S, 1)
+    half = 0.5 * (right - left)
+    phi = 0.5 * (left + right) + half * x  # (K, M, S, n)
+    h = r * np.cos(phi)
+    u = cu[..., None, None] + r * np.sin(phi)
+    smaj = s_maj[..., None, None]
+    smin = s_min[..., None, None]
+    dens = np.exp(-0.5 * (u / smaj) ** 2) / (smaj * np.sqrt(2.0 * np.pi))
+    upper = (cv[..., None, None] + h) / smin
+    lower = (cv[..., None, None] - h) / smin
+    # Phi(upper) - Phi(lower) without cancellation when both are near 1.
+    inner = np.where(lower > 0, ndtr(-lower) - ndtr(-upper), ndtr(upper) - ndtr(lower))
+    total = np.sum(half * (w * h * dens * inner), axis=(-2, -1))
+    return np.clip(total, 0.0, 1.0)
 
 
 # Components whose smallest standard deviation is at least this fraction of r are
 # integrated with the polar rule about c (error < 2e-8 there); narrower ones with the
-# whitened ray rule, which does not lose them.
+# chord rule, which does not lose them.
 _WIDE_SIGMA_OVER_R = 0.2
 
 
@@ -210,18 +179,14 @@ def disc_mass(
     Each component is integrated by whichever of two rules suits its width:
     - sigma_min >= r/5: the polar product rule about c (:func:`disc_mass_polar`,
       n_radial x n_angular nodes), smooth integrand, error < 2e-8 per unit weight;
-    - narrower: polar coordinates about the component's mean in whitened space
-      z = L^-1 (p - mu), where the radial integral along each ray is exact
-      (exp(-rho^2/2) between the ray's entry and exit of the disc) and only the angle is
-      integrated, by Gauss-Legendre after a sine substitution on arcs that end at the
-      tangent directions (n_angular nodes per turn).  Error < 1e-3 per unit weight in the
-      worst case (a needle-thin component straddling the rim), far smaller elsewhere;
-      doubling n_angular cuts it about 30x.
+    - narrower (down to needles and near-points): the chord rule of
+      :func:`_chord_disc_probs`, exact across the component's minor axis, error < 2e-5
+      per unit weight in any pose, including astride the rim.
     """
     _check_2d(mixture)
     r = _check_radius(radius)
-    if n_radial < 1 or n_angular < 4:
-        raise ValueError("need n_radial >= 1 and n_angular >= 4")
+    if n_radial < 1 or n_angular < 3:
+        raise ValueError("need n_radial >= 1 and n_angular >= 3")
     c = _check_centers(centers)
     sigma_min = np.sqrt(np.linalg.eigvalsh(mixture.covs)[:, 0])
     wide = sigma_min >= _WIDE_SIGMA_OVER_R * r
@@ -233,9 +198,10 @@ def disc_mass(
         sub = _subset(mixture, ~wide)
         flat = c.reshape(-1, 2)
         narrow = np.empty(flat.shape[0])
-        step = max(1, _CHUNK_POINTS // (sub.n_components * int(n_angular) * 8))
+        nodes = 2 * (3 + 4 * len(_CHORD_GRADES)) * _CHORD_NODES
+        step = max(1, _CHUNK_POINTS // (sub.n_components * nodes))
         for start in range(0, flat.shape[0], step):
-            probs = _component_disc_probs(sub, flat[start : start + step], r, int(n_angular))
+            probs = _chord_disc_probs(sub, flat[start : start + step], r)
             narrow[start : start + step] = probs @ sub.weights
         out = out + narrow.reshape(c.shape[:-1])
     return out
