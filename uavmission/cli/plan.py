@@ -93,8 +93,12 @@ def format_summary(summary: dict[str, Any]) -> str:
     rows.append(("steps", f"{summary['steps']} of {summary['planned_steps']}"))
     if "offline" in summary:
         off = summary["offline"]
-        rows.append(("offline", f"{off.get('status')}; kept the {off.get('kept')} trajectory"
-                                f" (improved: {'yes' if off.get('improved') else 'no'})"))
+        gain = (f"H(T) {_num(off.get('coverage_warm'))} -> {_num(off.get('coverage_optimised'))}"
+                if off.get("coverage_optimised") is not None else "no new trajectory")
+        rows.append(("offline optimisation",
+                     f"{off.get('status')} in {_num(off.get('solve_time_s'), '.2f')} s; {gain}; "
+                     f"kept the {off.get('kept')} trajectory "
+                     f"(improved: {'yes' if off.get('improved') else 'no'})"))
     rows.append(("wall time", f"{summary['wall_s']:.2f} s"))
     files = summary["files"]
     for label in ("trajectory", "summary", "mission", "mcap"):
