@@ -172,6 +172,7 @@ class TrackingMPC:
         zmax = ca.mmax(z)
         logj = zmax + ca.log(ca.sum1(ca.exp(z - zmax)))
         nlp = {"x": w, "p": p, "f": -logj, "g": ca.vertcat(*g)}
+        self._f_fun = ca.Function("f", [w, p], [-logj])  # for tests: the NLP's own objective
         inf = np.inf
         pr = self.problem
         lbg = np.tile([0, 0, 0, 0, -inf, -inf], n).astype(float)

@@ -1,0 +1,102 @@
+"""Search-and-track closed loop and run folder (issue 6 items 1, 4)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from uavmission.api.track import TrackSetup, run_track, target_settings, track_loop
+from uavmission.config.loader import load_mission_text
+from uavmission.config.target import Target
+from uavmission.errors import InputError
+
+MISSION = """\
+name: tiny track
+vehicle: {max_speed: 4.0, max_accel: 4.0}
+sensor: {footprint_radius: 1.0}
+start: {position: [1.0, 1.0]}
+map:
+  components:
+    - {weight: 1.0, mean: [2.0, 1.5], covariance: [[0.3, 0.0], [0.0, 0.3]]}
+planner: {kind: mpc, sample_time: 0.1, horizon: 5, duration: 1.5}
+target:
+  prior:
+    components:
+      - {weight: 1.0, mean: [2.0, 1.5, 0.2, 0.0], diag: [0.3, 0.3, 0.05, 0.05]}
+  motion:
+    noise:
+      - {diag: [0.001, 0.001, 0.001, 0.001]}
+  truth: {state: [TX, 1.2, 0.2, 0.0]}
+  reduction: {max_components: 30}
+  mpc: {components: 3}
+"""
+
+
+def loaded(tx: float = 1.5):
+    return load_mission_text(MISSION.replace("TX", str(tx)), "tiny.yaml")
+
+
+def test_target_section_validation_names_the_field() -> None:
+    bad = {"prior": {"components": [{"mean": [0, 0, 0, 0],
+                                     "covariance": [[1, 0, 0, 0], [0, -1, 0, 0],
+                                                    [0, 0, 1, 0], [0, 0, 0, 1]]}]},
+           "truth": {"sample": True}}
+
+    class M:
+        target = bad
+
+    with pytest.raises(InputError) as err:
+        target_settings(M(), "m.yaml")
+    text = str(err.value)
+    assert "target.prior.components.0" in text and "positive definite" in text
+    with pytest.raises(Exception, match="exactly one"):
+        Target.model_validate({"prior": bad["prior"] | {"components": [
+            {"mean": [0, 0, 0, 0], "diag": [1, 1, 1, 1]}]}, "truth": {}})
+
+
+def test_noise_input_enters_through_b_matrix() -> None:
+    t = Target.model_validate({
+        "prior": {"components": [{"mean": [0, 0, 0, 0], "diag": [1, 1, 1, 1]}]},
+        "truth": {"sample": True},
+        "motion": {"noise": [{"diag": [0, 0, 0.01, 0.01], "input": [1.0, -2.0]}]}})
+    _, means, covs = t.noise_arrays(0.1)
+    np.testing.assert_allclose(means[0], [0.005, -0.01, 0.1, -0.2])
+    assert np.linalg.eigvalsh(covs[0])[0] == 0.0  # semi-definite noise is allowed
+
+
+def test_loop_detects_a_target_in_view_and_converges() -> None:
+    mission = loaded(1.5).mission
+    setup = TrackSetup.from_mission(mission, target_settings(mission))
+    steps = track_loop(setup, 10, seed=3)
+    assert steps[0].detected  # the truth starts 0.58 m from the UAV, inside r = 1
+    assert all(s.detected for s in steps)
+    last = steps[-1]
+    assert np.linalg.norm(last.belief.mean()[:2] - last.truth[:2]) < 0.2
+    assert last.belief.n_components <= 30
+    # deterministic given the seed
+    again = track_loop(setup, 10, seed=3)
+    np.testing.assert_array_equal(np.array([s.uav for s in steps]),
+                                  np.array([s.uav for s in again]))
+
+
+def test_run_folder_has_tracking_figures_and_topics(tmp_path: Path) -> None:
+    from uavmission.recording.reader import read_run
+
+    run = run_track(loaded(4.0), tmp_path / "r", seed=1, timing=False)
+    s = json.loads((tmp_path / "r" / "summary.json").read_text())
+    for key in ("first_detection_s", "in_view_fraction", "distance_after_detection_m",
+                "components", "filter_time_ms", "solve_time_ms", "truth_in_region_fraction"):
+        assert key in s
+    assert s["steps"] == 15 and run.summary["steps"] == 15
+    assert set(s["components"]) == {"median", "max"}
+    header = (tmp_path / "r" / "trajectory.csv").read_text().splitlines()[0]
+    assert header.startswith("t,x,y,vx,vy,ax,ay,coverage,target_x")
+    log = read_run(tmp_path / "r" / "run.mcap")
+    assert log.has("/target/truth", "/target/belief", "/metrics")
+    assert len(log.topic("/target/truth")) == 15
+    n_meas = len(log.topic("/target/measurement"))
+    assert n_meas == sum(st.detected for st in run.steps)
+    assert (tmp_path / "r" / "mission.yaml").read_bytes() == loaded(4.0).text.encode()

@@ -1,0 +1,132 @@
+"""Tracking MPC (3.43): objective twin, belief propagation over the horizon, limits."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.stats import multivariate_normal
+
+from uavmission.core.mixture import GaussianMixture
+from uavmission.estimators.gm_filter import ProcessNoise, constant_velocity_matrices
+from uavmission.planners.tracking_mpc import (
+    TrackingMPC,
+    TrackingProblem,
+    horizon_beliefs,
+    log_objective_numpy,
+    slot_parameters,
+)
+
+TS = 0.1
+A, _ = constant_velocity_matrices(TS)
+NOISE = ProcessNoise.gaussian(np.zeros(4), 0.01 * np.eye(4))
+
+
+def belief(mean: list[float], pos_var: float = 0.5) -> GaussianMixture:
+    return GaussianMixture(np.ones(1), np.array([mean], float),
+                           np.diag([pos_var, pos_var, 0.01, 0.01])[None])
+
+
+@pytest.fixture(scope="module")
+def mpc() -> TrackingMPC:
+    return TrackingMPC(TrackingProblem(radius=1.0, max_speed=4.0, max_accel=4.0,
+                                       sample_time=TS, horizon=6, target_matrix=A,
+                                       noise=NOISE, slots=3))
+
+
+def test_horizon_beliefs_are_the_predictions_3_21() -> None:
+    b = belief([4.0, 6.0, 0.5, -0.5])
+    stages = horizon_beliefs(b, A, NOISE, 5, slots=4)
+    mu, P = b.means[0], b.covs[0]
+    for w, m, c in stages:
+        mu, P = A @ mu, A @ P @ A.T + NOISE.covs[0]
+        np.testing.assert_allclose(m[0], mu[:2])
+        np.testing.assert_allclose(c[0], P[:2, :2])
+        assert w.sum() == pytest.approx(1.0)
+
+
+def test_multi_component_noise_stays_bounded_and_keeps_the_mean() -> None:
+    noise = ProcessNoise(np.array([0.3, 0.4, 0.3]),
+                         np.array([[0, 0, -0.05, 0.05], [0, 0, 0, 0], [0, 0, 0.05, -0.05]]),
+                         np.repeat(0.01 * np.eye(4)[None], 3, 0))
+    b = belief([0.0, 0.0, 1.0, 1.0])
+    stages = horizon_beliefs(b, A, noise, 8, slots=5)
+    mean = b.means[0]
+    wbar = noise.weights @ noise.means
+    for w, m, _ in stages:
+        assert len(w) <= 5
+        mean = A @ mean + wbar  # the exact predicted mean; reduction preserves it
+        np.testing.assert_allclose(w @ m, mean[:2], atol=1e-10)
+
+
+def test_slot_objective_matches_the_density_and_the_disc_approximation() -> None:
+    rng = np.random.default_rng(0)
+    w = np.array([0.3, 0.7])
+    mu = rng.normal(size=(2, 2))
+    cov = np.array([[[0.5, 0.1], [0.1, 0.3]], [[0.2, 0.0], [0.0, 0.9]]])
+    pts = rng.normal(size=(3, 2))
+    for objective, extra, scale in (("density", 0.0, 1.0), ("disc", 0.25, math.pi)):
+        prm = slot_parameters([(w, mu, cov)] * 3, 4, objective, 1.0)
+        expected = sum(scale * w[i] * multivariate_normal(mu[i], cov[i] + extra * np.eye(2))
+                       .pdf(pts) for i in range(2))
+        assert math.exp(log_objective_numpy(pts, prm)) == pytest.approx(np.sum(expected),
+                                                                        rel=1e-10)
+
+
+def test_numpy_twin_matches_the_nlp(mpc: TrackingMPC) -> None:
+    rng = np.random.default_rng(1)
+    x0 = np.array([1.0, 1.0, 0.5, 0.0])
+    p = mpc.parameters(x0, belief([3.0, 2.0, 0.0, 0.3]))
+    U = rng.normal(size=(mpc.N, 2))
+    X = mpc.rollout(x0, U)
+    f = float(mpc._f_fun(mpc.join(U, X), p))
+    assert -f == pytest.approx(mpc.log_objective(U, x0, p), rel=1e-10)
+
+
+def test_plan_flies_toward_a_distant_belief_within_the_limits(mpc: TrackingMPC) -> None:
+    mpc.reset()
+    x = np.array([1.0, 1.0, 0.0, 0.0])
+    b = belief([8.0, 5.0, 0.0, 0.0], pos_var=0.3)
+    d0 = np.linalg.norm(x[:2] - b.means[0, :2])
+    for _ in range(10):
+        res = mpc.step(x, b)
+        assert res.success
+        assert np.linalg.norm(res.control) <= 4.0 + 1e-9
+        x = mpc.A @ x + mpc.B @ res.control
+        assert np.linalg.norm(x[2:]) <= 4.0 + 1e-9
+        # the plan honours the squared-norm limits at every stage
+        assert np.all(np.sum(res.predicted[:, 2:] ** 2, 1) <= 16.0 + 1e-5)
+    # From rest at a_max = 4 m/s² for 1 s the UAV can cover at most 2 m.
+    assert np.linalg.norm(x[:2] - b.means[0, :2]) < d0 - 1.8
+
+
+def test_plan_stays_on_a_stationary_target_in_view(mpc: TrackingMPC) -> None:
+    mpc.reset()
+    x = np.array([4.0, 4.0, 0.0, 0.0])
+    b = belief([4.2, 3.9, 0.0, 0.0], pos_var=0.01)
+    for _ in range(15):
+        res = mpc.step(x, b)
+        x = mpc.A @ x + mpc.B @ res.control
+        assert np.linalg.norm(x[:2] - [4.2, 3.9]) < 1.0
+
+
+def test_warm_start_is_used_after_the_first_solve(mpc: TrackingMPC) -> None:
+    mpc.reset()
+    x = np.array([0.0, 0.0, 0.0, 0.0])
+    b = belief([5.0, 5.0, 0.0, 0.0])
+    first = mpc.step(x, b)
+    x = mpc.A @ x + mpc.B @ first.control
+    second = mpc.step(x, b)
+    assert second.success
+    assert second.iterations <= first.iterations
+
+
+def test_fallback_brakes_within_the_limits(mpc: TrackingMPC) -> None:
+    mpc.reset()
+    x = np.array([0.0, 0.0, 3.0, -1.0])
+    res = mpc._fallback(x, "forced", 0)
+    assert not res.success and "braking" in res.status
+    assert np.linalg.norm(res.control) <= 4.0 + 1e-9
+    v_next = x[2:] + TS * res.control
+    assert np.linalg.norm(v_next) < np.linalg.norm(x[2:])
