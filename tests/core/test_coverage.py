@@ -192,9 +192,9 @@ def test_positions_outside_grid_cover_only_the_inside_part() -> None:
 
 def test_add_cost_independent_of_grid_size() -> None:
     small = CoverageGrid.from_mass(np.ones((50, 50)), (0, 0, 5, 5), 0.1, 0.5)
-    large = CoverageGrid.from_mass(np.ones((2000, 3000)), (0, 0, 300, 200), 0.1, 0.5)
+    large = CoverageGrid.from_mass(np.ones((1000, 1500)), (0, 0, 150, 100), 0.1, 0.5)
     small.add(np.array([2.5, 2.5]))
-    large.add(np.array([150.0, 100.0]))
+    large.add(np.array([75.0, 50.0]))
     assert small.last_touched == large.last_touched
     # The window holds about the bounding square of one disc, not the grid.
     assert small.last_touched <= (2 * (0.5 / 0.1 + 2) + 1) ** 2

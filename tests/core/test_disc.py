@@ -77,24 +77,23 @@ def _thin_axis_aligned_reference(mu, sx, sy, c, r) -> float:
     return val
 
 
-@pytest.mark.parametrize("angle", [0.0, 30.0, 90.0, 137.0])
 @pytest.mark.parametrize(
     "offset",
     [(0.0, 0.0), (0.7, 0.1), (0.98, 0.0), (0.3, 0.95), (1.02, 0.0), (0.8, 0.8), (0.0, 1.0)],
 )
 @pytest.mark.parametrize("sy", [0.02, 0.001])
-def test_thin_anisotropic_component(angle: float, offset, sy: float) -> None:
+def test_thin_anisotropic_component(offset, sy: float) -> None:
     # A needle (sx = r/2, sy = r/50 or r/1000) rotated about the disc centre: the disc is
     # rotation invariant, so every rotation must match the axis-aligned reference.
     r, sx = 1.0, 0.5
     c = np.array([3.0, -2.0])
-    mu0 = c + np.array(offset)
-    want = _thin_axis_aligned_reference(mu0, sx, sy, c, r)
-    a = np.deg2rad(angle)
-    rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
-    mu = c + rot @ np.array(offset)
-    g = GaussianMixture([1.0], [mu], [covariance_from_sigma((sx, sy), angle)])
-    np.testing.assert_allclose(disc_mass(g, c, r), want, atol=5e-5)
+    want = _thin_axis_aligned_reference(c + np.array(offset), sx, sy, c, r)
+    for angle in (0.0, 30.0, 90.0, 137.0):
+        a = np.deg2rad(angle)
+        rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+        mu = c + rot @ np.array(offset)
+        g = GaussianMixture([1.0], [mu], [covariance_from_sigma((sx, sy), angle)])
+        np.testing.assert_allclose(disc_mass(g, c, r), want, atol=5e-5, err_msg=f"{angle}")
 
 
 @pytest.mark.parametrize("s_over_r", [0.19999, 0.2, 0.20001])

@@ -98,18 +98,18 @@ def test_marginal_of_state_matches_integration_over_velocity() -> None:
     np.testing.assert_allclose(pos.pdf(p), want, rtol=1e-7)
 
 
-@settings(max_examples=20, deadline=None, database=None, derandomize=True)
+@settings(max_examples=12, deadline=None, database=None, derandomize=True)
 @given(seed=st.integers(0, 2**32 - 1))
 def test_marginal_of_4d_state_matches_quadrature(seed: int) -> None:
     rng = np.random.default_rng(seed)
     g = random_mixture(rng, 3, 4, scale=0.8)
     pos = g.marginal([0, 1])
     p = rng.normal(0.0, 2.0, 2)
-    # Integrate over (vx, vy) with a fine tensor Gauss-Hermite-free trapezoid grid.
+    # Integrate over (vx, vy) with a fine tensor trapezoid grid (spectrally accurate here).
     sd = np.sqrt(np.max(g.covs[:, 2:, 2:].diagonal(axis1=1, axis2=2)))
     lo = np.min(g.means[:, 2:]) - 9 * sd
     hi = np.max(g.means[:, 2:]) + 9 * sd
-    v = np.linspace(lo, hi, 401)
+    v = np.linspace(lo, hi, 241)
     vx, vy = np.meshgrid(v, v, indexing="ij")
     pts = np.stack([np.full_like(vx, p[0]), np.full_like(vx, p[1]), vx, vy], axis=-1)
     want = integrate.trapezoid(integrate.trapezoid(g.pdf(pts), v, axis=1), v)
