@@ -14,6 +14,7 @@ from uavmission.core.geometry import (
     distance_point_to_segment,
     ensure_ccw,
     is_convex,
+    is_simple_polygon,
     points_in_circle,
     points_in_polygon,
     polygon_bounds,
@@ -21,6 +22,7 @@ from uavmission.core.geometry import (
     segment_inside_polygon,
     segment_intersects_circle,
     segment_intersects_polygon,
+    segments_intersect,
 )
 
 # An L shape (non-convex), CCW, area 3.
@@ -203,3 +205,30 @@ def test_closed_ring_and_chunking(monkeypatch: pytest.MonkeyPatch) -> None:
 
     monkeypatch.setattr(geometry, "_CHUNK_PAIRS", 50)
     np.testing.assert_array_equal(points_in_polygon(pts, ring), whole)
+
+
+def test_segments_intersect() -> None:
+    a, b = np.array([0.0, 0.0]), np.array([2.0, 0.0])
+    assert segments_intersect(a, b, [1, -1], [1, 1])  # proper crossing
+    assert segments_intersect(a, b, [2, 0], [3, 1])  # touching at an end
+    assert segments_intersect(a, b, [1, 0], [3, 0])  # collinear overlap
+    assert not segments_intersect(a, b, [2.5, 0], [3, 0])  # collinear, disjoint
+    assert not segments_intersect(a, b, [1, 0.1], [1, 1])
+    many = segments_intersect(a, b, np.array([[1, -1], [5, 5]]), np.array([[1, 1], [6, 6]]))
+    np.testing.assert_array_equal(many, [True, False])
+
+
+def test_is_simple_polygon() -> None:
+    assert is_simple_polygon(L_SHAPE)
+    assert is_simple_polygon(box_polygon(0, 0, 1, 1))
+    assert is_simple_polygon(circle_polygon([0, 0], 1.0, 64))
+    assert not is_simple_polygon(STAR)
+    bowtie = np.array([[0, 0], [1, 1], [1, 0], [0, 1]], dtype=float)
+    assert not is_simple_polygon(bowtie)
+    repeated = np.array([[0, 0], [1, 0], [1, 0], [1, 1]], dtype=float)
+    assert not is_simple_polygon(repeated)
+    spike = np.array([[0, 0], [2, 0], [1, 0], [1, 1]], dtype=float)  # folds back on itself
+    assert not is_simple_polygon(spike)
+    # A vertex touching a non-neighbouring edge is not simple.
+    touching = np.array([[0, 0], [2, 0], [2, 2], [1, 0], [0, 2]], dtype=float)
+    assert not is_simple_polygon(touching)

@@ -78,6 +78,66 @@ def is_convex(vertices: np.ndarray) -> bool:
     return bool(abs(abs(np.sum(angles)) - 2.0 * np.pi) < 1e-6)
 
 
+def _orient(a: np.ndarray, b: np.ndarray, c: np.ndarray, tol: float) -> np.ndarray:
+    """Sign of the turn a -> b -> c (-1, 0, +1), zero within ``tol`` (an area)."""
+    o = _cross(b - a, c - a)
+    return np.where(np.abs(o) <= tol, 0.0, np.sign(o))
+
+
+def _on_box(a: np.ndarray, b: np.ndarray, p: np.ndarray, tol: float) -> np.ndarray:
+    """p within the bounding box of [a, b] (used for collinear p)."""
+    lo, hi = np.minimum(a, b) - tol, np.maximum(a, b) + tol
+    return np.all((p >= lo) & (p <= hi), axis=-1)
+
+
+def segments_intersect(
+    a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, tol: float = 0.0
+) -> np.ndarray:
+    """Whether closed segments [a, b] and [c, d] meet (touching counts), broadcast (..., 2).
+
+    ``tol`` is an area tolerance for collinearity (0: exact sign tests).
+    """
+    a, b, c, d = (np.asarray(x, dtype=float) for x in (a, b, c, d))
+    o1, o2 = _orient(a, b, c, tol), _orient(a, b, d, tol)
+    o3, o4 = _orient(c, d, a, tol), _orient(c, d, b, tol)
+    lin = np.sqrt(tol) if tol > 0 else 0.0
+    proper = (o1 * o2 < 0) & (o3 * o4 < 0)
+    touch = (
+        ((o1 == 0) & _on_box(a, b, c, lin))
+        | ((o2 == 0) & _on_box(a, b, d, lin))
+        | ((o3 == 0) & _on_box(c, d, a, lin))
+        | ((o4 == 0) & _on_box(c, d, b, lin))
+    )
+    return proper | touch
+
+
+def is_simple_polygon(vertices: np.ndarray) -> bool:
+    """True when no two edges meet except neighbours at their shared vertex.
+
+    Rejects self-intersections (bow-ties, stars), repeated vertices and spikes that fold
+    back along the previous edge.  O(V^2) vectorised, fine for fences of a few hundred
+    vertices.
+    """
+    v = _as_polygon(vertices)
+    n = v.shape[0]
+    a, b = v, np.roll(v, -1, axis=0)
+    e = b - a
+    if np.any(np.hypot(e[:, 0], e[:, 1]) <= _tol(v)):
+        return False
+    tol = (_REL_TOL * max(float(np.max(np.ptp(v, axis=0))), 1.0)) ** 2
+    # Neighbouring edges may only share their vertex: no fold-back along the same line.
+    e_next = np.roll(e, -1, axis=0)
+    collinear = np.abs(_cross(e, e_next)) <= _REL_TOL * np.hypot(*e.T) * np.hypot(*e_next.T)
+    if np.any(collinear & (np.sum(e * e_next, axis=1) < 0)):
+        return False
+    i, j = np.triu_indices(n, k=2)
+    keep = ~((i == 0) & (j == n - 1))  # first and last edges are neighbours
+    i, j = i[keep], j[keep]
+    if i.size == 0:
+        return True
+    return not bool(np.any(segments_intersect(a[i], b[i], a[j], b[j], tol)))
+
+
 def polygon_bounds(vertices: np.ndarray) -> tuple[float, float, float, float]:
     """(xmin, ymin, xmax, ymax) of the vertices."""
     v = _as_polygon(vertices)
