@@ -135,8 +135,15 @@ class CoverageGrid:
     Cells of side ``cell_size`` tile ``bounds`` from (xmin, ymin) (the last row/column may
     reach past xmax/ymax).  ``mass`` (ny, nx) holds each cell's exact map mass; a position
     covers the cells whose centre is strictly within ``radius`` (the open disc (2.3)).
-    The discretisation error of H therefore comes only from cells cut by a footprint rim:
-    it is O(cell_size / r) relative to the mass near the rim and vanishes as cells shrink.
+    The discretisation error of H therefore comes only from cells cut by the boundary of
+    the union of footprints: every misclassified point lies within cell_size / sqrt(2) of
+    it, so |H_grid - H| <= sqrt(2) cell_size L max h (L the boundary length, at most
+    2 pi r per footprint, max h on the boundary); in practice lattice errors largely
+    cancel and the error is far below this bound (both are tested).
+
+    Positions may lie anywhere: a footprint partly or wholly outside the grid covers only
+    its cells inside.  ``add`` touches only the cells of one disc's bounding window
+    (``last_touched`` reports how many), never the whole grid.
     """
 
     def __init__(
