@@ -227,3 +227,33 @@ def test_user_airframe_file_next_to_the_mission(tmp_path):
     with pytest.raises(InputError, match="cannot lift"):
         run_simulate(loaded, tmp_path / "out2", SimulateOptions(
             simulation=Simulation(airframe="heavy.yaml", airframe_overrides={"mass": 3.0})))
+
+
+def test_quadrotor_holds_position_while_the_planner_fails(loaded, tmp_path):
+    import numpy as np
+
+    from uavmission.planners.base import StepResult
+
+    class FailingPlanner:
+        name = "failing"
+
+        def reset(self, problem):
+            self.Ts = problem.sample_time
+
+        def observe(self, state):
+            pass
+
+        def step(self, state):
+            return StepResult(np.zeros(2), np.tile(state, (21, 1)), success=False,
+                              status="Infeasible_Problem_Detected")
+
+    run = run_simulate(loaded, tmp_path, SimulateOptions(plant="quadrotor", wind_speed=5.0,
+                                                         wind_direction=0.0, duration=8.0,
+                                                         record=False),
+                       planner=FailingPlanner())
+    s = run.summary
+    assert s["solver_failures"] == 80 and s["hold_steps"] == 80
+    rows, _ = _read(tmp_path)
+    x, y = float(rows[-1][1]), float(rows[-1][2])
+    # 5 m/s from the north would carry a free vehicle ~40 m south; the hold keeps it near
+    assert abs(x - 1.0) < 0.5 and abs(y - 1.0) < 0.5

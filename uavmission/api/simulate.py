@@ -19,6 +19,9 @@ Ways of commanding the vehicle (``command``):
 - ``trajectory``: first plan the whole mission on the nominal model (the ``plan`` closed
   loop), then track it with position, velocity and acceleration feed-forward.
 
+When a solve fails (or its control breaks a limit) the quadrotor holds the point where it
+can stop, as PX4's Hold failsafe would, until a solve succeeds (``hold_steps``).
+
 Outputs: OUTDIR/trajectory.csv (``t,x,y,vx,vy,ax,ay,coverage`` = the true state, then the
 estimate, the reference, altitude, attitude, motor commands, wind), summary.json,
 run.mcap (plan's topics + ``/uav/attitude``, ``/uav/reference``, ``/uav/motors``,
@@ -404,6 +407,8 @@ def run_simulate(
     solve_ms: list[float] = []
     failures = fallbacks = area_violations = 0
     nav_err: list[float] = []
+    hold: np.ndarray | None = None  # stopping point held while the planner has failed
+    hold_steps = 0
     rows: list[list[float]] = []
     states = np.zeros((K + 1, 4))
     coverage = np.zeros(K + 1)
@@ -452,19 +457,32 @@ def run_simulate(
                     if not res.success:
                         failures += 1
                         _event(rec, t, "warning", f"t={t:.2f} s: solver failed ({res.status})")
-                    if guard.check(est, u_di) is not None:
+                    rejected = guard.check(est, u_di) is not None
+                    if rejected:
                         fallbacks += 1
                         u_di = guard.fallback(est)
                         _event(rec, t, "warning", f"t={t:.2f} s: control rejected; braking")
                     solve_ms.append(1000.0 * float(res.solve_time_s))
                     pred = np.asarray(res.predicted, dtype=float)
                     slice_pred, slice_start = pred, k
-                    if sim.command == "setpoint":
-                        ref.set(t, est[:2], est[2:], u_di)
+                    if vehicle.kind == "quadrotor" and (rejected or not res.success):
+                        # Like PX4's Hold failsafe: without a plan the autopilot holds the
+                        # point where it can stop, instead of drifting with the wind.
+                        if hold is None:
+                            hold = _stopping_point(est, problem.max_accel)
+                            _event(rec, t, "warning", f"t={t:.2f} s: no valid plan; holding "
+                                   f"at ({hold[0]:.2f}, {hold[1]:.2f}) until the planner "
+                                   "recovers")
+                        ref.set(t, hold, (0.0, 0.0), (0.0, 0.0))
+                        slice_pred = None  # waypoint-slice: solve again at the next step
+                        hold_steps += 1
+                    else:
+                        hold = None
+                        if sim.command == "setpoint":
+                            ref.set(t, est[:2], est[2:], u_di)
                 else:
                     plan_obj.observe(est.copy())
-                if sim.command == "waypoint-slice":
-                    assert slice_pred is not None
+                if sim.command == "waypoint-slice" and slice_pred is not None:
                     j = min(k - slice_start + 1, len(slice_pred) - 1)
                     prev, nxt = slice_pred[j - 1], slice_pred[j]
                     if sim.waypoint_feed_forward:
@@ -528,6 +546,7 @@ def run_simulate(
                            available, plan_traj, reason, wall_s, options.timing, out,
                            mcap_path)
         summary["area_violations"] = area_violations
+        summary["hold_steps"] = hold_steps
         # The reference lives in the estimate's frame: tracking error includes this.
         summary["navigation_error_m"] = {
             "rms": math.sqrt(float(np.mean(np.square(nav_err)))) if nav_err else 0.0,
@@ -540,6 +559,11 @@ def run_simulate(
                        f"{type(failure).__name__}: {failure} (partial run saved in {out})"
                        ) from failure
     return SimulateRun(summary, out, interrupted=reason != "completed", stop_reason=reason)
+
+
+def _stopping_point(state: np.ndarray, a_max: float) -> np.ndarray:
+    """Where braking at ``a_max`` along the velocity stops: p + v |v| / (2 a_max)."""
+    return state[:2] + state[2:] * float(np.hypot(*state[2:])) / (2.0 * a_max)
 
 
 def _event(rec: Any, t: float, level: str, message: str) -> None:
