@@ -14,7 +14,8 @@ from uavmission.core.coverage import (
     coverage_metric,
     default_bounds,
 )
-from uavmission.core.mixture import GaussianMixture, covariance_from_sigma
+from uavmission.core.disc import disc_mass
+from uavmission.core.mixture import GaussianMixture, covariance_from_sigma, max_density
 from uavmission.core.overlap import circle_overlap_area
 
 
@@ -267,3 +268,20 @@ def test_cell_masses_chunked_and_non_uniform(monkeypatch: pytest.MonkeyPatch) ->
     np.testing.assert_allclose(merged[0], [whole[:, :2].sum(), whole[:, 2:].sum()], rtol=1e-9)
     with pytest.raises(ValueError):
         cell_masses(g, xe[::-1], ye)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_single_footprint_matches_disc_mass(seed: int) -> None:
+    # Two independent integrators of the same quantity: the grid (exact cell masses,
+    # cell-centre membership) and the disc quadrature, on random anisotropic mixtures.
+    rng = np.random.default_rng(seed)
+    covs = [
+        covariance_from_sigma(tuple(rng.uniform(0.05, 1.5, 2)), rng.uniform(0, 180))
+        for _ in range(3)
+    ]
+    g = GaussianMixture(rng.uniform(0.2, 1, 3), rng.uniform(-1, 1, (3, 2)), covs)
+    r, cell = 0.8, 0.01
+    c = rng.uniform(-1, 1, 2)
+    got = coverage_metric(g, c[None, :], r, cell, bounds=(-2.5, -2.5, 2.5, 2.5))[-1]
+    h_max, _ = max_density(g)
+    assert abs(got - float(disc_mass(g, c, r))) < _rim_bound(2 * np.pi * r, cell, h_max)

@@ -232,3 +232,23 @@ def test_is_simple_polygon() -> None:
     # A vertex touching a non-neighbouring edge is not simple.
     touching = np.array([[0, 0], [2, 0], [2, 2], [1, 0], [0, 2]], dtype=float)
     assert not is_simple_polygon(touching)
+
+
+def test_segment_intersects_vs_dense_sampling() -> None:
+    rng = np.random.default_rng(12)
+    for _ in range(150):
+        p0, p1 = rng.uniform(-1.0, 3.0, (2, 2))
+        t = np.linspace(0, 1, 4001)
+        samples = p0 + t[:, None] * (p1 - p0)
+        brute = bool(np.any(points_in_polygon(samples, L_SHAPE)))
+        got = segment_intersects_polygon(p0, p1, L_SHAPE)
+        # Sampling can only miss a graze thinner than its step, never invent a hit.
+        assert got or not brute
+        if got and not brute:
+            lens = np.linalg.norm(p1 - p0) / 4000
+            dist = np.min(
+                distance_point_to_segment(
+                    L_SHAPE[:, None, :], samples[None, :-1], samples[None, 1:]
+                )
+            )
+            assert dist < lens
