@@ -174,11 +174,14 @@ def test_small_footprint_approximation_converges() -> None:
 
 
 def test_small_footprint_centred_isotropic_formula() -> None:
-    # For a centred isotropic component, (2.16) over-estimates by x/(1-e^-x), x = r^2/2s^2.
+    # pi r^2 h(mu) = r^2 / 2s^2 =: x, against the exact 1 - exp(-x): ratio x / (1 - e^-x).
     s, r = 1.0, 0.3
     x = r * r / (2 * s * s)
-    got = disc_mass_small(iso(1.0, [0.0, 0.0], s), np.zeros(2), r)
-    np.testing.assert_allclose(got / (1 - np.exp(-x)), x / (1 - np.exp(-x)), rtol=1e-12)
+    c = np.zeros(2)
+    g = iso(1.0, [0.0, 0.0], s)
+    np.testing.assert_allclose(disc_mass_small(g, c, r), x, rtol=1e-14)
+    ratio = disc_mass_small(g, c, r) / disc_mass(g, c, r)
+    np.testing.assert_allclose(ratio, x / -np.expm1(-x), rtol=1e-9)
 
 
 def test_input_errors() -> None:

@@ -212,3 +212,27 @@ def test_equality_and_hash() -> None:
     assert a == b and hash(a) == hash(b)
     assert a != c
     assert len({a, b, c}) == 2
+
+
+def test_max_density_in_one_and_four_dimensions() -> None:
+    g1 = GaussianMixture([0.3, 0.7], [[0.0], [5.0]], [[[1.0]], [[4.0]]])
+    h1, x1 = max_density(g1)
+    xs = np.linspace(-5, 10, 30001)[:, None]
+    np.testing.assert_allclose(h1, g1.pdf(xs).max(), rtol=1e-7)
+    assert x1.shape == (1,)
+    rng = np.random.default_rng(1)
+    g4 = random_mixture(rng, 3, 4)
+    h4, x4 = max_density(g4)
+    assert h4 >= g4.pdf(g4.means).max()
+    np.testing.assert_allclose(g4.grad_pdf(x4), 0.0, atol=1e-8 * h4)
+
+
+def test_grad_pdf_matches_finite_differences() -> None:
+    rng = np.random.default_rng(4)
+    g = random_mixture(rng, 3, 3)
+    p = rng.normal(0, 2, (5, 3))
+    eps = 1e-6
+    fd = np.stack(
+        [(g.pdf(p + eps * e) - g.pdf(p - eps * e)) / (2 * eps) for e in np.eye(3)], axis=-1
+    )
+    np.testing.assert_allclose(g.grad_pdf(p), fd, rtol=1e-6, atol=1e-12)
