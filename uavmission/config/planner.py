@@ -173,7 +173,7 @@ class PlannerSettings(_Strict):
         alias="lambda",
         description="Penalty weight λ of (2.11), normalised: the NLP uses λ·π r² max h so "
         "one value works across maps (dimensionless). Default: 4e-4 for `thesis` "
-        "(λ e^{4γ} ≈ 0.02, the spiral band), 8e-3 for `extended`, where λ Σ overlaps is "
+        "(λ e^{4γ} ≈ 0.02, the spiral band), 6e-3 for `extended`, where λ Σ overlaps is "
         "the covered fraction of a footprint (docs/formulation.md).",
     )
     gamma: PositiveFloat = Field(
@@ -200,4 +200,4 @@ class PlannerSettings(_Strict):
         return DEFAULT_LAMBDA[self.formulation]
 
 
-DEFAULT_LAMBDA = {"thesis": 4e-4, "extended": 8e-3}
+DEFAULT_LAMBDA = {"thesis": 4e-4, "extended": 6e-3}

@@ -1,0 +1,296 @@
+"""Benchmark of the coverage planners (a script, not a test): prints markdown tables.
+
+    /work/venv/bin/python bench/bench_plan.py            # everything (~10 min on 2 cores)
+    /work/venv/bin/python bench/bench_plan.py --quick    # a subset (~2 min)
+
+Every planner is stepped in closed loop on the nominal double integrator (2.29) exactly
+as ``uavmission plan`` does (reset once, step(x_k) every sample, x_{k+1} = A x_k + B u_k);
+coverage is the core metric H_k (2.20) (``uavmission.core.coverage.coverage_metric``) as a
+fraction of the map mass on the metric grid. "mean" is the area under H(t) divided by T.
+Solve times are wall-clock per step (``StepResult.solve_time_s``) and, because the machine
+may be shared, also CPU time of this process per step; the timing figures are ratios
+measured within the same run.
+
+Tables:
+1. quality — every bundled coverage mission, from its start and from two other starts in
+   its area: MPC (defaults), the feasible lawnmower and the greedy baseline;
+2. one Gaussian — H(10 s), H(30 s);
+3. solver — IPOPT vs RTI (fast mode), N = 15 vs N = 40;
+4. bounded vs reference past-penalty modes on 30 / 300 / 600 s missions.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from uavmission.api.problem import coverage_problem  # noqa: E402
+from uavmission.config.loader import load_mission  # noqa: E402
+from uavmission.config.planner import PlannerSettings  # noqa: E402
+from uavmission.core.coverage import CoverageGrid, coverage_metric  # noqa: E402
+from uavmission.core.discretise import double_integrator  # noqa: E402
+from uavmission.core.geometry import points_in_polygon  # noqa: E402
+from uavmission.planners import make_planner  # noqa: E402
+from uavmission.planners.base import CoverageProblem  # noqa: E402
+from uavmission.planners.coverage_mpc import CoverageMPC  # noqa: E402
+
+MISSIONS = [
+    "coverage-example-1", "coverage-example-2", "coverage-example-3", "coverage-example-4",
+    "coverage-nofly", "gazebo-experiment-1", "gazebo-experiment-2", "gazebo-experiment-3",
+]
+QUICK_MISSIONS = ["coverage-example-1", "coverage-example-4"]
+
+
+@dataclass
+class Run:
+    H: np.ndarray  # (K+1,) coverage after each row
+    wall: np.ndarray  # (K,) s per step
+    cpu: np.ndarray  # (K,) s per step
+    failures: int
+    steps: int
+    states: np.ndarray
+    controls: np.ndarray
+
+    def at(self, t: float, Ts: float) -> float:
+        return float(self.H[min(int(round(t / Ts)), len(self.H) - 1)])
+
+    @property
+    def mean(self) -> float:
+        return float(np.mean(self.H))
+
+    def ms(self, q: float, cpu: bool = False) -> float:
+        data = self.cpu if cpu else self.wall
+        return float(np.percentile(data, q) * 1e3) if len(data) else float("nan")
+
+
+def closed_loop(planner, problem: CoverageProblem, max_steps: int | None = None) -> Run:
+    A, B = double_integrator(problem.sample_time)
+    planner.reset(problem)
+    K = problem.steps if max_steps is None else min(problem.steps, max_steps)
+    x = problem.start.copy()
+    states, controls, wall, cpu, fails = [x], [], [], [], 0
+    for _ in range(K):
+        c0 = time.process_time()
+        res = planner.step(x)
+        cpu.append(time.process_time() - c0)
+        wall.append(res.solve_time_s)
+        fails += 0 if res.success else 1
+        controls.append(res.control)
+        x = A @ x + B @ res.control
+        states.append(x)
+    X = np.array(states)
+    U = np.array(controls)
+    grid_mass = CoverageGrid(problem.mixture, problem.bounds, problem.cell_size,
+                             problem.radius).total_mass
+    H = coverage_metric(problem.mixture, X[:, :2], problem.radius, problem.cell_size,
+                        problem.bounds) / grid_mass
+    return Run(H, np.array(wall), np.array(cpu), fails, K, X, U)
+
+
+def violations(problem: CoverageProblem, run: Run) -> int:
+    """Rows breaking a limit, the area or a no-fly circle (must be 0)."""
+    X, U = run.states, run.controls
+    bad = np.linalg.norm(U, axis=1) > problem.max_accel * (1 + 1e-9)
+    bad = np.concatenate([bad, [False]])
+    bad |= np.linalg.norm(X[:, 2:], axis=1) > problem.max_speed * (1 + 1e-9)
+    if problem.area is not None:
+        bad |= ~points_in_polygon(X[:, :2], problem.area)
+    for cx, cy, rad in problem.no_fly_circles:
+        bad |= np.hypot(X[:, 0] - cx, X[:, 1] - cy) < rad
+    bad |= ~np.all(np.isfinite(X), axis=1)
+    return int(np.count_nonzero(bad))
+
+
+def other_starts(problem: CoverageProblem) -> list[np.ndarray]:
+    """Two starts in the area away from the mission's: near the centre and near the
+    vertex farthest from the mission start, both clear of no-fly zones."""
+    area = problem.area
+    if area is None:
+        b = problem.bounds
+        area = np.array([[b[0], b[1]], [b[2], b[1]], [b[2], b[3]], [b[0], b[3]]])
+    c = area.mean(axis=0)
+    far = area[np.argmax(np.linalg.norm(area - problem.start[:2], axis=1))]
+    cands = [c + np.array([0.3, -0.2]), c + 0.85 * (far - c)]
+    out = []
+    for p in cands:
+        for _ in range(20):  # step toward the centre until clear of every no-fly zone
+            clear = all(np.hypot(p[0] - cx, p[1] - cy) > rad + problem.radius
+                        for cx, cy, rad in problem.no_fly_circles)
+            if clear and bool(points_in_polygon(p[None, :], area)[0]):
+                break
+            p = p + 0.1 * (c - p) + np.array([0.7, 0.4]) * problem.radius
+        out.append(np.array([p[0], p[1], 0.0, 0.0]))
+    return out
+
+
+def load(name: str):
+    mission = load_mission(ROOT / "missions" / f"{name}.yaml").mission
+    return mission, coverage_problem(mission)
+
+
+def fmt(v: float, n: int = 3) -> str:
+    return "—" if v != v else f"{v:.{n}f}"
+
+
+def quality(names: list[str], n_starts: int) -> None:
+    print("\n### 1. Quality: MPC vs lawnmower vs greedy (default settings)\n")
+    print("| mission | start | MPC H(T/2) | MPC H(T) | MPC mean | LM H(T/2) | LM H(T) | "
+          "LM mean | greedy H(T) | greedy mean | mean MPC/LM | H(T) MPC−LM | MPC med / p95 "
+          "ms (cpu med) | fails | viol. | figure |")
+    print("|" + "---|" * 16)
+    for name in names:
+        mission, base = load(name)
+        multi = mission.map.to_mixture().n_components > 1
+        starts = [base.start] + other_starts(base)[: max(n_starts - 1, 0)]
+        for st in starts:
+            prob = replace(base, start=st)
+            T, Ts = prob.duration, prob.sample_time
+            settings = mission.planner
+            mpc = closed_loop(CoverageMPC(settings), prob)
+            lm = closed_loop(make_planner(settings, "lawnmower"), prob)
+            gr = closed_loop(make_planner(settings, "greedy"), prob)
+            ratio = mpc.mean / lm.mean if lm.mean > 0 else float("inf")
+            diff = mpc.H[-1] - lm.H[-1]
+            if multi:
+                ok = ratio >= 1.5 and diff >= 0.05
+                fig = "pass" if ok else "FAIL"
+            else:
+                fig = "n/a"
+            viol = violations(prob, mpc) + violations(prob, lm) + violations(prob, gr)
+            print(f"| {name} | ({st[0]:.1f}, {st[1]:.1f}) | {fmt(mpc.at(T / 2, Ts))} | "
+                  f"{fmt(mpc.H[-1])} | {fmt(mpc.mean)} | {fmt(lm.at(T / 2, Ts))} | "
+                  f"{fmt(lm.H[-1])} | {fmt(lm.mean)} | {fmt(gr.H[-1])} | {fmt(gr.mean)} | "
+                  f"{fmt(ratio, 2)} | {diff:+.3f} | {fmt(mpc.ms(50), 1)} / {fmt(mpc.ms(95), 1)}"
+                  f" ({fmt(mpc.ms(50, True), 1)}) | {mpc.failures} | {viol} | {fig} |",
+                  flush=True)
+
+
+def one_gaussian() -> None:
+    print("\n### 2. One Gaussian from [1, 1] (coverage-example-1)\n")
+    mission, prob = load("coverage-example-1")
+    run = closed_loop(CoverageMPC(mission.planner), prob)
+    Ts = prob.sample_time
+    print("| H(10 s) | H(30 s) | target | median / p95 ms (cpu median) | fails |")
+    print("|---|---|---|---|---|")
+    ok = run.at(10, Ts) >= 0.85 and run.at(30, Ts) >= 0.99
+    print(f"| {fmt(run.at(10, Ts))} | {fmt(run.at(30, Ts))} | ≥ 0.85, ≥ 0.99: "
+          f"{'pass' if ok else 'FAIL'} | {fmt(run.ms(50), 1)} / {fmt(run.ms(95), 1)} "
+          f"({fmt(run.ms(50, True), 1)}) | {run.failures} |", flush=True)
+
+
+def with_settings(mission, **update) -> PlannerSettings:
+    data = mission.planner.model_dump(by_alias=True, exclude_none=True)
+    for key, value in update.items():
+        if isinstance(value, dict):
+            data[key] = {**data.get(key, {}), **value}
+        else:
+            data[key] = value
+    return PlannerSettings.model_validate(data)
+
+
+def solver_table(quick: bool) -> None:
+    print("\n### 3. Solver: IPOPT vs RTI (fast mode), N = 15 vs N = 40\n")
+    print("| mission | variant | median / p95 ms | cpu median ms | H(T) | H(T) vs IPOPT N=15 "
+          "| fails |")
+    print("|---|---|---|---|---|---|---|")
+    names = ["coverage-example-1"] + ([] if quick else ["gazebo-experiment-3"])
+    for name in names:
+        mission, prob = load(name)
+        if name.startswith("gazebo"):  # five components; 30 s is enough to compare solvers
+            prob = replace(prob, duration=30.0)
+        variants = [
+            ("ipopt N=15", with_settings(mission, horizon=15)),
+            ("rti N=15", with_settings(mission, horizon=15, solver={"backend": "rti"})),
+        ]
+        if name == "coverage-example-1":
+            variants += [
+                ("ipopt N=40", with_settings(mission, horizon=40)),
+                ("rti N=40", with_settings(mission, horizon=40, solver={"backend": "rti"})),
+            ]
+        ref = None
+        for label, st in variants:
+            run = closed_loop(CoverageMPC(st), prob)
+            if ref is None:
+                ref = run.H[-1]
+            rel = (run.H[-1] - ref) / ref
+            print(f"| {name} | {label} | {fmt(run.ms(50), 2)} / {fmt(run.ms(95), 2)} | "
+                  f"{fmt(run.ms(50, True), 2)} | {fmt(run.H[-1])} | {rel:+.2%} | "
+                  f"{run.failures} |", flush=True)
+
+
+def bounded_table(quick: bool) -> None:
+    print("\n### 4. Past penalty: bounded (default) vs reference (thesis 2.3.3)\n")
+    mission, prob30 = load("coverage-example-1")
+    durations = [30.0, 300.0] if quick else [30.0, 300.0, 600.0]
+    # The reference mode's per-step cost is set by its preallocated slots (T/Ts), not by
+    # how far the mission has got, so its long missions are timed over their first steps.
+    ref_steps = 150
+    print("| T (s) | mode | steps timed | median ms | cpu median ms | ratio to 30 s | "
+          "H(30 s) |")
+    print("|---|---|---|---|---|---|---|")
+    base: dict[str, float] = {}
+    h30: dict[str, float] = {}
+    for mode in ("bounded", "reference"):
+        st = with_settings(mission, past={"mode": mode})
+        for T in durations:
+            prob = replace(prob30, duration=T)
+            limit = None if (mode == "bounded" or T == 30.0) else ref_steps
+            run = closed_loop(CoverageMPC(st), prob, limit)
+            med = run.ms(50, True)
+            base.setdefault(mode, med)
+            if T == 30.0:
+                h30[mode] = run.H[-1]
+            print(f"| {T:.0f} | {mode} | {run.steps} | {fmt(run.ms(50), 2)} | {fmt(med, 2)} | "
+                  f"{med / base[mode]:.2f} | {fmt(run.at(30.0, prob.sample_time))} |",
+                  flush=True)
+    rel = (h30["bounded"] - h30["reference"]) / h30["reference"]
+    print(f"\nH(30 s) bounded vs reference: {rel:+.3%} (target within ±1%).")
+
+
+def machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
+    return (f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, "
+            f"load average {load[0]:.2f}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="a subset (two missions, one start)")
+    ap.add_argument("--only", choices=["quality", "gaussian", "solver", "bounded"],
+                    help="run one table")
+    args = ap.parse_args()
+    t0 = time.perf_counter()
+    print(f"## bench_plan ({'quick' if args.quick else 'full'}) — {machine()}")
+    names = QUICK_MISSIONS if args.quick else MISSIONS
+    if args.only in (None, "quality"):
+        quality(names, 1 if args.quick else 3)
+    if args.only in (None, "gaussian"):
+        one_gaussian()
+    if args.only in (None, "solver"):
+        solver_table(args.quick)
+    if args.only in (None, "bounded"):
+        bounded_table(args.quick)
+    print(f"\n_wall {time.perf_counter() - t0:.0f} s; at the end: {machine()}_")
+
+
+if __name__ == "__main__":
+    main()
