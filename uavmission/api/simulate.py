@@ -470,6 +470,8 @@ def run_simulate(
                         # point where it can stop, instead of drifting with the wind.
                         if hold is None:
                             hold = _stopping_point(est, problem.max_accel)
+                            if guard.position_ok(hold) is not None:
+                                hold = est[:2].copy()  # never hold outside the area
                             _event(rec, t, "warning", f"t={t:.2f} s: no valid plan; holding "
                                    f"at ({hold[0]:.2f}, {hold[1]:.2f}) until the planner "
                                    "recovers")
