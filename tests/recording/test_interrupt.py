@@ -250,3 +250,42 @@ def test_our_metadata_with_a_broken_problem_is_refused(tmp_path: Path) -> None:
     with pytest.raises(InputError) as info:
         read_run(bad)
     assert "problem.json lacks mixture" in _one_line(info.value, bad)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_inside_the_writer_waits_for_the_record(tmp_path: Path, sig: int) -> None:
+    """A signal arriving while a step is being written (here: inside the writer, at the
+    step's first message) is delivered only once the step is complete: the log holds
+    whole steps, and RunRecorder.steps says how many."""
+    from uavmission.recording.recorder import Terminated, sigterm_as_exception
+
+    problem = small_problem()
+    expected = KeyboardInterrupt if sig == signal.SIGINT else Terminated
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    rec = None
+    try:
+        with (
+            sigterm_as_exception(),
+            pytest.raises(expected),
+            RunRecorder(
+                tmp_path / "run.mcap", mission_text="m", mission_name="x", metadata={},
+                problem=problem, origin=None,
+            ) as rec,
+        ):  # fmt: skip
+            real_add = rec._writer.add_message
+
+            def add_with_signal(channel_id, log_time, data, publish_time, sequence=0):
+                if log_time == 500_000_000:  # step 5, its first message (/tf)
+                    signal.raise_signal(sig)  # as if Ctrl-C came now
+                real_add(channel_id, log_time, data, publish_time, sequence)
+
+            rec._writer.add_message = add_with_signal
+            for k in range(100):
+                rec.log_step(0.1 * k, problem.start, np.zeros(2), None, {"k": k})
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    log = read_run(tmp_path)
+    assert [row["k"] for row in log.metrics] == list(range(6))  # step 5 complete, no more
+    assert rec is not None and rec.steps == 6
+    assert log.message_counts()["/tf"] == log.message_counts()["/plan/horizon"] == 6
+    assert log.status == "interrupted"

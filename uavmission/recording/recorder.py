@@ -41,13 +41,15 @@ from __future__ import annotations
 
 import atexit
 import contextlib
+import functools
 import json
 import math
 import os
 import platform
 import signal
+import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from importlib import metadata as importlib_metadata
 from pathlib import Path
 from types import TracebackType
@@ -131,6 +133,71 @@ def problem_to_json(
     )
 
 
+class _SignalShield:
+    """Hold SIGINT/SIGTERM back while the MCAP writer is mid-record, then re-deliver them.
+
+    A KeyboardInterrupt raised inside the writer (say between encoding a chunk and writing
+    it) would lose or duplicate a chunk, or leave the writer unable to finish.  Within the
+    shield the two signals only set a note; on leaving the outermost shield the previous
+    handlers are back and each noted signal is raised again, so the caller's handler runs
+    (and its exception propagates) right after the record is complete.  Blocking the
+    signals with pthread_sigmask would not do: another thread (BLAS, IPOPT) could take
+    them and CPython would still run the Python handler in the main thread.
+    Only the main thread can change handlers; elsewhere the shield does nothing.
+    """
+
+    _SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self) -> None:
+        self._depth = 0
+        self._saved: dict[int, Any] = {}
+        self._pending: list[int] = []
+
+    def _note(self, signum: int, frame: Any) -> None:
+        if signum not in self._pending:
+            self._pending.append(signum)
+
+    def __enter__(self) -> None:
+        if threading.current_thread() is not threading.main_thread():
+            return
+        self._depth += 1
+        if self._depth > 1:
+            return
+        self._saved = {}
+        for sig in self._SIGNALS:
+            previous = signal.getsignal(sig)
+            if previous is signal.SIG_IGN or previous is None:
+                continue  # ignored (or set outside Python): leave it alone
+            self._saved[sig] = previous
+            signal.signal(sig, self._note)
+
+    def __exit__(self, *exc: object) -> None:
+        if threading.current_thread() is not threading.main_thread():
+            return
+        self._depth -= 1
+        if self._depth > 0:
+            return
+        for sig, previous in self._saved.items():
+            signal.signal(sig, previous)
+        pending, self._pending = self._pending, []
+        for sig in pending:
+            signal.raise_signal(sig)  # the restored handler runs now
+
+
+_SHIELD = _SignalShield()
+
+
+def _shielded(method: Callable[..., Any]) -> Callable[..., Any]:
+    """Run a recorder method inside the signal shield (see :class:`_SignalShield`)."""
+
+    @functools.wraps(method)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        with _SHIELD:
+            return method(*args, **kwargs)
+
+    return wrapper
+
+
 class RunRecorder:
     """Write one run to ``path`` (an ``.mcap`` file; its folder is created).
 
@@ -138,6 +205,7 @@ class RunRecorder:
     takes the simulation time ``t`` (s from the mission start, non-decreasing).
     """
 
+    @_shielded
     def __init__(
         self,
         path: str | os.PathLike[str],
@@ -261,6 +329,7 @@ class RunRecorder:
             self.flush()
             self._last_flush_t = t
 
+    @_shielded
     def flush(self) -> None:
         """Write the open chunk and flush the OS buffers (not an fsync)."""
         self._writer.flush()
@@ -336,6 +405,7 @@ class RunRecorder:
         self._last_remaining_t = t
 
     # ------------------------------------------------------------------ public API
+    @_shielded
     def log_step(
         self,
         t: float,
@@ -424,6 +494,7 @@ class RunRecorder:
         self.steps += 1
         self._maybe_flush(float(t))
 
+    @_shielded
     def log_remaining(self, t: float, remaining: np.ndarray, *, force: bool = False) -> None:
         """Log the remaining (uncovered) cell masses (ny, nx) of the metric's grid.
 
@@ -448,6 +519,7 @@ class RunRecorder:
         else:
             self._pending_remaining = (tf, r)
 
+    @_shielded
     def log_event(self, t: float, level: str, message: str) -> None:
         """A ``/log`` entry; level is one of debug, info, warning, error, fatal."""
         key = str(level).lower()
@@ -455,6 +527,7 @@ class RunRecorder:
             raise ValueError(f"unknown log level {level!r}")
         self._write(TOPIC_LOG, "foxglove.Log", t, msg.log(t, LOG_LEVELS[key], message))
 
+    @_shielded
     def log_message(
         self,
         topic: str,
@@ -471,6 +544,7 @@ class RunRecorder:
         self._write(topic, schema_name, t, payload)
         self._maybe_flush(float(t))
 
+    @_shielded
     def log_grid(
         self,
         topic: str,
@@ -489,6 +563,7 @@ class RunRecorder:
         payload.update(extra or {})
         self.log_message(topic, t, "foxglove.Grid", payload)
 
+    @_shielded
     def close(self, reason: str = "completed") -> None:
         """Finish the file (idempotent): final map and GeoJSON, the stop entry, summary."""
         if self.closed:
