@@ -33,8 +33,11 @@ hook as a last resort).  Chunks are flushed to disk every ``flush_period`` secon
 simulation time (and whenever a chunk exceeds ``chunk_size`` bytes), so little is held in
 memory.  An exception, Ctrl-C (KeyboardInterrupt) or SIGTERM turned into an exception (see
 :func:`sigterm_as_exception`) leaves a finalised, valid file whose last ``/log`` entry says
-why it stopped.  Only a hard kill (SIGKILL, power loss) leaves ``<name>.partial``, whose
-flushed chunks ``mcap recover`` can still salvage.
+why it stopped.  SIGINT/SIGTERM arriving while a record is being written are held back
+until it is complete (:class:`_SignalShield`), so the file holds whole steps and
+``RunRecorder.steps`` is the number of ``/metrics`` rows in it.  Only a hard kill
+(SIGKILL, power loss) leaves ``<name>.partial``; ``read_run(..., salvage=True)`` (and
+``uavmission report --salvage``) still read its flushed chunks.
 """
 
 from __future__ import annotations
