@@ -172,6 +172,9 @@ def _mixture_density_sx(mix: GaussianMixture, p: ca.SX) -> ca.SX:
 
 
 SOFT_FLOOR_EPS = 0.05
+# The area's half-planes are imposed this much inside (m): IPOPT relaxes constraint bounds
+# by ~1e-8 relative (bound_relax_factor), which must not put a row outside the area.
+AREA_MARGIN = 1e-6
 
 
 def _soft_floor(z):
@@ -282,7 +285,7 @@ def build_nlp(spec: NLPSpec) -> tuple[dict, Layout, np.ndarray, np.ndarray]:
             put("area", j, [Ah[k, 0] * xn[0] + Ah[k, 1] * xn[1] for k in range(spec.n_area)],
                 -inf, 0.0)
             off, rows = lay.g_blocks["area"]
-            ubg[off + j * rows : off + (j + 1) * rows] = bh
+            ubg[off + j * rows : off + (j + 1) * rows] = bh - AREA_MARGIN
         if spec.n_circles:
             exprs = [
                 (xn[0] - c[0]) ** 2 + (xn[1] - c[1]) ** 2 for c in spec.circles
@@ -304,7 +307,7 @@ def build_nlp(spec: NLPSpec) -> tuple[dict, Layout, np.ndarray, np.ndarray]:
             idx = lay.g_extra.start + k
             g[idx] = Ah[k, 0] * xn[0] + Ah[k, 1] * xn[1] + room
             lbg[idx] = -inf
-            ubg[idx] = bh[k]
+            ubg[idx] = bh[k] - AREA_MARGIN
     nlp = {"x": w, "p": p, "f": -J, "g": ca.vertcat(*g) if g else ca.SX(0, 1)}
     return nlp, lay, lbg, ubg
 

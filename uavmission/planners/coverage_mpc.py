@@ -153,6 +153,8 @@ class CoverageMPC:
         h_max, _ = max_density(problem.mixture)
         halfplanes, self.circles = constraint_geometry(problem, s)
         self.halfplanes = halfplanes
+        self._zones = [tuple(c) for c in problem.no_fly_circles]
+        self._zones += [circumscribed_circle(q) for q in problem.no_fly_polygons]
 
         reach = reach_radius(problem.max_speed, self.N, self.Ts, problem.radius)
         steps = problem.steps
@@ -426,6 +428,9 @@ class CoverageMPC:
                                                lam_x)
             status = f"{status}; retry: {status2}"
             it += it2
+        if ok and sol is not None and not self._first_step_safe(sol[0]):
+            ok = False
+            status = f"{status}; first step leaves the area or enters a no-fly zone"
         if ok:
             assert sol is not None
             w, lg, lx, fval = sol
@@ -462,11 +467,28 @@ class CoverageMPC:
             # first order, and the applied control is projected onto the limits anyway.
             viol = self._violation(w, params)
             qp_ok = status in {"Solve_Succeeded", "Maximum_Iterations_Exceeded"}
-            ok = qp_ok and viol <= 0.05 * max(1.0, self.problem.max_speed**2)
+            ok = qp_ok and viol <= 0.25 * self.problem.max_speed**2 and self._first_step_safe(w)
             status = f"rti: {status}; violation {viol:.2e}"
         else:
             ok = status in _IPOPT_OK
         return status, ok, it, (w, lg, lx, f)
+
+    def _first_step_safe(self, w: np.ndarray) -> bool:
+        """The position the (projected) first control reaches is inside the area and out of
+        every no-fly zone: what a linearised RTI step must guarantee before it is used."""
+        p = self.problem
+        assert p is not None and self.last_params is not None
+        x = self.last_params[self.layout.p_x0]
+        U, _ = self.layout.split_w(w)
+        u = project_control(U[0], x[2:], p.max_accel, p.max_speed, self.Ts)
+        nxt = self.A @ x + self.B @ u
+        if not np.all(np.isfinite(nxt)):
+            return False
+        if self.halfplanes is not None:
+            Ah, bh = self.halfplanes
+            if np.any(Ah @ nxt[:2] - bh > 0.0):
+                return False
+        return all(math.hypot(nxt[0] - cx, nxt[1] - cy) >= rad for cx, cy, rad in self._zones)
 
     def _violation(self, w: np.ndarray, params: np.ndarray) -> float:
         g = np.asarray(self._g_fun(w, params)).ravel()
@@ -499,6 +521,8 @@ class CoverageMPC:
         assert p is not None
         U = np.zeros((self.N, 2))
         v = x[2:].copy()
+        # Braking: the last resort; on the nominal model it only follows a feasible plan,
+        # whose terminal braking-room constraint leaves the distance to stop in the area.
         for j in range(self.N):
             U[j] = braking_control(v, p.max_accel, self.Ts)
             v = v + self.Ts * U[j]
