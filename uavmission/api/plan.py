@@ -567,7 +567,10 @@ def run_plan(
                 final = loop.trajectory()
             try:
                 if live:
-                    rec.finish(final, loop.logged, grid, reason)
+                    # The recorder's own count: a signal between log_step and the
+                    # bookkeeping below it must not log a row twice.
+                    logged = getattr(raw_rec, "steps", loop.logged)
+                    rec.finish(final, logged, grid, reason)
                 else:
                     raw_rec = open_recorder()
                     rec = _Recorder(raw_rec, remaining_period)
