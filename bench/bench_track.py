@@ -1,0 +1,103 @@
+"""Search-and-track bench (issue 6 item 6): success over seeds and per-step cost.
+
+    /work/venv/bin/python bench/bench_track.py                 # the full table (slow)
+    /work/venv/bin/python bench/bench_track.py --seeds 5 --duration 15 --scaling 50,200
+
+Table 1, per thesis example and seed: did the UAV find the target, did it then keep it in
+view on ≥ 95 % of the steps, the fraction of steps whose 95 % region held the truth, and
+the medians of the filter and MPC times. Goals (printed next to the measured values):
+found and kept in ≥ 18 of 20 seeds, truth in region ≥ 90 %, filter median ≤ 30 ms and
+MPC median ≤ 40 ms with up to 200 components.
+
+Table 2: how the filter and MPC times grow with max_components (50, 100, 200, 400), on
+example 2 (whose belief fills the limit while searching), as medians and the ratio to the
+smallest setting measured in the same run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from uavmission.api.track import TrackSetup, target_settings, track_figures, track_loop  # noqa: E402
+from uavmission.config.loader import load_mission  # noqa: E402
+
+EXAMPLES = ("track-example-1.yaml", "track-example-2.yaml")
+
+
+def run_one(path: Path, seed: int, duration: float, max_components: int | None = None
+            ) -> dict:
+    mission = load_mission(path).mission
+    setup = TrackSetup.from_mission(mission, target_settings(mission),
+                                    max_components=max_components)
+    steps = track_loop(setup, int(round(duration / setup.Ts)), seed)
+    fig = track_figures(steps, setup.radius)
+    fig["found"] = fig["first_detection_s"] is not None
+    fig["kept"] = fig["found"] and fig["in_view_fraction"] >= 0.95
+    return fig
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=20)
+    ap.add_argument("--duration", type=float, default=20.0, help="simulated s per run")
+    ap.add_argument("--scaling", default="50,100,200,400", help="max_components values")
+    ap.add_argument("--scaling-seeds", type=int, default=3)
+    ap.add_argument("--examples", default=",".join(EXAMPLES))
+    args = ap.parse_args()
+    seeds = list(range(1, args.seeds + 1))
+
+    print(f"# Search and track, {len(seeds)} seeds × {args.duration:g} s per example\n")
+    print("| example | found | kept in view ≥95 % | in view (median) | truth in 95 % region "
+          "| filter ms (median) | MPC ms (median) | components (max) |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name in args.examples.split(","):
+        t0 = time.perf_counter()
+        rows = [run_one(ROOT / "missions" / name, s, args.duration) for s in seeds]
+        n = len(rows)
+        found = sum(r["found"] for r in rows)
+        kept = sum(r["kept"] for r in rows)
+        inview = [r["in_view_fraction"] for r in rows if r["found"]]
+        region = float(np.mean([r["truth_in_region_fraction"] for r in rows]))
+        f_med = float(np.median([r["filter_time_ms"]["median"] for r in rows]))
+        m_med = float(np.median([r["solve_time_ms"]["median"] for r in rows]))
+        cmax = max(r["components"]["max"] for r in rows)
+        print(f"| {name} | {found}/{n} | {kept}/{n} (goal ≥ {int(np.ceil(0.9 * n))}) | "
+              f"{np.median(inview) if inview else float('nan'):.3f} | {region:.3f} "
+              f"(goal ≥ 0.90) | {f_med:.1f} (goal ≤ 30) | {m_med:.1f} (goal ≤ 40) | {cmax} |",
+              flush=True)
+        print(f"<!-- {name}: {time.perf_counter() - t0:.0f} s wall; first detection s: "
+              f"{[r['first_detection_s'] for r in rows]} -->", flush=True)
+
+    values = [int(v) for v in args.scaling.split(",") if v]
+    if not values:
+        return
+    print(f"\n# Cost against max_components (example 2, {args.scaling_seeds} seeds × "
+          f"{args.duration:g} s)\n")
+    print("| max_components | components (max) | filter ms (median / p95) | ratio | "
+          "MPC ms (median / p95) | ratio |")
+    print("|---|---|---|---|---|---|")
+    base_f = base_m = None
+    for mc in values:
+        rows = [run_one(ROOT / "missions" / EXAMPLES[1], s, args.duration, mc)
+                for s in range(1, args.scaling_seeds + 1)]
+        f_med = float(np.median([r["filter_time_ms"]["median"] for r in rows]))
+        f_p95 = float(np.median([r["filter_time_ms"]["p95"] for r in rows]))
+        m_med = float(np.median([r["solve_time_ms"]["median"] for r in rows]))
+        m_p95 = float(np.median([r["solve_time_ms"]["p95"] for r in rows]))
+        base_f = base_f or f_med
+        base_m = base_m or m_med
+        cmax = max(r["components"]["max"] for r in rows)
+        print(f"| {mc} | {cmax} | {f_med:.1f} / {f_p95:.1f} | {f_med / base_f:.2f} | "
+              f"{m_med:.1f} / {m_p95:.1f} | {m_med / base_m:.2f} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
