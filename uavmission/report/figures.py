@@ -20,6 +20,7 @@ from typing import Literal
 
 import numpy as np
 from matplotlib.axes import Axes
+from matplotlib.colors import BoundaryNorm
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Polygon
 from scipy.spatial import cKDTree
@@ -172,6 +173,18 @@ def path_distance(run: RunLog, X: np.ndarray, Y: np.ndarray) -> np.ndarray:
     return dist.reshape(X.shape)
 
 
+def density_levels(H: np.ndarray, n: int = 12, span: float = 1e-3) -> np.ndarray:
+    """Contour levels spaced geometrically from ``span``·max to max.
+
+    Linear levels hide broad components next to a sharp peak (example 3's narrow
+    component is ~20× denser than the others), so every component gets its rings.
+    """
+    top = float(np.nanmax(H)) if H.size else 0.0
+    if not np.isfinite(top) or top <= 0.0:
+        return np.array([0.0, 1.0])
+    return np.concatenate([[0.0], np.geomspace(span * top, top, n)])
+
+
 def run_title(run: RunLog) -> str:
     return f"{run.label}" + ("" if run.status == "completed" else f" ({run.status})")
 
@@ -184,8 +197,10 @@ def trajectory_figure(runs: Sequence[RunLog]) -> Figure:
     ax = axes[0, 0]
     extent = map_extent(run)
     X, Y, H = map_density(run, extent)
-    cs = ax.contourf(X, Y, H, levels=14, cmap="Blues")
-    ax.contour(X, Y, H, levels=cs.levels[1:], colors="steelblue", linewidths=0.4)
+    levels = density_levels(H)
+    cs = ax.contourf(X, Y, H, levels=levels, cmap="Blues",
+                     norm=BoundaryNorm(levels, ncolors=256), extend="neither")
+    ax.contour(X, Y, H, levels=levels[1:], colors="steelblue", linewidths=0.4)
     fig.colorbar(cs, ax=ax, label="map density h(p)", shrink=0.85)
     draw_zones(ax, run)
     draw_path(ax, run)

@@ -14,6 +14,7 @@ from matplotlib.figure import Figure
 
 from uavmission.recording.reader import RunLog
 from uavmission.report.figures import (
+    density_levels,
     draw_zones,
     figure,
     map_density,
@@ -60,7 +61,7 @@ def planned_vs_flown_figure(runs: Sequence[RunLog]) -> Figure:
     ax = axes[0, 0]
     extent = map_extent(run)
     X, Y, H = map_density(run, extent)
-    ax.contour(X, Y, H, levels=10, colors="lightsteelblue", linewidths=0.6)
+    ax.contour(X, Y, H, levels=density_levels(H)[1:], colors="lightsteelblue", linewidths=0.6)
     draw_zones(ax, run)
     _, rx = series(run, REFERENCE, "x")
     _, ry = series(run, REFERENCE, "y")
