@@ -161,17 +161,40 @@ def test_not_seen_moves_mass_out_of_the_footprint(q: float) -> None:
 def test_not_seen_groups_preserve_the_full_grid_posteriors_moments() -> None:
     # Every grouping step is a moment-preserving merge of one parent's children, so the
     # result must have the mean and covariance of the plain M·N-component update (3.17).
-    b = belief_2()
-    sensor = np.array([2.7, 9.5])
+    b = GaussianMixture(np.array([0.6, 0.4]), np.array([[4.0, 6.0, 0.5, 0.5],
+                                                         [5.0, 5.0, 0.0, 0.2]]),
+                        np.array([np.diag([3.0, 3.0, 1.0, 1.0]), np.diag([2.0, 1.0, 0.5, 0.5])]))
+    sensor = np.array([4.5, 6.2])
     model = NotSeenModel(radius=1.0, cell_size=0.5, inscribed_mass=0.4)
     post, info = not_seen_update(b, sensor, model, prune_weight=0.0)
     centres, _ = not_seen_grid(b.means[:, :2], b.covs[:, :2, :2], sensor, model)
     full, _ = kalman_mixture_update(b.weights, b.means, b.covs, C,
                                     model.cell_var * np.eye(2), centres)
     _, m, P = merge(*full)
+    assert info.expanded_parents == 2  # both wide parents sit over the footprint
     np.testing.assert_allclose(post.mean(), m, atol=1e-9)
     np.testing.assert_allclose(post.covariance(), P, atol=1e-9)
     assert info.children == post.n_components < len(full.weights)
+
+
+def test_far_parents_keep_their_shape_and_the_flat_likelihood_weight() -> None:
+    b = belief_2()
+    sensor = np.array([2.5, 10.5])  # over component 2; components 1 and 3 are far
+    model = NotSeenModel(radius=1.0, cell_size=0.5, inscribed_mass=0.4)
+    post, _ = not_seen_update(b, sensor, model, prune_weight=0.0)
+    for i in (0, 2):
+        j = int(np.argmin(np.linalg.norm(post.means - b.means[i], axis=1)))
+        np.testing.assert_array_equal(post.means[j], b.means[i])
+        np.testing.assert_array_equal(post.covs[j], b.covs[i])
+    # Their weights against the exact grid evidence Σ_n N(c_n; Cμ, S) over all cells.
+    centres, _ = not_seen_grid(b.means[:, :2], b.covs[:, :2, :2], sensor, model)
+    S = b.covs[:, :2, :2] + model.cell_var * np.eye(2)
+    ev = np.array([multivariate_normal(b.means[i, :2], S[i]).pdf(centres).sum()
+                   for i in range(3)])
+    exact = b.weights * ev / np.sum(b.weights * ev)
+    w_far = [post.weights[np.argmin(np.linalg.norm(post.means - b.means[i], axis=1))]
+             for i in (0, 2)]
+    np.testing.assert_allclose(w_far, exact[[0, 2]], rtol=0.02)
 
 
 @settings(max_examples=25, deadline=None)

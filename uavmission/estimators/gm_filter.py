@@ -242,18 +242,33 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
     Children of normalised weight < ``prune_weight`` are dropped. Reduce afterwards.
     """
     C = position_matrix(belief.dim) if C is None else np.asarray(C, float)
-    w0, mu0, P0 = belief.weights, belief.means, belief.covs
-    pos_mu = mu0 @ C.T
-    pos_P = _sym(C @ P0 @ C.T)
+    w_all, mu_in, P_in = belief.weights, belief.means, belief.covs
+    pos_mu_all = mu_in @ C.T
+    pos_P_all = _sym(C @ P_in @ C.T)
     sensor = np.asarray(sensor, float)
+    var = model.cell_var
+    s = model.cell
+    # (a) Parents far from the footprint see a flat likelihood: the lattice sum of cell
+    # Gaussians is 1/s² there (to within the grid's ripple, 2 exp(−2π²σ²/s²)), so they stay
+    # as they are with their weight times 1/s², and need neither grid nor gains.
+    lam_all = np.linalg.eigvalsh(pos_P_all)[:, -1]
+    hole_reach = model.radius + s / np.sqrt(2.0) + 3.0 * np.sqrt(var)
+    ell = np.sqrt(float(chi2.ppf(0.999, df=2)) * lam_all)
+    far = np.linalg.norm(pos_mu_all - sensor, axis=1) - ell > hole_reach
+    near_idx = np.flatnonzero(~far)
+    if len(near_idx) == 0:
+        return belief, NotSeenInfo(True, 0, 0, 0, belief.n_components)
+    w0, mu0, P0 = w_all[near_idx], mu_in[near_idx], P_in[near_idx]
+    pos_mu, pos_P, lam_max = pos_mu_all[near_idx], pos_P_all[near_idx], lam_all[near_idx]
     centres, left_out = not_seen_grid(pos_mu, pos_P, sensor, model)
     if left_out == 0 or len(centres) == 0:
         return belief, NotSeenInfo(True, len(centres), left_out, 0, belief.n_components)
-    var = model.cell_var
-    s = model.cell
     g = parent_gains(mu0, P0, C, var * np.eye(C.shape[0]))
-    lw = child_log_weights(w0, g, centres, np.zeros(len(centres)))  # (M, N)
-    wc = np.exp(lw - logsumexp(lw))  # normalised over all children (3.18)
+    lw = child_log_weights(w0, g, centres, np.zeros(len(centres)))  # (M_near, N)
+    with np.errstate(divide="ignore"):
+        lw_far = np.log(w_all[far]) - 2.0 * np.log(s)
+    log_norm = logsumexp(np.concatenate([lw.ravel(), lw_far]))
+    wc = np.exp(lw - log_norm)  # normalised over all children (3.18)
     wc[wc < prune_weight] = 0.0
 
     # Groups: 4 quadrants around the sensor × 2 bands (within r + s, beyond).
@@ -264,15 +279,11 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
     n_groups = 8
 
     W = wc.sum(axis=1)
-    lam_max = np.linalg.eigvalsh(pos_P)[:, -1]
-    hole_reach = model.radius + s / np.sqrt(2.0) + 3.0 * np.sqrt(var)
-    ell = np.sqrt(float(chi2.ppf(0.999, df=2)) * lam_max)
-    far = np.linalg.norm(pos_mu - sensor, axis=1) - ell > hole_reach  # (a)
     smooth = lam_max <= s * s  # (c)
     live = W > 0
     mu_all, P_all = _group_merge(wc, centres, g, mu0, np.zeros(len(centres), int), 1)
     mu_all, P_all = mu_all[:, 0], P_all[:, 0]
-    cand = np.flatnonzero(~(far | smooth) & live)
+    cand = np.flatnonzero(~smooth & live)
     expand = np.zeros(0, int)
     if len(cand):
         gw = np.zeros((len(cand), n_groups))
@@ -287,15 +298,18 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
         keep = (gw > 0) & split[:, None]
     collapse = live.copy()
     collapse[expand] = False
-    out_w = [W[collapse]]
-    out_mu = [mu_all[collapse]]
-    out_P = [P_all[collapse]]
+    w_far = np.exp(lw_far - log_norm)
+    out_w = [w_far, W[collapse]]
+    out_mu = [mu_in[far], mu_all[collapse]]
+    out_P = [P_in[far], P_all[collapse]]
     if len(expand):
         out_w.append(gw[keep])
         out_mu.append(mu_g[keep])
         out_P.append(P_g[keep])
     w = np.concatenate(out_w)
-    mix = GaussianMixture(w / w.sum(), np.concatenate(out_mu), np.concatenate(out_P))
+    ok = w > 0
+    mix = GaussianMixture(w[ok] / w[ok].sum(), np.concatenate(out_mu)[ok],
+                          np.concatenate(out_P)[ok])
     return mix, NotSeenInfo(False, len(centres), left_out, len(expand), mix.n_components)
 
 

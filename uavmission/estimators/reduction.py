@@ -249,9 +249,10 @@ def runnalls_reduce(weights: np.ndarray, means: np.ndarray, covs: np.ndarray, *,
         # Rows whose minimum pointed at i or j must rescan; others may only improve via i.
         if len(others):
             stale = others[(row_arg[others] == i) | (row_arg[others] == j)]
-            for k in stale:
-                row_arg[k] = int(np.argmin(cost[k]))
-                row_min[k] = cost[k, row_arg[k]]
+            if len(stale):
+                sub = cost[stale]
+                row_arg[stale] = np.argmin(sub, axis=1)
+                row_min[stale] = sub[np.arange(len(stale)), row_arg[stale]]
             better = others[cost[others, i] < row_min[others]]
             row_arg[better] = i
             row_min[better] = cost[better, i]
