@@ -35,7 +35,7 @@ class PastPenaltySettings(_Strict):
         "can reach, in a fixed number of slots, nearest first (flat per-step cost).",
     )
     slots: PositiveInt = Field(
-        300,
+        150,
         description="`bounded` mode: parameter slots for past positions of the last "
         "predicted stage; stage j gets slots in proportion to the area of the disc its "
         "position can reach (count).",
@@ -47,7 +47,7 @@ class PastPenaltySettings(_Strict):
         "most exp(γ(4 − (2 + margin)²)) (dimensionless).",
     )
     merge_distance: NonNegativeFloat = Field(
-        0.2,
+        0.5,
         description="`bounded` mode: a new past position closer than this (in units of r) "
         "to a kept one is merged into it (its slot weight counts the merged positions), so "
         "hovering or re-crossing does not fill the slots (dimensionless, 0 = never merge).",
@@ -63,7 +63,9 @@ class SolverSettings(_Strict):
         "iteration (a few warm-started SQP steps per sample) — the fast mode.",
     )
     max_iter: PositiveInt = Field(100, description="Iteration cap per solve (count).")
-    tol: PositiveFloat = Field(1e-6, description="Convergence tolerance (dimensionless).")
+    tol: PositiveFloat = Field(
+        1e-5, description="IPOPT convergence tolerance (dimensionless; 1e-4 lost coverage)."
+    )
     first_max_iter: PositiveInt = Field(
         500, description="Iteration cap of the first (cold) solve of a mission (count)."
     )
@@ -74,6 +76,11 @@ class SolverSettings(_Strict):
         "qpoases",
         description="`rti`: QP solver of the SQP step (CasADi plugin); qpOASES solved this "
         "QP ≈ 25× faster than qrqp here.",
+    )
+    ipopt_options: dict[str, str | int | float] = Field(
+        default_factory=dict,
+        description="Extra IPOPT options (name: value), applied last, e.g. "
+        "{nlp_scaling_method: none}.",
     )
     retry_cold: bool = Field(
         True,
@@ -103,7 +110,7 @@ class TerminalSettings(_Strict):
         "creep toward it).",
     )
     bumps: PositiveInt = Field(
-        48,
+        24,
         description="Parameter slots of the smoothed field: the uncovered mass binned on a "
         "grid of pitch sigma, the heaviest bins kept (count).",
     )

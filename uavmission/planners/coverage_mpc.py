@@ -272,6 +272,7 @@ class CoverageMPC:
                     "warm_start_slack_bound_frac": 1e-6,
                     "warm_start_mult_bound_push": 1e-6,
                 })
+            ipopt.update(s.ipopt_options)
             opts = {"ipopt": ipopt, "print_time": False, "error_on_fail": False}
             solver = ca.nlpsol(f"mpc_{kind}", "ipopt", self._nlp, opts)
         self._solvers[kind] = solver
