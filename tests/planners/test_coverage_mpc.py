@@ -173,3 +173,18 @@ def test_project_control_satisfies_both_limits() -> None:
         assert np.linalg.norm(v + 0.1 * w) <= 4.0
         # A scaling of u toward 0 (same direction, not longer).
         assert w @ u >= -1e-12 and np.linalg.norm(w) <= np.linalg.norm(u) + 1e-12
+
+
+def test_rti_backend_respects_limits_and_tracks_ipopt() -> None:
+    prob = _problem(duration=2.0, components=2)
+    runs = {}
+    for backend in ("ipopt", "rti"):
+        mpc = CoverageMPC(_settings(solver={"backend": backend}))
+        xs, us, results = _closed_loop(mpc, prob, prob.steps)
+        assert np.all(np.linalg.norm(us, axis=1) <= prob.max_accel)
+        assert np.all(np.linalg.norm(xs[:, 2:], axis=1) <= prob.max_speed)
+        assert np.all((xs[:, :2] >= 0.0) & (xs[:, :2] <= 12.0))
+        assert all(r.success for r in results), [r.status for r in results if not r.success]
+        runs[backend] = coverage_metric(prob.mixture, xs[:, :2], 1.0, 0.1, prob.bounds)[-1]
+    # One warm-started SQP step per sample stays close to the converged solution.
+    assert runs["rti"] == pytest.approx(runs["ipopt"], rel=0.05)
