@@ -61,7 +61,13 @@ from uavmission.api.problem import coverage_problem
 from uavmission.api.versions import package_versions
 from uavmission.config.loader import LoadedMission
 from uavmission.config.simulation import Simulation
-from uavmission.controllers.px4 import Px4Controller, Setpoint
+from uavmission.controllers.px4 import (
+    FeedForward,
+    Px4Controller,
+    Px4Gains,
+    Setpoint,
+    rotor_drag_per_speed,
+)
 from uavmission.core.coverage import CoverageGrid
 from uavmission.core.discretise import double_integrator
 from uavmission.core.trajectory import Trajectory
@@ -199,36 +205,68 @@ def _gps_profile(sim: Simulation) -> GpsProfile:
 
 # ----------------------------------------------------------------------------- references
 class _Reference:
-    """Piecewise reference: each planner step sets a segment (p0, v0, a) starting at t0."""
+    """The planned double-integrator motion (2.26) as the controller's setpoints.
 
-    def __init__(self, z: float) -> None:
+    A path is a run of planner samples from ``t0``, Ts apart: sample i holds (p_i, v_i)
+    and the acceleration a_i kept over it (ZOH).  Between samples the reference is the
+    planned motion p_i + v_i τ + a_i τ²/2, v_i + a_i τ — not a staircase of 10 Hz
+    setpoints under the 50 Hz position loop.  Before ``t0`` the first sample and after
+    the last one its motion are extrapolated.  The acceleration sent as feed-forward is
+    :class:`FeedForward`'s (planned acceleration ``lead`` s ahead, D-term and rotor-drag
+    compensation).
+    """
+
+    def __init__(self, z: float, Ts: float, feed_forward: FeedForward | None = None,
+                 gains: Px4Gains | None = None) -> None:
         self.z = z
-        self.t0 = 0.0
-        self.p0 = (0.0, 0.0)
-        self.v0 = (0.0, 0.0)
-        self.a = (0.0, 0.0)
+        self.Ts = Ts
+        self.ff = feed_forward or FeedForward()
+        self.gains = gains or Px4Gains()
         self.feed_forward = True
+        self.set(0.0, (0.0, 0.0), (0.0, 0.0), (0.0, 0.0))
 
     def set(self, t0: float, p0, v0, a, feed_forward: bool = True) -> None:
+        """One sample: the motion from (p0, v0) under the constant acceleration a."""
+        self.set_path(t0, [(p0[0], p0[1], v0[0], v0[1])], [a], feed_forward)
+
+    def set_path(self, t0: float, states, controls, feed_forward: bool = True) -> None:
+        """Samples (n, 4) [x, y, vx, vy] and their accelerations (n, 2) from ``t0``."""
         self.t0 = t0
-        self.p0 = (float(p0[0]), float(p0[1]))
-        self.v0 = (float(v0[0]), float(v0[1]))
-        self.a = (float(a[0]), float(a[1]))
+        self.samples = [(float(x[0]), float(x[1]), float(x[2]), float(x[3]), float(a[0]),
+                         float(a[1])) for x, a in zip(states, controls, strict=False)]
         self.feed_forward = feed_forward
 
+    def _sample(self, t: float) -> tuple[tuple, float]:
+        i = int(math.floor((t - self.t0) / self.Ts + 1e-9))
+        i = min(max(i, 0), len(self.samples) - 1)
+        return self.samples[i], t - (self.t0 + i * self.Ts)
+
     def at(self, t: float) -> tuple[tuple, tuple, tuple]:
-        tau = t - self.t0
-        ax, ay = self.a
-        vx, vy = self.v0[0] + ax * tau, self.v0[1] + ay * tau
-        px = self.p0[0] + self.v0[0] * tau + 0.5 * ax * tau * tau
-        py = self.p0[1] + self.v0[1] * tau + 0.5 * ay * tau * tau
-        return (px, py, self.z), (vx, vy, 0.0), (ax, ay, 0.0)
+        (x, y, vx, vy, ax, ay), tau = self._sample(t)
+        px = x + vx * tau + 0.5 * ax * tau * tau
+        py = y + vy * tau + 0.5 * ay * tau * tau
+        return (px, py, self.z), (vx + ax * tau, vy + ay * tau, 0.0), (ax, ay, 0.0)
 
     def setpoint(self, t: float) -> Setpoint:
-        p, v, a = self.at(t)
-        if self.feed_forward:
-            return Setpoint(p, v, a)
-        return Setpoint(p)
+        p, v, _ = self.at(t)
+        if not self.feed_forward:
+            return Setpoint(p)
+        (*_, ax, ay), _ = self._sample(t + self.ff.lead)
+        return Setpoint(p, v, self.ff.acceleration(self.gains, (ax, ay, 0.0), v))
+
+
+def _path_controls(pred: np.ndarray, Ts: float) -> np.ndarray:
+    """The ZOH accelerations between consecutive predicted states (n-1, 2)."""
+    return np.diff(pred[:, 2:], axis=0) / Ts
+
+
+def _feed_forward(sim: Simulation, airframe: Airframe | None) -> FeedForward:
+    f = sim.feed_forward
+    drag = 0.0
+    if f.rotor_drag and airframe is not None:
+        drag = (f.rotor_drag_per_speed if f.rotor_drag_per_speed is not None
+                else rotor_drag_per_speed(airframe))
+    return FeedForward(lead=f.lead, drag_per_speed=drag, d_term=f.d_term)
 
 
 # ----------------------------------------------------------------------------- the vehicle
@@ -397,7 +435,9 @@ def run_simulate(
     nav = make_gps_error(problem.duration + Ts, None, _gps_profile(sim), seed=sim.seed)
     grid = CoverageGrid(problem.mixture, problem.bounds, problem.cell_size, problem.radius)
     guard = _Guard(problem)
-    ref = _Reference(altitude)
+    ref = _Reference(altitude, Ts, _feed_forward(sim, airframe), sim.controller.to_gains())
+    lead_steps = 2 + int(math.ceil(ref.ff.lead / Ts))  # samples the lead can reach
+    speed_clips = 0
 
     mcap_path = out / MCAP_NAME if options.record and RunRecorder is not None else None
     origin = None if mission.origin is None else (mission.origin.lat, mission.origin.lon,
@@ -446,21 +486,25 @@ def run_simulate(
                 solved = False
                 if sim.command == "trajectory":
                     assert plan_traj is not None
-                    p, u_di = plan_traj.states[k], plan_traj.controls[k]
-                    ref.set(t, p[:2], p[2:], u_di)
+                    u_di = plan_traj.controls[k]
+                    # the planned path from sample k, long enough for the feed-forward lead
+                    ref.set_path(t, plan_traj.states[k: k + lead_steps],
+                                 plan_traj.controls[k: k + lead_steps])
                     pred = plan_traj.states[k: k + settings.horizon + 1]
                 elif sim.command == "setpoint" or (k - slice_start) % sim.slice_steps == 0 \
                         or slice_pred is None:
-                    res = plan_obj.step(est.copy())
+                    seen, clipped = _planner_state(est, problem.max_speed)
+                    speed_clips += clipped
+                    res = plan_obj.step(seen)
                     solved = True
                     u_di = np.asarray(res.control, dtype=float).reshape(-1)
                     if not res.success:
                         failures += 1
                         _event(rec, t, "warning", f"t={t:.2f} s: solver failed ({res.status})")
-                    rejected = guard.check(est, u_di) is not None
+                    rejected = guard.check(seen, u_di) is not None
                     if rejected:
                         fallbacks += 1
-                        u_di = guard.fallback(est)
+                        u_di = guard.fallback(seen)
                         _event(rec, t, "warning", f"t={t:.2f} s: control rejected; braking")
                     solve_ms.append(1000.0 * float(res.solve_time_s))
                     pred = np.asarray(res.predicted, dtype=float)
@@ -478,20 +522,27 @@ def run_simulate(
                         ref.set(t, hold, (0.0, 0.0), (0.0, 0.0))
                         slice_pred = None  # waypoint-slice: solve again at the next step
                         hold_steps += 1
+                    elif rejected:  # the double integrator brakes, as plan does
+                        ref.set(t, seen[:2], seen[2:], u_di)
+                        slice_pred = None
                     else:
                         hold = None
                         if sim.command == "setpoint":
-                            ref.set(t, est[:2], est[2:], u_di)
+                            # the control applied now, then the predicted path (for the lead)
+                            ref.set_path(t, [seen, *pred[1:lead_steps]],
+                                         [u_di, *_path_controls(pred[:lead_steps + 1], Ts)[1:]])
+                        elif sim.waypoint_feed_forward:
+                            # The slice as a timed trajectory: the ZOH path through the
+                            # predicted waypoints (PX4 position + velocity + acceleration).
+                            ref.set_path(t, pred[:-1], _path_controls(pred, Ts))
                 else:
-                    plan_obj.observe(est.copy())
+                    seen, clipped = _planner_state(est, problem.max_speed)
+                    speed_clips += clipped
+                    plan_obj.observe(seen)
                 if sim.command == "waypoint-slice" and slice_pred is not None:
                     j = min(k - slice_start + 1, len(slice_pred) - 1)
                     prev, nxt = slice_pred[j - 1], slice_pred[j]
-                    if sim.waypoint_feed_forward:
-                        # The slice as a timed trajectory: the ZOH path from waypoint j-1
-                        # to j with the predicted velocity (PX4 position + velocity setpoint).
-                        ref.set(t, prev[:2], prev[2:], (nxt[2:] - prev[2:]) / Ts)
-                    else:
+                    if not sim.waypoint_feed_forward:
                         # Position-only waypoint j, held for one Ts.
                         ref.set(t + Ts, nxt[:2], (0.0, 0.0), (0.0, 0.0), feed_forward=False)
                     if vehicle.kind != "quadrotor":  # the DI flies the predicted controls
@@ -549,6 +600,7 @@ def run_simulate(
                            mcap_path)
         summary["area_violations"] = area_violations
         summary["hold_steps"] = hold_steps
+        summary["planner_speed_clips"] = speed_clips
         # The reference lives in the estimate's frame: tracking error includes this.
         summary["navigation_error_m"] = {
             "rms": math.sqrt(float(np.mean(np.square(nav_err)))) if nav_err else 0.0,
@@ -561,6 +613,24 @@ def run_simulate(
                        f"{type(failure).__name__}: {failure} (partial run saved in {out})"
                        ) from failure
     return SimulateRun(summary, out, interrupted=reason != "completed", stop_reason=reason)
+
+
+def _planner_state(est: np.ndarray, v_max: float) -> tuple[np.ndarray, bool]:
+    """The estimate handed to the planner, its speed clipped to v_max (1 − 1e-6).
+
+    In strong wind or gusts the measured speed can exceed v_max, and then the MPC's
+    constraint ‖v_0‖ ≤ v_max on its own start is infeasible, so every solve would fail.
+    The planner is given the same position with the velocity scaled back just inside the
+    limit: it plans from a slightly slower start, the controller still sees the true
+    estimate and brakes to the plan.  Returns (state, whether it was clipped).
+    """
+    seen = np.array(est, dtype=float)
+    limit = v_max * (1.0 - 1e-6)
+    speed = float(np.hypot(seen[2], seen[3]))
+    if speed <= limit:
+        return seen, False
+    seen[2:] *= limit / speed
+    return seen, True
 
 
 def _stopping_point(state: np.ndarray, a_max: float) -> np.ndarray:

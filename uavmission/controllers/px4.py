@@ -122,6 +122,55 @@ class ControllerStatus:
     saturated: bool = False  # some actuator at 0 or 1 (demand not fully delivered)
 
 
+def rotor_drag_per_speed(airframe: Airframe) -> float:
+    """Linear rotor-drag deceleration per m/s of airspeed near hover, k = Σ c_d Ω_h / m (1/s).
+
+    The plant's in-plane rotor drag is F = -c_d |Ω_i| v_air⊥ per rotor; at the hover speed
+    Ω_h all rotors together decelerate the vehicle by k v (≈ 0.36 m/s² per m/s on the
+    Gazebo Iris: at 2 m/s that is 0.73 m/s², a third of the planner's a_max).
+    """
+    c = float(airframe.motor.rotor_drag_coefficient)
+    return c * len(airframe.rotors) * airframe.hover_speed / float(airframe.mass)
+
+
+@dataclass(frozen=True)
+class FeedForward:
+    """The acceleration feed-forward an offboard node sends with a planned path.
+
+    PX4's velocity PID adds the setpoint's acceleration as feed-forward, but two things
+    in the loop then eat part of it, so a vehicle that is exactly on the reference would
+    still drift off it; the node inverts them (the vehicle on the reference then needs no
+    feedback at all):
+
+    - the D term acts on the *measured* acceleration, acc_sp = a_ff + P e_v + I − D v̇
+      (PX4 PositionControl::_velocityControl), so flying a_ref needs
+      a_ff = (1 + MPC_XY_VEL_D_ACC) a_ref (``d_term``);
+    - rotor drag decelerates by ``drag_per_speed`` · v (:func:`rotor_drag_per_speed`),
+      so a_ff gets + k v_ref (``drag_per_speed``; the node does not know the wind and
+      uses the ground velocity, the velocity integrator takes the rest);
+    - the thrust vector reaches a new acceleration only after the attitude and rate loops
+      have tilted the vehicle (time constant ~1/MC_ROLL_P = 0.15 s), so the acceleration
+      is taken ``lead`` seconds ahead on the planned path: a(t + lead) ≈ a + lead · jerk,
+      a jerk feed-forward from consecutive planner setpoints.
+
+    ``FeedForward()`` (all zero / off) is PX4's plain offboard pos+vel+acc setpoint.
+    """
+
+    lead: float = 0.0  # s
+    drag_per_speed: float = 0.0  # 1/s
+    d_term: bool = False
+
+    def acceleration(self, gains: Px4Gains, accel_ahead: tuple[float, float, float],
+                     velocity: tuple[float, float, float]) -> tuple[float, float, float]:
+        """a_ff from the planned acceleration ``lead`` ahead and the planned velocity now."""
+        kxy = 1.0 + gains.mpc_xy_vel_d_acc if self.d_term else 1.0
+        kz = 1.0 + gains.mpc_z_vel_d_acc if self.d_term else 1.0
+        k = self.drag_per_speed
+        return (kxy * accel_ahead[0] + k * velocity[0],
+                kxy * accel_ahead[1] + k * velocity[1],
+                kz * accel_ahead[2])
+
+
 # ---------------------------------------------------------------------- quaternion helpers
 def _qmul(a: tuple, b: tuple) -> tuple[float, float, float, float]:
     aw, ax, ay, az = a
