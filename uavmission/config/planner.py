@@ -84,8 +84,8 @@ class SolverSettings(_Strict):
     )
     retry_cold: bool = Field(
         True,
-        description="On a failed warm-started solve, retry once from the shifted guess with "
-        "IPOPT's cold start before falling back.",
+        description="On a failed solve, retry once from the shifted guess before falling "
+        "back: a failed RTI step with warm-started IPOPT, a failed IPOPT solve cold.",
     )
 
 

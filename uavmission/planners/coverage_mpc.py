@@ -424,9 +424,12 @@ class CoverageMPC:
         status, ok, it, sol = self._call(kind, guess, params, lam_g, lam_x)
         retried = 0.0
         if not ok and self.settings.solver.retry_cold and kind != "cold":
+            # A failed RTI step is redone by warm-started IPOPT (shifted primal and duals);
+            # a failed warm IPOPT solve by IPOPT from a cold start.
             retried = 1.0
-            status2, ok, it2, sol = self._call("cold", guess, params, np.zeros_like(lam_g),
-                                               lam_x)
+            again = "warm" if kind == "rti" else "cold"
+            lam_again = lam_g if again == "warm" else np.zeros_like(lam_g)
+            status2, ok, it2, sol = self._call(again, guess, params, lam_again, lam_x)
             status = f"{status}; retry: {status2}"
             it += it2
         if ok and sol is not None and not self._first_step_safe(sol[0]):
