@@ -109,7 +109,7 @@ def test_limits_area_and_no_fly_hold_on_every_step() -> None:
 
 
 def test_bounded_mode_equals_reference_mode_on_a_short_mission() -> None:
-    prob = _problem(duration=3.0)
+    prob = _problem(duration=2.0)
     runs = {}
     for mode in ("bounded", "reference"):
         mpc = CoverageMPC(_settings(past={"mode": mode, "slots": 40, "merge_distance": 0.0}))

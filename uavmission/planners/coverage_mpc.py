@@ -199,7 +199,9 @@ class CoverageMPC:
         self._nlp = nlp
         self._solvers: dict[str, ca.Function] = {}
         self._solver("cold")
-        self._solver("warm" if s.solver.backend == "ipopt" else "rti")
+        self._solver("warm")  # also the retry of a failed RTI step
+        if s.solver.backend == "rti":
+            self._solver("rti")
 
         self.grid = None
         self.field = None
