@@ -7,12 +7,15 @@ import dataclasses
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from uavmission.api.mission import open_mission
 from uavmission.api.simulate import SimulateOptions, run_simulate
-from uavmission.config.simulation import Simulation
+from uavmission.config.simulation import FeedForwardSettings, Simulation
+from uavmission.core.discretise import double_integrator
 from uavmission.errors import InputError
+from uavmission.planners.base import StepResult
 from uavmission.planners.lawnmower import LawnmowerPlanner
 from uavmission.plants.airframe import load_airframe, max_horizontal_accel
 
@@ -62,11 +65,12 @@ def test_same_seed_gives_identical_files_and_the_log_has_the_topics(loaded, tmp_
                            wind_direction=200.0, turbulence="light", gps="gps", seed=4,
                            duration=3.0, timing=False)
     files = ("trajectory.csv", "summary.json", "run.mcap", "mission.yaml")
-    runs = [tmp_path / "a"]
+    # the same command twice, into the same folder and into another one elsewhere
+    runs = [tmp_path / "a", tmp_path / "a", tmp_path / "deeper" / "b"]
     first = None
-    for _ in range(2):  # the same command twice into the same folder
-        run_simulate(loaded, runs[0], opts, planner=LawnmowerPlanner(20))
-        now = {f: (runs[0] / f).read_bytes() for f in files}
+    for out in runs:
+        run_simulate(loaded, out, opts, planner=LawnmowerPlanner(20))
+        now = {f: (out / f).read_bytes() for f in files}
         if first is not None:
             for f in files:
                 assert now[f] == first[f], f
@@ -75,6 +79,10 @@ def test_same_seed_gives_identical_files_and_the_log_has_the_topics(loaded, tmp_
                  planner=LawnmowerPlanner(20))
     assert (tmp_path / "c" / "trajectory.csv").read_bytes() != (
         runs[0] / "trajectory.csv").read_bytes()
+    # with timing on only wall-clock figures may differ: the flown path may not
+    run_simulate(loaded, tmp_path / "d", dataclasses.replace(opts, timing=True),
+                 planner=LawnmowerPlanner(20))
+    assert (tmp_path / "d" / "trajectory.csv").read_bytes() == first["trajectory.csv"]
 
     rows, summary = _read(runs[0])
     assert rows[0][:8] == ["t", "x", "y", "vx", "vy", "ax", "ay", "coverage"]
@@ -105,18 +113,128 @@ def test_double_integrator_flying_the_plan_reproduces_it(loaded, tmp_path):
     assert s["tracking_error_m"]["max"] < 1e-9
 
 
-def test_quadrotor_tracks_the_planned_trajectory(loaded, tmp_path):
-    """PX4-like loop on the Iris (aerodynamic drag off, no wind, no GPS error) flying a
-    2 m/s plan: RMS position error ≤ 0.15 m and about the planned coverage."""
-    sim = Simulation(command="trajectory",
-                     airframe_overrides={"motor": {"rotor_drag_coefficient": 0.0}})
+def test_quadrotor_tracks_the_planned_lawnmower(loaded, tmp_path):
+    """PX4-like loop on the Iris (rotor drag on) flying a 2 m/s lawnmower plan with its
+    corners: RMS position error ≤ 0.15 m and about the planned coverage."""
+    sim = Simulation(command="trajectory")
     run = run_simulate(loaded, tmp_path, SimulateOptions(simulation=sim, duration=20.0,
                                                          record=False),
                        planner=LawnmowerPlanner(20))
     s = run.summary
     assert s["tracking_error_m"]["rms"] <= 0.15
-    assert s["coverage_final"] == pytest.approx(s["coverage_planned_final"], rel=0.10)
+    assert s["coverage_final"] == pytest.approx(s["coverage_planned_final"], rel=0.05)
     assert 5.0 < s["max_tilt_deg"] < 30.0
+
+
+# ------------------------------------------------------------------ flying an MPC plan
+class ReplayPlanner:
+    """Replays a plan's controls step by step (an MPC plan computed once per module)."""
+
+    name = "replay"
+
+    def __init__(self, states: np.ndarray, controls: np.ndarray, horizon: int = 20) -> None:
+        self.states, self.controls, self.N = states, controls, horizon
+
+    def reset(self, problem):
+        self.k = 0
+        self.A, self.B = double_integrator(problem.sample_time)
+
+    def observe(self, state):
+        self.k += 1
+
+    def step(self, state):
+        u = self.controls[min(self.k, len(self.controls) - 1)]
+        pred = [np.asarray(state, dtype=float)]
+        for j in range(self.N):  # the DI rollout of the remaining planned controls
+            uj = self.controls[min(self.k + j, len(self.controls) - 1)]
+            pred.append(self.A @ pred[-1] + self.B @ uj)
+        self.k += 1
+        return StepResult(np.array(u, dtype=float), np.array(pred))
+
+
+MPC_SECONDS = 6.0
+
+
+@pytest.fixture(scope="module")
+def mpc_plan(loaded, tmp_path_factory):
+    """The MPC's own closed-loop plan (``plan``) of the first seconds of the mission."""
+    from uavmission.api.plan import run_plan
+
+    out = tmp_path_factory.mktemp("mpc")
+    run = run_plan(loaded, out, duration=MPC_SECONDS, record=False)
+    data = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1, usecols=range(8))
+    return run.summary, data[:, 1:5], data[:, 5:7], data[:, 7]
+
+
+def test_double_integrator_flies_the_mpc_plan_and_reports_plans_coverage(loaded, tmp_path,
+                                                                         mpc_plan):
+    """Coverage is H_k (2.20) on the same map as ``plan``: replaying the MPC's controls
+    on the ideal plant gives plan's coverage, step for step."""
+    summary, states, controls, coverage = mpc_plan
+    run = run_simulate(loaded, tmp_path, SimulateOptions(
+        plant="double-integrator", command="setpoint", duration=MPC_SECONDS, record=False),
+        planner=ReplayPlanner(states, controls))
+    rows, s = _read(tmp_path)
+    flown = np.array([[float(v) for v in r[1:5]] for r in rows[1:]])
+    assert np.allclose(flown, states, atol=1e-9)
+    sim_cov = np.array([float(r[7]) for r in rows[1:]])
+    assert np.allclose(sim_cov, coverage, rtol=1e-9, atol=1e-12)
+    assert s["coverage_final"] == pytest.approx(summary["coverage_final"], rel=1e-9)
+    assert s["coverage_at"] == pytest.approx(summary["coverage_at"], rel=1e-9)
+    assert run.summary["tracking_error_m"]["max"] < 1e-9
+
+
+def test_quadrotor_tracks_the_mpc_plan_within_15_cm(loaded, tmp_path, mpc_plan):
+    """Issue check: in closed loop with the PX4-like controller (PX4 default gains, Iris
+    with rotor drag) and no disturbances, the MPC's setpoints at 2 m/s are tracked with
+    RMS position error ≤ 0.15 m, and the flown coverage is within 5% of the planned."""
+    summary, states, controls, _ = mpc_plan
+    assert np.max(np.hypot(*states[:, 2:].T)) == pytest.approx(2.0, abs=0.01)  # at 2 m/s
+    run = run_simulate(loaded, tmp_path / "ff", SimulateOptions(
+        plant="quadrotor", command="trajectory", gps="none", duration=MPC_SECONDS,
+        record=False), planner=ReplayPlanner(states, controls))
+    s = run.summary
+    assert s["coverage_planned_final"] == pytest.approx(summary["coverage_final"], rel=1e-9)
+    assert s["tracking_error_m"]["rms"] <= 0.15
+    assert s["coverage_final"] == pytest.approx(summary["coverage_final"], rel=0.05)
+    # PX4's plain pos+vel+acc setpoint (no feed-forward compensation) does not get there:
+    # the D term and the rotor drag eat part of the planned acceleration
+    off = Simulation(command="trajectory", feed_forward=FeedForwardSettings(
+        rotor_drag=False, d_term=False, lead=0.0))
+    plain = run_simulate(loaded, tmp_path / "plain", SimulateOptions(
+        simulation=off, duration=MPC_SECONDS, record=False),
+        planner=ReplayPlanner(states, controls))
+    assert plain.summary["tracking_error_m"]["rms"] > 0.15
+
+
+def test_planner_never_sees_a_speed_above_v_max(loaded, tmp_path):
+    """Strong wind pushes the vehicle above v_max; the planner (whose ‖v_0‖ ≤ v_max would be
+    infeasible) is handed the estimate with its speed clipped, and the clips are counted."""
+    seen = []
+
+    class Recording(LawnmowerPlanner):
+        def step(self, state):
+            seen.append(np.array(state))
+            return super().step(state)
+
+        def observe(self, state):
+            seen.append(np.array(state))
+            super().observe(state)
+
+    run = run_simulate(loaded, tmp_path, SimulateOptions(
+        plant="quadrotor", command="waypoint-slice", wind_speed=8.0, wind_direction=270.0,
+        duration=4.0, record=False), planner=Recording(20))
+    rows, s = _read(tmp_path)
+    col = rows[0].index
+    v_max = loaded.mission.vehicle.max_speed
+    est_speed = [np.hypot(float(r[col("est_vx")]), float(r[col("est_vy")])) for r in rows[1:-1]]
+    over = sum(v > v_max for v in est_speed)
+    assert over >= 3  # the gust really pushed it over the limit
+    assert s["planner_speed_clips"] == over == run.summary["planner_speed_clips"]
+    assert max(np.hypot(x[2], x[3]) for x in seen) <= v_max
+    # positions are handed over unchanged
+    assert [tuple(x[:2]) for x in seen] == [(float(r[col("est_x")]), float(r[col("est_y")]))
+                                            for r in rows[1:-1]]
 
 
 # ----------------------------------------------------------------------------- CLI
@@ -230,7 +348,6 @@ def test_user_airframe_file_next_to_the_mission(tmp_path):
 
 
 def test_quadrotor_holds_position_while_the_planner_fails(loaded, tmp_path):
-    import numpy as np
 
     from uavmission.planners.base import StepResult
 

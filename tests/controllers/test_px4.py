@@ -7,7 +7,15 @@ import math
 import numpy as np
 import pytest
 
-from uavmission.controllers.px4 import LoopRates, Px4Controller, Px4Gains, Setpoint, normalized_mix
+from uavmission.controllers.px4 import (
+    FeedForward,
+    LoopRates,
+    Px4Controller,
+    Px4Gains,
+    Setpoint,
+    normalized_mix,
+    rotor_drag_per_speed,
+)
 from uavmission.plants.airframe import GRAVITY, load_airframe
 from uavmission.plants.quadrotor import QUAT, Quadrotor, tilt_angle
 
@@ -137,3 +145,66 @@ def test_attitude_settles_to_the_commanded_yaw():
         x = plant.step_list(x, ctl.update(x, Setpoint((0.0, 0.0, 10.0), yaw=0.8)), ctl.dt)
     q = np.array(x[QUAT])
     assert 2 * math.atan2(q[3], q[0]) == pytest.approx(0.8, abs=0.01)
+
+
+# ----------------------------------------------------------------------------- feed-forward
+def test_rotor_drag_per_speed_is_the_plants_deceleration_at_hover():
+    plant = Quadrotor(IRIS)
+    x = plant.hover_state((0.0, 0.0, 10.0))
+    x[3:6] = (1.5, -0.5, 0.0)
+    xdot = plant.derivative(x, x[13:])
+    k = rotor_drag_per_speed(IRIS)
+    assert xdot[3:5] == pytest.approx(-k * x[3:5], rel=1e-12)
+    assert k == pytest.approx(0.365, abs=0.005)  # Gazebo Iris: ~0.37 m/s² per m/s
+    assert rotor_drag_per_speed(AERO_OFF) == 0.0
+
+
+def _steady_lag(airframe, ref, feed_forward, t_end):
+    """Position error at ``t_end`` with the velocity integrator off (so nothing but the
+    feed-forward can remove a steady-state error)."""
+    gains = Px4Gains(mpc_xy_vel_i_acc=0.0)
+    plant, ctl = Quadrotor(airframe), Px4Controller(airframe, gains)
+    x = plant.hover_state((0.0, 0.0, 10.0)).tolist()
+    dt = ctl.dt
+    for k in range(int(round(t_end / dt))):
+        p, v, a = ref(k * dt)
+        sp = Setpoint(p, v, feed_forward.acceleration(gains, a, v))
+        x = plant.step_list(x, ctl.update(x, sp), dt)
+    p, _, _ = ref(t_end)
+    return p[0] - x[0], abs(x[1] - p[1])
+
+
+def test_drag_feed_forward_removes_the_cruise_lag():
+    """Cruise at 2 m/s against rotor drag, no integrator: the P loops alone settle
+    k v / (MPC_XY_VEL_P · MPC_XY_P) behind; the drag feed-forward removes that lag."""
+    v = 2.0
+
+    def ref(t):
+        return (v * t, 0.0, 10.0), (v, 0.0, 0.0), (0.0, 0.0, 0.0)
+    k = rotor_drag_per_speed(IRIS)
+    g = Px4Gains()
+    lag, _ = _steady_lag(IRIS, ref, FeedForward(), 12.0)
+    assert lag == pytest.approx(k * v / (g.mpc_xy_vel_p_acc * g.mpc_xy_p), rel=0.05)
+    lag, cross = _steady_lag(IRIS, ref, FeedForward(drag_per_speed=k), 12.0)
+    assert abs(lag) < 0.01 and cross < 0.01
+
+
+def test_d_term_compensation_removes_the_lag_under_constant_acceleration():
+    """PX4's velocity D term acts on the measured acceleration: under a constant planned
+    acceleration a the P loops settle MPC_XY_VEL_D_ACC · a / (MPC_XY_VEL_P · MPC_XY_P)
+    behind unless the feed-forward is scaled by 1 + MPC_XY_VEL_D_ACC."""
+    a = 1.0
+
+    def ref(t):
+        return (0.5 * a * t * t, 0.0, 10.0), (a * t, 0.0, 0.0), (a, 0.0, 0.0)
+    g = Px4Gains()
+    lag, _ = _steady_lag(AERO_OFF, ref, FeedForward(), 8.0)
+    assert lag == pytest.approx(g.mpc_xy_vel_d_acc * a / (g.mpc_xy_vel_p_acc * g.mpc_xy_p),
+                                rel=0.05)
+    lag, _ = _steady_lag(AERO_OFF, ref, FeedForward(d_term=True), 8.0)
+    assert abs(lag) < 0.01
+
+
+def test_feed_forward_off_is_the_plain_setpoint():
+    ff = FeedForward()
+    assert ff.acceleration(Px4Gains(), (0.3, -0.2, 0.1), (2.0, 1.0, 0.0)) == (0.3, -0.2, 0.1)

@@ -616,20 +616,21 @@ def run_simulate(
 
 
 def _planner_state(est: np.ndarray, v_max: float) -> tuple[np.ndarray, bool]:
-    """The estimate handed to the planner, its speed clipped to v_max (1 − 1e-6).
+    """The estimate handed to the planner; above v_max its speed is clipped to v_max(1 − 1e-6).
 
-    In strong wind or gusts the measured speed can exceed v_max, and then the MPC's
-    constraint ‖v_0‖ ≤ v_max on its own start is infeasible, so every solve would fail.
-    The planner is given the same position with the velocity scaled back just inside the
-    limit: it plans from a slightly slower start, the controller still sees the true
-    estimate and brakes to the plan.  Returns (state, whether it was clipped).
+    In strong wind or gusts the measured speed can exceed v_max, and then a start with
+    ‖v_0‖ ≤ v_max — a constraint of the coverage MPC — is infeasible and every solve
+    would fail.  The planner is given the same position with the velocity scaled back
+    just inside the limit (the margin keeps the start strictly feasible after rounding):
+    it plans from a slightly slower start; the controller still flies from the true
+    estimate and brakes onto the plan.  A speed at or below v_max is left alone (the
+    MPC's own plans run at v_max (1 − 1e-9)).  Returns (state, whether it was clipped).
     """
     seen = np.array(est, dtype=float)
-    limit = v_max * (1.0 - 1e-6)
     speed = float(np.hypot(seen[2], seen[3]))
-    if speed <= limit:
+    if speed <= v_max:
         return seen, False
-    seen[2:] *= limit / speed
+    seen[2:] *= v_max * (1.0 - 1e-6) / speed
     return seen, True
 
 
@@ -743,9 +744,10 @@ def _summary(loaded, sim: Simulation, problem: CoverageProblem, traj, vehicle: _
         "wall_s": wall_s if timing else None,
         "real_time_factor": (flown / wall_s) if (timing and wall_s > 0) else None,
         "versions": package_versions(),
-        "files": {"trajectory": str(out / TRAJECTORY_NAME), "summary": str(out / SUMMARY_NAME),
-                  "mission": str(out / "mission.yaml"),
-                  "mcap": None if mcap_path is None else str(mcap_path)},
+        # Names inside the run folder: where the folder is must not change its files.
+        "files": {"trajectory": TRAJECTORY_NAME, "summary": SUMMARY_NAME,
+                  "mission": "mission.yaml",
+                  "mcap": None if mcap_path is None else Path(mcap_path).name},
     }
     if plan_traj is not None:
         summary["coverage_planned_final"] = float(plan_traj.coverage[-1])

@@ -41,7 +41,9 @@ def _num(v: Any, fmt: str = ".4f") -> str:
     return "—" if v is None else format(float(v), fmt)
 
 
-def format_summary(s: dict[str, Any]) -> str:
+def format_summary(s: dict[str, Any], outdir: Path | None = None) -> str:
+    """The figures as an aligned table; file names (relative to the run folder in the
+    summary) are shown under ``outdir`` when given."""
     at, at_t = s["coverage_at"], s["coverage_at_t"]
     st = s["solve_time_ms"]
     rows = [("mission", s["mission"]), ("plant / command", f"{s['plant']} / {s['command']}")]
@@ -66,11 +68,15 @@ def format_summary(s: dict[str, Any]) -> str:
                  f"{_num(st['median'], '.3f')} / {_num(st['p95'], '.3f')} / "
                  f"{_num(st['max'], '.3f')} ms"))
     rows.append(("solver failures", str(s["solver_failures"])))
+    if s.get("planner_speed_clips"):
+        rows.append(("planner speed clips", f"{s['planner_speed_clips']} (measured speed "
+                                            "above v_max)"))
     rows.append(("wall time", "—" if s["wall_s"] is None else
                  f"{s['wall_s']:.2f} s ({_num(s['real_time_factor'], '.1f')}x real time)"))
     for label in ("trajectory", "summary", "mcap"):
         if s["files"].get(label):
-            rows.append((label, s["files"][label]))
+            name = s["files"][label]
+            rows.append((label, str(outdir / name) if outdir is not None else name))
     width = max(len(r[0]) for r in rows)
     return "\n".join(f"  {k.ljust(width)}  {v}" for k, v in rows)
 
@@ -138,7 +144,7 @@ def register(app: typer.Typer) -> None:
 
         result = guarded(call)
         if not quiet:
-            typer.echo(format_summary(result.summary))
+            typer.echo(format_summary(result.summary, result.outdir))
         if result.interrupted:
             err(f"stopped: {result.stop_reason} (what was flown is saved)")
             raise typer.Exit(EXIT_INTERRUPTED)
