@@ -188,3 +188,25 @@ def test_rti_backend_respects_limits_and_tracks_ipopt() -> None:
         runs[backend] = coverage_metric(prob.mixture, xs[:, :2], 1.0, 0.1, prob.bounds)[-1]
     # One warm-started SQP step per sample stays close to the converged solution.
     assert runs["rti"] == pytest.approx(runs["ipopt"], rel=0.05)
+
+
+def test_observe_between_solves_shifts_the_warm_start_by_the_elapsed_samples() -> None:
+    prob = _problem(duration=2.0)
+    mpc = CoverageMPC(_settings())
+    A, B = double_integrator(prob.sample_time)
+    mpc.reset(prob)
+    x = prob.start.copy()
+    first = mpc.step(x)
+    U_first = mpc._last.w[: 2 * mpc.N].reshape(mpc.N, 2)
+    # Fly the first plan's controls for 4 samples, telling the planner only by observe().
+    for j in range(4):
+        x = A @ x + B @ U_first[j]
+        mpc.observe(x)
+    U_guess, _ = mpc.layout.split_w(mpc._guess(x))
+    np.testing.assert_allclose(U_guess[: mpc.N - 4], U_first[4:], atol=1e-12)  # (1.4)
+    np.testing.assert_allclose(U_guess[mpc.N - 4 :], np.repeat(U_first[-1:], 4, axis=0))
+    x = A @ x + B @ U_first[4]
+    res = mpc.step(x)
+    assert res.success and first.success
+    np.testing.assert_allclose(res.predicted[0], x)
+    assert mpc.memory.count >= 2  # past positions recorded by observe and step
