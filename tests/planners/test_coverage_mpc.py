@@ -209,4 +209,5 @@ def test_observe_between_solves_shifts_the_warm_start_by_the_elapsed_samples() -
     res = mpc.step(x)
     assert res.success and first.success
     np.testing.assert_allclose(res.predicted[0], x)
-    assert mpc.memory.count >= 2  # past positions recorded by observe and step
+    # Every recorded position (2 steps + 4 observes) is in P^B, merged or not.
+    assert float(np.sum(mpc.memory.kept()[1])) == 6.0
