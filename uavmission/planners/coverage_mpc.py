@@ -168,8 +168,13 @@ class CoverageMPC:
         self._cull = (2.0 + s.past.cull_margin) * problem.radius
         stage_slots: tuple[int, ...] = ()
         if s.past.mode == "bounded":
-            area = (self._reach_r + self._cull) ** 2
-            stage_slots = tuple(int(max(4, math.ceil(slots * a / area[-1]))) for a in area)
+            # Slots in proportion to the area stage j's disc covers, at a density (per r²)
+            # that gives the thesis' horizon (1.5 s at 4 m/s, r = 1 m) `slots` slots on its
+            # last stage; capped at `slots`. A long horizon thus keeps enough slots on its
+            # early stages, whose discs hold the most recently covered ground.
+            area = (self._reach_r + self._cull) ** 2 / problem.radius**2
+            density = slots / (0.5 * 4.0 * 1.5**2 + self._cull / problem.radius) ** 2
+            stage_slots = tuple(int(min(slots, max(4, math.ceil(density * a)))) for a in area)
         self.memory = PastMemory(s.past.mode, slots, s.past.merge_distance * problem.radius,
                                  reach, capacity=steps + 2)
         self.spec = NLPSpec(
