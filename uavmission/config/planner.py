@@ -36,7 +36,7 @@ class PastPenaltySettings(_Strict):
     )
     slots: PositiveInt = Field(
         150,
-        description="`bounded` mode: parameter slots for past positions of the last "
+        description="`bounded` mode: the most parameter slots for past positions of one "
         "predicted stage; stage j gets slots in proportion to the area of the disc its "
         "position can reach (count).",
     )
