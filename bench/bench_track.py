@@ -32,11 +32,15 @@ from uavmission.config.loader import load_mission  # noqa: E402
 EXAMPLES = ("track-example-1.yaml", "track-example-2.yaml")
 
 
-def run_one(path: Path, seed: int, duration: float, max_components: int | None = None
-            ) -> dict:
+def run_one(path: Path, seed: int, duration: float | None, max_components: int | None = None,
+            objective: str | None = None) -> dict:
     mission = load_mission(path).mission
-    setup = TrackSetup.from_mission(mission, target_settings(mission),
-                                    max_components=max_components)
+    target = target_settings(mission)
+    if objective is not None:
+        target = target.model_copy(update={"mpc": target.mpc.model_copy(
+            update={"objective": objective})})
+    setup = TrackSetup.from_mission(mission, target, max_components=max_components)
+    duration = float(mission.planner.duration) if duration is None else duration
     steps = track_loop(setup, int(round(duration / setup.Ts)), seed)
     fig = track_figures(steps, setup.radius)
     fig["found"] = fig["first_detection_s"] is not None
@@ -47,20 +51,27 @@ def run_one(path: Path, seed: int, duration: float, max_components: int | None =
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=20)
-    ap.add_argument("--duration", type=float, default=20.0, help="simulated s per run")
+    ap.add_argument("--duration", type=float, default=None,
+                    help="simulated s per run (default: the mission's duration)")
+    ap.add_argument("--objective", choices=("density", "disc"), default=None,
+                    help="override the missions' MPC objective")
+    ap.add_argument("--scaling-duration", type=float, default=15.0)
     ap.add_argument("--scaling", default="50,100,200,400", help="max_components values")
     ap.add_argument("--scaling-seeds", type=int, default=3)
     ap.add_argument("--examples", default=",".join(EXAMPLES))
     args = ap.parse_args()
     seeds = list(range(1, args.seeds + 1))
 
-    print(f"# Search and track, {len(seeds)} seeds × {args.duration:g} s per example\n")
+    span = "the mission's duration" if args.duration is None else f"{args.duration:g} s"
+    print(f"# Search and track, {len(seeds)} seeds × {span} per example, objective "
+          f"{args.objective or 'as in the mission'}\n")
     print("| example | found | kept in view ≥95 % | in view (median) | truth in 95 % region "
           "| filter ms (median) | MPC ms (median) | components (max) |")
     print("|---|---|---|---|---|---|---|---|")
     for name in args.examples.split(","):
         t0 = time.perf_counter()
-        rows = [run_one(ROOT / "missions" / name, s, args.duration) for s in seeds]
+        rows = [run_one(ROOT / "missions" / name, s, args.duration, objective=args.objective)
+                for s in seeds]
         n = len(rows)
         found = sum(r["found"] for r in rows)
         kept = sum(r["kept"] for r in rows)
@@ -80,13 +91,14 @@ def main() -> None:
     if not values:
         return
     print(f"\n# Cost against max_components (example 2, {args.scaling_seeds} seeds × "
-          f"{args.duration:g} s)\n")
+          f"{args.scaling_duration:g} s)\n")
     print("| max_components | components (max) | filter ms (median / p95) | ratio | "
           "MPC ms (median / p95) | ratio |")
     print("|---|---|---|---|---|---|")
     base_f = base_m = None
     for mc in values:
-        rows = [run_one(ROOT / "missions" / EXAMPLES[1], s, args.duration, mc)
+        rows = [run_one(ROOT / "missions" / EXAMPLES[1], s, args.scaling_duration, mc,
+                        objective=args.objective)
                 for s in range(1, args.scaling_seeds + 1)]
         f_med = float(np.median([r["filter_time_ms"]["median"] for r in rows]))
         f_p95 = float(np.median([r["filter_time_ms"]["p95"] for r in rows]))

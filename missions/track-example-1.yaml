@@ -2,7 +2,7 @@
 # one Gaussian. From the thesis (3.5.1–3.5.2): r = 1 m, Ts = 0.1 s, N = 15, 4 m/s, 4 m/s²,
 # start [1, 1] at rest, R_v = 0.01 I, prior N([4, 6, 0.5, 0.5], diag(3, 3, 1, 1)), process
 # noise N(0, 0.01 I), true initial state [5.5, 6.9, 0.75, 0.75], grid cell = r, reduction to
-# ≤ 200 components with λ = 0.001. Our choices: 20 s, the map (the prior's position
+# ≤ 200 components with λ = 0.001. Our choices: 30 s, the map (the prior's position
 # marginal, used only for the coverage column and the recorded prior), the origin.
 name: Track example 1 — one-component prior
 description: >
@@ -25,7 +25,7 @@ planner:
   kind: mpc
   sample_time: 0.1   # s
   horizon: 15        # steps
-  duration: 20.0     # s
+  duration: 30.0     # s
 target:
   prior:
     components:

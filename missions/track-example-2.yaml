@@ -2,7 +2,7 @@
 # at the second component's mean. From the thesis: means [2.5, 5, 0.5, 0], [2.5, 10, 0.5, 0],
 # [6, 7.5, 0.5, 0], weights 1/3, covariances diag(0.25, 0.25, 0.1, 0.1), process noise
 # N(0, 0.01 I), r = 1 m, Ts = 0.1 s, N = 15, 4 m/s, 4 m/s², start [1, 1], R_v = 0.01 I.
-# Our choices: 20 s, the map (the prior's position marginal), the origin.
+# Our choices: 30 s, the map (the prior's position marginal), the origin.
 name: Track example 2 — three-component prior
 description: >
   Chapter 3, example 2: the UAV visits one component at a time until it finds the target.
@@ -24,7 +24,7 @@ planner:
   kind: mpc
   sample_time: 0.1
   horizon: 15
-  duration: 20.0
+  duration: 30.0
 target:
   prior:
     components:
