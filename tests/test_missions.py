@@ -22,8 +22,10 @@ def load(name: str):
     return load_mission(MISSIONS / name)
 
 
-def test_bundled_files_are_exactly_these() -> None:
-    assert sorted(p.name for p in MISSIONS.glob("*.yaml")) == sorted(ALL)
+def test_bundled_coverage_files_are_exactly_these() -> None:
+    # Search-and-track missions (track-*.yaml) have their own tests.
+    coverage = [p.name for p in MISSIONS.glob("*.yaml") if not p.name.startswith("track-")]
+    assert sorted(coverage) == sorted(ALL)
 
 
 def test_cli_validates_every_bundled_mission() -> None:
