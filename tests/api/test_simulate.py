@@ -182,6 +182,8 @@ def test_double_integrator_flies_the_mpc_plan_and_reports_plans_coverage(loaded,
     assert s["coverage_final"] == pytest.approx(summary["coverage_final"], rel=1e-9)
     assert s["coverage_at"] == pytest.approx(summary["coverage_at"], rel=1e-9)
     assert run.summary["tracking_error_m"]["max"] < 1e-9
+    # the MPC's own states are always starts it can plan from: none is adjusted
+    assert s["planner_speed_clips"] == 0 and s["planner_area_clips"] == 0
 
 
 def test_quadrotor_tracks_the_mpc_plan_within_15_cm(loaded, tmp_path, mpc_plan):
@@ -374,3 +376,29 @@ def test_quadrotor_holds_position_while_the_planner_fails(loaded, tmp_path):
     x, y = float(rows[-1][1]), float(rows[-1][2])
     # 5 m/s from the north would carry a free vehicle ~40 m south; the hold keeps it near
     assert abs(x - 1.0) < 0.5 and abs(y - 1.0) < 0.5
+
+
+def test_planner_start_is_moved_only_when_certainly_infeasible(loaded):
+    """Box [0, 8]²: outside → just inside; too fast toward an edge to stop inside at a_max
+    → the normal velocity that stops at the edge; a state that can still stop → as is."""
+    from uavmission.api.problem import coverage_problem
+    from uavmission.api.simulate import _PlannerStart
+
+    problem = coverage_problem(loaded.mission)
+    a = problem.max_accel  # 2 m/s²
+    view = _PlannerStart(problem)
+    x = view(np.array([8.03, 5.0, 0.0, 0.5]))  # 3 cm outside the east edge
+    assert 8.0 - 2e-4 < x[0] < 8.0 - 1e-6 and x[1:].tolist() == [5.0, 0.0, 0.5]
+    # 0.1 m from the edge at 1 m/s: braking needs 0.25 m; keeps its tangential velocity
+    x = view(np.array([7.9, 5.0, 1.0, -0.5]))
+    assert x[:2].tolist() == [7.9, 5.0] and x[3] == -0.5
+    assert x[2] ** 2 / (2 * a) == pytest.approx(8.0 - 1e-6 - 7.9, rel=1e-5)
+    # 0.3 m from the edge at 1 m/s can stop (0.25 m): unchanged
+    state = np.array([7.7, 5.0, 1.0, -0.5])
+    assert view(state).tolist() == state.tolist()
+    assert (view.area_clips, view.speed_clips) == (2, 0)
+    # too fast: scaled just under v_max, direction kept
+    x = view(np.array([4.0, 4.0, 1.8, -1.2]))
+    assert np.hypot(x[2], x[3]) == pytest.approx(2.0 * (1 - 1e-6), rel=1e-12)
+    assert x[2] / x[3] == pytest.approx(1.8 / -1.2)
+    assert view.speed_clips == 1

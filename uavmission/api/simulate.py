@@ -70,11 +70,13 @@ from uavmission.controllers.px4 import (
 )
 from uavmission.core.coverage import CoverageGrid
 from uavmission.core.discretise import double_integrator
+from uavmission.core.geometry import convex_halfplanes, is_convex
 from uavmission.core.trajectory import Trajectory
 from uavmission.disturbances.gps import PROFILES, GpsProfile, make_gps_error
 from uavmission.disturbances.wind import Gust, make_wind
 from uavmission.errors import InputError, Problem, RunError
 from uavmission.planners import make_planner
+from uavmission.planners._tracking import braking_control
 from uavmission.planners.base import CoveragePlanner, CoverageProblem, StepResult
 from uavmission.plants.airframe import Airframe, load_airframe, max_horizontal_accel
 from uavmission.plants.quadrotor import Quadrotor, quat_to_euler, tilt_angle
@@ -437,7 +439,7 @@ def run_simulate(
     guard = _Guard(problem)
     ref = _Reference(altitude, Ts, _feed_forward(sim, airframe), sim.controller.to_gains())
     lead_steps = 2 + int(math.ceil(ref.ff.lead / Ts))  # samples the lead can reach
-    speed_clips = 0
+    start_view = _PlannerStart(problem)
 
     mcap_path = out / MCAP_NAME if options.record and RunRecorder is not None else None
     origin = None if mission.origin is None else (mission.origin.lat, mission.origin.lon,
@@ -493,8 +495,7 @@ def run_simulate(
                     pred = plan_traj.states[k: k + settings.horizon + 1]
                 elif sim.command == "setpoint" or (k - slice_start) % sim.slice_steps == 0 \
                         or slice_pred is None:
-                    seen, clipped = _planner_state(est, problem.max_speed)
-                    speed_clips += clipped
+                    seen = start_view(est)
                     res = plan_obj.step(seen)
                     solved = True
                     u_di = np.asarray(res.control, dtype=float).reshape(-1)
@@ -510,16 +511,17 @@ def run_simulate(
                     pred = np.asarray(res.predicted, dtype=float)
                     slice_pred, slice_start = pred, k
                     if vehicle.kind == "quadrotor" and (rejected or not res.success):
-                        # Like PX4's Hold failsafe: without a plan the autopilot holds the
-                        # point where it can stop, instead of drifting with the wind.
+                        # Like PX4's Hold failsafe: without a plan the autopilot brakes to
+                        # rest and holds there, instead of drifting with the wind.
                         if hold is None:
-                            hold = _stopping_point(est, problem.max_accel)
-                            if guard.position_ok(hold) is not None:
-                                hold = est[:2].copy()  # never hold outside the area
-                            _event(rec, t, "warning", f"t={t:.2f} s: no valid plan; holding "
-                                   f"at ({hold[0]:.2f}, {hold[1]:.2f}) until the planner "
+                            states_b, controls_b = _braking_path(
+                                est, Ts, problem.max_accel, available or problem.max_accel,
+                                guard)
+                            hold = states_b[-1, :2]
+                            ref.set_path(t, states_b, controls_b)
+                            _event(rec, t, "warning", f"t={t:.2f} s: no valid plan; braking to "
+                                   f"hold at ({hold[0]:.2f}, {hold[1]:.2f}) until the planner "
                                    "recovers")
-                        ref.set(t, hold, (0.0, 0.0), (0.0, 0.0))
                         slice_pred = None  # waypoint-slice: solve again at the next step
                         hold_steps += 1
                     elif rejected:  # the double integrator brakes, as plan does
@@ -536,8 +538,7 @@ def run_simulate(
                             # predicted waypoints (PX4 position + velocity + acceleration).
                             ref.set_path(t, pred[:-1], _path_controls(pred, Ts))
                 else:
-                    seen, clipped = _planner_state(est, problem.max_speed)
-                    speed_clips += clipped
+                    seen = start_view(est)
                     plan_obj.observe(seen)
                 if sim.command == "waypoint-slice" and slice_pred is not None:
                     j = min(k - slice_start + 1, len(slice_pred) - 1)
@@ -600,7 +601,8 @@ def run_simulate(
                            mcap_path)
         summary["area_violations"] = area_violations
         summary["hold_steps"] = hold_steps
-        summary["planner_speed_clips"] = speed_clips
+        summary["planner_speed_clips"] = start_view.speed_clips
+        summary["planner_area_clips"] = start_view.area_clips
         # The reference lives in the estimate's frame: tracking error includes this.
         summary["navigation_error_m"] = {
             "rms": math.sqrt(float(np.mean(np.square(nav_err)))) if nav_err else 0.0,
@@ -615,28 +617,114 @@ def run_simulate(
     return SimulateRun(summary, out, interrupted=reason != "completed", stop_reason=reason)
 
 
-def _planner_state(est: np.ndarray, v_max: float) -> tuple[np.ndarray, bool]:
-    """The estimate handed to the planner; above v_max its speed is clipped to v_max(1 − 1e-6).
+class _PlannerStart:
+    """Turns the estimate into a start the coverage MPC can plan from.
 
-    In strong wind or gusts the measured speed can exceed v_max, and then a start with
-    ‖v_0‖ ≤ v_max — a constraint of the coverage MPC — is infeasible and every solve
-    would fail.  The planner is given the same position with the velocity scaled back
-    just inside the limit (the margin keeps the start strictly feasible after rounding):
-    it plans from a slightly slower start; the controller still flies from the true
-    estimate and brakes onto the plan.  A speed at or below v_max is left alone (the
-    MPC's own plans run at v_max (1 − 1e-9)).  Returns (state, whether it was clipped).
+    The MPC's constraints (hard, thesis 2.5) assume its start is one of its own
+    predictions; a real vehicle's estimate is not. Each case below makes every solve
+    infeasible — the planner fails, the vehicle holds, and each failed solve costs a
+    full IPOPT run — so the planner is handed the nearest start that is feasible, and
+    each change is counted in the summary.  The controller still flies from the true
+    estimate; only the plan starts from the adjusted state.
+
+    - speed (``planner_speed_clips``): in strong wind or gusts the measured speed can
+      exceed v_max, and ‖v_0‖ ≤ v_max is infeasible: above v_max the velocity is scaled
+      to v_max (1 − 1e-6) (the margin keeps it feasible after rounding; speeds up to
+      v_max are left alone — the MPC's own plans run at v_max (1 − 1e-9)).
+    - area (``planner_area_clips``): a tracking lag of millimetres after a plan that
+      brakes right at the edge, or the GPS error, can put the estimate outside the
+      (convex) area or make it too fast toward an edge to stop inside: then the position
+      is moved just inside the edge (0.1 mm), and a normal velocity v_n toward an edge
+      at distance d is reduced to sqrt(2 a_max d) — but only when it is certainly
+      infeasible, v_n²/(2 a_max) > d + a_max Ts²/8 (braking peaks between samples by at
+      most a_max Ts²/8), so a state of the MPC's own plan is never changed.  A position
+      inside a no-fly circle is pushed out radially.
     """
-    seen = np.array(est, dtype=float)
-    speed = float(np.hypot(seen[2], seen[3]))
-    if speed <= v_max:
-        return seen, False
-    seen[2:] *= v_max * (1.0 - 1e-6) / speed
-    return seen, True
+
+    MPC_MARGIN = 1e-6  # m: the MPC imposes its area this far inside (_mpc_nlp.AREA_MARGIN)
+    AREA_MARGIN = 1e-4  # m: a moved start lands this far inside the MPC's bound
+
+    def __init__(self, problem: CoverageProblem) -> None:
+        self.v_max = float(problem.max_speed)
+        self.a_max = float(problem.max_accel)
+        self.Ts = float(problem.sample_time)
+        self.halfplanes = None
+        if problem.area is not None and is_convex(problem.area):
+            normals, offsets = convex_halfplanes(problem.area)
+            self.halfplanes = (normals, offsets - self.MPC_MARGIN)  # the MPC's bound
+        self.circles = [tuple(map(float, c)) for c in problem.no_fly_circles]
+        self.speed_clips = 0
+        self.area_clips = 0
+
+    def __call__(self, est: np.ndarray) -> np.ndarray:
+        seen = np.array(est, dtype=float)
+        speed = float(np.hypot(seen[2], seen[3]))
+        if speed > self.v_max:
+            seen[2:] *= self.v_max * (1.0 - 1e-6) / speed
+            self.speed_clips += 1
+        if self._into_area(seen):
+            self.area_clips += 1
+        return seen
+
+    def _into_area(self, x: np.ndarray) -> bool:
+        moved = False
+        if self.halfplanes is not None:
+            normals, bound = self.halfplanes
+            if np.any(normals @ x[:2] > bound):  # outside what the MPC allows
+                target = bound - self.AREA_MARGIN
+                for _ in range(8):  # alternating projections onto the violated edges
+                    excess = normals @ x[:2] - target
+                    if np.all(excess <= 0.0):
+                        break
+                    k = int(np.argmax(excess))
+                    x[:2] -= excess[k] * normals[k]
+                moved = True
+            a, tol = self.a_max, self.a_max * self.Ts**2 / 8.0
+            for n, b in zip(normals, bound, strict=True):
+                vn = float(n @ x[2:])
+                d = max(float(b - n @ x[:2]), 0.0)
+                if vn > 0.0 and vn * vn / (2.0 * a) > d + tol:
+                    x[2:] -= (vn - math.sqrt(2.0 * a * (1.0 - 1e-6) * d)) * n
+                    moved = True
+        for cx, cy, r in self.circles:
+            dx, dy = x[0] - cx, x[1] - cy
+            dist = math.hypot(dx, dy)
+            if dist < r + self.AREA_MARGIN and dist > 0.0:
+                x[0] = cx + dx * (r + self.AREA_MARGIN) / dist
+                x[1] = cy + dy * (r + self.AREA_MARGIN) / dist
+                moved = True
+        return moved
 
 
-def _stopping_point(state: np.ndarray, a_max: float) -> np.ndarray:
-    """Where braking at ``a_max`` along the velocity stops: p + v |v| / (2 a_max)."""
-    return state[:2] + state[2:] * float(np.hypot(*state[2:])) / (2.0 * a_max)
+def _braking_path(state: np.ndarray, Ts: float, a_max: float, a_hard: float,
+                  guard: _Guard) -> tuple[np.ndarray, np.ndarray]:
+    """PX4 Hold-like braking: the ZOH double-integrator path (2.29) from ``state`` to rest.
+
+    Brakes along the velocity at the planner's a_max or, when that would stop outside
+    the area or in a no-fly zone, at the gentlest of a few stronger decelerations up to
+    ``a_hard`` (what the airframe can give, (2.27)) that stops inside; if none does (the
+    vehicle is already out), at ``a_hard``.  A timed path rather than a bare hold point:
+    the controller flies it with feed-forward instead of overshooting a position step.
+    (Stronger braking than needed is worse, not safer: the harder the stop, the more
+    the attitude loop's lag carries the vehicle past it.)
+    Returns (states (n, 4), controls (n, 2)); the last row is at rest with zero control.
+    """
+    A, B = double_integrator(Ts)
+    path: tuple[np.ndarray, np.ndarray] | None = None
+    for a in np.linspace(a_max, max(a_hard, a_max), 9):
+        x = np.asarray(state, dtype=float)
+        states, controls = [x], []
+        while float(np.hypot(x[2], x[3])) > 1e-9 and len(states) < 10_000:
+            u = braking_control(x[2:], float(a), Ts)
+            x = A @ x + B @ u
+            states.append(x)
+            controls.append(u)
+        controls.append(np.zeros(2))
+        path = (np.array(states), np.array(controls))
+        if all(guard.position_ok(p[:2]) is None for p in states[1:]):
+            break
+    assert path is not None
+    return path
 
 
 def _event(rec: Any, t: float, level: str, message: str) -> None:
