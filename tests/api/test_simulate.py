@@ -198,6 +198,7 @@ def test_quadrotor_tracks_the_mpc_plan_within_15_cm(loaded, tmp_path, mpc_plan):
     s = run.summary
     assert s["coverage_planned_final"] == pytest.approx(summary["coverage_final"], rel=1e-9)
     assert s["tracking_error_m"]["rms"] <= 0.15
+    assert s["control_error_m"] == s["tracking_error_m"]  # no GPS error: the same thing
     assert s["coverage_final"] == pytest.approx(summary["coverage_final"], rel=0.05)
     # PX4's plain pos+vel+acc setpoint (no feed-forward compensation) does not get there:
     # the D term and the rotor drag eat part of the planned acceleration

@@ -320,6 +320,8 @@ class _Vehicle:
         self.err_n = 0
         self.z_err_sq = 0.0
         self.z_err_max = 0.0
+        self.est_err_sq = 0.0  # |estimate - reference|: the controller's own view
+        self.est_err_max = 0.0
         self.last_cmd = list(self.x[13:])  # at rest in hover: the hover speeds
 
     def snapshot(self) -> _Snapshot:
@@ -339,7 +341,7 @@ class _Vehicle:
             # exact ZOH of (2.26), the same arithmetic as the plan's closed loop
             nxt = self.A @ np.array([x[0], x[1], x[3], x[4]]) + self.B @ np.asarray(u_di)
             x[0], x[1], x[3], x[4] = (float(v) for v in nxt)
-            self._track(ref, t0 + self.Ts)
+            self._track(ref, t0 + self.Ts, nav)
             return
         dt = self.dt
         x = self.x
@@ -360,17 +362,22 @@ class _Vehicle:
             tilt = math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (qx * qx + qy * qy))))
             self.max_tilt = max(self.max_tilt, tilt)
             self.x = x
-            self._track(ref, t + dt)
+            self._track(ref, t + dt, nav)
         self.last_cmd = cmd
 
-    def _track(self, ref: _Reference, t: float) -> None:
-        """Accumulate the horizontal tracking error and the altitude error at ``t``."""
+    def _track(self, ref: _Reference, t: float, nav) -> None:
+        """Accumulate the horizontal tracking error (true and estimated position against
+        the reference) and the altitude error at ``t``."""
         p, _, _ = ref.at(t)
         x = self.x
         e = math.hypot(x[0] - p[0], x[1] - p[1])
         self.err_sq += e * e
         self.err_n += 1
         self.err_max = max(self.err_max, e)
+        n = nav.at(t)
+        e = math.hypot(x[0] + n[0] - p[0], x[1] + n[1] - p[1])
+        self.est_err_sq += e * e
+        self.est_err_max = max(self.est_err_max, e)
         dz = abs(x[2] - p[2])
         self.z_err_sq += dz * dz
         self.z_err_max = max(self.z_err_max, dz)
@@ -815,6 +822,10 @@ def _summary(loaded, sim: Simulation, problem: CoverageProblem, traj, vehicle: _
         "coverage_final": float(traj.coverage[-1]),
         **coverage_figures(traj, problem.duration),
         "tracking_error_m": {"rms": rms, "max": vehicle.err_max},  # horizontal
+        # the same against the estimate: what the controller achieved in its own frame
+        "control_error_m": {
+            "rms": math.sqrt(vehicle.est_err_sq / vehicle.err_n) if vehicle.err_n else 0.0,
+            "max": vehicle.est_err_max},
         "altitude_error_m": {
             "rms": math.sqrt(vehicle.z_err_sq / vehicle.err_n) if vehicle.err_n else 0.0,
             "max": vehicle.z_err_max},

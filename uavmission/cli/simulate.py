@@ -62,15 +62,20 @@ def format_summary(s: dict[str, Any], outdir: Path | None = None) -> str:
     if ne is not None and ne["max"] > 0:
         rows.append(("navigation error rms / max", f"{_num(ne['rms'], '.3f')} / "
                                                    f"{_num(ne['max'], '.3f')} m"))
+        ce = s.get("control_error_m")
+        if ce is not None:
+            rows.append(("estimate vs reference rms / max", f"{_num(ce['rms'], '.3f')} / "
+                                                            f"{_num(ce['max'], '.3f')} m"))
     rows.append(("max tilt", f"{_num(s['max_tilt_deg'], '.1f')} deg"))
     rows.append(("motor saturation", f"{100 * s['motor_saturation_fraction']:.1f} % of steps"))
     rows.append(("solve time median / p95 / max",
                  f"{_num(st['median'], '.3f')} / {_num(st['p95'], '.3f')} / "
                  f"{_num(st['max'], '.3f')} ms"))
     rows.append(("solver failures", str(s["solver_failures"])))
-    if s.get("planner_speed_clips"):
-        rows.append(("planner speed clips", f"{s['planner_speed_clips']} (measured speed "
-                                            "above v_max)"))
+    if s.get("planner_speed_clips") or s.get("planner_area_clips"):
+        rows.append(("planner starts adjusted", f"{s.get('planner_speed_clips', 0)} speed > "
+                     f"v_max, {s.get('planner_area_clips', 0)} outside / unable to stop in "
+                     "the area"))
     rows.append(("wall time", "—" if s["wall_s"] is None else
                  f"{s['wall_s']:.2f} s ({_num(s['real_time_factor'], '.1f')}x real time)"))
     for label in ("trajectory", "summary", "mcap"):
