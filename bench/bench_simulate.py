@@ -6,6 +6,7 @@
    run of the same mission, measured in the same process. Target: ratio ≤ 1.5.
 
 Run: /work/venv/bin/python bench/bench_simulate.py [--mission missions/X.yaml]
+     [--command setpoint|waypoint-slice|trajectory] [--duration S]
 """
 
 from __future__ import annotations
@@ -41,8 +42,9 @@ def plant_and_controller(duration: float = 30.0, rate_hz: float = 250.0) -> floa
     return time.perf_counter() - t0
 
 
-def whole_run(mission: Path, duration: float | None = None) -> tuple[float, float]:
-    """(plan wall s, simulate wall s) of the same mission."""
+def whole_run(mission: Path, duration: float | None = None,
+              command: str = "setpoint") -> tuple[float, float, dict]:
+    """(plan wall s, simulate wall s, simulate summary) of the same mission."""
     from uavmission.api.mission import open_mission
     from uavmission.api.plan import run_plan
     from uavmission.api.simulate import SimulateOptions, run_simulate
@@ -53,10 +55,10 @@ def whole_run(mission: Path, duration: float | None = None) -> tuple[float, floa
         run_plan(loaded, Path(tmp) / "plan", duration=duration)
         t_plan = time.perf_counter() - t0
         t0 = time.perf_counter()
-        run_simulate(loaded, Path(tmp) / "sim", SimulateOptions(plant="quadrotor",
-                                                                duration=duration))
+        run = run_simulate(loaded, Path(tmp) / "sim", SimulateOptions(
+            plant="quadrotor", command=command, duration=duration))
         t_sim = time.perf_counter() - t0
-    return t_plan, t_sim
+    return t_plan, t_sim, run.summary
 
 
 def main() -> None:
@@ -64,6 +66,8 @@ def main() -> None:
     parser.add_argument("--mission", type=Path)
     parser.add_argument("--rate-hz", type=float, default=250.0)
     parser.add_argument("--duration", type=float, help="fly only this long (s)")
+    parser.add_argument("--command", default="setpoint",
+                        choices=("setpoint", "waypoint-slice", "trajectory"))
     parser.add_argument("--skip-loop", action="store_true", help="only the whole-run ratio")
     args = parser.parse_args()
     if not args.skip_loop:
@@ -71,9 +75,14 @@ def main() -> None:
         print(f"plant+controller: 30 s flight at {args.rate_hz:g} Hz in {wall:.3f} s wall, "
               f"real-time factor {30.0 / wall:.1f}x (target >= 20x)")
     if args.mission:
-        t_plan, t_sim = whole_run(args.mission, args.duration)
-        print(f"plan {t_plan:.2f} s, simulate --plant quadrotor {t_sim:.2f} s, "
-              f"ratio {t_sim / t_plan:.2f} (target <= 1.5)")
+        t_plan, t_sim, s = whole_run(args.mission, args.duration, args.command)
+        print(f"plan {t_plan:.2f} s, simulate --plant quadrotor --command {args.command} "
+              f"{t_sim:.2f} s, ratio {t_sim / t_plan:.2f} (target <= 1.5)")
+        # what the simulated run did (failed solves cost a full IPOPT run each)
+        print(f"  solver failures {s['solver_failures']}, planner starts adjusted "
+              f"{s['planner_speed_clips']} speed / {s['planner_area_clips']} area, "
+              f"tracking error rms {s['tracking_error_m']['rms']:.3f} m, "
+              f"coverage H(T) {s['coverage_final']:.4f}")
 
 
 if __name__ == "__main__":
