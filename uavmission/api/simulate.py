@@ -10,7 +10,9 @@ Ways of commanding the vehicle (``command``):
 
 - ``setpoint``: every Ts the MPC solves from the estimate; the controller gets the planned
   path over the next Ts (position, velocity and acceleration feed-forward, PX4 offboard
-  pos+vel+acc), i.e. p̂ + v̂ τ + ½ u τ² from the estimate p̂, v̂ with the first control u.
+  pos+vel+acc), i.e. p̂ + v̂ τ + ½ u τ² from the estimate p̂, v̂ with the first control u
+  (the tracking error is then against a path re-anchored every Ts at the estimate; the
+  ``trajectory`` command is the one that shows how well a whole plan is followed).
 - ``waypoint-slice`` (thesis 2.6.6): solve every m steps (``slice_steps``) from the
   estimate and command the next m predicted positions, one per Ts, with the predicted
   velocity as feed-forward (``waypoint_feed_forward``, default on; off = position-only
@@ -19,8 +21,21 @@ Ways of commanding the vehicle (``command``):
 - ``trajectory``: first plan the whole mission on the nominal model (the ``plan`` closed
   loop), then track it with position, velocity and acceleration feed-forward.
 
-When a solve fails (or its control breaks a limit) the quadrotor holds the point where it
-can stop, as PX4's Hold failsafe would, until a solve succeeds (``hold_steps``).
+Between planner samples every command flies the planned double-integrator motion
+p + v τ + a τ²/2 (not a 10 Hz staircase under the 50 Hz position loop). The acceleration
+sent with it is the offboard feed-forward of ``simulation.feed_forward`` (on by default,
+:class:`~uavmission.controllers.px4.FeedForward`): the planned acceleration 0.1 s ahead,
+scaled by 1 + MPC_XY_VEL_D_ACC (PX4's D term acts on the measured acceleration), plus the
+rotor drag k v_ref the airframe will meet.  With it the Iris behind PX4's default gains
+tracks the MPC path of gazebo-experiment-1 at 2 m/s with 0.06 m RMS (0.31 m without).
+
+The planner is handed a start it can plan from (:class:`_PlannerStart`): a measured speed
+above v_max, a position outside the area or a velocity too fast to stop inside would make
+every MPC solve infeasible; such starts are moved to the nearest feasible one and counted
+(``planner_speed_clips``, ``planner_area_clips``).
+
+When a solve fails (or its control breaks a limit) the quadrotor brakes to rest and
+holds there, as PX4's Hold failsafe would, until a solve succeeds (``hold_steps``).
 
 Outputs: OUTDIR/trajectory.csv (``t,x,y,vx,vy,ax,ay,coverage`` = the true state, then the
 estimate, the reference, altitude, attitude, motor commands, wind), summary.json,
