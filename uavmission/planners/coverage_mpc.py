@@ -478,7 +478,7 @@ class CoverageMPC:
             # first order, and the applied control is projected onto the limits anyway.
             viol = self._violation(w, params)
             qp_ok = status in {"Solve_Succeeded", "Maximum_Iterations_Exceeded"}
-            ok = qp_ok and viol <= 0.25 * self.problem.max_speed**2 and self._first_step_safe(w)
+            ok = qp_ok and viol <= 0.25 * self.problem.max_speed**2 and self._plan_safe(w)
             status = f"rti: {status}; violation {viol:.2e}"
         else:
             ok = status in _IPOPT_OK
@@ -553,10 +553,31 @@ class CoverageMPC:
             Ah, bh = self.halfplanes
             if np.any(X[:, :2] @ Ah.T - bh > tol):
                 return False
+            # Room to brake at the end (the NLP's terminal constraint): else the next
+            # problem may have no feasible plan left.
+            vn = np.maximum(Ah @ X[-1, 2:], 0.0)
+            if np.any(Ah @ X[-1, :2] + vn**2 / (2.0 * p.max_accel) - bh > tol):
+                return False
         for cx, cy, rad in self.circles:
             if np.any((X[:, 0] - cx) ** 2 + (X[:, 1] - cy) ** 2 < rad * rad - tol):
                 return False
         return True
+
+    def _plan_safe(self, w: np.ndarray) -> bool:
+        """The plan, flown with projected controls from x_k, stays feasible (area, no-fly,
+        room to brake at the end): what a linearised RTI step must satisfy to be used."""
+        p = self.problem
+        assert p is not None and self.last_params is not None
+        x = self.last_params[self.layout.p_x0]
+        U, _ = self.layout.split_w(w)
+        Up = np.empty_like(U)
+        X = np.empty((self.N, 4))
+        xs = x
+        for j in range(self.N):
+            Up[j] = project_control(U[j], xs[2:], p.max_accel, p.max_speed, self.Ts)
+            xs = self.A @ xs + self.B @ Up[j]
+            X[j] = xs
+        return bool(np.all(np.isfinite(X))) and self._plan_feasible(Up, X)
 
     # ------------------------------------------------------------------ for tests / bench
     def objective(self, U: np.ndarray, state: np.ndarray, params: np.ndarray | None = None
