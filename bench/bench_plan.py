@@ -62,7 +62,9 @@ class Run:
     controls: np.ndarray
 
     def at(self, t: float, Ts: float) -> float:
-        return float(self.H[min(int(round(t / Ts)), len(self.H) - 1)])
+        """H at time t (nan when the run stopped before t)."""
+        k = int(round(t / Ts))
+        return float(self.H[k]) if k < len(self.H) else float("nan")
 
     @property
     def mean(self) -> float:
