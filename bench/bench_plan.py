@@ -16,7 +16,8 @@ Tables:
    its area: MPC (defaults), the feasible lawnmower and the greedy baseline;
 2. one Gaussian — H(10 s), H(30 s);
 3. solver — IPOPT vs RTI (fast mode), N = 15 vs N = 40;
-4. bounded vs reference past-penalty modes on 30 / 300 / 600 s missions.
+4. bounded vs reference past-penalty modes on 30 / 300 / 600 s missions;
+5. the thesis' formulation as written against the extended default.
 """
 
 from __future__ import annotations
@@ -190,6 +191,21 @@ def one_gaussian() -> None:
           f"({fmt(run.ms(50, True), 1)}) | {run.failures} |", flush=True)
 
 
+def thesis_table(quick: bool) -> None:
+    print("\n### 5. Formulation: thesis (2.11)-(2.16) as written vs extended (default)\n")
+    print("| mission | formulation | H(T/2) | H(T) | mean | median ms |")
+    print("|---|---|---|---|---|---|")
+    names = ["coverage-example-1", "coverage-example-4"]
+    if not quick:
+        names += ["coverage-example-3", "gazebo-experiment-3"]
+    for name in names:
+        mission, prob = load(name)
+        for form in ("thesis", "extended"):
+            run = closed_loop(CoverageMPC(with_settings(mission, formulation=form)), prob)
+            print(f"| {name} | {form} | {fmt(run.at(prob.duration / 2, prob.sample_time))} | "
+                  f"{fmt(run.H[-1])} | {fmt(run.mean)} | {fmt(run.ms(50), 1)} |", flush=True)
+
+
 def with_settings(mission, **update) -> PlannerSettings:
     data = mission.planner.model_dump(by_alias=True, exclude_none=True)
     for key, value in update.items():
@@ -277,7 +293,7 @@ def machine() -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="a subset (two missions, one start)")
-    ap.add_argument("--only", choices=["quality", "gaussian", "solver", "bounded"],
+    ap.add_argument("--only", choices=["quality", "gaussian", "solver", "bounded", "thesis"],
                     help="run one table")
     args = ap.parse_args()
     t0 = time.perf_counter()
@@ -291,6 +307,8 @@ def main() -> None:
         solver_table(args.quick)
     if args.only in (None, "bounded"):
         bounded_table(args.quick)
+    if args.only in (None, "thesis"):
+        thesis_table(args.quick)
     print(f"\n_wall {time.perf_counter() - t0:.0f} s; at the end: {machine()}_")
 
 
