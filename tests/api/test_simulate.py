@@ -124,6 +124,7 @@ def test_quadrotor_tracks_the_planned_lawnmower(loaded, tmp_path):
     assert s["tracking_error_m"]["rms"] <= 0.15
     assert s["coverage_final"] == pytest.approx(s["coverage_planned_final"], rel=0.05)
     assert 5.0 < s["max_tilt_deg"] < 30.0
+    assert s["solve_time_ms"]["median"] is not None  # the plan's solves are the run's
 
 
 # ------------------------------------------------------------------ flying an MPC plan

@@ -492,7 +492,11 @@ def run_simulate(
             plan_obj = planner if planner is not None else make_planner(settings)
             plan_obj.reset(problem)
             if sim.command == "trajectory":
-                plan_traj = _nominal_plan(problem, plan_obj, stop)
+                plan_traj, nominal = _nominal_plan(problem, plan_obj, stop)
+                # the solves that made the flown plan: its timing and failures are the run's
+                solve_ms.extend(nominal.solve_ms)
+                failures += nominal.failures
+                fallbacks += nominal.fallbacks
             x4 = vehicle.state4()
             states[0] = x4
             grid.add(x4[:2])
@@ -755,8 +759,9 @@ def _event(rec: Any, t: float, level: str, message: str) -> None:
 
 
 def _nominal_plan(problem: CoverageProblem, planner: CoveragePlanner,
-                  stop: dict[str, BaseException | None]) -> Trajectory:
-    """The whole mission planned beforehand on the nominal model (plan's closed loop)."""
+                  stop: dict[str, BaseException | None]) -> tuple[Trajectory, _Loop]:
+    """The whole mission planned beforehand on the nominal model (plan's closed loop);
+    also returns the loop's record (solve times, failures, fallbacks)."""
     K = problem.steps
     loop = _Loop(problem, np.zeros((K + 1, 4)), np.zeros((K + 1, 2)), np.zeros(K + 1))
     loop.states[0] = problem.start
@@ -771,7 +776,7 @@ def _nominal_plan(problem: CoverageProblem, planner: CoveragePlanner,
     traj = loop.trajectory()
     if len(traj) < K + 1:
         raise RunError("the nominal plan stopped early")
-    return traj
+    return traj, loop
 
 
 def _euler_deg(q: tuple) -> np.ndarray:
