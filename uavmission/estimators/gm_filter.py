@@ -221,7 +221,7 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
 
     Pseudo-measurement y = 0 with offsets v̄_n = −c_n, i.e. effective measurements z_n = c_n,
     all with γ equal and R = σ² I (σ² from ``model.inscribed_mass``). The weights (3.18) of
-    all M·N children are computed and normalised in the log domain.
+    the children are computed and normalised in the log domain.
 
     Children of one parent share P⁺ and differ only in z_n, so any group of them merges
     (3.22) in closed form: mean μ + K(z̄ − Cμ), covariance P⁺ + K Cov(z) Kᵀ. We use that
@@ -232,10 +232,12 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
       each split into the band within r + s of the sensor and the rest. Away from the
       footprint the likelihood is flat, so this only removes pixelation; the ring of
       quadrants keeps the hole's shape;
-    - a parent keeps one component, the merge of all its children, when (a) its 99.9 %
-      ellipse stays clear of the left-out cells by 3σ (the likelihood is flat across it),
-      (c) its largest position variance is at most s² (no wider than a cell: the
-      likelihood cannot split it), or (b) Runnalls' group bound (3.23)
+    - a parent whose 99.9 % ellipse stays clear of the left-out cells by 3σ (a) sees a
+      flat likelihood, the lattice level 1/s²: it is kept unchanged with its weight times
+      1/s², without grid or gains (the grid covers only the other parents' rectangle);
+    - a parent keeps one component, the merge of all its children, when (c) its largest
+      position variance is at most s² (no wider than a cell: the likelihood cannot split
+      it), or (b) Runnalls' group bound (3.23)
       ½ (W log|Σ_merged| − Σ_G W_G log|Σ_G|) of merging its groups is below
       ``collapse_threshold`` (the threshold of the reduction, normalised weights);
       otherwise its non-empty groups are kept.
