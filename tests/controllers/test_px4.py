@@ -208,3 +208,24 @@ def test_d_term_compensation_removes_the_lag_under_constant_acceleration():
 def test_feed_forward_off_is_the_plain_setpoint():
     ff = FeedForward()
     assert ff.acceleration(Px4Gains(), (0.3, -0.2, 0.1), (2.0, 1.0, 0.0)) == (0.3, -0.2, 0.1)
+
+
+def test_acceleration_feed_forward_alone_sets_the_tilt():
+    """With every horizontal feedback gain at 0 (allowed by the config; no division by
+    zero), the acceleration feed-forward alone tilts the Iris to atan(a / g), reaching
+    63% of it about 1/MC_ROLL_P (+ rate loop, motors and the 50 Hz position loop) after
+    the step."""
+    gains = Px4Gains(mpc_xy_p=0.0, mpc_xy_vel_p_acc=0.0, mpc_xy_vel_i_acc=0.0,
+                     mpc_xy_vel_d_acc=0.0)
+    plant, ctl = Quadrotor(AERO_OFF), Px4Controller(AERO_OFF, gains)
+    x = plant.hover_state((0.0, 0.0, 10.0)).tolist()
+    a = 2.0
+    tilts = []
+    for _ in range(int(round(3.0 / ctl.dt))):
+        x = plant.step_list(x, ctl.update(x, Setpoint((0.0, 0.0, 10.0), (x[3], x[4], 0.0),
+                                                      (a, 0.0, 0.0))), ctl.dt)
+        tilts.append(float(tilt_angle(np.array(x[6:10]))))
+    target = math.atan(a / GRAVITY)
+    assert tilts[-1] == pytest.approx(target, rel=1e-3)
+    t63 = (int(np.argmax(np.array(tilts) >= (1 - math.exp(-1)) * target)) + 1) * ctl.dt
+    assert 1.0 / gains.mc_roll_p <= t63 <= 1.0 / gains.mc_roll_p + 0.06

@@ -390,7 +390,8 @@ class Px4Controller:
             vel_err[2] = 0.0
         produced = (thr[0] * GRAVITY / self.hover_thrust, thr[1] * GRAVITY / self.hover_thrust)
         if acc_sp[0] ** 2 + acc_sp[1] ** 2 > produced[0] ** 2 + produced[1] ** 2:
-            arw = 2.0 / g.mpc_xy_vel_p_acc
+            # PX4's 2 / MPC_XY_VEL_P_ACC (its parameter range keeps the gain > 0)
+            arw = 2.0 / g.mpc_xy_vel_p_acc if g.mpc_xy_vel_p_acc > 0.0 else 0.0
             vel_err[0] -= arw * (acc_sp[0] - produced[0])
             vel_err[1] -= arw * (acc_sp[1] - produced[1])
         for i in range(3):
