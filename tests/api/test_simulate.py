@@ -329,6 +329,10 @@ def test_simulation_section_defaults_overrides_and_checks(loaded):
         Simulation.model_validate({"rates": {"position_hz": 60.0}})
     with pytest.raises(ValidationError, match="mpc_xy_pp"):
         Simulation.model_validate({"controller": {"mpc_xy_pp": 1.0}})
+    with pytest.raises(ValidationError, match="mpc_veld_lp must be > 0"):  # divided by
+        Simulation.model_validate({"controller": {"mpc_veld_lp": 0.0}})
+    with pytest.raises(ValidationError, match="lead"):
+        Simulation.model_validate({"feed_forward": {"lead": -0.1}})
 
 
 def test_user_airframe_file_next_to_the_mission(tmp_path):

@@ -39,8 +39,20 @@ _GainOverrides = create_model(
 )
 
 
+# Gains the controller divides by (filter cut-offs, hover thrust, thrust limit): > 0.
+_POSITIVE_GAINS = ("mpc_veld_lp", "imu_dgyro_cutoff", "mpc_thr_hover", "mpc_thr_max")
+
+
 class GainOverrides(_GainOverrides):  # type: ignore[misc, valid-type]
     """PX4 parameters to change from PX4's defaults (names lower-cased)."""
+
+    @model_validator(mode="after")
+    def _positive(self) -> GainOverrides:
+        for name in _POSITIVE_GAINS:
+            value = getattr(self, name)
+            if value is not None and value <= 0.0:
+                raise ValueError(f"{name} must be > 0, got {value:g}")
+        return self
 
     def to_gains(self) -> Px4Gains:
         return Px4Gains(**{k: v for k, v in self.model_dump().items() if v is not None})
