@@ -90,12 +90,13 @@ class SolverSettings(_Strict):
 
 
 class TerminalSettings(_Strict):
-    """Terminal reward on the last predicted position (beyond the thesis, 'no myopia')."""
+    """Reward of the smoothed uncovered mass on the predicted positions (beyond the thesis,
+    'no myopia'; on the last position only with ``stages: last``)."""
 
     weight: NonNegativeFloat = Field(
         3.0,
-        description="Weight of the terminal reward, relative to one footprint on the peak "
-        "(dimensionless).",
+        description="Weight of the field reward; the field is a density divided by max h, "
+        "like the stage reward (dimensionless).",
     )
     sigma: PositiveFloat = Field(
         3.0,
@@ -120,12 +121,12 @@ class TerminalSettings(_Strict):
 
 
 class AttractorSettings(_Strict):
-    """Pull of the last predicted position toward uncovered mass the horizon cannot see."""
+    """Pull of the predicted positions toward uncovered mass the horizon cannot see."""
 
     weight: NonNegativeFloat = Field(
         2.0,
-        description="Weight of the attractor, relative to one footprint on the peak "
-        "(dimensionless).",
+        description="Weight of the attractor; the NLP scales it by the smoothed peak "
+        "uncovered density / max h, i.e. by what there is to gain (dimensionless).",
     )
     threshold: NonNegativeFloat = Field(
         0.3,
