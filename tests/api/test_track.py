@@ -100,3 +100,40 @@ def test_run_folder_has_tracking_figures_and_topics(tmp_path: Path) -> None:
     n_meas = len(log.topic("/target/measurement"))
     assert n_meas == sum(st.detected for st in run.steps)
     assert (tmp_path / "r" / "mission.yaml").read_bytes() == loaded(4.0).text.encode()
+
+
+MISSIONS = Path(__file__).resolve().parents[2] / "missions"
+TRACK = ["track-example-1.yaml", "track-example-2.yaml", "track-disturbed.yaml",
+         "track-three-noise.yaml"]
+
+
+def test_bundled_track_missions_are_exactly_these() -> None:
+    assert sorted(p.name for p in MISSIONS.glob("track-*.yaml")) == sorted(TRACK)
+
+
+@pytest.mark.parametrize("name", TRACK)
+def test_track_missions_validate_and_keep_the_thesis_setting(name: str) -> None:
+    from uavmission.config.loader import load_mission
+
+    m = load_mission(MISSIONS / name).mission
+    t = target_settings(m, name)
+    assert m.planner.sample_time == 0.1 and m.planner.horizon == 15
+    assert m.sensor.footprint_radius == 1.0 and m.start.position == (1.0, 1.0)
+    np.testing.assert_allclose(t.measurement_cov(), 0.01 * np.eye(2))
+    w, mu, P = t.prior_arrays()
+    if name == "track-example-1.yaml":  # (3.5.2)
+        np.testing.assert_allclose(mu, [[4, 6, 0.5, 0.5]])
+        np.testing.assert_allclose(P[0], np.diag([3, 3, 1, 1]))
+        assert t.truth.state == (5.5, 6.9, 0.75, 0.75)
+    if name == "track-example-2.yaml":  # (3.5.3)
+        np.testing.assert_allclose(w, [1 / 3] * 3)
+        np.testing.assert_allclose(mu[:, :2], [[2.5, 5], [2.5, 10], [6, 7.5]])
+        assert t.truth.state == tuple(mu[1])
+    if name.startswith("track-example"):
+        _, wbar, Q = t.noise_arrays(0.1)
+        np.testing.assert_allclose(wbar, 0.0)
+        np.testing.assert_allclose(Q[0], 0.01 * np.eye(4))
+        assert (m.vehicle.max_speed, m.vehicle.max_accel) == (4.0, 4.0)
+        assert t.reduction.max_components == 200 and t.reduction.threshold == 0.001
+    if name == "track-three-noise.yaml":
+        assert len(t.motion.noise) == 3
