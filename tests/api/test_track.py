@@ -137,3 +137,12 @@ def test_track_missions_validate_and_keep_the_thesis_setting(name: str) -> None:
         assert t.reduction.max_components == 200 and t.reduction.threshold == 0.001
     if name == "track-three-noise.yaml":
         assert len(t.motion.noise) == 3
+
+
+def test_reruns_without_timing_are_byte_identical(tmp_path: Path) -> None:
+    names = ("summary.json", "trajectory.csv", "run.mcap")
+    run_track(loaded(4.0), tmp_path / "r", seed=5, timing=False)
+    first = {f: (tmp_path / "r" / f).read_bytes() for f in names}
+    run_track(loaded(4.0), tmp_path / "r", seed=5, timing=False)
+    for f in names:
+        assert (tmp_path / "r" / f).read_bytes() == first[f], f
