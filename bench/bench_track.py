@@ -53,7 +53,7 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--duration", type=float, default=None,
                     help="simulated s per run (default: the mission's duration)")
-    ap.add_argument("--objective", choices=("density", "disc"), default=None,
+    ap.add_argument("--objective", choices=("density", "disc", "stagewise"), default=None,
                     help="override the missions' MPC objective")
     ap.add_argument("--scaling-duration", type=float, default=15.0)
     ap.add_argument("--scaling", default="50,100,200,400", help="max_components values")

@@ -74,14 +74,27 @@ def test_slot_objective_matches_the_density_and_the_disc_approximation() -> None
                                                                         rel=1e-10)
 
 
-def test_numpy_twin_matches_the_nlp(mpc: TrackingMPC) -> None:
+@pytest.mark.parametrize("objective", ["density", "stagewise"])
+def test_numpy_twin_matches_the_nlp(objective: str) -> None:
+    planner = TrackingMPC(TrackingProblem(radius=1.0, max_speed=4.0, max_accel=4.0,
+                                          sample_time=TS, horizon=4, target_matrix=A,
+                                          noise=NOISE, slots=2, objective=objective))
     rng = np.random.default_rng(1)
     x0 = np.array([1.0, 1.0, 0.5, 0.0])
-    p = mpc.parameters(x0, belief([3.0, 2.0, 0.0, 0.3]))
-    U = rng.normal(size=(mpc.N, 2))
-    X = mpc.rollout(x0, U)
-    f = float(mpc._f_fun(mpc.join(U, X), p))
-    assert -f == pytest.approx(mpc.log_objective(U, x0, p), rel=1e-10)
+    two = GaussianMixture(np.array([0.4, 0.6]), np.array([[3.0, 2.0, 0.0, 0.3],
+                                                          [0.0, 4.0, 0.2, 0.0]]),
+                          np.repeat(np.diag([0.5, 0.3, 0.01, 0.01])[None], 2, 0))
+    p = planner.parameters(x0, two)
+    U = rng.normal(size=(planner.N, 2))
+    X = planner.rollout(x0, U)
+    f = float(planner._f_fun(planner.join(U, X), p))
+    assert -f == pytest.approx(planner.log_objective(U, x0, p), rel=1e-10)
+    # ... and the numpy twin against scipy's densities, stage by stage
+    stages = horizon_beliefs(two, A, NOISE, planner.N, 2)
+    dens = np.array([sum(w[i] * multivariate_normal(m[i], c[i]).pdf(X[j, :2])
+                         for i in range(2)) for j, (w, m, c) in enumerate(stages)])
+    want = np.mean(np.log(dens)) if objective == "stagewise" else np.log(np.sum(dens))
+    assert -f == pytest.approx(want, rel=1e-9)
 
 
 def test_plan_flies_toward_a_distant_belief_within_the_limits(mpc: TrackingMPC) -> None:

@@ -176,11 +176,12 @@ class Reduction(_Strict):
 class TrackingMPC(_Strict):
     """Tracking MPC (3.43): the objective over the predicted belief."""
 
-    objective: Literal["density", "disc"] = Field(
+    objective: Literal["density", "disc", "stagewise"] = Field(
         "density",
         description="`density`: (3.38), the position density at the predicted UAV "
         "positions; `disc`: (3.37), the probability inside the footprint (closed-form "
-        "approximation).",
+        "approximation); `stagewise`: the mean over the stages of the log density, so every "
+        "predicted position stays on the belief (beyond the thesis).",
     )
     components: PositiveInt = Field(
         20, description="Slots K per horizon step: the propagated belief is reduced to at "

@@ -16,6 +16,11 @@ approximated in closed form by π r² N(φ_j; μ, Σ + (r²/4) I) (the Gaussian 
 the footprint's own second moment, r²/4 per axis; exact for wide components). It only
 changes the parameters, not the NLP.
 
+Option ``objective="stagewise"`` (beyond the thesis): maximise the mean over stages of
+log p_j(φ_j), so every predicted position must stay on the belief, not only the best one;
+better conditioned when tracking (same slots; the NLP differs only in where the
+log-sum-exp is taken).
+
 Limits, warm start and fallback as the coverage MPC: ‖v_j‖² ≤ v_max², ‖u_j‖² ≤ a_max²;
 the previous solution shifted (1.4)–(1.5), primal and multipliers; a failed solve uses the
 shifted plan if still feasible, else brakes (``coverage_mpc.braking_control``).
@@ -29,6 +34,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
+from scipy.special import logsumexp
 
 from uavmission.core.discretise import double_integrator
 from uavmission.core.mixture import GaussianMixture
@@ -55,7 +61,7 @@ class TrackingProblem:
     target_matrix: np.ndarray  # (4, 4) target model A_e (3.41)
     noise: ProcessNoise  # target process noise (3.25)
     slots: int = 20  # K components per stage in the NLP
-    objective: str = "density"  # "density" (3.38) or "disc" (3.37)
+    objective: str = "density"  # "density" (3.38), "disc" (3.37) or "stagewise"
     tol: float = 1e-6
     max_iter: int = 100
     first_max_iter: int = 500
@@ -116,14 +122,19 @@ def slot_parameters(stages: list[tuple[np.ndarray, np.ndarray, np.ndarray]], slo
     return out
 
 
-def log_objective_numpy(positions: np.ndarray, params: np.ndarray) -> float:
-    """log J (3.38) of positions φ_1..φ_N (N, 2) under slot parameters (N, K, 7)."""
+def log_objective_numpy(positions: np.ndarray, params: np.ndarray,
+                        stagewise: bool = False) -> float:
+    """log J (3.38) of positions φ_1..φ_N (N, 2) under slot parameters (N, K, 7).
+
+    ``stagewise``: the mean over stages of log p_j(φ_j) instead (objective "stagewise").
+    """
     d = positions[:, None, :] - params[:, :, 1:3]
     q = (params[:, :, 3] * d[..., 0] ** 2 + 2 * params[:, :, 4] * d[..., 0] * d[..., 1]
          + params[:, :, 5] * d[..., 1] ** 2)
     z = params[:, :, 0] + params[:, :, 6] - 0.5 * q
-    zmax = float(np.max(z))
-    return zmax + math.log(float(np.sum(np.exp(z - zmax))))
+    if stagewise:
+        return float(np.mean(logsumexp(z, axis=1)))
+    return float(logsumexp(z))
 
 
 class TrackingMPC:
@@ -132,7 +143,7 @@ class TrackingMPC:
     name = "track_mpc"
 
     def __init__(self, problem: TrackingProblem) -> None:
-        if problem.objective not in ("density", "disc"):
+        if problem.objective not in ("density", "disc", "stagewise"):
             raise ValueError(f"unknown objective {problem.objective!r}")
         self.problem = problem
         self.N = int(problem.horizon)
@@ -168,9 +179,17 @@ class TrackingMPC:
                   U[0, j] ** 2 + U[1, j] ** 2]
             prev = xn
         z = ca.vertcat(*terms)
-        # log-sum-exp; the shift by max(z) cancels in value and gradient.
-        zmax = ca.mmax(z)
-        logj = zmax + ca.log(ca.sum1(ca.exp(z - zmax)))
+        if self.problem.objective == "stagewise":
+            # Σ_j log p_j(φ_j): every stage must stay on the belief (per-stage log-sum-exp).
+            logj = 0
+            for j in range(n):
+                zj = z[j * k : (j + 1) * k]
+                mj = ca.mmax(zj)
+                logj = logj + (mj + ca.log(ca.sum1(ca.exp(zj - mj)))) / n
+        else:
+            # log-sum-exp; the shift by max(z) cancels in value and gradient.
+            zmax = ca.mmax(z)
+            logj = zmax + ca.log(ca.sum1(ca.exp(z - zmax)))
         nlp = {"x": w, "p": p, "f": -logj, "g": ca.vertcat(*g)}
         self._f_fun = ca.Function("f", [w, p], [-logj])  # for tests: the NLP's own objective
         inf = np.inf
@@ -225,7 +244,8 @@ class TrackingMPC:
     def log_objective(self, U: np.ndarray, state: np.ndarray, params: np.ndarray) -> float:
         """log J of controls U (N, 2) from ``state`` (numpy twin of the NLP's objective)."""
         X = self.rollout(np.asarray(state, float), np.asarray(U, float))
-        return log_objective_numpy(X[:, :2], params[4:].reshape(self.N, self.K, _PER_SLOT))
+        return log_objective_numpy(X[:, :2], params[4:].reshape(self.N, self.K, _PER_SLOT),
+                                   stagewise=self.problem.objective == "stagewise")
 
     def _guess(self, x: np.ndarray, belief: GaussianMixture) -> tuple[np.ndarray, bool]:
         last = self._last
