@@ -205,7 +205,7 @@ def trajectory_figure(runs: Sequence[RunLog]) -> Figure:
     draw_zones(ax, run)
     draw_path(ax, run)
     _finish_map(ax, extent)
-    ax.set_title(f"Trajectory — {run_title(run)}")
+    ax.set_title(f"Trajectory\n{run_title(run)}", fontsize=10)
     return fig
 
 
@@ -216,9 +216,10 @@ def footprints_figure(runs: Sequence[RunLog]) -> Figure:
     ax = axes[0, 0]
     extent = map_extent(run)
     X, Y, H = map_density(run, extent)
-    im = ax.imshow(H, origin="lower", extent=(extent[0], extent[2], extent[1], extent[3]),
-                   cmap="Greys", interpolation="bilinear")  # fmt: skip
-    fig.colorbar(im, ax=ax, label="map density h(p)", shrink=0.85)
+    levels = density_levels(H)
+    cs = ax.contourf(X, Y, H, levels=levels, cmap="Greys",
+                     norm=BoundaryNorm(levels, ncolors=256))  # fmt: skip
+    fig.colorbar(cs, ax=ax, label="map density h(p)", shrink=0.85)
     dist = path_distance(run, X, Y)
     r = float(run.problem_json["radius"])
     if np.any(dist < r):
@@ -230,7 +231,7 @@ def footprints_figure(runs: Sequence[RunLog]) -> Figure:
     _finish_map(ax, extent)
     h = run.trajectory.coverage
     final = f", H_T = {h[-1]:.3f}" if len(h) and np.isfinite(h[-1]) else ""
-    ax.set_title(f"Covered area — {run_title(run)}{final}")
+    ax.set_title(f"Covered area{final}\n{run_title(run)}", fontsize=10)
     return fig
 
 
@@ -256,7 +257,7 @@ def position_accel_figure(runs: Sequence[RunLog]) -> Figure:
     ax1.set_xlabel("time (s)")
     ax1.legend(loc="best", fontsize=8)
     ax1.grid(alpha=0.3)
-    ax0.set_title(f"Position and acceleration — {run_title(run)}")
+    ax0.set_title(f"Position and acceleration\n{run_title(run)}", fontsize=10)
     return fig
 
 

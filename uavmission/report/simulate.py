@@ -76,7 +76,7 @@ def planned_vs_flown_figure(runs: Sequence[RunLog]) -> Figure:
     ax.set_xlabel("x east (m)")
     ax.set_ylabel("y north (m)")
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=5, fontsize=8, frameon=False)
-    ax.set_title(f"Planned vs flown — {run_title(run)}")
+    ax.set_title(f"Planned vs flown\n{run_title(run)}", fontsize=10)
     return fig
 
 
@@ -99,7 +99,7 @@ def tracking_error_figure(runs: Sequence[RunLog]) -> Figure | None:
     ax.set_ylim(bottom=0)
     ax.grid(alpha=0.3)
     ax.legend(loc="upper right", fontsize=8)
-    ax.set_title(f"Tracking error — {run_title(run)}")
+    ax.set_title(f"Tracking error\n{run_title(run)}", fontsize=10)
     if has_wind:
         tw, wx = series(run, WIND, "x")
         _, wy = series(run, WIND, "y")
@@ -142,7 +142,7 @@ def attitude_figure(runs: Sequence[RunLog]) -> Figure | None:
     ax1.set_ylabel("yaw (°)")
     ax1.set_xlabel("time (s)")
     ax1.grid(alpha=0.3)
-    ax0.set_title(f"Attitude — {run_title(run)}")
+    ax0.set_title(f"Attitude\n{run_title(run)}", fontsize=10)
     return fig
 
 
@@ -167,5 +167,5 @@ def motors_figure(runs: Sequence[RunLog]) -> Figure | None:
     ax.set_ylabel("motor command")
     ax.grid(alpha=0.3)
     ax.legend(loc="upper right", fontsize=8, ncol=2)
-    ax.set_title(f"Motor commands — {run_title(run)}")
+    ax.set_title(f"Motor commands\n{run_title(run)}", fontsize=10)
     return fig
