@@ -426,6 +426,8 @@ def coverage_figures(traj: Trajectory, duration: float) -> dict[str, Any]:
 def _settings_dump(settings: PlannerSettings, problem: CoverageProblem) -> dict[str, Any]:
     return {
         "planner": settings.model_dump(mode="json", by_alias=True),
+        # λ as the NLP uses it (null "lambda" above means the formulation's default).
+        "effective_lambda": float(getattr(settings, "effective_lambda", float("nan"))),
         "limits": {"max_speed": problem.max_speed, "max_accel": problem.max_accel},
         "radius": problem.radius,
         "sample_time": problem.sample_time,
