@@ -27,6 +27,7 @@ from pydantic import (
 
 from uavmission.config.planner import PlannerSettings
 from uavmission.config.simulation import Simulation
+from uavmission.config.target import Target
 
 if TYPE_CHECKING:
     from uavmission.core.mixture import GaussianMixture
@@ -388,7 +389,9 @@ class Mission(_Strict):
     origin: Origin | None = Field(
         None, description="Where the local ENU frame sits on Earth (for waypoint export)."
     )
-    target: dict | None = Field(None, description="Reserved for search-and-track.")
+    target: Target | None = Field(
+        None, description="A moving target to search for and track (thesis chapter 3)."
+    )
     simulation: Simulation = Field(
         default_factory=Simulation,
         description="How `uavmission simulate` flies the mission: plant, commanding, "
