@@ -146,3 +146,14 @@ def test_reruns_without_timing_are_byte_identical(tmp_path: Path) -> None:
     run_track(loaded(4.0), tmp_path / "r", seed=5, timing=False)
     for f in names:
         assert (tmp_path / "r" / f).read_bytes() == first[f], f
+
+
+def test_simulate_entry_uses_the_options_and_rejects_unmodelled_ones(tmp_path: Path) -> None:
+    from uavmission.api.simulate import SimulateOptions
+    from uavmission.api.track import run_track_for_simulate
+
+    run = run_track_for_simulate(loaded(4.0), tmp_path / "s",
+                                 SimulateOptions(seed=2, duration=0.5, timing=False))
+    assert run.summary["seed"] == 2 and run.summary["steps"] == 5
+    with pytest.raises(InputError, match="--plant"):
+        run_track_for_simulate(loaded(4.0), tmp_path / "q", SimulateOptions(plant="quadrotor"))

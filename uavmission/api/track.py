@@ -433,3 +433,29 @@ def run_track(loaded: LoadedMission, outdir: str | Path, *, seed: int | None = N
                        f"{type(failure).__name__}: {failure} (partial run saved in {out})"
                        ) from failure
     return TrackRun(summary, out, reason != "completed", reason, steps)
+
+
+def run_track_for_simulate(loaded: LoadedMission, outdir: str | Path, options: Any = None, *,
+                           progress: Progress | None = None) -> TrackRun:
+    """``simulate``'s entry for a mission with a ``target``: ``options`` is a
+    ``uavmission.api.simulate.SimulateOptions`` (seed, duration, timing, record are used).
+
+    This path flies the planning model; asking for what it does not model (the quadrotor
+    plant, wind, turbulence, GPS error) is a bad input rather than silently ignored.
+    """
+    problems = [
+        Problem("command line", f"not supported with a 'target' mission yet (got {value!r})",
+                flag)
+        for flag, value, neutral in (
+            ("--plant", getattr(options, "plant", None), (None, "double-integrator")),
+            ("--wind", getattr(options, "wind_speed", None), (None, 0.0)),
+            ("--turbulence", getattr(options, "turbulence", None), (None, "none")),
+            ("--gps", getattr(options, "gps", None), (None, "none")))
+        if value not in neutral
+    ]
+    if problems:
+        raise InputError(problems)
+    return run_track(loaded, outdir, seed=getattr(options, "seed", None),
+                     duration=getattr(options, "duration", None),
+                     timing=bool(getattr(options, "timing", True)),
+                     record=bool(getattr(options, "record", True)), progress=progress)
