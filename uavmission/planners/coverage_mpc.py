@@ -30,6 +30,7 @@ from uavmission.core.geometry import convex_halfplanes
 from uavmission.core.mixture import max_density
 from uavmission.planners._mpc_field import FAR, PastMemory, UncoveredField, reach_radius
 from uavmission.planners._mpc_nlp import NLPSpec, build_nlp, objective_numpy, rollout
+from uavmission.planners._mpc_rti import LINE_SEARCH, RTISolver
 from uavmission.planners.base import CoverageProblem, StepResult
 
 _IPOPT_OK = {"Solve_Succeeded", "Solved_To_Acceptable_Level"}
@@ -205,8 +206,11 @@ class CoverageMPC:
         self._solvers: dict[str, ca.Function] = {}
         self._solver("cold")
         self._solver("warm")  # also the retry of a failed RTI step
+        self._rti: RTISolver | None = None
         if s.solver.backend == "rti":
-            self._solver("rti")
+            with _quiet_stdout():  # qpOASES prints a licence banner when its plugin loads
+                self._rti = RTISolver(nlp, self.layout, self.lbg, self.ubg, self.A, self.B,
+                                      problem.max_accel, s.solver.rti_qp)
 
         self.grid = None
         self.field = None
@@ -454,6 +458,8 @@ class CoverageMPC:
     def _call(self, kind: str, guess: np.ndarray, params: np.ndarray, lam_g: np.ndarray,
               lam_x: np.ndarray):
         """One solver call; returns (status, ok, iterations, (w, lam_g, lam_x, f) | None)."""
+        if kind == "rti":
+            return self._call_rti(guess, params, lam_g)
         solver = self._solver(kind)
         try:
             res = solver(x0=guess, p=params, lbg=self.lbg, ubg=self.ubg, lam_g0=lam_g,
@@ -483,6 +489,88 @@ class CoverageMPC:
         else:
             ok = status in _IPOPT_OK
         return status, ok, it, (w, lg, lx, f)
+
+    def _call_rti(self, guess: np.ndarray, params: np.ndarray, lam_g: np.ndarray):
+        """One real-time iteration: a QP step at the shifted guess, then a line search that
+        accepts only a plan flown with projected controls that stays feasible and does not
+        lower J (docs/formulation.md). Same return as ``_call``."""
+        rti = self._rti
+        assert rti is not None and self.problem is not None
+        lam_c = lam_g[rti.rows]
+        try:
+            stp = rti.step(guess, params, lam_c)
+        except Exception as exc:  # casadi raises RuntimeError on evaluation errors
+            return f"rti exception: {exc}".splitlines()[0][:200], False, 0, None
+        if not stp.ok:
+            return f"rti: QP {stp.status}", False, 1, None
+        x = params[self.layout.p_x0]
+        U0, _ = self.layout.split_w(guess)
+        f0 = rti.f_guess
+        guess_ok = self._plan_feasible(*self._fly(U0, x))
+        for alpha in LINE_SEARCH:
+            Up, X = self._fly(U0 + alpha * stp.du, x)
+            if not self._plan_feasible(Up, X):
+                continue
+            w = self.layout.join_w(Up, X)
+            f = rti.objective(w, params)
+            if math.isfinite(f) and (not guess_ok or f <= f0 + 1e-12 * abs(f0)):
+                lg = lam_g.copy()
+                lg[rti.rows] = lam_c + alpha * (stp.lam_c - lam_c)
+                return f"rti: step {alpha:g}", True, 1, (w, lg, np.zeros(len(w)), f)
+        if guess_ok and math.isfinite(f0):
+            # No step improved J: keep the shifted plan, which is feasible (a valid plan).
+            Up, X = self._fly(U0, x)
+            return "rti: kept shifted plan", True, 1, (self.layout.join_w(Up, X), lam_g,
+                                                      np.zeros(len(guess)), f0)
+        return "rti: no feasible step", False, 1, None
+
+    def _fly(self, U: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(projected controls (N, 2), states x_1..x_N (N, 4)) of U flown from x: each
+        control projected onto ‖u‖ ≤ a_max, ‖v + Ts u‖ ≤ v_max (scalar code: this runs
+        several times per sample)."""
+        p = self.problem
+        assert p is not None
+        amax, vmax, ts = p.max_accel * _SHRINK, p.max_speed * _SHRINK, self.Ts
+        vmax2 = vmax * vmax
+        px, py, vx, vy = (float(c) for c in x)
+        out_u = np.empty((len(U), 2))
+        out_x = np.empty((len(U), 4))
+        for j, (ux, uy) in enumerate(U.tolist()):
+            if not (math.isfinite(ux) and math.isfinite(uy)):
+                ux = uy = 0.0
+            sp2 = vx * vx + vy * vy
+            if sp2 > p.max_speed**2:  # over speed: project_control's braking rule
+                return self._fly_slow(U, x)
+            nu = math.hypot(ux, uy)
+            if nu > amax:
+                ux, uy = ux * amax / nu, uy * amax / nu
+            wx, wy = vx + ts * ux, vy + ts * uy
+            if wx * wx + wy * wy > vmax2:
+                a = ts * ts * (ux * ux + uy * uy)
+                b = 2.0 * ts * (vx * ux + vy * uy)
+                c = sp2 - vmax2
+                t = (-b + math.sqrt(max(b * b - 4.0 * a * c, 0.0))) / (2.0 * a) if a > 0 else 0.0
+                t = min(max(t, 0.0), 1.0) * _SHRINK
+                ux, uy = ux * t, uy * t
+            px += ts * vx + 0.5 * ts * ts * ux
+            py += ts * vy + 0.5 * ts * ts * uy
+            vx += ts * ux
+            vy += ts * uy
+            out_u[j] = (ux, uy)
+            out_x[j] = (px, py, vx, vy)
+        return out_u, out_x
+
+    def _fly_slow(self, U: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        p = self.problem
+        assert p is not None
+        Up = np.empty_like(U)
+        X = np.empty((len(U), 4))
+        xs = np.asarray(x, float)
+        for j in range(len(U)):
+            Up[j] = project_control(U[j], xs[2:], p.max_accel, p.max_speed, self.Ts)
+            xs = self.A @ xs + self.B @ Up[j]
+            X[j] = xs
+        return Up, X
 
     def _first_step_safe(self, w: np.ndarray) -> bool:
         """The position the (projected) first control reaches is inside the area and out of
