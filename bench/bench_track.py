@@ -43,6 +43,13 @@ def run_one(path: Path, seed: int, duration: float | None, max_components: int |
     duration = float(mission.planner.duration) if duration is None else duration
     steps = track_loop(setup, int(round(duration / setup.Ts)), seed)
     fig = track_figures(steps, setup.radius)
+    # Search phase (before the first detection): the belief is at its largest there.
+    search = [st for st in steps[: next((i for i, st in enumerate(steps) if st.detected),
+                                       len(steps))]]
+    fig["search_filter_ms"] = float(np.median([st.filter_ms for st in search])) if search \
+        else float("nan")
+    fig["search_mpc_ms"] = float(np.median([st.solve_ms for st in search])) if search \
+        else float("nan")
     fig["found"] = fig["first_detection_s"] is not None
     fig["kept"] = fig["found"] and fig["in_view_fraction"] >= 0.95
     return fig
@@ -63,12 +70,14 @@ def main() -> None:
     seeds = list(range(1, args.seeds + 1))
 
     span = "the mission's duration" if args.duration is None else f"{args.duration:g} s"
+    if not seeds:
+        args.examples = ""
     print(f"# Search and track, {len(seeds)} seeds × {span} per example, objective "
           f"{args.objective or 'as in the mission'}\n")
     print("| example | found | kept in view ≥95 % | in view (median) | truth in 95 % region "
           "| filter ms (median) | MPC ms (median) | components (max) |")
     print("|---|---|---|---|---|---|---|---|")
-    for name in args.examples.split(","):
+    for name in [e for e in args.examples.split(",") if e]:
         t0 = time.perf_counter()
         rows = [run_one(ROOT / "missions" / name, s, args.duration, objective=args.objective)
                 for s in seeds]
@@ -92,23 +101,23 @@ def main() -> None:
         return
     print(f"\n# Cost against max_components (example 2, {args.scaling_seeds} seeds × "
           f"{args.scaling_duration:g} s)\n")
-    print("| max_components | components (max) | filter ms (median / p95) | ratio | "
-          "MPC ms (median / p95) | ratio |")
-    print("|---|---|---|---|---|---|")
+    print("| max_components | components (max) | filter ms while searching (median) | ratio | "
+          "filter ms (p95) | MPC ms while searching (median) | ratio | MPC ms (p95) |")
+    print("|---|---|---|---|---|---|---|---|")
     base_f = base_m = None
     for mc in values:
         rows = [run_one(ROOT / "missions" / EXAMPLES[1], s, args.scaling_duration, mc,
                         objective=args.objective)
                 for s in range(1, args.scaling_seeds + 1)]
-        f_med = float(np.median([r["filter_time_ms"]["median"] for r in rows]))
+        f_med = float(np.nanmedian([r["search_filter_ms"] for r in rows]))
         f_p95 = float(np.median([r["filter_time_ms"]["p95"] for r in rows]))
-        m_med = float(np.median([r["solve_time_ms"]["median"] for r in rows]))
+        m_med = float(np.nanmedian([r["search_mpc_ms"] for r in rows]))
         m_p95 = float(np.median([r["solve_time_ms"]["p95"] for r in rows]))
         base_f = base_f or f_med
         base_m = base_m or m_med
         cmax = max(r["components"]["max"] for r in rows)
-        print(f"| {mc} | {cmax} | {f_med:.1f} / {f_p95:.1f} | {f_med / base_f:.2f} | "
-              f"{m_med:.1f} / {m_p95:.1f} | {m_med / base_m:.2f} |", flush=True)
+        print(f"| {mc} | {cmax} | {f_med:.1f} | {f_med / base_f:.2f} | {f_p95:.1f} | "
+              f"{m_med:.1f} | {m_med / base_m:.2f} | {m_p95:.1f} |", flush=True)
 
 
 if __name__ == "__main__":
