@@ -45,7 +45,7 @@ def test_readme_documents_every_mission_key(heading: str, cls) -> None:
 def test_readme_starts_with_the_two_fresh_machine_commands() -> None:
     readme = README.read_text("utf-8")
     first, second = (
-        readme.index("uavmission validate missions/*.yaml"),
+        readme.index("uavmission plan missions/coverage-example-4.yaml -o runs/x"),
         readme.index("pip install -e '.[test]' && .venv/bin/python -m pytest"),
     )
     assert first < second < readme.index("## Overview")
