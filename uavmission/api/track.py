@@ -37,6 +37,7 @@ from uavmission.api.plan import (
     TRAJECTORY_NAME,
     _prepare_outdir,
     _quantiles,
+    coverage_figures,
 )
 from uavmission.api.problem import coverage_problem
 from uavmission.api.versions import package_versions
@@ -44,6 +45,7 @@ from uavmission.config.loader import LoadedMission
 from uavmission.config.target import Target
 from uavmission.core.coverage import CoverageGrid
 from uavmission.core.mixture import GaussianMixture
+from uavmission.core.trajectory import Trajectory
 from uavmission.errors import InputError, Problem, RunError
 from uavmission.estimators.gm_filter import (
     GMFilter,
@@ -405,26 +407,48 @@ def run_track(loaded: LoadedMission, outdir: str | Path, *, seed: int | None = N
     wall = time.perf_counter() - wall0
     steps = collected
     figures = track_figures(steps, setup.radius)
+    n = len(steps)
+    states = [st.uav for st in steps]
+    controls = [st.control for st in steps]
+    cov_rows = list(coverage[:n])
+    if n:  # the state reached by the last control closes the trajectory (K + 1 rows)
+        A_uav, B_uav = constant_velocity_matrices(setup.Ts)
+        states.append(A_uav @ states[-1] + B_uav @ controls[-1])
+        controls.append(np.zeros(2))
+        grid.add(states[-1][:2])
+        cov_rows.append(float(grid.covered_mass))
+    traj = Trajectory(setup.Ts * np.arange(len(states)), np.array(states).reshape(-1, 4),
+                      np.array(controls).reshape(-1, 2), np.asarray(cov_rows, float))
+    s_ms = [st.solve_ms for st in steps if math.isfinite(st.solve_ms)]
+    flown = float(n * setup.Ts)
     summary: dict[str, Any] = {
         "mission": mission.name,
         "mission_file": file,
         "mode": "simulate",
         "planner": "track_mpc",
         "plant": "double-integrator",
+        "command": "setpoint",
         "seed": seed,
         "interrupted": reason != "completed",
         "stop_reason": reason,
         "target": target.model_dump(mode="json"),
         **figures,
-        "coverage_final": coverage[-1] if coverage else 0.0,
-        "steps": len(steps),
+        # solve_time_ms with max and mean too, like every other run's summary
+        "solve_time_ms": _quantiles(s_ms),
+        "coverage_final": float(cov_rows[-1]) if cov_rows else 0.0,
+        **(coverage_figures(traj, problem.duration) if n else {}),
+        # The UAV flies the planning model exactly on this path: no tracking error or tilt.
+        "tracking_error_m": {"rms": 0.0, "max": 0.0},
+        "max_tilt_deg": 0.0,
+        "motor_saturation_fraction": 0.0,
+        "steps": n,
         "planned_steps": n_steps,
-        "t_end": float(len(steps) * setup.Ts),
+        "t_end": flown,
         "wall_s": wall if timing else None,
+        "real_time_factor": (flown / wall) if (timing and wall > 0) else None,
         "versions": package_versions(),
-        "files": {"trajectory": str(out / TRAJECTORY_NAME),
-                  "summary": str(out / SUMMARY_NAME),
-                  "mcap": str(out / MCAP_NAME) if record else None},
+        "files": {"trajectory": TRAJECTORY_NAME, "summary": SUMMARY_NAME,
+                  "mission": "mission.yaml", "mcap": MCAP_NAME if record else None},
     }
     atomic_write_text(out / TRAJECTORY_NAME, _csv(steps, coverage[: len(steps)]))
     atomic_write_text(out / SUMMARY_NAME, json.dumps(summary, indent=2, allow_nan=False) + "\n")
