@@ -218,32 +218,40 @@ def with_settings(mission, **update) -> PlannerSettings:
 
 def solver_table(quick: bool) -> None:
     print("\n### 3. Solver: IPOPT vs RTI (fast mode), N = 15 vs N = 40\n")
-    print("| mission | variant | median / p95 ms | cpu median ms | H(T) | H(T) vs IPOPT N=15 "
-          "| fails |")
-    print("|---|---|---|---|---|---|---|")
+    print("`rti`: the default fast mode (an SQP step per sample, warm IPOPT every "
+          "`rti_converge_every` = 5 solves); `rti pure`: `rti_converge_every: 0`.\n")
+    print("| mission | variant | median / p95 ms | cpu median / mean ms | H(T) | mean H | "
+          "H(T) vs IPOPT N=15 | mean vs IPOPT N=15 | fails | viol. |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     names = ["coverage-example-1"] + ([] if quick else ["gazebo-experiment-3"])
+    rti = {"backend": "rti"}
+    pure = {"backend": "rti", "rti_converge_every": 0}
     for name in names:
         mission, prob = load(name)
         if name.startswith("gazebo"):  # five components; 30 s is enough to compare solvers
             prob = replace(prob, duration=30.0)
         variants = [
             ("ipopt N=15", with_settings(mission, horizon=15)),
-            ("rti N=15", with_settings(mission, horizon=15, solver={"backend": "rti"})),
+            ("rti N=15", with_settings(mission, horizon=15, solver=rti)),
+            ("rti pure N=15", with_settings(mission, horizon=15, solver=pure)),
         ]
         if name == "coverage-example-1":
             variants += [
                 ("ipopt N=40", with_settings(mission, horizon=40)),
-                ("rti N=40", with_settings(mission, horizon=40, solver={"backend": "rti"})),
+                ("rti N=40", with_settings(mission, horizon=40, solver=rti)),
+                ("rti pure N=40", with_settings(mission, horizon=40, solver=pure)),
             ]
         ref = None
         for label, st in variants:
             run = closed_loop(CoverageMPC(st), prob)
             if ref is None:
-                ref = run.H[-1]
-            rel = (run.H[-1] - ref) / ref
+                ref = (run.H[-1], run.mean)
+            rel = (run.H[-1] - ref[0]) / ref[0]
+            relm = (run.mean - ref[1]) / ref[1]
             print(f"| {name} | {label} | {fmt(run.ms(50), 2)} / {fmt(run.ms(95), 2)} | "
-                  f"{fmt(run.ms(50, True), 2)} | {fmt(run.H[-1])} | {rel:+.2%} | "
-                  f"{run.failures} |", flush=True)
+                  f"{fmt(run.ms(50, True), 2)} / {fmt(float(np.mean(run.cpu)) * 1e3, 2)} | "
+                  f"{fmt(run.H[-1])} | {fmt(run.mean)} | {rel:+.2%} | {relm:+.2%} | "
+                  f"{run.failures} | {violations(prob, run)} |", flush=True)
 
 
 def bounded_table(quick: bool) -> None:

@@ -179,8 +179,11 @@ def test_rti_backend_respects_limits_and_tracks_ipopt() -> None:
     prob = _problem(duration=2.0, components=2)
     runs = {}
     for backend in ("ipopt", "rti"):
-        mpc = CoverageMPC(_settings(solver={"backend": backend}))
+        # Pure RTI (no periodic IPOPT re-convergence): every step but the first is an SQP step.
+        mpc = CoverageMPC(_settings(solver={"backend": backend, "rti_converge_every": 0}))
         xs, us, results = _closed_loop(mpc, prob, prob.steps)
+        if backend == "rti":
+            assert sum(r.status.startswith("rti: step") for r in results) >= prob.steps // 2
         assert np.all(np.linalg.norm(us, axis=1) <= prob.max_accel)
         assert np.all(np.linalg.norm(xs[:, 2:], axis=1) <= prob.max_speed)
         assert np.all((xs[:, :2] >= 0.0) & (xs[:, :2] <= 12.0))
@@ -211,3 +214,55 @@ def test_observe_between_solves_shifts_the_warm_start_by_the_elapsed_samples() -
     np.testing.assert_allclose(res.predicted[0], x)
     # Every recorded position (2 steps + 4 observes) is in P^B, merged or not.
     assert float(np.sum(mpc.memory.kept()[1])) == 6.0
+
+
+def test_rti_qp_gradient_matches_finite_differences_of_the_numpy_objective() -> None:
+    # The condensed gradient S^T grad_w f is d(-J)/dU of the rolled-out plan; check it
+    # against central differences of the independent numpy objective.
+    prob = _problem(duration=2.0, components=2)
+    mpc = CoverageMPC(_settings(solver={"backend": "rti", "rti_converge_every": 0}))
+    xs, _, _ = _closed_loop(mpc, prob, 6)
+    x = xs[-1]
+    mpc.observe(x)
+    guess = mpc._guess(x)
+    params, _ = mpc._parameters(x, guess)
+    rti = mpc._rti
+    lam = np.zeros(len(rti.rows))
+    rti.step(guess, params, lam)
+    grad_u = rti.S.T @ rti._grad
+    U0, _ = mpc.layout.split_w(guess)
+    eps = 1e-6
+    num = np.empty(U0.size)
+    for i in range(U0.size):
+        d = np.zeros(U0.size)
+        d[i] = eps
+        jp = mpc.objective((U0.ravel() + d).reshape(U0.shape), x, params)
+        jm = mpc.objective((U0.ravel() - d).reshape(U0.shape), x, params)
+        num[i] = -(jp - jm) / (2 * eps)
+    np.testing.assert_allclose(grad_u, num, rtol=1e-5, atol=1e-7)
+    assert rti.f_guess == pytest.approx(-mpc.objective(U0, x, params), rel=1e-9, abs=1e-12)
+
+
+def test_rti_accepted_step_never_lowers_the_objective_of_the_shifted_guess() -> None:
+    prob = _problem(duration=2.0, components=2)
+    mpc = CoverageMPC(_settings(solver={"backend": "rti", "rti_converge_every": 0}))
+    A, B = double_integrator(prob.sample_time)
+    mpc.reset(prob)
+    x = prob.start.copy()
+    checked = 0
+    for _ in range(12):
+        mpc.observe(x)
+        guess = mpc._guess(x)
+        params, _ = mpc._parameters(x, guess)
+        mpc.last_params = params
+        U0, _ = mpc.layout.split_w(guess)
+        res = mpc._solve(x, guess, params)
+        if res.status.startswith("rti: step"):
+            U = mpc._last.w[: 2 * mpc.N].reshape(mpc.N, 2)
+            assert mpc.objective(U, x, params) >= mpc.objective(U0, x, params) - 1e-12
+            # The accepted plan is the projected one: within the limits at every stage.
+            assert np.all(np.linalg.norm(U, axis=1) <= prob.max_accel)
+            checked += 1
+        mpc.solves += 1
+        x = A @ x + B @ res.control
+    assert checked >= 6

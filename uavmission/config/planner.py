@@ -16,7 +16,15 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, NonNegativeFloat, PositiveFloat, PositiveInt
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    NonNegativeFloat,
+    NonNegativeInt,
+    PositiveFloat,
+    PositiveInt,
+)
 
 
 class _Strict(BaseModel):
@@ -70,12 +78,18 @@ class SolverSettings(_Strict):
         500, description="Iteration cap of the first (cold) solve of a mission (count)."
     )
     rti_iterations: PositiveInt = Field(
-        1, le=5, description="`rti`: SQP iterations per sample (count, 1–2 is the RTI scheme)."
+        1, le=5, description="`rti`: SQP iterations per sample (count; 1 is the RTI scheme, "
+        "more did not cover more on the bundled maps)."
     )
-    rti_qp: Literal["qpoases", "qrqp"] = Field(
+    rti_qp: Literal["qpoases", "qrqp", "daqp"] = Field(
         "qpoases",
-        description="`rti`: QP solver of the SQP step (CasADi plugin); qpOASES solved this "
-        "QP ≈ 25× faster than qrqp here.",
+        description="`rti`: dense QP solver of the condensed SQP step (CasADi conic "
+        "plugin).",
+    )
+    rti_converge_every: NonNegativeInt = Field(
+        5,
+        description="`rti`: every this many solves, solve the step to convergence with "
+        "warm-started IPOPT instead (count; 0 = never: pure RTI, the lowest p95).",
     )
     ipopt_options: dict[str, str | int | float] = Field(
         default_factory=dict,

@@ -136,6 +136,8 @@ class RTISolver:
         qp_opts: dict = {"error_on_fail": False}
         if qp == "qpoases":
             qp_opts.update({"printLevel": "none", "sparse": False})
+        elif qp == "qrqp":
+            qp_opts.update({"print_iter": False, "print_header": False, "print_info": False})
         self.qp = ca.conic("rti_qp", qp, {"h": ca.Sparsity.dense(nu, nu),
                                           "a": ca.Sparsity.dense(m, nu)}, qp_opts)
         self._q_in = {name: np.zeros(size) for name, size in (

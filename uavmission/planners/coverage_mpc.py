@@ -200,7 +200,6 @@ class CoverageMPC:
             field_weights=self._field_weights(),
         )
         nlp, self.layout, self.lbg, self.ubg = build_nlp(self.spec)
-        self._g_fun = ca.Function("g", [nlp["x"], nlp["p"]], [nlp["g"]])
         self._f_fun = ca.Function("f", [nlp["x"], nlp["p"]], [nlp["f"]])
         self._nlp = nlp
         self._solvers: dict[str, ca.Function] = {}
@@ -240,52 +239,30 @@ class CoverageMPC:
         return tuple([1.0 / n] * n)
 
     def _solver(self, kind: str) -> ca.Function:
-        """IPOPT warm (``warm``) or cold (``cold``, first step), or the RTI SQP (``rti``)."""
+        """IPOPT warm (``warm``) or cold (``cold``, first step); the RTI step is ``_rti``."""
         if kind in self._solvers:
             return self._solvers[kind]
         s = self.settings.solver
-        if kind == "rti":
-            if s.rti_qp == "qpoases":
-                qp_opts = {"printLevel": "none", "error_on_fail": False, "sparse": True}
-            else:
-                qp_opts = {"print_iter": False, "print_header": False, "print_info": False,
-                           "error_on_fail": False}
-            opts = {
-                "qpsol": s.rti_qp,
-                "qpsol_options": qp_opts,
-                "hessian_approximation": "exact",
-                "convexify_strategy": "eigen-reflect",
-                "max_iter": int(s.rti_iterations),
-                "max_iter_ls": 3,  # a short line search on the merit function
-                "print_header": False,
-                "print_iteration": False,
-                "print_status": False,
-                "print_time": False,
-                "error_on_fail": False,
-            }
-            with _quiet_stdout():  # qpOASES prints a licence banner when its plugin loads
-                solver = ca.nlpsol(f"mpc_{kind}", "sqpmethod", self._nlp, opts)
-        else:
-            ipopt = {
-                "print_level": 0,
-                "sb": "yes",
-                "hessian_approximation": "exact",
-                "mu_strategy": "adaptive",
-                "tol": float(s.tol),
-                "max_iter": int(s.max_iter if kind == "warm" else s.first_max_iter),
-            }
-            if kind == "warm":
-                ipopt.update({
-                    "warm_start_init_point": "yes",
-                    "warm_start_bound_push": 1e-6,
-                    "warm_start_bound_frac": 1e-6,
-                    "warm_start_slack_bound_push": 1e-6,
-                    "warm_start_slack_bound_frac": 1e-6,
-                    "warm_start_mult_bound_push": 1e-6,
-                })
-            ipopt.update(s.ipopt_options)
-            opts = {"ipopt": ipopt, "print_time": False, "error_on_fail": False}
-            solver = ca.nlpsol(f"mpc_{kind}", "ipopt", self._nlp, opts)
+        ipopt = {
+            "print_level": 0,
+            "sb": "yes",
+            "hessian_approximation": "exact",
+            "mu_strategy": "adaptive",
+            "tol": float(s.tol),
+            "max_iter": int(s.max_iter if kind == "warm" else s.first_max_iter),
+        }
+        if kind == "warm":
+            ipopt.update({
+                "warm_start_init_point": "yes",
+                "warm_start_bound_push": 1e-6,
+                "warm_start_bound_frac": 1e-6,
+                "warm_start_slack_bound_push": 1e-6,
+                "warm_start_slack_bound_frac": 1e-6,
+                "warm_start_mult_bound_push": 1e-6,
+            })
+        ipopt.update(s.ipopt_options)
+        opts = {"ipopt": ipopt, "print_time": False, "error_on_fail": False}
+        solver = ca.nlpsol(f"mpc_{kind}", "ipopt", self._nlp, opts)
         self._solvers[kind] = solver
         return solver
 
@@ -428,6 +405,12 @@ class CoverageMPC:
             lam_g = self._shift_duals(last.lam_g, sh)
             lam_x = np.zeros(self.layout.n_w)
             kind = "rti" if backend == "rti" else "warm"
+            every = int(self.settings.solver.rti_converge_every)
+            if kind == "rti" and every and self.solves % every == 0:
+                # Re-converge with warm IPOPT now and then: one SQP step per sample tracks
+                # a moving optimum of this flat, multimodal objective slowly (measured:
+                # -2.3% mean coverage on multi-component maps without, -0.7% every 5).
+                kind = "warm"
         else:
             lam_g = np.zeros(self.layout.n_g)
             lam_x = np.zeros(self.layout.n_w)
@@ -468,7 +451,7 @@ class CoverageMPC:
             return f"exception: {exc}".splitlines()[0][:200], False, 0, None
         try:
             stats = solver.stats()
-        except Exception:  # casadi 3.8 sqpmethod stats() can throw when the QP failed
+        except Exception:  # casadi 3.8 stats() can throw after a failed evaluation
             stats = {"return_status": "stats unavailable", "success": False}
         status = str(stats.get("return_status", "unknown"))
         it = int(stats.get("iter_count", 0) or 0)
@@ -478,16 +461,7 @@ class CoverageMPC:
         f = float(res["f"])
         if not (np.all(np.isfinite(w)) and np.all(np.isfinite(lg)) and math.isfinite(f)):
             return f"{status}; non-finite result", False, it, None
-        if kind == "rti":
-            # One or two SQP steps need not "converge". Accept a finite step whose QP was
-            # solved: its linear constraints (dynamics, area) hold, the quadratic ones to
-            # first order, and the applied control is projected onto the limits anyway.
-            viol = self._violation(w, params)
-            qp_ok = status in {"Solve_Succeeded", "Maximum_Iterations_Exceeded"}
-            ok = qp_ok and viol <= 0.25 * self.problem.max_speed**2 and self._plan_safe(w)
-            status = f"rti: {status}; violation {viol:.2e}"
-        else:
-            ok = status in _IPOPT_OK
+        ok = status in _IPOPT_OK
         return status, ok, it, (w, lg, lx, f)
 
     def _call_rti(self, guess: np.ndarray, params: np.ndarray, lam_g: np.ndarray):
@@ -600,10 +574,6 @@ class CoverageMPC:
                 return False
         return all(math.hypot(nxt[0] - cx, nxt[1] - cy) >= rad for cx, cy, rad in self._zones)
 
-    def _violation(self, w: np.ndarray, params: np.ndarray) -> float:
-        g = np.asarray(self._g_fun(w, params)).ravel()
-        return float(max(np.max(g - self.ubg, initial=0.0), np.max(self.lbg - g, initial=0.0)))
-
     def _result(self, x: np.ndarray, U: np.ndarray, X: np.ndarray, ok: bool, status: str,
                 it: int, objective: float, retried: float) -> StepResult:
         p = self.problem
@@ -661,22 +631,6 @@ class CoverageMPC:
             if np.any((X[:, 0] - cx) ** 2 + (X[:, 1] - cy) ** 2 < rad * rad - tol):
                 return False
         return True
-
-    def _plan_safe(self, w: np.ndarray) -> bool:
-        """The plan, flown with projected controls from x_k, stays feasible (area, no-fly,
-        room to brake at the end): what a linearised RTI step must satisfy to be used."""
-        p = self.problem
-        assert p is not None and self.last_params is not None
-        x = self.last_params[self.layout.p_x0]
-        U, _ = self.layout.split_w(w)
-        Up = np.empty_like(U)
-        X = np.empty((self.N, 4))
-        xs = x
-        for j in range(self.N):
-            Up[j] = project_control(U[j], xs[2:], p.max_accel, p.max_speed, self.Ts)
-            xs = self.A @ xs + self.B @ Up[j]
-            X[j] = xs
-        return bool(np.all(np.isfinite(X))) and self._plan_feasible(Up, X)
 
     # ------------------------------------------------------------------ for tests / bench
     def objective(self, U: np.ndarray, state: np.ndarray, params: np.ndarray | None = None
