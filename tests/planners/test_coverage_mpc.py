@@ -266,3 +266,20 @@ def test_rti_accepted_step_never_lowers_the_objective_of_the_shifted_guess() -> 
         mpc.solves += 1
         x = A @ x + B @ res.control
     assert checked >= 6
+
+
+def test_union_gain_equals_adding_the_footprints_one_by_one() -> None:
+    from uavmission.core.coverage import CoverageGrid
+    from uavmission.planners._mpc_field import union_gain
+
+    prob = _problem(components=2)
+    grid = CoverageGrid(prob.mixture, prob.bounds, prob.cell_size, prob.radius)
+    rng = np.random.default_rng(3)
+    for p in rng.uniform(0.0, 12.0, (40, 2)):
+        grid.add(p)
+    for _ in range(20):
+        # A plan-like path, partly outside the grid.
+        pts = rng.uniform(-2.0, 14.0, 2) + np.cumsum(rng.uniform(-0.5, 0.5, (15, 2)), axis=0)
+        trial = grid.copy()
+        expected = sum(trial.add(p) for p in pts)
+        assert union_gain(grid, pts) == pytest.approx(expected, rel=1e-12, abs=1e-15)

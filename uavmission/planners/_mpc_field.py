@@ -190,6 +190,36 @@ class PastMemory:
         return xy, w, dropped
 
 
+def union_gain(grid: CoverageGrid, positions: np.ndarray) -> float:
+    """Uncovered mass under the union of the footprints at ``positions`` (K, 2): what
+    adding them to ``grid`` one by one would gain, without copying the grid (one
+    vectorised pass over the cells near each position)."""
+    pts = np.asarray(positions, float).reshape(-1, 2)
+    ny, nx = grid.shape
+    cs, r = grid.cell_size, grid.radius
+    half = math.ceil(r / cs) + 1  # cells whose centre may lie within r (as CoverageGrid)
+    off = np.arange(-half, half + 1)
+    ci = np.floor((pts[:, 0] - grid.bounds[0]) / cs).astype(np.int64)[:, None] + off
+    cj = np.floor((pts[:, 1] - grid.bounds[1]) / cs).astype(np.int64)[:, None] + off
+    oki = (ci >= 0) & (ci < nx)
+    okj = (cj >= 0) & (cj < ny)
+    ci = np.clip(ci, 0, nx - 1)
+    cj = np.clip(cj, 0, ny - 1)
+    dx = grid.xs[ci] - pts[:, :1]
+    dy = grid.ys[cj] - pts[:, 1:]
+    inside = (dy[:, :, None] ** 2 + dx[:, None, :] ** 2 < r * r)
+    inside &= okj[:, :, None] & oki[:, None, :]
+    # The union, inside the bounding window of the cells touched (no sort, no grid copy).
+    j0, i0 = int(cj.min()), int(ci.min())
+    win = np.zeros((int(cj.max()) - j0 + 1, int(ci.max()) - i0 + 1), bool)
+    win[np.broadcast_to((cj - j0)[:, :, None], inside.shape)[inside],
+        np.broadcast_to((ci - i0)[:, None, :], inside.shape)[inside]] = True
+    rows = slice(j0, j0 + win.shape[0])
+    cols = slice(i0, i0 + win.shape[1])
+    win &= ~grid.covered[rows, cols]
+    return float(np.sum(grid.mass[rows, cols][win]))
+
+
 def reach_radius(max_speed: float, horizon: int, sample_time: float, radius: float) -> float:
     """Distance within which a past footprint can overlap a predicted one: v N Ts + 2r."""
     return max_speed * horizon * sample_time + 2.0 * radius + 1e-9 * math.fabs(radius)

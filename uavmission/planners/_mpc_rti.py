@@ -113,6 +113,7 @@ class RTISolver:
                 S[2 * n + 4 * j : 2 * n + 4 * j + 4, 2 * i : 2 * i + 2] = Ak @ B
                 Ak = Ak @ A
         self.S = S
+        self._Sx = np.ascontiguousarray(S[2 * n :])
         self.max_accel = float(max_accel)
         m = len(self.rows)
         nw, nu = 6 * n, 2 * n
@@ -173,17 +174,21 @@ class RTISolver:
         if not (np.all(np.isfinite(self._H)) and np.all(np.isfinite(self._JT))
                 and np.all(np.isfinite(self._grad)) and np.all(np.isfinite(self._g))):
             return RTIStep(np.zeros((n, 2)), lam_c, False, "non-finite QP data")
-        S = self.S
+        # w = [u; Sx u + s]: the objective and every row but accel depend on the states
+        # only, and accel on u only, so ∇²L has no u-x block and H_u = H_uu + Sxᵀ H_xx Sx.
+        Sx = self._Sx
+        nu = 2 * n
         q = self._q_in
         with single_threaded_blas():
-            Hu = S.T @ self._H @ S
+            Hu = self._H[:nu, :nu] + Sx.T @ self._H[nu:, nu:] @ Sx
             Hu = 0.5 * (Hu + Hu.T)
             ev, V = np.linalg.eigh(Hu)
             floor = max(_EIG_REL_FLOOR * float(np.max(np.abs(ev))), _EIG_ABS_FLOOR)
             ev = np.maximum(np.abs(ev), floor)  # eigenvalue reflection, floored
             q["h"][:] = ((V * ev) @ V.T).ravel()
-            q["g"][:] = S.T @ self._grad
-            q["a"][:] = (S.T @ self._JT).ravel()  # (A S)ᵀ row-major = A S column-major
+            q["g"][:] = self._grad[:nu] + Sx.T @ self._grad[nu:]
+            # (J S)ᵀ row-major = J S column-major, as conic reads it.
+            q["a"][:] = (self._JT[:nu] + Sx.T @ self._JT[nu:]).ravel()
         q["lba"][:] = self.lbc - self._g
         q["uba"][:] = self.ubc - self._g
         u = w[: 2 * n]

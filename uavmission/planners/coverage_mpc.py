@@ -28,7 +28,13 @@ from uavmission.core.coverage import CoverageGrid
 from uavmission.core.discretise import double_integrator
 from uavmission.core.geometry import convex_halfplanes
 from uavmission.core.mixture import max_density
-from uavmission.planners._mpc_field import FAR, PastMemory, UncoveredField, reach_radius
+from uavmission.planners._mpc_field import (
+    FAR,
+    PastMemory,
+    UncoveredField,
+    reach_radius,
+    union_gain,
+)
 from uavmission.planners._mpc_nlp import NLPSpec, build_nlp, objective_numpy, rollout
 from uavmission.planners._mpc_rti import LINE_SEARCH, RTISolver
 from uavmission.planners.base import CoverageProblem, StepResult
@@ -338,9 +344,7 @@ class CoverageMPC:
         peak = self.field.peak_density()
         if peak <= 0.0:
             return 0.0
-        trial = self.grid.copy()
-        gained = sum(trial.add(p) for p in positions)
-        return float(gained / (peak * self._pass_area))
+        return union_gain(self.grid, positions) / (peak * self._pass_area)
 
     # ------------------------------------------------------------------ warm start
     def _guess(self, x: np.ndarray) -> np.ndarray:
