@@ -81,10 +81,10 @@ class SolverSettings(_Strict):
         1, le=5, description="`rti`: SQP iterations per sample (count; 1 is the RTI scheme, "
         "more did not cover more on the bundled maps)."
     )
-    rti_qp: Literal["qpoases", "qrqp", "daqp"] = Field(
-        "qpoases",
+    rti_qp: Literal["daqp", "qpoases", "qrqp"] = Field(
+        "daqp",
         description="`rti`: dense QP solver of the condensed SQP step (CasADi conic "
-        "plugin).",
+        "plugin); DAQP solved it ≈ 2.5× faster than qpOASES here.",
     )
     rti_converge_every: NonNegativeInt = Field(
         5,
