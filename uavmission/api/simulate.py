@@ -432,6 +432,11 @@ def run_simulate(
     """
     options = options or SimulateOptions()
     mission = loaded.mission
+    if getattr(mission, "target", None) is not None:
+        # A mission with a target is a search-and-track run (thesis chapter 3).
+        from uavmission.api.track import run_track_for_simulate
+
+        return run_track_for_simulate(loaded, outdir, options, progress=progress)  # type: ignore[return-value]
     sim = simulation_settings(loaded, options)
     file = str(loaded.path)
     airframe = None

@@ -72,6 +72,26 @@ def format_summary(s: dict[str, Any], outdir: Path | None = None) -> str:
                  f"{_num(st['median'], '.3f')} / {_num(st['p95'], '.3f')} / "
                  f"{_num(st['max'], '.3f')} ms"))
     rows.append(("solver failures", str(s["solver_failures"])))
+    if "first_detection_s" in s:  # search and track (thesis chapter 3)
+        first = s["first_detection_s"]
+        rows.append(("first detection", "never" if first is None else f"{first:.1f} s"))
+        rows.append(("target in view after detection", "—" if s.get("in_view_fraction") is None
+                     else f"{100 * s['in_view_fraction']:.1f} % of steps"))
+        dist = s.get("distance_after_detection_m") or {}
+        if dist.get("mean") is not None:
+            rows.append(("distance after detection mean / max",
+                         f"{_num(dist['mean'], '.3f')} / {_num(dist.get('max'), '.3f')} m"))
+        if s.get("truth_in_region_fraction") is not None:
+            rows.append(("truth inside the 95 % region",
+                         f"{100 * s['truth_in_region_fraction']:.1f} % of steps"))
+        comps = s.get("components") or {}
+        if comps:
+            rows.append(("belief components median / max",
+                         f"{comps.get('median')} / {comps.get('max')}"))
+        ft = s.get("filter_time_ms") or {}
+        if ft:
+            rows.append(("filter time median / p95",
+                         f"{_num(ft.get('median'), '.3f')} / {_num(ft.get('p95'), '.3f')} ms"))
     if s.get("planner_speed_clips") or s.get("planner_area_clips"):
         rows.append(("planner starts adjusted", f"{s.get('planner_speed_clips', 0)} speed > "
                      f"v_max, {s.get('planner_area_clips', 0)} outside / unable to stop in "
