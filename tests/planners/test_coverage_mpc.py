@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from scipy.optimize import minimize
@@ -283,3 +285,18 @@ def test_union_gain_equals_adding_the_footprints_one_by_one() -> None:
         trial = grid.copy()
         expected = sum(trial.add(p) for p in pts)
         assert union_gain(grid, pts) == pytest.approx(expected, rel=1e-12, abs=1e-15)
+
+
+def test_rti_long_horizon_toward_an_edge_brakes_inside_the_area() -> None:
+    # Flying at 2.5 m/s toward the east edge 1.2 m away (0.9 m to stop): every linearised
+    # step that would leave the area (or lose the room to brake) is rejected.
+    prob = _problem(duration=1.0, start=(10.8, 6.0))
+    prob = replace(prob, start=np.array([10.8, 6.0, 2.5, 0.0]))
+    mpc = CoverageMPC(_settings(horizon=20, solver={"backend": "rti", "rti_converge_every": 0}))
+    xs, us, results = _closed_loop(mpc, prob, prob.steps)
+    assert np.all((xs[:, :2] >= 0.0) & (xs[:, :2] <= 12.0))
+    assert np.all(np.linalg.norm(us, axis=1) <= prob.max_accel)
+    assert np.all(np.linalg.norm(xs[:, 2:], axis=1) <= prob.max_speed)
+    A, B = double_integrator(prob.sample_time)
+    np.testing.assert_allclose(xs[1:], xs[:-1] @ A.T + us @ B.T, atol=1e-12)
+    assert sum(r.status.startswith("rti: step") for r in results) >= prob.steps // 2
