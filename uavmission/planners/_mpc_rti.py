@@ -27,7 +27,6 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
-import scipy.sparse
 
 # Eigenvalues of the condensed Hessian are reflected and floored at this fraction of the
 # largest (plus an absolute floor): a positive definite, well-conditioned QP.
@@ -115,11 +114,6 @@ class RTISolver:
                 Ak = Ak @ A
         self.S = S
         self._Sx = np.ascontiguousarray(S[2 * n :])
-        stage = 4 * np.arange(n)[:, None]
-        pos = (stage + np.array([0, 1])).ravel()
-        vel = (stage + np.array([2, 3])).ravel()
-        self._state_blocks = [(pos, np.ascontiguousarray(self._Sx[pos])),
-                              (vel, np.ascontiguousarray(self._Sx[vel]))]
         self.max_accel = float(max_accel)
         m = len(self.rows)
         nw, nu = 6 * n, 2 * n
@@ -182,26 +176,20 @@ class RTISolver:
             return RTIStep(np.zeros((n, 2)), lam_c, False, "non-finite QP data")
         # w = [u; Sx u + s]: the objective and every row but accel depend on the states
         # only, and accel on u only, so ∇²L has no u-x block and H_u = H_uu + Sxᵀ H_xx Sx.
-        # The states' rows split into positions and velocities with no cross term either
-        # (every term is a function of positions or of velocities), so
-        # Sxᵀ H_xx Sx = Spᵀ H_pp Sp + Svᵀ H_vv Sv.
+        Sx = self._Sx
         nu = 2 * n
         q = self._q_in
-        Hx = self._H[nu:, nu:]
         with single_threaded_blas():
-            Hu = self._H[:nu, :nu].copy()
-            for idx, Sb in self._state_blocks:
-                Hu += Sb.T @ Hx[np.ix_(idx, idx)] @ Sb
+            Hu = self._H[:nu, :nu] + Sx.T @ self._H[nu:, nu:] @ Sx
             Hu = 0.5 * (Hu + Hu.T)
             ev, V = np.linalg.eigh(Hu)
             floor = max(_EIG_REL_FLOOR * float(np.max(np.abs(ev))), _EIG_ABS_FLOOR)
             ev = np.maximum(np.abs(ev), floor)  # eigenvalue reflection, floored
             q["h"][:] = ((V * ev) @ V.T).ravel()
-            q["g"][:] = self._grad[:nu] + self._Sx.T @ self._grad[nu:]
-            # (J S)ᵀ row-major = J S column-major, as conic reads it; each row of J touches
-            # one stage, so J_x Sx is done sparse.
-            jx = scipy.sparse.csr_array(self._JT[nu:].T)
-            q["a"][:] = (self._JT[:nu] + (jx @ self._Sx).T).ravel()
+            q["g"][:] = self._grad[:nu] + Sx.T @ self._grad[nu:]
+            # (J S)ᵀ row-major = J S column-major, as conic reads it. (Dense products:
+            # at these sizes faster than exploiting the block or sparse structure.)
+            q["a"][:] = (self._JT[:nu] + Sx.T @ self._JT[nu:]).ravel()
         q["lba"][:] = self.lbc - self._g
         q["uba"][:] = self.ubc - self._g
         u = w[: 2 * n]
