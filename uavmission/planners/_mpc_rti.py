@@ -34,6 +34,8 @@ _EIG_REL_FLOOR = 1e-3
 _EIG_ABS_FLOOR = 1e-6
 # Backtracking steps of the line search.
 LINE_SEARCH = (1.0, 0.5, 0.25)
+# How far inside the area and outside the no-fly zones the QP keeps the plan (m).
+BACKOFF = 1e-2
 
 
 def _openblas_local_threads():
@@ -93,6 +95,20 @@ class RTISolver:
         keep = np.ones(lay.n_g, bool)
         keep[dyn_off : dyn_off + n * dyn_rows] = False
         self.rows = np.flatnonzero(keep)  # inequality rows of g
+        # The QP imposes the area, braking-room and no-fly rows BACKOFF m inside: the plan
+        # that is checked is the step flown with projected controls, which the linearised
+        # (braking room, no-fly) and projected (limits) step misses by ~1e-4 m.
+        lbg, ubg = lbg.copy(), ubg.copy()
+        inner = [lay.g_extra]
+        if "area" in lay.g_blocks:
+            off, rows = lay.g_blocks["area"]
+            inner.append(slice(off, off + n * rows))
+        for sl in inner:
+            ubg[sl] -= BACKOFF
+        if "nofly" in lay.g_blocks:
+            off, rows = lay.g_blocks["nofly"]
+            sl = slice(off, off + n * rows)
+            lbg[sl] = (np.sqrt(lbg[sl]) + BACKOFF) ** 2  # rows are squared distances
         self.lbc = lbg[self.rows]
         self.ubc = ubg[self.rows]
         gc = nlp["g"][self.rows.tolist()] if len(self.rows) else ca.SX(0, 1)
