@@ -89,7 +89,8 @@ class SolverSettings(_Strict):
     rti_converge_every: NonNegativeInt = Field(
         5,
         description="`rti`: every this many solves, solve the step to convergence with "
-        "warm-started IPOPT instead (count; 0 = never: pure RTI, the lowest p95).",
+        "warm-started IPOPT instead (count; 0 = never: pure RTI, the lowest p95 — "
+        "recommended for long horizons, where IPOPT is the slow part).",
     )
     ipopt_options: dict[str, str | int | float] = Field(
         default_factory=dict,

@@ -412,8 +412,8 @@ class CoverageMPC:
             every = int(self.settings.solver.rti_converge_every)
             if kind == "rti" and every and self.solves % every == 0:
                 # Re-converge with warm IPOPT now and then: one SQP step per sample tracks
-                # a moving optimum of this flat, multimodal objective slowly (measured:
-                # -2.3% mean coverage on multi-component maps without, -0.7% every 5).
+                # a moving optimum of this flat, multimodal objective slowly (measured on
+                # multi-component maps: mean coverage -1.6% vs IPOPT without, -1.0% every 5).
                 kind = "warm"
         else:
             lam_g = np.zeros(self.layout.n_g)
