@@ -219,7 +219,7 @@ def with_settings(mission, **update) -> PlannerSettings:
 def solver_table(quick: bool) -> None:
     print("\n### 3. Solver: IPOPT vs RTI (fast mode), N = 15 vs N = 40\n")
     print("`rti`: the default fast mode (an SQP step per sample, warm IPOPT every "
-          "`rti_converge_every` = 10 solves); `rti pure`: `rti_converge_every: 0`.\n")
+          "`rti_converge_every` = 5 solves); `rti pure`: `rti_converge_every: 0`.\n")
     print("| mission | variant | median / p95 ms | cpu median / mean ms | H(T) | mean H | "
           "H(T) vs IPOPT N=15 | mean vs IPOPT N=15 | fails | viol. |")
     print("|---|---|---|---|---|---|---|---|---|---|")

@@ -87,7 +87,7 @@ class SolverSettings(_Strict):
         "plugin); DAQP solved it ≈ 2.5× faster than qpOASES here.",
     )
     rti_converge_every: NonNegativeInt = Field(
-        10,
+        5,
         description="`rti`: every this many solves, solve the step to convergence with "
         "warm-started IPOPT instead (count; 0 = never: pure RTI, the lowest p95 — "
         "recommended for long horizons, where IPOPT is the slow part).",

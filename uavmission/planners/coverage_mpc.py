@@ -413,7 +413,7 @@ class CoverageMPC:
             if kind == "rti" and every and self.solves % every == 0:
                 # Re-converge with warm IPOPT now and then: one SQP step per sample tracks
                 # a moving optimum of this flat, multimodal objective slowly (measured on
-                # multi-component maps: mean coverage -1.6% vs IPOPT without, +0.2% every 10).
+                # multi-component maps: mean coverage -1.6% vs IPOPT without, -1.0% every 5).
                 kind = "warm"
         else:
             lam_g = np.zeros(self.layout.n_g)
