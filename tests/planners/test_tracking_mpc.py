@@ -16,6 +16,7 @@ from uavmission.planners.tracking_mpc import (
     horizon_beliefs,
     log_objective_numpy,
     slot_parameters,
+    smoothed_guidance,
 )
 
 TS = 0.1
@@ -143,3 +144,41 @@ def test_fallback_brakes_within_the_limits(mpc: TrackingMPC) -> None:
     assert np.linalg.norm(res.control) <= 4.0 + 1e-9
     v_next = x[2:] + TS * res.control
     assert np.linalg.norm(v_next) < np.linalg.norm(x[2:])
+
+
+def test_smoothed_guidance_is_the_convolution_with_an_isotropic_gaussian() -> None:
+    # Closed form against a brute-force 2-D convolution on a grid (independent result).
+    w = np.array([0.3, 0.7])
+    mu = np.array([[0.0, 0.0], [2.0, 1.0]])
+    P = np.array([[[0.4, 0.1], [0.1, 0.3]], [[0.2, 0.0], [0.0, 0.5]]])
+    sw, smu, sP = smoothed_guidance((w, mu, P), slots=2, sigma=0.8)
+    h = 0.05
+    g = np.arange(-6.0, 8.0, h)
+    X, Y = np.meshgrid(g, g, indexing="ij")
+    grid = np.stack([X, Y], -1)
+    dens = sum(wi * multivariate_normal(m, c).pdf(grid)
+               for wi, m, c in zip(w, mu, P, strict=True))
+    pt = np.array([3.5, -1.0])
+    kern = multivariate_normal(pt, 0.64 * np.eye(2)).pdf(grid)
+    brute = float(np.sum(dens * kern) * h * h)
+    closed = sum(wi * multivariate_normal(m, c).pdf(pt)
+                 for wi, m, c in zip(sw, smu, sP, strict=True))
+    assert closed == pytest.approx(brute, rel=1e-4)
+
+
+def test_guidance_reward_enters_the_nlp_objective_in_closed_form() -> None:
+    pr = TrackingProblem(radius=1.0, max_speed=4.0, max_accel=4.0, sample_time=TS, horizon=4,
+                         target_matrix=A, noise=NOISE, slots=2, guidance_weight=0.5,
+                         guidance_sigma=2.0, guidance_slots=2)
+    m = TrackingMPC(pr)
+    b = belief([6.0, 5.0, 0.0, 0.0], pos_var=0.3)
+    x = np.array([0.0, 0.0, 1.0, 0.0])
+    prm = m.parameters(x, b)
+    U = np.tile([0.5, 0.2], (4, 1))
+    pos = m.rollout(x, U)[:, :2]
+    stages = horizon_beliefs(b, A, NOISE, 4, slots=2)
+    J = sum(multivariate_normal(mu[0], c[0]).pdf(p)
+            for (_, mu, c), p in zip(stages, pos, strict=True))
+    _, mu4, c4 = stages[-1]
+    Js = multivariate_normal(mu4[0], c4[0] + 4.0 * np.eye(2)).pdf(pos[-1])
+    assert m.log_objective(U, x, prm) == pytest.approx(math.log(J + 0.5 * 4 * Js), rel=1e-9)

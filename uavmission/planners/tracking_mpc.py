@@ -62,6 +62,16 @@ class TrackingProblem:
     noise: ProcessNoise  # target process noise (3.25)
     slots: int = 20  # K components per stage in the NLP
     objective: str = "density"  # "density" (3.38), "disc" (3.37) or "stagewise"
+    # Beyond-horizon guidance (the coverage MPC's fix for the same myopia, docs/formulation.md):
+    # the horizon's last belief, reduced to ``guidance_slots`` and smoothed by σ_s² I, is
+    # also rewarded at φ_N with weight ``guidance_weight``·N (0 switches it off), and the
+    # terminal position is pulled toward the smoothed belief's best mode with gain
+    # ``attractor_gain`` (per metre, 0 = off) while the in-horizon density is small.
+    guidance_weight: float = 0.0
+    guidance_sigma: float = 3.0  # σ_s (m)
+    guidance_slots: int = 8
+    attractor_gain: float = 0.0
+    attractor_level: float = 1e-2  # in-horizon mean density below which the pull acts (1/m²)
     tol: float = 1e-6
     max_iter: int = 100
     first_max_iter: int = 500
@@ -137,6 +147,43 @@ def log_objective_numpy(positions: np.ndarray, params: np.ndarray,
     return float(logsumexp(z))
 
 
+def smoothed_guidance(stage: tuple[np.ndarray, np.ndarray, np.ndarray], slots: int,
+                      sigma: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The stage's position mixture reduced to ``slots`` parts, convolved with N(0, σ² I).
+
+    Convolution is closed form for a Gaussian mixture (add σ² I to every covariance); its
+    density reaches metres beyond each component, so its gradient guides from afar.
+    """
+    w, mu, P = _limit(*stage, slots)
+    return w / w.sum(), mu, P + (sigma * sigma) * np.eye(2)
+
+
+def guidance_parameters(stage: tuple[np.ndarray, np.ndarray, np.ndarray], slots: int, n: int,
+                        pr: TrackingProblem, slot: np.ndarray, state: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """((Ks, 7) smoothed terminal slots, [gain, ax, ay] attractor) for the NLP."""
+    w, mu, P = smoothed_guidance(stage, slots, pr.guidance_sigma)
+    out = slot_parameters([(w, mu, P)], slots, "density", pr.radius)[0]
+    if pr.guidance_weight > 0:
+        out[: len(w), 0] += math.log(pr.guidance_weight * n)
+    else:
+        out[:, 0] = _LOG_ZERO
+    attr = np.zeros(3)
+    if pr.attractor_gain > 0:
+        # Best mode of the smoothed mass among the component means (no peeking: belief only).
+        d = mu[:, None, :] - mu[None, :, :]
+        inv = np.linalg.inv(P)
+        q = np.einsum("mji,jik,mjk->mj", d, inv, d)
+        _, ld = np.linalg.slogdet(P)
+        val = logsumexp(np.log(w)[None, :] - 0.5 * ld[None, :] - 0.5 * q, axis=1)
+        a = mu[int(np.argmax(val))]
+        # In-horizon density at the current position drifting on: small means "lost".
+        here = log_objective_numpy(np.repeat(state[None, :2], n, 0), slot, True)
+        if here < math.log(pr.attractor_level):
+            attr = np.array([pr.attractor_gain, a[0], a[1]])
+    return out, attr
+
+
 class TrackingMPC:
     """The tracking MPC (3.43) on the double integrator (3.40)–(3.41)."""
 
@@ -148,6 +195,7 @@ class TrackingMPC:
         self.problem = problem
         self.N = int(problem.horizon)
         self.K = int(problem.slots)
+        self.Ks = max(1, int(problem.guidance_slots))
         self.Ts = float(problem.sample_time)
         self.A, self.B = double_integrator(self.Ts)
         self._build()
@@ -157,11 +205,15 @@ class TrackingMPC:
     def _build(self) -> None:
         n, k = self.N, self.K
         w = ca.SX.sym("w", 6 * n)  # [u_0..u_{N-1}, x_1..x_N]
-        p = ca.SX.sym("p", 4 + n * k * _PER_SLOT)
+        ks = self.Ks
+        p = ca.SX.sym("p", 4 + n * k * _PER_SLOT + ks * _PER_SLOT + 3)
         U = ca.reshape(w[: 2 * n], 2, n)
         X = ca.reshape(w[2 * n :], 4, n)
         x0 = p[:4]
-        slots = ca.reshape(p[4:], _PER_SLOT, n * k)  # column j*K + c
+        slots = ca.reshape(p[4 : 4 + n * k * _PER_SLOT], _PER_SLOT, n * k)  # column j*K + c
+        off = 4 + n * k * _PER_SLOT
+        gslots = ca.reshape(p[off : off + ks * _PER_SLOT], _PER_SLOT, ks)
+        attr = p[off + ks * _PER_SLOT :]  # [gain, ax, ay]
         A, B = ca.DM(self.A), ca.DM(self.B)
         terms = []
         g = []
@@ -178,20 +230,34 @@ class TrackingMPC:
                   xn[2] ** 2 + xn[3] ** 2,
                   U[0, j] ** 2 + U[1, j] ** 2]
             prev = xn
+        # Smoothed terminal reward: the same log-sum-exp, so its mass counts beside J.
+        gterms = []
+        for c in range(ks):
+            s = gslots[:, c]
+            dx = prev[0] - s[1]
+            dy = prev[1] - s[2]
+            gterms.append(s[0] + s[6] - 0.5 * (s[3] * dx * dx + 2 * s[4] * dx * dy
+                                               + s[5] * dy * dy))
         z = ca.vertcat(*terms)
+        zg = ca.vertcat(*gterms)
         if self.problem.objective == "stagewise":
             # Σ_j log p_j(φ_j): every stage must stay on the belief (per-stage log-sum-exp).
             logj = 0
             for j in range(n):
                 zj = z[j * k : (j + 1) * k]
+                if j == n - 1:
+                    zj = ca.vertcat(zj, zg)
                 mj = ca.mmax(zj)
                 logj = logj + (mj + ca.log(ca.sum1(ca.exp(zj - mj)))) / n
         else:
             # log-sum-exp; the shift by max(z) cancels in value and gradient.
+            z = ca.vertcat(z, zg)
             zmax = ca.mmax(z)
             logj = zmax + ca.log(ca.sum1(ca.exp(z - zmax)))
-        nlp = {"x": w, "p": p, "f": -logj, "g": ca.vertcat(*g)}
-        self._f_fun = ca.Function("f", [w, p], [-logj])  # for tests: the NLP's own objective
+        # Attractor: gain·√(‖φ_N − a‖² + 1), a smooth distance to the best remaining mass.
+        f = -logj + attr[0] * ca.sqrt((prev[0] - attr[1]) ** 2 + (prev[1] - attr[2]) ** 2 + 1)
+        nlp = {"x": w, "p": p, "f": f, "g": ca.vertcat(*g)}
+        self._f_fun = ca.Function("f", [w, p], [f])  # for tests: the NLP's own objective
         inf = np.inf
         pr = self.problem
         lbg = np.tile([0, 0, 0, 0, -inf, -inf], n).astype(float)
@@ -239,13 +305,15 @@ class TrackingMPC:
         pr = self.problem
         stages = horizon_beliefs(belief, pr.target_matrix, pr.noise, self.N, self.K)
         slot = slot_parameters(stages, self.K, pr.objective, pr.radius)
-        return np.concatenate([np.asarray(state, float), slot.reshape(-1)])
+        guide, attr = guidance_parameters(stages[-1], self.Ks, self.N, pr, slot,
+                                          np.asarray(state, float))
+        return np.concatenate([np.asarray(state, float), slot.reshape(-1), guide.reshape(-1),
+                               attr])
 
     def log_objective(self, U: np.ndarray, state: np.ndarray, params: np.ndarray) -> float:
         """log J of controls U (N, 2) from ``state`` (numpy twin of the NLP's objective)."""
         X = self.rollout(np.asarray(state, float), np.asarray(U, float))
-        return log_objective_numpy(X[:, :2], params[4:].reshape(self.N, self.K, _PER_SLOT),
-                                   stagewise=self.problem.objective == "stagewise")
+        return float(-self._f_fun(self.join(U, X), params))
 
     def _guess(self, x: np.ndarray, belief: GaussianMixture) -> tuple[np.ndarray, bool]:
         last = self._last
