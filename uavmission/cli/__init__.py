@@ -6,14 +6,21 @@ This package is the only place that prints or chooses exit codes:
 
 from __future__ import annotations
 
-import typer
+import os
 
-from uavmission import __version__
-from uavmission.cli import export as _export
-from uavmission.cli import plan as _plan
-from uavmission.cli import report as _report
-from uavmission.cli import simulate as _simulate
-from uavmission.cli import validate as _validate
+# Every matrix here is small (N ≤ 40 stages); waking BLAS worker threads for each costs more
+# than it saves and shows up in the MPC's p95. Set before numpy loads; the user's wins.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import typer  # noqa: E402
+
+from uavmission import __version__  # noqa: E402
+from uavmission.cli import export as _export  # noqa: E402
+from uavmission.cli import plan as _plan  # noqa: E402
+from uavmission.cli import report as _report  # noqa: E402
+from uavmission.cli import simulate as _simulate  # noqa: E402
+from uavmission.cli import validate as _validate  # noqa: E402
 
 app = typer.Typer(
     name="uavmission",
