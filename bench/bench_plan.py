@@ -1,3 +1,4 @@
+# ruff: noqa: E402  (BLAS threads are set before numpy is imported)
 """Benchmark of the coverage planners (a script, not a test): prints markdown tables.
 
     /work/venv/bin/python bench/bench_plan.py            # everything (~10 min on 2 cores)
@@ -22,8 +23,13 @@ Tables:
 
 from __future__ import annotations
 
-import argparse
 import os
+
+# As the CLI does: single-threaded BLAS for the small matrices (set before numpy loads).
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse
 import platform
 import sys
 import time
