@@ -83,8 +83,16 @@ def child_log_weights(weights: np.ndarray, gains: ParentGains, z: np.ndarray,
     log w̄ = log w_l + log γ_n + log N(z_n; C μ_l, S_l).
     """
     e = z[None, :, :] - gains.Cmu[:, None, :]  # (M, N, ny) innovations e = z − Cμ
-    sol = np.linalg.solve(gains.S_chol, np.swapaxes(e, 1, 2))  # (M, ny, N)
-    maha = np.sum(sol * sol, axis=1)  # (M, N)
+    L = gains.S_chol
+    if L.shape[-1] == 2:
+        # Forward substitution with the 2×2 Cholesky factor written out: element-wise over
+        # (M, N), far cheaper than a batched LAPACK solve per parent (the update's hot spot).
+        s0 = e[..., 0] / L[:, 0, 0, None]
+        s1 = (e[..., 1] - L[:, 1, 0, None] * s0) / L[:, 1, 1, None]
+        maha = s0 * s0 + s1 * s1  # (M, N)
+    else:
+        sol = np.linalg.solve(L, np.swapaxes(e, 1, 2))  # (M, ny, N)
+        maha = np.sum(sol * sol, axis=1)  # (M, N)
     with np.errstate(divide="ignore"):
         log_w = np.log(np.asarray(weights, float))
     return log_w[:, None] + log_gamma[None, :] + gains.log_norm[:, None] - 0.5 * maha
@@ -329,13 +337,17 @@ def _group_merge(wc: np.ndarray, centres: np.ndarray, g: ParentGains, mu0: np.nd
     one_hot[np.arange(len(centres)), group] = 1.0
     # Group sums of w, w z and w z zᵀ as matrix products (P, N) @ (N, G).
     cx, cy = centres[:, 0:1], centres[:, 1:2]
-    gw = wc @ one_hot  # (P, G)
+    # One product (P, N) @ (N, 6G) for the six moment sums (one BLAS call, not six).
+    sums = (wc @ np.concatenate([one_hot, one_hot * cx, one_hot * cy, one_hot * (cx * cx),
+                                 one_hot * (cx * cy), one_hot * (cy * cy)], axis=1)
+            ).reshape(len(wc), 6, n_groups)
+    gw = sums[:, 0]  # (P, G)
     with np.errstate(divide="ignore", invalid="ignore"):
         inv = np.where(gw > 0, 1.0 / gw, 0.0)
-    mx, my = (wc @ (one_hot * cx)) * inv, (wc @ (one_hot * cy)) * inv
-    sxx = (wc @ (one_hot * cx * cx)) * inv - mx * mx
-    sxy = (wc @ (one_hot * cx * cy)) * inv - mx * my
-    syy = (wc @ (one_hot * cy * cy)) * inv - my * my
+    mx, my = sums[:, 1] * inv, sums[:, 2] * inv
+    sxx = sums[:, 3] * inv - mx * mx
+    sxy = sums[:, 4] * inv - mx * my
+    syy = sums[:, 5] * inv - my * my
     zbar = np.stack([mx, my], axis=-1)  # (P, G, 2)
     zcov = np.stack([np.stack([sxx, sxy], -1), np.stack([sxy, syy], -1)], -2)  # (P, G, 2, 2)
     # Clip round-off of E[zzᵀ] − z̄z̄ᵀ (a single-cell group has zero spread).

@@ -158,6 +158,28 @@ def _bank_costs(i: np.ndarray, j: np.ndarray, w: np.ndarray, muT: np.ndarray,
     return np.maximum(0.5 * (wsum * ldm - wi * ld[i] - wj * ld[j]), 0.0)
 
 
+def _row_costs(i: int, j: np.ndarray, w: np.ndarray, muT: np.ndarray, cT: np.ndarray,
+               ld: np.ndarray, d: int) -> np.ndarray:
+    """(3.23) of component ``i`` against components ``j``: :func:`_bank_costs` with i fixed.
+
+    The merge loop calls this once per merge; i's entries are scalars, so half the gathers
+    and the broadcasting of the batch version are saved (the loop's main cost).
+    """
+    wi = float(w[i])
+    wj = w[j]
+    wsum = wi + wj
+    b = wj / wsum
+    a = 1.0 - b
+    ab = a * b
+    mi = muT[:, i]
+    ci = cT[:, i]
+    dm = [muT[k].take(j) - mi[k] for k in range(d)]
+    entry = [[ci[k * d + l] + b * (cT[k * d + l].take(j) - ci[k * d + l]) + ab * dm[k] * dm[l]
+              if l <= k else None for l in range(d)] for k in range(d)]
+    ldm = _logdet_entries(entry)  # type: ignore[arg-type]
+    return np.maximum(0.5 * (wsum * ldm - wi * ld[i] - wj * ld[j]), 0.0)
+
+
 def prune(weights: np.ndarray, means: np.ndarray, covs: np.ndarray,
           min_weight: float) -> Components:
     """Drop components whose normalised weight is below ``min_weight`` (the largest stays).
@@ -241,7 +263,7 @@ def runnalls_reduce(weights: np.ndarray, means: np.ndarray, covs: np.ndarray, *,
         others = np.flatnonzero(active)
         others = others[others != i]
         if len(others):
-            new = _bank_costs(np.full(len(others), i), others, w, muT, cT, ld, d)
+            new = _row_costs(i, others, w, muT, cT, ld, d)
             cost[i, others] = new
             cost[others, i] = new
         row_arg[i] = int(np.argmin(cost[i]))
