@@ -104,6 +104,7 @@ class TrackSetup:
     objective: str
     slots: int
     truth: Target
+    guidance: tuple[float, float, float] = (0.0, 3.0, 0.0)  # weight, σ_s (m), attractor gain
 
     @classmethod
     def from_mission(cls, mission: Any, target: Target, *,
@@ -126,7 +127,9 @@ class TrackSetup:
                 max_components=int(max_components or red.max_components),
                 min_components=min(red.min_components, int(max_components or 10**9)),
                 threshold=float(red.threshold)),
-            objective=target.mpc.objective, slots=int(target.mpc.components), truth=target)
+            objective=target.mpc.objective, slots=int(target.mpc.components), truth=target,
+            guidance=(float(target.mpc.guidance_weight), float(target.mpc.guidance_sigma),
+                      float(target.mpc.attractor_gain)))
 
     def filter(self) -> GMFilter:
         return GMFilter(self.A, self.noise, self.R, self.not_seen, self.reduction)
@@ -135,7 +138,9 @@ class TrackSetup:
         return TrackingMPC(TrackingProblem(
             radius=self.radius, max_speed=self.max_speed, max_accel=self.max_accel,
             sample_time=self.Ts, horizon=self.horizon, target_matrix=self.A, noise=self.noise,
-            slots=self.slots, objective=self.objective))
+            slots=self.slots, objective=self.objective, guidance_weight=self.guidance[0],
+            guidance_sigma=self.guidance[1], attractor_gain=self.guidance[2],
+            attractor_level=1.0))
 
 
 # ----------------------------------------------------------------------------- the loop

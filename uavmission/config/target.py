@@ -187,6 +187,18 @@ class TrackingMPC(_Strict):
         20, description="Slots K per horizon step: the propagated belief is reduced to at "
         "most K components per step before it enters the NLP (count)."
     )
+    guidance_weight: NonNegativeFloat = Field(
+        1.0, description="Beyond-horizon reward (beyond the thesis): weight of the horizon's "
+        "last belief smoothed by N(0, σ_s² I), rewarded at the last predicted position and "
+        "counted as N stages; 0 switches it off (dimensionless)."
+    )
+    guidance_sigma: PositiveFloat = Field(
+        6.0, description="σ_s of the smoothed reward and the attractor's mode (m)."
+    )
+    attractor_gain: NonNegativeFloat = Field(
+        3.0, description="Pull of the last predicted position toward the smoothed belief's "
+        "best mode while the density where the UAV is stays below 1/m² (per m); 0 = off."
+    )
 
 
 class Target(_Strict):

@@ -68,10 +68,10 @@ class TrackingProblem:
     # terminal position is pulled toward the smoothed belief's best mode with gain
     # ``attractor_gain`` (per metre, 0 = off) while the in-horizon density is small.
     guidance_weight: float = 0.0
-    guidance_sigma: float = 3.0  # σ_s (m)
+    guidance_sigma: float = 6.0  # σ_s (m)
     guidance_slots: int = 8
     attractor_gain: float = 0.0
-    attractor_level: float = 1e-2  # in-horizon mean density below which the pull acts (1/m²)
+    attractor_level: float = 1.0  # density at the UAV below which the pull acts (1/m²)
     tol: float = 1e-6
     max_iter: int = 100
     first_max_iter: int = 500
