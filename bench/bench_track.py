@@ -79,8 +79,16 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|---|")
     for name in [e for e in args.examples.split(",") if e]:
         t0 = time.perf_counter()
-        rows = [run_one(ROOT / "missions" / name, s, args.duration, objective=args.objective)
-                for s in seeds]
+        rows = []
+        for s in seeds:  # one progress line per seed, so a cut-short run still reports
+            rows.append(run_one(ROOT / "missions" / name, s, args.duration,
+                                objective=args.objective))
+            r = rows[-1]
+            print(f"<!-- {name} seed {s}: found {r['found']} kept {r['kept']} first "
+                  f"{r['first_detection_s']} in view {r['in_view_fraction']} region "
+                  f"{r['truth_in_region_fraction']:.3f} filter {r['filter_time_ms']['median']:.1f} "
+                  f"search filter {r['search_filter_ms']:.1f} MPC "
+                  f"{r['solve_time_ms']['median']:.1f} -->", flush=True)
         n = len(rows)
         found = sum(r["found"] for r in rows)
         kept = sum(r["kept"] for r in rows)
