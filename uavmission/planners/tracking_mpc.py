@@ -21,6 +21,16 @@ log p_j(φ_j), so every predicted position must stay on the belief, not only the
 better conditioned when tracking (same slots; the NLP differs only in where the
 log-sum-exp is taken).
 
+Beyond-horizon guidance (beyond the thesis; the coverage MPC's fix for the same myopia):
+with a 1.5 s horizon, (3.38) sees nothing once the belief has spread or the UAV is away
+from the mass. Two extra terms, both parameters of the one NLP: (i) the horizon's last
+belief, reduced to ``guidance_slots`` and convolved with N(0, σ_s² I) (closed form: add
+σ_s² I to each covariance), is rewarded at φ_N inside the same log-sum-exp with weight
+``guidance_weight``·N; (ii) while the density at the UAV is below ``attractor_level``,
+``attractor_gain``·√(‖φ_N − a‖² + 1) pulls φ_N toward a, the component mean where that
+smoothed density is largest (belief only — never the truth). Gain 0 / weight 0 turn
+them off.
+
 Limits, warm start and fallback as the coverage MPC: ‖v_j‖² ≤ v_max², ‖u_j‖² ≤ a_max²;
 the previous solution shifted (1.4)–(1.5), primal and multipliers; a failed solve uses the
 shifted plan if still feasible, else brakes (``coverage_mpc.braking_control``).
