@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Callable
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import typer
 
@@ -68,3 +68,34 @@ def not_built(command: str, issue: str) -> None:
     err(f"uavmission {command}: not built yet ({issue}).")
     sys.stderr.flush()
     raise typer.Exit(EXIT_RUNTIME)
+
+
+class ProgressBar:
+    """A lazily opened typer progress bar fed ``(done, total)`` callbacks from the api.
+
+    Use as ``with ProgressBar("planning", quiet) as progress: run(..., progress=progress)``;
+    nothing is drawn when ``quiet``.
+    """
+
+    def __init__(self, label: str, quiet: bool = False) -> None:
+        self.label = label
+        self.quiet = quiet
+        self._bar: Any = None
+        self._done = 0
+
+    def __call__(self, done: int, total: int) -> None:
+        if self.quiet:
+            return
+        if self._bar is None:
+            self._bar = typer.progressbar(length=total, label=self.label, file=sys.stderr)
+            self._bar.__enter__()
+        self._bar.update(done - self._done)
+        self._done = done
+
+    def __enter__(self) -> ProgressBar:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._bar is not None:
+            self._bar.__exit__(None, None, None)
+            self._bar = None

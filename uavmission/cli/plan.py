@@ -8,13 +8,12 @@ Exit 0 ok, 1 runtime failure, 2 bad input, 130 when interrupted (after saving).
 from __future__ import annotations
 
 import math
-import sys
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 
-from uavmission.cli._common import EXIT_BAD_INPUT, err, guarded
+from uavmission.cli._common import EXIT_BAD_INPUT, ProgressBar, err, guarded
 from uavmission.errors import InputError, Problem
 
 EXIT_INTERRUPTED = 130
@@ -143,28 +142,13 @@ def register(app: typer.Typer) -> None:
 
             xy = check_options(mode, planner, duration, horizon, start)
             loaded = open_mission(mission)
-            bar = None
-            last = [0]
-
-            def progress(done: int, total: int) -> None:
-                nonlocal bar
-                if quiet:
-                    return
-                if bar is None:
-                    bar = typer.progressbar(length=total, label="planning", file=sys.stderr)
-                    bar.__enter__()
-                bar.update(done - last[0])
-                last[0] = done
-
             try:
-                result = run_plan(loaded, output, mode=mode, planner_kind=planner,
-                                  duration=duration, horizon=horizon, start=xy,
-                                  progress=progress)
+                with ProgressBar("planning", quiet) as progress:
+                    result = run_plan(loaded, output, mode=mode, planner_kind=planner,
+                                      duration=duration, horizon=horizon, start=xy,
+                                      progress=progress)
             except InputError as exc:
                 raise _as_option_problems(exc) from None
-            finally:
-                if bar is not None:
-                    bar.__exit__(None, None, None)
             if not quiet:
                 typer.echo(format_summary(result.summary))
             if result.interrupted:

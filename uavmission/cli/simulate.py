@@ -8,13 +8,12 @@ Exit 0 ok, 1 runtime failure, 2 bad input, 130 when interrupted (after saving).
 from __future__ import annotations
 
 import math
-import sys
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 
-from uavmission.cli._common import err, guarded
+from uavmission.cli._common import ProgressBar, err, guarded
 from uavmission.errors import InputError, Problem
 
 EXIT_INTERRUPTED = 130
@@ -146,26 +145,11 @@ def register(app: typer.Typer) -> None:
             opts = SimulateOptions(plant=plant, command=command, wind_speed=speed,
                                    wind_direction=direction, turbulence=turbulence, gps=gps,
                                    seed=seed, duration=duration, timing=not no_timing)
-            bar: Any = None
-            last = [0]
-
-            def progress(done: int, total: int) -> None:
-                nonlocal bar
-                if quiet:
-                    return
-                if bar is None:
-                    bar = typer.progressbar(length=total, label="simulating", file=sys.stderr)
-                    bar.__enter__()
-                bar.update(done - last[0])
-                last[0] = done
-
             try:
-                return run_simulate(loaded, output, opts, progress=progress)
+                with ProgressBar("simulating", quiet) as progress:
+                    return run_simulate(loaded, output, opts, progress=progress)
             except InputError as exc:
                 raise _as_option_problems(exc) from None
-            finally:
-                if bar is not None:
-                    bar.__exit__(None, None, None)
 
         result = guarded(call)
         if not quiet:
