@@ -208,6 +208,16 @@ def optimise_offline(
         },
         "print_time": False, "error_on_fail": False,
     }
+    # IPOPT's iterations move the progress bar from 0.15 to 0.9 (of max_iter; IPOPT
+    # usually stops earlier and the bar then jumps to the end).
+    iterations = [0]
+
+    def on_iteration() -> None:
+        iterations[0] += 1
+        report(0.15 + 0.75 * min(iterations[0] / max(int(off.max_iter), 1), 1.0))
+
+    callback = _IterationCallback(int(w.numel()), int(sum(len(b) for b in lbg)), on_iteration)
+    opts["iteration_callback"] = callback
     report(0.05)
     try:
         solver = ca.nlpsol("offline", "ipopt", nlp, opts)
@@ -260,3 +270,38 @@ def optimise_offline(
 
 
 __all__ = ["OfflineResult", "culled_pairs", "optimise_offline"]
+
+
+class _IterationCallback(ca.Callback):
+    """Calls ``on_iteration()`` after every IPOPT iteration (for the progress bar)."""
+
+    def __init__(self, nx: int, ng: int, on_iteration: Callable[[], None]) -> None:
+        ca.Callback.__init__(self)
+        self._nx, self._ng, self._on_iteration = nx, ng, on_iteration
+        self.construct("offline_iteration", {})
+
+    def get_n_in(self) -> int:
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_name_in(self, i: int) -> str:
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i: int) -> str:
+        return "ret"
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        name = ca.nlpsol_out(i)
+        if name == "f":
+            return ca.Sparsity.scalar()
+        if name in ("x", "lam_x"):
+            return ca.Sparsity.dense(self._nx)
+        if name in ("g", "lam_g"):
+            return ca.Sparsity.dense(self._ng)
+        return ca.Sparsity(0, 0)
+
+    def eval(self, arg: list) -> list:
+        self._on_iteration()
+        return [0]
