@@ -188,3 +188,17 @@ def test_guarded_turns_os_errors_into_exit_1() -> None:
     result = CliRunner().invoke(demo, [])
     assert result.exit_code == 1
     assert result.stderr == "error: cannot access /out/run.mcap: Permission denied\n"
+
+
+def test_summary_describes_a_target_section() -> None:
+    from pathlib import Path
+
+    from uavmission.config.loader import load_mission
+
+    path = Path(__file__).resolve().parents[2] / "missions" / "track-example-2.yaml"
+    target = load_mission(path).mission.target
+    result = CliRunner().invoke(app, ["validate", str(path)])
+    assert result.exit_code == 0, result.stderr
+    [line] = [ln for ln in result.stdout.splitlines() if ln.strip().startswith("target")]
+    assert f"{len(target.prior.components)} prior component(s)" in line
+    assert f"at most {target.reduction.max_components} belief components" in line

@@ -62,6 +62,7 @@ def format_summary(path: Path, summary: object, notes: list[str]) -> str:
         f"({_g(p.horizon_time)} s ahead), T {_g(p.duration)} s ({p.steps} steps), "
         f"λ {_g(p.lambda_)}, γ {_g(p.gamma)}",
         f"  origin    {origin}",
+        *([f"  target    {s.target}"] if s.target else []),
         f"  map       {len(s.components)} component(s), weights sum to {_g(s.weight_sum)} "
         "as written, normalised to 1:",
     ]

@@ -56,6 +56,11 @@ class MissionSummary:
     no_fly: tuple[str, ...]  # labels, e.g. "tower (circle r=3 m)"
     planner: PlannerSummary
     origin: tuple[float, float, float] | None  # (lat deg, lon deg, alt m AMSL)
+    target: str | None = None  # one line on the search-and-track target, if any
+
+
+def _g(v: float) -> str:
+    return f"{float(v):g}"
 
 
 def _axes(cov: np.ndarray) -> tuple[float, float, float]:
@@ -116,6 +121,14 @@ def summarise(mission: Mission) -> MissionSummary:
         if mission.origin is None
         else (mission.origin.lat, mission.origin.lon, mission.origin.alt)
     )
+    target = None
+    if mission.target is not None:
+        t = mission.target
+        truth = ("drawn from the prior (seeded)" if t.truth.sample
+                 else f"truth [{', '.join(_g(v) for v in t.truth.state)}]")
+        target = (f"{len(t.prior.components)} prior component(s) over [x, y, vx, vy], "
+                  f"{len(t.motion.noise)} process-noise component(s), {truth}, "
+                  f"at most {t.reduction.max_components} belief components")
     return MissionSummary(
         name=mission.name,
         components=tuple(comps),
@@ -129,4 +142,5 @@ def summarise(mission: Mission) -> MissionSummary:
         no_fly=tuple(no_fly),
         planner=planner,
         origin=origin,
+        target=target,
     )
