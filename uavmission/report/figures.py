@@ -185,6 +185,16 @@ def density_levels(H: np.ndarray, n: int = 12, span: float = 1e-3) -> np.ndarray
     return np.concatenate([[0.0], np.geomspace(span * top, top, n)])
 
 
+def fill_density(fig: Figure, ax, X: np.ndarray, Y: np.ndarray, H: np.ndarray,
+                 cmap: str) -> np.ndarray:
+    """Filled contours of the map density on geometric levels, with a colour bar; returns
+    the levels (one colour band per level, so low levels are not all the palest)."""
+    levels = density_levels(H)
+    cs = ax.contourf(X, Y, H, levels=levels, cmap=cmap, norm=BoundaryNorm(levels, ncolors=256))
+    fig.colorbar(cs, ax=ax, label="map density h(p)", shrink=0.85)
+    return levels
+
+
 def run_title(run: RunLog) -> str:
     return f"{run.label}" + ("" if run.status == "completed" else f" ({run.status})")
 
@@ -197,11 +207,8 @@ def trajectory_figure(runs: Sequence[RunLog]) -> Figure:
     ax = axes[0, 0]
     extent = map_extent(run)
     X, Y, H = map_density(run, extent)
-    levels = density_levels(H)
-    cs = ax.contourf(X, Y, H, levels=levels, cmap="Blues",
-                     norm=BoundaryNorm(levels, ncolors=256), extend="neither")
+    levels = fill_density(fig, ax, X, Y, H, "Blues")
     ax.contour(X, Y, H, levels=levels[1:], colors="steelblue", linewidths=0.4)
-    fig.colorbar(cs, ax=ax, label="map density h(p)", shrink=0.85)
     draw_zones(ax, run)
     draw_path(ax, run)
     _finish_map(ax, extent)
@@ -216,10 +223,7 @@ def footprints_figure(runs: Sequence[RunLog]) -> Figure:
     ax = axes[0, 0]
     extent = map_extent(run)
     X, Y, H = map_density(run, extent)
-    levels = density_levels(H)
-    cs = ax.contourf(X, Y, H, levels=levels, cmap="Greys",
-                     norm=BoundaryNorm(levels, ncolors=256))  # fmt: skip
-    fig.colorbar(cs, ax=ax, label="map density h(p)", shrink=0.85)
+    fill_density(fig, ax, X, Y, H, "Greys")
     dist = path_distance(run, X, Y)
     r = float(run.problem_json["radius"])
     if np.any(dist < r):
