@@ -3,8 +3,11 @@
 # four circular components — two with variances small against r, two wider — and a
 # fifth, elliptical and thin (small against r across its major axis), which the UAV
 # follows in a straight line. The thesis does not print the map, the weights, λ, γ or
-# the duration ("slightly extended"): the values below, the 90 s duration, the origin
-# and the area are our choice; λ and γ are left at the planner defaults.
+# the duration ("slightly extended"): the values below, the duration, the origin and the
+# area are our choice; λ and γ are left at the planner defaults. Duration 50 s: a flight
+# budget shorter than a full sweep of the map (the lawnmower needs 69–75 s to reach 99 %),
+# the regime where the order of coverage matters. With 90 s both the MPC and the
+# lawnmower end at H ≈ 1.0; bench/bench_plan.py reports that long budget too.
 name: Gazebo experiment 3 — five components
 description: >
   Section 2.6.9: two narrow and two wide circular components plus a thin ellipse.
@@ -41,7 +44,7 @@ planner:
   kind: mpc
   sample_time: 0.1   # s
   horizon: 20        # steps
-  duration: 90.0     # s
+  duration: 50.0     # s (see the header)
 origin:              # chosen test field: open grass near Ota, Portugal
   lat: 39.093400
   lon: -8.963500
