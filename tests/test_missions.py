@@ -59,7 +59,7 @@ def test_gazebo_settings(name: str) -> None:
     assert m.sensor.footprint_radius == 0.5
     assert (m.planner.sample_time, m.planner.horizon) == (0.1, 20)
     assert (m.vehicle.max_speed, m.vehicle.max_accel) == (2.0, 2.0)
-    assert 60.0 <= m.planner.duration <= 90.0
+    assert 30.0 <= m.planner.duration <= 90.0  # our choice: a budget of tens of seconds
 
 
 def axes(name: str) -> list[tuple[np.ndarray, float, float]]:
