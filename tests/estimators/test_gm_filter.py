@@ -277,3 +277,53 @@ def test_filter_cycle_keeps_a_valid_bounded_belief() -> None:
         assert b.weights.sum() == pytest.approx(1.0)
     b = f.reduce(f.update(b, np.array([5.0, 6.0]), np.array([5.2, 6.1])))
     assert np.linalg.norm(b.mean()[:2] - [5.2, 6.1]) < 0.2
+
+
+# ----------------------------------------------------------------------------- fast paths
+def test_maha_2d_matches_a_direct_solve() -> None:
+    from uavmission.estimators.gm_filter import _maha_2d, parent_gains
+
+    rng = np.random.default_rng(3)
+    M, N = 7, 50
+    mu = rng.normal(0, 20, (M, 4))
+    A = rng.normal(size=(M, 4, 4))
+    P = A @ np.swapaxes(A, 1, 2) + 0.1 * np.eye(4)
+    g = parent_gains(mu, P, C, 0.3 * np.eye(2))
+    z = rng.normal(30, 15, (N, 2))
+    S = C @ P @ C.T + 0.3 * np.eye(2)
+    e = z[None] - (mu @ C.T)[:, None]
+    direct = np.einsum("mni,mij,mnj->mn", e, np.linalg.inv(S), e)
+    np.testing.assert_allclose(_maha_2d(z, g), direct, rtol=1e-9, atol=1e-9)
+
+
+@given(st.integers(0, 10_000), st.floats(1e-4, 0.05))
+@settings(max_examples=25, deadline=None)
+def test_reduce_groups_equals_runnalls_within_each_row(seed: int, thr: float) -> None:
+    from uavmission.estimators.gm_filter import reduce_groups
+    from uavmission.estimators.reduction import runnalls_reduce
+
+    rng = np.random.default_rng(seed)
+    R, G = 3, 6
+    w = rng.uniform(0.01, 1.0, (R, G)) * (rng.uniform(size=(R, G)) > 0.2)
+    w = w / w.sum()  # normalised over the whole mixture, like the not-seen children
+    mu = rng.normal(0, 0.6, (R, G, 2))
+    A = rng.normal(0, 0.5, (R, G, 2, 2))
+    P = A @ np.swapaxes(A, -1, -2) + 0.2 * np.eye(2)
+    wr, mr, Pr = reduce_groups(w, mu, P, thr)
+    assert np.isclose(wr.sum(), w.sum())
+    for r in range(R):
+        live = w[r] > 0
+        if not live.any():
+            continue
+        total = w.sum()
+        # The global reduction normalises to 1; a row's weights scaled back to the mixture's.
+        ref = runnalls_reduce(w[r, live] / total, mu[r, live], P[r, live],
+                              max_components=G, threshold=thr / w[r, live].sum() * total)
+        got = wr[r] > 0
+        assert got.sum() == len(ref.weights)
+        key = np.lexsort(ref.means.T)
+        keyg = np.lexsort(mr[r, got].T)
+        np.testing.assert_allclose(wr[r, got][keyg] / w[r].sum(), ref.weights[key]
+                                   / ref.weights.sum(), rtol=1e-9)
+        np.testing.assert_allclose(mr[r, got][keyg], ref.means[key], rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(Pr[r, got][keyg], ref.covs[key], rtol=1e-9, atol=1e-12)

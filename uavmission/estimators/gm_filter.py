@@ -28,7 +28,12 @@ from scipy.special import logsumexp
 from scipy.stats import chi2
 
 from uavmission.core.mixture import GaussianMixture
-from uavmission.estimators.reduction import Components, runnalls_reduce
+from uavmission.estimators.reduction import (
+    Components,
+    pair_merge,
+    runnalls_cost,
+    runnalls_reduce,
+)
 
 _LOG_2PI = float(np.log(2.0 * np.pi))
 
@@ -82,20 +87,40 @@ def child_log_weights(weights: np.ndarray, gains: ParentGains, z: np.ndarray,
 
     log w̄ = log w_l + log γ_n + log N(z_n; C μ_l, S_l).
     """
-    e = z[None, :, :] - gains.Cmu[:, None, :]  # (M, N, ny) innovations e = z − Cμ
     L = gains.S_chol
     if L.shape[-1] == 2:
-        # Forward substitution with the 2×2 Cholesky factor written out: element-wise over
-        # (M, N), far cheaper than a batched LAPACK solve per parent (the update's hot spot).
-        s0 = e[..., 0] / L[:, 0, 0, None]
-        s1 = (e[..., 1] - L[:, 1, 0, None] * s0) / L[:, 1, 1, None]
-        maha = s0 * s0 + s1 * s1  # (M, N)
+        maha = _maha_2d(z, gains)
     else:
+        e = z[None, :, :] - gains.Cmu[:, None, :]  # (M, N, ny) innovations e = z − Cμ
         sol = np.linalg.solve(L, np.swapaxes(e, 1, 2))  # (M, ny, N)
         maha = np.sum(sol * sol, axis=1)  # (M, N)
     with np.errstate(divide="ignore"):
         log_w = np.log(np.asarray(weights, float))
     return log_w[:, None] + log_gamma[None, :] + gains.log_norm[:, None] - 0.5 * maha
+
+
+def _maha_2d(z: np.ndarray, gains: ParentGains) -> np.ndarray:
+    """(z_n − Cμ_l)ᵀ S_l⁻¹ (z_n − Cμ_l), shape (M, N), for 2-D measurements.
+
+    The quadratic form is expanded in the monomials [x², xy, y², x, y, 1] of z (taken about
+    the centroid of z, so no large coordinates cancel): one (M, 6) @ (6, N) product instead
+    of M·N element-wise solves — the not-seen update's hot spot (M parents × N cells).
+    """
+    ref = z.mean(axis=0)
+    zr = z - ref
+    m = gains.Cmu - ref  # (M, 2)
+    L = gains.S_chol
+    # S⁻¹ = [[a, b], [b, c]] from the Cholesky factor (S = L Lᵀ).
+    l00, l10, l11 = L[:, 0, 0], L[:, 1, 0], L[:, 1, 1]
+    det = (l00 * l11) ** 2
+    s00, s01, s11 = l00 * l00, l00 * l10, l10 * l10 + l11 * l11
+    a, b, c = s11 / det, -s01 / det, s00 / det
+    mx, my = m[:, 0], m[:, 1]
+    coef = np.column_stack([a, 2.0 * b, c, -2.0 * (a * mx + b * my), -2.0 * (b * mx + c * my),
+                            a * mx * mx + 2.0 * b * mx * my + c * my * my])  # (M, 6)
+    x, y = zr[:, 0], zr[:, 1]
+    mono = np.stack([x * x, x * y, y * y, x, y, np.ones_like(x)])  # (6, N)
+    return np.maximum(coef @ mono, 0.0)
 
 
 def kalman_mixture_update(weights: np.ndarray, means: np.ndarray, covs: np.ndarray,
@@ -277,8 +302,10 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
     lw = child_log_weights(w0, g, centres, np.zeros(len(centres)))  # (M_near, N)
     with np.errstate(divide="ignore"):
         lw_far = np.log(w_all[far]) - 2.0 * np.log(s)
-    log_norm = logsumexp(np.concatenate([lw.ravel(), lw_far]))
-    wc = np.exp(lw - log_norm)  # normalised over all children (3.18)
+    top = max(float(np.max(lw)), float(np.max(lw_far, initial=-np.inf)))
+    wc = np.exp(lw - top)
+    log_norm = top + float(np.log(wc.sum() + np.exp(lw_far - top).sum()))
+    wc *= np.exp(top - log_norm)  # normalised over all children (3.18)
     wc[wc < prune_weight] = 0.0
 
     # Groups: 4 quadrants around the sensor × 2 bands (within r + s, beyond).
@@ -291,14 +318,12 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
     W = wc.sum(axis=1)
     smooth = lam_max <= s * s  # (c)
     live = W > 0
-    mu_all, P_all = _group_merge(wc, centres, g, mu0, np.zeros(len(centres), int), 1)
+    _, mu_all, P_all = _group_merge(wc, centres, g, mu0, np.zeros(len(centres), int), 1)
     mu_all, P_all = mu_all[:, 0], P_all[:, 0]
     cand = np.flatnonzero(~smooth & live)
     expand = np.zeros(0, int)
     if len(cand):
-        gw = np.zeros((len(cand), n_groups))
-        np.add.at(gw.T, group, wc[cand].T)
-        mu_g, P_g = _group_merge(wc[cand], centres, g, mu0, group, n_groups, cand)
+        gw, mu_g, P_g = _group_merge(wc[cand], centres, g, mu0, group, n_groups, cand)
         # (b) Runnalls' group bound of merging the groups into one, ½ (W log|Σ| − Σ W_G log|Σ_G|).
         _, ld_all = np.linalg.slogdet(P_all[cand])
         _, ld_g = np.linalg.slogdet(P_g)
@@ -313,9 +338,15 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
     out_mu = [mu_in[far], mu_all[collapse]]
     out_P = [P_in[far], P_all[collapse]]
     if len(expand):
-        out_w.append(gw[keep])
-        out_mu.append(mu_g[keep])
-        out_P.append(P_g[keep])
+        # Algorithm 1's threshold rule inside each parent first (its ≤ 8 groups, batched
+        # over parents): most merges the global reduction would do are of siblings, and
+        # here they cost one vectorised pass instead of one O(M) update each.
+        gw_e, mu_e, P_e = reduce_groups(gw[split], mu_g[split], P_g[split],
+                                        collapse_threshold)
+        keep = gw_e > 0
+        out_w.append(gw_e[keep])
+        out_mu.append(mu_e[keep])
+        out_P.append(P_e[keep])
     w = np.concatenate(out_w)
     ok = w > 0
     mix = GaussianMixture(w[ok] / w[ok].sum(), np.concatenate(out_mu)[ok],
@@ -323,14 +354,54 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
     return mix, NotSeenInfo(False, len(centres), left_out, len(expand), mix.n_components)
 
 
+def reduce_groups(w: np.ndarray, mu: np.ndarray, P: np.ndarray, threshold: float
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Runnalls' thresholded reduction within each row: weights (R, G), means (R, G, d),
+    covariances (R, G, d, d); a zero weight marks an empty slot.
+
+    Each pass merges, in every row at once, the row's least-cost pair (3.23) if that cost
+    is below ``threshold`` (weights as given: normalised over the whole mixture, like the
+    global reduction's); it stops when no row has such a pair. Returns the arrays with
+    merged-away slots at weight 0 (the merge (3.22) sits in the pair's first slot).
+    """
+    w, mu, P = w.copy(), mu.copy(), P.copy()
+    R, G = w.shape
+    ia, ib = np.triu_indices(G, k=1)
+    rows = np.arange(R)
+    active = np.ones(R, dtype=bool)
+    for _ in range(G - 1):
+        r = rows[active]
+        if len(r) == 0:
+            break
+        wa, wb = w[r][:, ia], w[r][:, ib]  # (R', pairs)
+        ok = (wa > 0) & (wb > 0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cost = runnalls_cost(np.where(ok, wa, 1.0), mu[r][:, ia], P[r][:, ia],
+                                 np.where(ok, wb, 1.0), mu[r][:, ib], P[r][:, ib])
+        cost = np.where(ok, cost, np.inf)
+        k = np.argmin(cost, axis=1)
+        best = cost[np.arange(len(r)), k]
+        go = best < threshold
+        active[r[~go]] = False
+        r, k = r[go], k[go]
+        if len(r) == 0:
+            break
+        a, b = ia[k], ib[k]
+        wn, mn, cn = pair_merge(w[r, a], mu[r, a], P[r, a], w[r, b], mu[r, b], P[r, b])
+        w[r, a], mu[r, a], P[r, a] = wn, mn, cn
+        w[r, b] = 0.0
+    return w, mu, P
+
+
 def _group_merge(wc: np.ndarray, centres: np.ndarray, g: ParentGains, mu0: np.ndarray,
                  group: np.ndarray, n_groups: int, parents: np.ndarray | None = None
-                 ) -> tuple[np.ndarray, np.ndarray]:
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Moment-preserving merge (3.22) of each parent's children within each group.
 
     Children of parent l share P⁺_l and have means μ_l + K_l (z_n − Cμ_l); a group G merges
     to mean μ_l + K_l (z̄_G − Cμ_l) and covariance P⁺_l + K_l Cov_G(z) K_lᵀ. Returns
-    means (P, G, d) and covariances (P, G, d, d) (empty groups get P⁺_l).
+    the group weights (P, G), means (P, G, d) and covariances (P, G, d, d) (empty groups
+    get P⁺_l).
     """
     idx = np.arange(len(mu0)) if parents is None else parents
     one_hot = np.zeros((len(centres), n_groups))
@@ -355,7 +426,7 @@ def _group_merge(wc: np.ndarray, centres: np.ndarray, g: ParentGains, mu0: np.nd
     K = g.K[idx]  # (P, d, 2)
     mu = mu0[idx][:, None, :] + np.einsum("pdy,pky->pkd", K, zbar - g.Cmu[idx][:, None, :])
     P = g.P_post[idx][:, None] + np.einsum("pdy,pkyz,pez->pkde", K, zcov, K)
-    return mu, _sym(P)
+    return gw, mu, _sym(P)
 
 
 # ----------------------------------------------------------------------------- prediction

@@ -62,9 +62,9 @@ def merge(weights: np.ndarray, means: np.ndarray, covs: np.ndarray
     return wm, m, _sym(c)
 
 
-def _pair_merge(wi: np.ndarray, mi: np.ndarray, ci: np.ndarray,
-                wj: np.ndarray, mj: np.ndarray, cj: np.ndarray
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def pair_merge(wi: np.ndarray, mi: np.ndarray, ci: np.ndarray,
+               wj: np.ndarray, mj: np.ndarray, cj: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(3.22) for two components, vectorised over leading axes."""
     w = wi + wj
     a = (wi / w)[..., None]
@@ -248,7 +248,7 @@ def runnalls_reduce(weights: np.ndarray, means: np.ndarray, covs: np.ndarray, *,
             others = np.flatnonzero(active)
             j = int(others[others != i][0])
         # Merge j into i (3.22); i keeps the result, j is retired.
-        wn, mn, cn = _pair_merge(w[i], mu[i], cov[i], w[j], mu[j], cov[j])
+        wn, mn, cn = pair_merge(w[i], mu[i], cov[i], w[j], mu[j], cov[j])
         w[i], mu[i], cov[i] = wn, mn, cn
         muT[:, i] = mn
         cT[:, i] = cn.reshape(-1)
