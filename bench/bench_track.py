@@ -33,12 +33,15 @@ EXAMPLES = ("track-example-1.yaml", "track-example-2.yaml")
 
 
 def run_one(path: Path, seed: int, duration: float | None, max_components: int | None = None,
-            objective: str | None = None) -> dict:
+            objective: str | None = None, mpc: dict | None = None) -> dict:
     mission = load_mission(path).mission
     target = target_settings(mission)
+    update = dict(mpc or {})
     if objective is not None:
-        target = target.model_copy(update={"mpc": target.mpc.model_copy(
-            update={"objective": objective})})
+        update["objective"] = objective
+    if update:
+        target = target.model_copy(update={"mpc": target.mpc.model_validate(
+            {**target.mpc.model_dump(), **update})})
     setup = TrackSetup.from_mission(mission, target, max_components=max_components)
     duration = float(mission.planner.duration) if duration is None else duration
     steps = track_loop(setup, int(round(duration / setup.Ts)), seed)
@@ -62,18 +65,21 @@ def main() -> None:
                     help="simulated s per run (default: the mission's duration)")
     ap.add_argument("--objective", choices=("density", "disc", "stagewise"), default=None,
                     help="override the missions' MPC objective")
+    ap.add_argument("--mpc", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a target.mpc setting of the missions (repeatable)")
     ap.add_argument("--scaling-duration", type=float, default=15.0)
     ap.add_argument("--scaling", default="50,100,200,400", help="max_components values")
     ap.add_argument("--scaling-seeds", type=int, default=3)
     ap.add_argument("--examples", default=",".join(EXAMPLES))
     args = ap.parse_args()
     seeds = list(range(1, args.seeds + 1))
+    overrides = dict(kv.split("=", 1) for kv in args.mpc)
 
     span = "the mission's duration" if args.duration is None else f"{args.duration:g} s"
     if not seeds:
         args.examples = ""
     print(f"# Search and track, {len(seeds)} seeds × {span} per example, objective "
-          f"{args.objective or 'as in the mission'}\n")
+          f"{args.objective or 'as in the mission'}, overrides {overrides or 'none'}\n")
     print("| example | found | kept in view ≥95 % | in view (median) | truth in 95 % region "
           "| filter ms (median) | MPC ms (median) | components (max) |")
     print("|---|---|---|---|---|---|---|---|")
@@ -82,7 +88,7 @@ def main() -> None:
         rows = []
         for s in seeds:  # one progress line per seed, so a cut-short run still reports
             rows.append(run_one(ROOT / "missions" / name, s, args.duration,
-                                objective=args.objective))
+                                objective=args.objective, mpc=overrides))
             r = rows[-1]
             print(f"<!-- {name} seed {s}: found {r['found']} kept {r['kept']} first "
                   f"{r['first_detection_s']} in view {r['in_view_fraction']} region "
@@ -115,7 +121,7 @@ def main() -> None:
     base_f = base_m = None
     for mc in values:
         rows = [run_one(ROOT / "missions" / EXAMPLES[1], s, args.scaling_duration, mc,
-                        objective=args.objective)
+                        objective=args.objective, mpc=overrides)
                 for s in range(1, args.scaling_seeds + 1)]
         f_med = float(np.nanmedian([r["search_filter_ms"] for r in rows]))
         f_p95 = float(np.median([r["filter_time_ms"]["p95"] for r in rows]))
