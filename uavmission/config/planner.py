@@ -54,6 +54,12 @@ class PastPenaltySettings(_Strict):
         "2r + this (in units of r) of the disc φ_j can reach; a culled pair overlaps by at "
         "most exp(γ(4 − (2 + margin)²)) (dimensionless).",
     )
+    order: Literal["plan", "reach"] = Field(
+        "reach",
+        description="`bounded` mode: which of the reachable past positions fill stage j's "
+        "slots when there are more than slots: those nearest the warm start's φ_j "
+        "(`plan`) or nearest the centre of the disc φ_j can reach (`reach`).",
+    )
     merge_distance: NonNegativeFloat = Field(
         0.5,
         description="`bounded` mode: a new past position closer than this (in units of r) "

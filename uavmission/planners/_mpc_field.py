@@ -141,10 +141,13 @@ class PastMemory:
     def kept(self) -> tuple[np.ndarray, np.ndarray]:
         return self._xy[: self.count], self._w[: self.count]
 
-    def stage_parameters(self, centres: np.ndarray, radii: np.ndarray, counts: tuple[int, ...]
+    def stage_parameters(self, centres: np.ndarray, radii: np.ndarray, counts: tuple[int, ...],
+                         near_to: np.ndarray | None = None
                          ) -> tuple[np.ndarray, np.ndarray, int]:
         """Per-stage slots (bounded mode): for stage j the kept points within radii[j] of
         centres[j] (the centre of φ_j's reachable disc), nearest first, counts[j] of them.
+        "Nearest" is to ``near_to[j]`` when given (the warm start's φ_j, where the
+        solution's φ_j most likely lies), else to centres[j].
 
         Returns (positions (Σ counts, 2), weights (Σ counts,), points dropped for lack of
         slots, summed over stages).
@@ -156,12 +159,14 @@ class PastMemory:
         dropped = 0
         off = 0
         pts = self._xy[:n]
-        for c, rad, cnt in zip(centres, radii, counts, strict=True):
+        order_pts = centres if near_to is None else near_to
+        for c, o, rad, cnt in zip(centres, order_pts, radii, counts, strict=True):
             d2 = np.sum((pts - c) ** 2, axis=1)
             near = np.flatnonzero(d2 <= rad * rad)
             if len(near) > cnt:
                 dropped += len(near) - cnt
-                near = near[np.argpartition(d2[near], cnt - 1)[:cnt]]
+                key = d2[near] if near_to is None else np.sum((pts[near] - o) ** 2, axis=1)
+                near = near[np.argpartition(key, cnt - 1)[:cnt]]
             xy[off : off + len(near)] = pts[near]
             w[off : off + len(near)] = self._w[near]
             off += cnt

@@ -73,6 +73,42 @@ class _Solution:
     k: int  # sample index it was computed at
 
 
+class _BufferedSolver:
+    """An nlpsol called through CasADi's zero-copy buffer: the arguments and results live
+    in preallocated numpy arrays. A plain call converts every input and output (the
+    parameter vector holds thousands of slots, and ``lam_p`` as many) between numpy and
+    DM, which cost ≈ 0.8 ms per solve (measured, gazebo-experiment-2)."""
+
+    def __init__(self, solver: ca.Function, lbg: np.ndarray, ubg: np.ndarray) -> None:
+        self.solver = solver
+        self.args = {n: np.zeros(solver.nnz_in(n)) for n in solver.name_in()}
+        self.res = {n: np.zeros(solver.nnz_out(n)) for n in ("x", "f", "lam_x", "lam_g")}
+        self.args["lbx"][:] = -np.inf
+        self.args["ubx"][:] = np.inf
+        self.args["lbg"][:] = lbg
+        self.args["ubg"][:] = ubg
+        self._buf, self._trigger = solver.buffer()
+        for n, a in self.args.items():
+            self._buf.set_arg(solver.index_in(n), memoryview(a))
+        for n, a in self.res.items():  # g and lam_p are not needed: left unset (not written)
+            self._buf.set_res(solver.index_out(n), memoryview(a))
+
+    def __call__(self, x0: np.ndarray, p: np.ndarray, lam_g0: np.ndarray,
+                 lam_x0: np.ndarray) -> tuple[dict[str, np.ndarray], dict]:
+        """Solve; returns (copies of x, f, lam_x, lam_g, the solver's stats)."""
+        a = self.args
+        a["x0"][:] = x0
+        a["p"][:] = p
+        a["lam_g0"][:] = lam_g0
+        a["lam_x0"][:] = lam_x0
+        self._trigger()
+        try:
+            stats = self._buf.stats()
+        except Exception:  # casadi 3.8 stats() can throw after a failed evaluation
+            stats = {"return_status": "stats unavailable", "success": False}
+        return {n: v.copy() for n, v in self.res.items()}, stats
+
+
 def circumscribed_circle(vertices: np.ndarray) -> tuple[float, float, float]:
     """A circle containing the polygon: centred on the vertices' bounding-box centre."""
     v = np.asarray(vertices, float)
@@ -209,6 +245,7 @@ class CoverageMPC:
         self._f_fun = ca.Function("f", [nlp["x"], nlp["p"]], [nlp["f"]])
         self._nlp = nlp
         self._solvers: dict[str, ca.Function] = {}
+        self._buffers: dict[str, _BufferedSolver] = {}
         self._solver("cold")
         self._solver("warm")  # also the retry of a failed RTI step
         self._rti: RTISolver | None = None
@@ -270,6 +307,7 @@ class CoverageMPC:
         opts = {"ipopt": ipopt, "print_time": False, "error_on_fail": False}
         solver = ca.nlpsol(f"mpc_{kind}", "ipopt", self._nlp, opts)
         self._solvers[kind] = solver
+        self._buffers[kind] = _BufferedSolver(solver, self.lbg, self.ubg)
         return solver
 
     # ------------------------------------------------------------------ per sample
@@ -304,8 +342,11 @@ class CoverageMPC:
         p[lay.p_x0] = x
         if self.spec.stage_slots:
             centres = x[None, :2] + self._reach_t[:, None] * x[None, 2:]
+            near_to = None
+            if s.past.order == "plan":
+                near_to = lay.split_w(guess)[1][:, :2]
             pxy, pw, dropped = self.memory.stage_parameters(
-                centres, self._reach_r + self._cull, self.spec.stage_slots)
+                centres, self._reach_r + self._cull, self.spec.stage_slots, near_to)
         else:
             pxy, pw, dropped = self.memory.parameters(x)
         p[lay.p_past_xy] = pxy.ravel()
@@ -447,22 +488,15 @@ class CoverageMPC:
         """One solver call; returns (status, ok, iterations, (w, lam_g, lam_x, f) | None)."""
         if kind == "rti":
             return self._call_rti(guess, params, lam_g)
-        solver = self._solver(kind)
+        self._solver(kind)
         try:
-            res = solver(x0=guess, p=params, lbg=self.lbg, ubg=self.ubg, lam_g0=lam_g,
-                         lam_x0=lam_x)
+            res, stats = self._buffers[kind](guess, params, lam_g, lam_x)
         except Exception as exc:  # casadi raises RuntimeError on evaluation errors
             return f"exception: {exc}".splitlines()[0][:200], False, 0, None
-        try:
-            stats = solver.stats()
-        except Exception:  # casadi 3.8 stats() can throw after a failed evaluation
-            stats = {"return_status": "stats unavailable", "success": False}
         status = str(stats.get("return_status", "unknown"))
         it = int(stats.get("iter_count", 0) or 0)
-        w = np.asarray(res["x"]).ravel()
-        lg = np.asarray(res["lam_g"]).ravel()
-        lx = np.asarray(res["lam_x"]).ravel()
-        f = float(res["f"])
+        w, lg, lx = res["x"], res["lam_g"], res["lam_x"]
+        f = float(res["f"][0])
         if not (np.all(np.isfinite(w)) and np.all(np.isfinite(lg)) and math.isfinite(f)):
             return f"{status}; non-finite result", False, it, None
         ok = status in _IPOPT_OK
