@@ -58,6 +58,50 @@ def run_one(path: Path, seed: int, duration: float | None, max_components: int |
     return fig
 
 
+def search_detection_probability(path: Path, duration: float, draws: int = 20000,
+                                 mpc: dict | None = None, seed: int = 0) -> dict:
+    """P(first detection by t) of the planner's search, over ``draws`` target paths.
+
+    Until the first detection every filter update is a not-seen update, which does not
+    depend on the target, so the UAV's search path is the same for every seed. Fly it once
+    (with the target out of reach), then draw target paths from the motion model (3.39)
+    and find where each first enters the footprint (3.3): the exact detection statistics
+    of this search, not the ±2-seed noise of 20 closed-loop runs.
+    """
+    mission = load_mission(path).mission
+    target = target_settings(mission)
+    if mpc:
+        target = target.model_copy(update={"mpc": target.mpc.model_validate(
+            {**target.mpc.model_dump(), **mpc})})
+    hidden = target.model_copy(update={"truth": target.truth.model_copy(
+        update={"state": (1e6, 1e6, 0.0, 0.0), "sample": False})})
+    setup = TrackSetup.from_mission(mission, hidden)
+    steps = int(round(duration / setup.Ts))
+    uav = np.array([st.uav[:2] for st in track_loop(setup, steps, seed, timing=False)])
+    rng = np.random.default_rng(seed)
+    if target.truth.state is not None:
+        x = np.repeat(np.asarray(target.truth.state, float)[None], draws, 0)
+    else:
+        pr = setup.prior
+        comp = rng.choice(pr.n_components, size=draws, p=pr.weights / pr.weights.sum())
+        L = np.linalg.cholesky(pr.covs)
+        x = pr.means[comp] + np.einsum("nij,nj->ni", L[comp], rng.standard_normal((draws, 4)))
+    nz = setup.noise
+    beta = nz.weights / nz.weights.sum()
+    Lq = np.linalg.cholesky(nz.covs + 1e-12 * np.eye(4))
+    first = np.full(draws, np.inf)
+    for k in range(steps):
+        seen = np.hypot(*(x[:, :2] - uav[k]).T) < setup.radius
+        first[seen & ~np.isfinite(first)] = k * setup.Ts
+        m = rng.choice(len(beta), size=draws, p=beta)
+        x = x @ setup.A.T + nz.means[m] + np.einsum("nij,nj->ni", Lq[m],
+                                                    rng.standard_normal((draws, 4)))
+    found = np.isfinite(first)
+    return {"p_found": float(found.mean()), "draws": draws,
+            "t_median": float(np.median(first[found])) if found.any() else float("nan"),
+            "p_by": {t: float(np.mean(first <= t)) for t in (5.0, 10.0, duration)}}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=20)
@@ -67,6 +111,8 @@ def main() -> None:
                     help="override the missions' MPC objective")
     ap.add_argument("--mpc", action="append", default=[], metavar="KEY=VALUE",
                     help="override a target.mpc setting of the missions (repeatable)")
+    ap.add_argument("--detection-draws", type=int, default=20000,
+                    help="target paths for the search's P(found) table (0 = skip)")
     ap.add_argument("--scaling-duration", type=float, default=15.0)
     ap.add_argument("--scaling", default="50,100,200,400", help="max_components values")
     ap.add_argument("--scaling-seeds", type=int, default=3)
@@ -109,6 +155,20 @@ def main() -> None:
               flush=True)
         print(f"<!-- {name}: {time.perf_counter() - t0:.0f} s wall; first detection s: "
               f"{[r['first_detection_s'] for r in rows]} -->", flush=True)
+
+    if args.detection_draws and seeds:
+        print(f"\n# Search: P(found) of the search path over {args.detection_draws} target "
+              "paths (exact statistics of the same planner; the seeds above sample it)\n")
+        print("| example | P(found by 5 s) | P(found by 10 s) | P(found by T) | median first "
+              "detection s |")
+        print("|---|---|---|---|---|")
+        for name in [e for e in args.examples.split(",") if e]:
+            mission = load_mission(ROOT / "missions" / name).mission
+            T = float(mission.planner.duration) if args.duration is None else args.duration
+            d = search_detection_probability(ROOT / "missions" / name, T,
+                                             args.detection_draws, overrides)
+            print(f"| {name} | {d['p_by'][5.0]:.3f} | {d['p_by'][10.0]:.3f} | "
+                  f"{d['p_found']:.3f} (T = {T:g} s) | {d['t_median']:.1f} |", flush=True)
 
     values = [int(v) for v in args.scaling.split(",") if v]
     if not values:

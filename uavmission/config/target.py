@@ -177,11 +177,13 @@ class TrackingMPC(_Strict):
     """Tracking MPC (3.43): the objective over the predicted belief."""
 
     objective: Literal["density", "disc", "stagewise"] = Field(
-        "density",
-        description="`density`: (3.38), the position density at the predicted UAV "
-        "positions; `disc`: (3.37), the probability inside the footprint (closed-form "
-        "approximation); `stagewise`: the mean over the stages of the log density, so every "
-        "predicted position stays on the belief (beyond the thesis).",
+        "disc",
+        description="`disc`: (3.37), the probability inside the footprint (closed-form "
+        "approximation) — the default: its search finds the target more often (P(found) "
+        "0.71 vs 0.68 and 0.54 vs 0.52 on the thesis' examples, bench/bench_track.py); "
+        "`density`: (3.38), the position density at the predicted UAV positions; "
+        "`stagewise`: the mean over the stages of the log density, so every predicted "
+        "position stays on the belief (beyond the thesis).",
     )
     components: PositiveInt = Field(
         20, description="Slots K per horizon step: the propagated belief is reduced to at "
