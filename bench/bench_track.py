@@ -40,8 +40,7 @@ def run_one(path: Path, seed: int, duration: float | None, max_components: int |
     if objective is not None:
         update["objective"] = objective
     if update:
-        target = target.model_copy(update={"mpc": target.mpc.model_validate(
-            {**target.mpc.model_dump(), **update})})
+        target = _with_mpc(target, update)
     setup = TrackSetup.from_mission(mission, target, max_components=max_components)
     duration = float(mission.planner.duration) if duration is None else duration
     steps = track_loop(setup, int(round(duration / setup.Ts)), seed)
@@ -58,26 +57,59 @@ def run_one(path: Path, seed: int, duration: float | None, max_components: int |
     return fig
 
 
-def search_detection_probability(path: Path, duration: float, draws: int = 20000,
-                                 mpc: dict | None = None, seed: int = 0) -> dict:
-    """P(first detection by t) of the planner's search, over ``draws`` target paths.
+def _with_mpc(target, mpc: dict | None):
+    if not mpc:
+        return target
+    return target.model_copy(update={"mpc": target.mpc.model_validate(
+        {**target.mpc.model_dump(), **mpc})})
+
+
+def search_path(mission, target, duration: float, seed: int = 0) -> tuple[TrackSetup, np.ndarray]:
+    """The MPC's search path (UAV positions (K, 2)) while the target has not been seen.
 
     Until the first detection every filter update is a not-seen update, which does not
-    depend on the target, so the UAV's search path is the same for every seed. Fly it once
-    (with the target out of reach), then draw target paths from the motion model (3.39)
-    and find where each first enters the footprint (3.3): the exact detection statistics
-    of this search, not the ±2-seed noise of 20 closed-loop runs.
+    depend on the target, so this path is the same for every seed: fly it once with the
+    target out of reach.
     """
-    mission = load_mission(path).mission
-    target = target_settings(mission)
-    if mpc:
-        target = target.model_copy(update={"mpc": target.mpc.model_validate(
-            {**target.mpc.model_dump(), **mpc})})
     hidden = target.model_copy(update={"truth": target.truth.model_copy(
         update={"state": (1e6, 1e6, 0.0, 0.0), "sample": False})})
     setup = TrackSetup.from_mission(mission, hidden)
     steps = int(round(duration / setup.Ts))
-    uav = np.array([st.uav[:2] for st in track_loop(setup, steps, seed, timing=False)])
+    return setup, np.array([st.uav[:2] for st in track_loop(setup, steps, seed, timing=False)])
+
+
+def drifting_spiral_path(setup: TrackSetup, duration: float, spacing: float) -> np.ndarray:
+    """A classic search pattern for comparison: fly to the prior's mean at v_max, then an
+    Archimedean spiral with ``spacing`` between turns around the mean drifting with the
+    prior's mean velocity (a moving datum), at v_max along the spiral relative to the
+    datum. It ignores a_max (its first turns are tighter than the UAV can fly), so it is an
+    optimistic baseline."""
+    Ts, vmax = setup.Ts, setup.max_speed
+    m0, vbar = setup.prior.mean()[:2], setup.prior.mean()[2:]
+    steps = int(round(duration / Ts))
+    pos, t, out = setup.start[:2].copy(), 0.0, []
+    while len(out) < steps:
+        d = m0 + vbar * t - pos
+        if np.linalg.norm(d) < vmax * Ts:
+            break
+        out.append(pos.copy())
+        pos = pos + vmax * Ts * d / np.linalg.norm(d)
+        t += Ts
+    b, theta = spacing / (2.0 * np.pi), 0.0
+    rel_speed = max(vmax - float(np.linalg.norm(vbar)), 0.1 * vmax)
+    while len(out) < steps:
+        out.append(pos.copy())
+        theta += rel_speed * Ts / max(b * theta, 0.5 * spacing)
+        t += Ts
+        pos = m0 + vbar * t + b * theta * np.array([np.cos(theta), np.sin(theta)])
+    return np.array(out)
+
+
+def detection_statistics(setup: TrackSetup, target, uav: np.ndarray, draws: int,
+                         seed: int = 0) -> dict:
+    """P(first detection by t) of a fixed search path ``uav`` (K, 2), over ``draws`` target
+    paths from the motion model (3.39) (initial state as the mission gives it, or drawn
+    from the prior), each checked against the footprint (3.3) at every sample."""
     rng = np.random.default_rng(seed)
     if target.truth.state is not None:
         x = np.repeat(np.asarray(target.truth.state, float)[None], draws, 0)
@@ -90,16 +122,31 @@ def search_detection_probability(path: Path, duration: float, draws: int = 20000
     beta = nz.weights / nz.weights.sum()
     Lq = np.linalg.cholesky(nz.covs + 1e-12 * np.eye(4))
     first = np.full(draws, np.inf)
-    for k in range(steps):
+    for k in range(len(uav)):
         seen = np.hypot(*(x[:, :2] - uav[k]).T) < setup.radius
         first[seen & ~np.isfinite(first)] = k * setup.Ts
         m = rng.choice(len(beta), size=draws, p=beta)
         x = x @ setup.A.T + nz.means[m] + np.einsum("nij,nj->ni", Lq[m],
                                                     rng.standard_normal((draws, 4)))
+    T = len(uav) * setup.Ts
     found = np.isfinite(first)
     return {"p_found": float(found.mean()), "draws": draws,
             "t_median": float(np.median(first[found])) if found.any() else float("nan"),
-            "p_by": {t: float(np.mean(first <= t)) for t in (5.0, 10.0, duration)}}
+            "p_by": {t: float(np.mean(first <= t)) for t in (5.0, 10.0, T)}}
+
+
+def search_detection_probability(path: Path, duration: float, draws: int = 20000,
+                                 mpc: dict | None = None, seed: int = 0) -> dict:
+    """P(first detection by t) of the planner's search over ``draws`` target paths: the
+    exact detection statistics of this search, not the ±2-seed noise of 20 closed-loop
+    runs. Adds the same statistics of the drifting spiral (``spiral``) for comparison."""
+    mission = load_mission(path).mission
+    target = _with_mpc(target_settings(mission), mpc)
+    setup, uav = search_path(mission, target, duration, seed)
+    out = detection_statistics(setup, target, uav, draws, seed)
+    spiral = drifting_spiral_path(setup, duration, 2.0 * setup.radius)
+    out["spiral"] = detection_statistics(setup, target, spiral, draws, seed)
+    return out
 
 
 def main() -> None:
@@ -159,16 +206,18 @@ def main() -> None:
     if args.detection_draws and seeds:
         print(f"\n# Search: P(found) of the search path over {args.detection_draws} target "
               "paths (exact statistics of the same planner; the seeds above sample it)\n")
-        print("| example | P(found by 5 s) | P(found by 10 s) | P(found by T) | median first "
-              "detection s |")
-        print("|---|---|---|---|---|")
+        print("| example | search | P(found by 5 s) | P(found by 10 s) | P(found by T) | "
+              "median first detection s |")
+        print("|---|---|---|---|---|---|")
         for name in [e for e in args.examples.split(",") if e]:
             mission = load_mission(ROOT / "missions" / name).mission
             T = float(mission.planner.duration) if args.duration is None else args.duration
             d = search_detection_probability(ROOT / "missions" / name, T,
                                              args.detection_draws, overrides)
-            print(f"| {name} | {d['p_by'][5.0]:.3f} | {d['p_by'][10.0]:.3f} | "
-                  f"{d['p_found']:.3f} (T = {T:g} s) | {d['t_median']:.1f} |", flush=True)
+            for label, r in (("MPC", d), ("drifting spiral, 2r lanes (no a_max)",
+                                          d["spiral"])):
+                print(f"| {name} | {label} | {r['p_by'][5.0]:.3f} | {r['p_by'][10.0]:.3f} | "
+                      f"{r['p_found']:.3f} (T = {T:g} s) | {r['t_median']:.1f} |", flush=True)
 
     values = [int(v) for v in args.scaling.split(",") if v]
     if not values:
