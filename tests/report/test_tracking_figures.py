@@ -56,7 +56,13 @@ def test_tracking_figures_are_built(track) -> None:
     built = {b.spec.name: b.figure for b in build_figures([log])}
     assert {"belief_snapshots", "target_distance", "components_time"} <= set(built)
     snaps = [a for a in built["belief_snapshots"].axes if a.get_visible()]
-    assert [a.get_title() for a in snaps] == [f"t = {0.8 * i:.1f} s" for i in range(5)]
+    det = first_detection(log)
+    times = [0.8 * i for i in range(5)]
+    after = [t for t in times if det is not None and t >= det - 1e-9]
+    phases = ["searching" if det is None or t < det - 1e-9
+              else "first detection" if t == after[0] else "after detection" for t in times]
+    assert [a.get_title() for a in snaps] == [f"t = {t:.1f} s — {ph}"
+                                              for t, ph in zip(times, phases, strict=True)]
     img = snaps[2].get_images()[0].get_array()
     assert img.shape == (18, 20)
     iy, ix = np.unravel_index(np.argmax(img), img.shape)  # density peaks at the target
@@ -69,3 +75,18 @@ def test_coverage_runs_have_no_tracking_figures(tmp_path) -> None:
     log = read_run(write_synthetic_run(tmp_path, steps=5).path)
     names = {b.spec.name for b in build_figures([log])}
     assert not names & {"belief_snapshots", "target_distance", "components_time"}
+
+
+def test_story_snapshots_cover_search_detection_and_tracking() -> None:
+    from uavmission.report.tracking import story_indices
+
+    times = 0.5 * np.arange(60)  # 0 .. 29.5 s
+    picks = story_indices(times, detection=5.5, k=6)
+    t = times[picks]
+    assert len(picks) == 6 and t[0] == 0.0 and t[-1] == 29.5
+    assert np.sum(t < 5.5) == 2  # the search
+    assert 5.5 in t  # the first snapshot at the detection
+    assert np.sum(t > 5.5) == 3  # the tracking
+    # no detection (or more panels than snapshots): spread evenly
+    assert story_indices(times, None, 6) == [0, 12, 24, 35, 47, 59]
+    assert story_indices(times[:4], 1.0, 6) == [0, 1, 2, 3]

@@ -58,6 +58,23 @@ def _snapshot_indices(n: int, k: int = MAX_SNAPSHOTS) -> list[int]:
     return sorted(set(np.linspace(0, n - 1, min(n, k)).round().astype(int).tolist()))
 
 
+def story_indices(times: np.ndarray, detection: float | None, k: int = MAX_SNAPSHOTS
+                  ) -> list[int]:
+    """Snapshots that tell the story: about half spread over the search (before the first
+    detection), the snapshot at the detection, the rest spread over the tracking. Without a
+    detection (or one at the start) the snapshots are spread evenly."""
+    n = len(times)
+    if detection is None or n <= k or detection <= times[0]:
+        return _snapshot_indices(n, k)
+    det = int(np.searchsorted(times, detection - 1e-9))
+    if det >= n:
+        return _snapshot_indices(n, k)
+    n_search = max(1, (k - 1) // 2)
+    search = np.linspace(0, max(det - 1, 0), n_search).round().astype(int)
+    track = np.linspace(det, n - 1, k - n_search).round().astype(int)
+    return sorted(set(search.tolist()) | set(track.tolist()))
+
+
 @figure(
     "belief_snapshots",
     "Belief snapshots with UAV and target (cf. thesis Fig. 3.5)",
@@ -69,7 +86,10 @@ def belief_snapshots_figure(runs: Sequence[RunLog]) -> Figure | None:
     grids = run.grid_fields(BELIEF)
     if not grids:
         return None
-    picks = _snapshot_indices(len(grids))
+    det = first_detection(run)
+    picks = story_indices(np.array([g[0] for g in grids]), det)
+    after = [i for i in picks if det is not None and grids[i][0] >= det - 1e-9]
+    first_after = after[0] if after else -1
     cols = min(3, len(picks))
     rows = int(np.ceil(len(picks) / cols))
     fig, axes = new_figure(rows, cols, figsize=(3.2 * cols + 0.6, 3.1 * rows + 0.4))
@@ -97,7 +117,9 @@ def belief_snapshots_figure(runs: Sequence[RunLog]) -> Figure | None:
         ax.set_xlim(ext[0], ext[1])
         ax.set_ylim(ext[2], ext[3])
         ax.set_aspect("equal")
-        ax.set_title(f"t = {t:.1f} s", fontsize=9)
+        phase = ("searching" if det is None or t < det - 1e-9
+                 else "first detection" if gi == first_after else "after detection")
+        ax.set_title(f"t = {t:.1f} s — {phase}", fontsize=9)
         ax.tick_params(labelsize=7)
     fig.suptitle(f"Belief (position density), UAV (orange) and target (red) — {run_title(run)}",
                  fontsize=10)  # fmt: skip
