@@ -154,7 +154,7 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--duration", type=float, default=None,
                     help="simulated s per run (default: the mission's duration)")
-    ap.add_argument("--objective", choices=("density", "disc", "stagewise"), default=None,
+    ap.add_argument("--objective", choices=("auto", "density", "disc", "stagewise"), default=None,
                     help="override the missions' MPC objective")
     ap.add_argument("--mpc", action="append", default=[], metavar="KEY=VALUE",
                     help="override a target.mpc setting of the missions (repeatable)")

@@ -228,7 +228,7 @@ def track_loop(setup: TrackSetup, steps: int, seed: int, *,
         t0 = time.perf_counter()
         belief = filt.reduce(filt.update(belief, x[:2], y))
         f_ms = 1000.0 * (time.perf_counter() - t0)
-        res = mpc.step(x, belief)
+        res = mpc.step(x, belief, in_view=y is not None)
         step = TrackStep(t, x.copy(), np.asarray(res.control, float), res.predicted,
                          truth.copy(), y, belief, f_ms if timing else float("nan"),
                          1000.0 * res.solve_time_s if timing else float("nan"),

@@ -176,14 +176,16 @@ class Reduction(_Strict):
 class TrackingMPC(_Strict):
     """Tracking MPC (3.43): the objective over the predicted belief."""
 
-    objective: Literal["density", "disc", "stagewise"] = Field(
-        "disc",
-        description="`disc`: (3.37), the probability inside the footprint (closed-form "
-        "approximation) — the default: its search finds the target more often (P(found) "
-        "0.71 vs 0.68 and 0.54 vs 0.52 on the thesis' examples, bench/bench_track.py); "
-        "`density`: (3.38), the position density at the predicted UAV positions; "
-        "`stagewise`: the mean over the stages of the log density, so every predicted "
-        "position stays on the belief (beyond the thesis).",
+    objective: Literal["auto", "density", "disc", "stagewise"] = Field(
+        "auto",
+        description="`density`: (3.38), the position density at the predicted UAV "
+        "positions; `disc`: (3.37), the probability inside the footprint (closed-form "
+        "approximation); `auto` (default, beyond the thesis): `disc` while the target is "
+        "not in view (its search finds the target more often: P(found) 0.71 vs 0.68 and "
+        "0.54 vs 0.52 on the thesis' examples, bench/bench_track.py) and `density` while it "
+        "is (its sharp peak keeps the UAV centred on the target); `stagewise`: the mean over "
+        "the stages of the log density, so every predicted position stays on the belief "
+        "(beyond the thesis).",
     )
     components: PositiveInt = Field(
         20, description="Slots K per horizon step: the propagated belief is reduced to at "

@@ -16,6 +16,12 @@ approximated in closed form by π r² N(φ_j; μ, Σ + (r²/4) I) (the Gaussian 
 the footprint's own second moment, r²/4 per axis; exact for wide components). It only
 changes the parameters, not the NLP.
 
+Option ``objective="auto"`` (beyond the thesis, the default of the mission section): "disc"
+while the target is not in view — the reward is the chance of detecting it — and "density"
+while it is, whose sharp peak keeps the UAV centred on the target (the largest margin for
+its unpredictable motion; the disc's plateau lets the UAV drift to the footprint's edge).
+Both share one NLP (they differ only in the slot parameters).
+
 Option ``objective="stagewise"`` (beyond the thesis): maximise the mean over stages of
 log p_j(φ_j), so every predicted position must stay on the belief, not only the best one;
 better conditioned when tracking (same slots; the NLP differs only in where the
@@ -71,7 +77,7 @@ class TrackingProblem:
     target_matrix: np.ndarray  # (4, 4) target model A_e (3.41)
     noise: ProcessNoise  # target process noise (3.25)
     slots: int = 20  # K components per stage in the NLP
-    objective: str = "density"  # "density" (3.38), "disc" (3.37) or "stagewise"
+    objective: str = "density"  # "density" (3.38), "disc" (3.37), "auto" or "stagewise"
     # Beyond-horizon guidance (the coverage MPC's fix for the same myopia, docs/formulation.md):
     # the horizon's last belief, reduced to ``guidance_slots`` and smoothed by σ_s² I, is
     # also rewarded at φ_N with weight ``guidance_weight``·N (0 switches it off), and the
@@ -200,7 +206,7 @@ class TrackingMPC:
     name = "track_mpc"
 
     def __init__(self, problem: TrackingProblem) -> None:
-        if problem.objective not in ("density", "disc", "stagewise"):
+        if problem.objective not in ("density", "disc", "auto", "stagewise"):
             raise ValueError(f"unknown objective {problem.objective!r}")
         self.problem = problem
         self.N = int(problem.horizon)
@@ -310,11 +316,16 @@ class TrackingMPC:
             out[j] = x
         return out
 
-    def parameters(self, state: np.ndarray, belief: GaussianMixture) -> np.ndarray:
-        """The NLP's parameter vector: x_k and the horizon's slot parameters."""
+    def parameters(self, state: np.ndarray, belief: GaussianMixture,
+                   in_view: bool = False) -> np.ndarray:
+        """The NLP's parameter vector: x_k and the horizon's slot parameters (``in_view``:
+        the target was detected at this sample, which picks the "auto" objective's form)."""
         pr = self.problem
         stages = horizon_beliefs(belief, pr.target_matrix, pr.noise, self.N, self.K)
-        slot = slot_parameters(stages, self.K, pr.objective, pr.radius)
+        objective = pr.objective
+        if objective == "auto":
+            objective = "density" if in_view else "disc"
+        slot = slot_parameters(stages, self.K, objective, pr.radius)
         guide, attr = guidance_parameters(stages[-1], self.Ks, self.N, pr, slot,
                                           np.asarray(state, float))
         return np.concatenate([np.asarray(state, float), slot.reshape(-1), guide.reshape(-1),
@@ -346,12 +357,14 @@ class TrackingMPC:
         return self.join(U, self.rollout(x, U)), False
 
     # ------------------------------------------------------------------ per sample
-    def step(self, state: np.ndarray, belief: GaussianMixture) -> StepResult:
-        """Plan from UAV ``state`` (4,) on the target ``belief`` (updated at this sample)."""
+    def step(self, state: np.ndarray, belief: GaussianMixture,
+             in_view: bool = False) -> StepResult:
+        """Plan from UAV ``state`` (4,) on the target ``belief`` (updated at this sample);
+        ``in_view``: the target was detected at this sample."""
         t0 = time.perf_counter()
         x = np.asarray(state, float).reshape(4)
         self.k += 1
-        params = self.parameters(x, belief)
+        params = self.parameters(x, belief, in_view)
         self.last_params = params
         guess, warm = self._guess(x, belief)
         lam_g = np.zeros(self.n_g)
