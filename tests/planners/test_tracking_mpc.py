@@ -182,3 +182,20 @@ def test_guidance_reward_enters_the_nlp_objective_in_closed_form() -> None:
     _, mu4, c4 = stages[-1]
     Js = multivariate_normal(mu4[0], c4[0] + 4.0 * np.eye(2)).pdf(pos[-1])
     assert m.log_objective(U, x, prm) == pytest.approx(math.log(J + 0.5 * 4 * Js), rel=1e-9)
+
+
+def test_auto_objective_is_disc_while_searching_and_density_in_view() -> None:
+    def planner(objective: str) -> TrackingMPC:
+        return TrackingMPC(TrackingProblem(radius=1.0, max_speed=4.0, max_accel=4.0,
+                                           sample_time=TS, horizon=3, target_matrix=A,
+                                           noise=NOISE, slots=2, objective=objective))
+
+    b = belief([3.0, 2.0, 0.2, 0.0])
+    x0 = np.array([1.0, 1.0, 0.0, 0.0])
+    auto, disc, dens = planner("auto"), planner("disc"), planner("density")
+    np.testing.assert_array_equal(auto.parameters(x0, b, in_view=False),
+                                  disc.parameters(x0, b))
+    np.testing.assert_array_equal(auto.parameters(x0, b, in_view=True),
+                                  dens.parameters(x0, b))
+    # and the two forms differ: (3.37) convolves with the footprint, (3.38) does not
+    assert not np.allclose(disc.parameters(x0, b), dens.parameters(x0, b))
