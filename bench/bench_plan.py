@@ -15,6 +15,7 @@ measured within the same run.
 Tables:
 1. quality — every bundled coverage mission, from its start and from two other starts in
    its area: MPC (defaults), the feasible lawnmower and the greedy baseline;
+   1b. (not a figure) gazebo-experiment-2/3 with their former 75 / 90 s budgets;
 2. one Gaussian — H(10 s), H(30 s);
 3. solver — IPOPT vs RTI (fast mode), N = 15 vs N = 40;
 4. bounded vs reference past-penalty modes on 30 / 300 / 600 s missions;
@@ -184,6 +185,31 @@ def quality(names: list[str], n_starts: int) -> None:
                   flush=True)
 
 
+# The budgets gazebo-experiment-2/3 had before their missions were cut to 50 s, at which
+# the lawnmower also finishes its sweep (H ≈ 1).
+LONG_BUDGET = {"gazebo-experiment-2": 75.0, "gazebo-experiment-3": 90.0}
+
+
+def long_budget() -> None:
+    print("\n### 1b. Long budget (not a figure): gazebo-experiment-2/3 with the time a full "
+          "lawnmower sweep needs, from the mission start\n")
+    print("Not one of the issue's figures: with this much time the lawnmower finishes its "
+          "sweep too, so H(T) says little; the mean (area under H(t) / T) still shows "
+          "how much sooner the MPC covers.\n")
+    print("| mission | T (s) | MPC H(T) | MPC mean | LM H(T) | LM mean | mean MPC/LM | "
+          "H(T) MPC−LM | MPC med / p95 ms | fails |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for name, T in LONG_BUDGET.items():
+        mission, base = load(name)
+        prob = replace(base, duration=T)
+        mpc = closed_loop(CoverageMPC(mission.planner), prob)
+        lm = closed_loop(make_planner(mission.planner, "lawnmower"), prob)
+        ratio = mpc.mean / lm.mean if lm.mean > 0 else float("inf")
+        print(f"| {name} | {T:.0f} | {fmt(mpc.H[-1])} | {fmt(mpc.mean)} | {fmt(lm.H[-1])} | "
+              f"{fmt(lm.mean)} | {fmt(ratio, 2)} | {mpc.H[-1] - lm.H[-1]:+.3f} | "
+              f"{fmt(mpc.ms(50), 1)} / {fmt(mpc.ms(95), 1)} | {mpc.failures} |", flush=True)
+
+
 def one_gaussian() -> None:
     print("\n### 2. One Gaussian from [1, 1] (coverage-example-1)\n")
     mission, prob = load("coverage-example-1")
@@ -315,6 +341,8 @@ def main() -> None:
     names = QUICK_MISSIONS if args.quick else MISSIONS
     if args.only in (None, "quality"):
         quality(names, 1 if args.quick else 3)
+        if not args.quick:
+            long_budget()
     if args.only in (None, "gaussian"):
         one_gaussian()
     if args.only in (None, "solver"):

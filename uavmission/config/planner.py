@@ -43,10 +43,12 @@ class PastPenaltySettings(_Strict):
         "can reach, in a fixed number of slots, nearest first (flat per-step cost).",
     )
     slots: PositiveInt = Field(
-        150,
+        80,
         description="`bounded` mode: the most parameter slots for past positions of one "
         "predicted stage; stage j gets slots in proportion to the area of the disc its "
-        "position can reach (count).",
+        "position can reach (count; every slot is an exp() in each NLP evaluation: 80 "
+        "nearest the warm start covered as well as 150 and solved ≈ 10% faster; 40 left "
+        "holes in densely covered ground that the solver chased for dozens of iterations).",
     )
     cull_margin: NonNegativeFloat = Field(
         1.0,
@@ -55,10 +57,11 @@ class PastPenaltySettings(_Strict):
         "most exp(γ(4 − (2 + margin)²)) (dimensionless).",
     )
     order: Literal["plan", "reach"] = Field(
-        "reach",
+        "plan",
         description="`bounded` mode: which of the reachable past positions fill stage j's "
         "slots when there are more than slots: those nearest the warm start's φ_j "
-        "(`plan`) or nearest the centre of the disc φ_j can reach (`reach`).",
+        "(`plan`, where the solution's φ_j lies, so few slots suffice) or nearest the "
+        "centre of the disc φ_j can reach (`reach`).",
     )
     merge_distance: NonNegativeFloat = Field(
         0.5,

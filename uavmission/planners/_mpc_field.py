@@ -109,6 +109,15 @@ class UncoveredField:
         return best_xy
 
 
+def _sq_dist(pts: np.ndarray, centres: np.ndarray) -> np.ndarray:
+    """(len(centres), len(pts)) squared distances (x and y apart: a sum over a last axis of
+    length 2 is several times slower)."""
+    c = np.asarray(centres, float)
+    dx = pts[None, :, 0] - c[:, None, 0]
+    dy = pts[None, :, 1] - c[:, None, 1]
+    return dx * dx + dy * dy
+
+
 class PastMemory:
     """Past positions φ_0..φ_k for P^B (2.14), reference or bounded."""
 
@@ -156,20 +165,33 @@ class PastMemory:
         xy = np.full((total, 2), FAR)
         w = np.zeros(total)
         n = self.count
-        dropped = 0
-        off = 0
+        if n == 0:
+            return xy, w, 0
         pts = self._xy[:n]
-        order_pts = centres if near_to is None else near_to
-        for c, o, rad, cnt in zip(centres, order_pts, radii, counts, strict=True):
-            d2 = np.sum((pts - c) ** 2, axis=1)
-            near = np.flatnonzero(d2 <= rad * rad)
-            if len(near) > cnt:
-                dropped += len(near) - cnt
-                key = d2[near] if near_to is None else np.sum((pts[near] - o) ** 2, axis=1)
-                near = near[np.argpartition(key, cnt - 1)[:cnt]]
-            xy[off : off + len(near)] = pts[near]
-            w[off : off + len(near)] = self._w[near]
-            off += cnt
+        cnt = np.asarray(counts, int)
+        # One (stages × points) pass: points outside stage j's disc get an infinite key.
+        d2 = _sq_dist(pts, centres)
+        inside = d2 <= np.asarray(radii)[:, None] ** 2
+        key = d2 if near_to is None else _sq_dist(pts, near_to)
+        key = np.where(inside, key, np.inf)
+        width = min(int(cnt.max()), n)
+        if width < n:
+            take = np.argpartition(key, width - 1, axis=1)[:, :width]
+        else:
+            take = np.broadcast_to(np.arange(n), (len(cnt), n))
+        ktake = np.take_along_axis(key, take, axis=1)
+        order = np.argsort(ktake, axis=1, kind="stable")
+        take = np.take_along_axis(take, order, axis=1)
+        ktake = np.take_along_axis(ktake, order, axis=1)
+        rank = np.arange(width)[None, :]
+        keep = np.isfinite(ktake) & (rank < cnt[:, None])
+        dropped = int(np.sum(np.maximum(inside.sum(axis=1) - cnt, 0)))
+        starts = np.concatenate([[0], np.cumsum(cnt)[:-1]])
+        rows, cols = np.nonzero(keep)
+        dest = starts[rows] + cols
+        src = take[rows, cols]
+        xy[dest] = pts[src]
+        w[dest] = self._w[src]
         return xy, w, dropped
 
     def parameters(self, position: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:

@@ -52,6 +52,10 @@ class NLPSpec:
     stage_slots: tuple[int, ...] = ()
     halfplanes: tuple[np.ndarray, np.ndarray] | None = None  # (A (nA,2), b (nA,)) area
     circles: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (cx, cy, R+margin)
+    # Axis-aligned edges of the area as bounds on the predicted positions (lbx/ubx) rather
+    # than constraint rows: IPOPT treats a bound with no slack and no row of the KKT system
+    # (the RTI step needs rows, so it keeps them).
+    area_bounds: bool = False
 
     @property
     def slot_offsets(self) -> list[tuple[int, int]]:
@@ -67,7 +71,23 @@ class NLPSpec:
 
     @property
     def n_area(self) -> int:
+        """Half-planes of the area (each one a terminal braking row)."""
         return 0 if self.halfplanes is None else int(self.halfplanes[0].shape[0])
+
+    @property
+    def bound_halfplanes(self) -> np.ndarray:
+        """Indices of the area's half-planes imposed as variable bounds."""
+        if self.halfplanes is None or not self.area_bounds:
+            return np.zeros(0, int)
+        Ah = self.halfplanes[0]
+        axis = np.isclose(np.abs(Ah).max(axis=1), 1.0, rtol=0.0, atol=1e-12)
+        axis &= np.isclose(np.abs(Ah).min(axis=1), 0.0, rtol=0.0, atol=1e-12)
+        return np.flatnonzero(axis)
+
+    @property
+    def row_halfplanes(self) -> np.ndarray:
+        """Indices of the area's half-planes imposed as constraint rows on every stage."""
+        return np.setdiff1d(np.arange(self.n_area), self.bound_halfplanes)
 
     @property
     def n_circles(self) -> int:
@@ -83,10 +103,11 @@ class Layout:
     n_p: int
     # parameter slices
     p_x0: slice
-    p_past_xy: slice
-    p_past_w: slice
-    p_bump_xy: slice
-    p_bump_a: slice
+    p_past_ab: slice  # (2 per slot) linear coefficients of the slot exponents
+    p_past_c: slice  # (1 per slot) constant of the slot exponents
+    p_past_wsum: slice  # (1) Σ of the slot weights (the thesis form's constant)
+    p_bump_ab: slice
+    p_bump_c: slice
     p_term_w: slice
     p_att_xy: slice
     p_att_w: slice
@@ -115,11 +136,12 @@ def make_layout(spec: NLPSpec) -> Layout:
         return s
 
     p_x0 = take(4)
-    p_past_xy = take(2 * spec.n_slots)
-    p_past_w = take(spec.n_slots)
+    p_past_ab = take(2 * spec.n_slots)
+    p_past_c = take(spec.n_slots)
+    p_past_wsum = take(1)
     nb = spec.bumps if spec.extended else 0
-    p_bump_xy = take(2 * nb)
-    p_bump_a = take(nb)
+    p_bump_ab = take(2 * nb)
+    p_bump_c = take(nb)
     ne = 1 if spec.extended else 0
     p_term_w = take(ne)
     p_att_xy = take(2 * ne)
@@ -132,7 +154,7 @@ def make_layout(spec: NLPSpec) -> Layout:
         ("dyn", 4),
         ("speed", 1),
         ("accel", 1),
-        ("area", spec.n_area),
+        ("area", len(spec.row_halfplanes)),
         ("nofly", spec.n_circles),
     ):
         if rows:
@@ -145,10 +167,11 @@ def make_layout(spec: NLPSpec) -> Layout:
         n_w=6 * n,
         n_p=n_p,
         p_x0=p_x0,
-        p_past_xy=p_past_xy,
-        p_past_w=p_past_w,
-        p_bump_xy=p_bump_xy,
-        p_bump_a=p_bump_a,
+        p_past_ab=p_past_ab,
+        p_past_c=p_past_c,
+        p_past_wsum=p_past_wsum,
+        p_bump_ab=p_bump_ab,
+        p_bump_c=p_bump_c,
         p_term_w=p_term_w,
         p_att_xy=p_att_xy,
         p_att_w=p_att_w,
@@ -200,27 +223,33 @@ def build_nlp(spec: NLPSpec) -> tuple[dict, Layout, np.ndarray, np.ndarray]:
 
     pos = [X[0:2, j] for j in range(n)]  # φ_1 .. φ_N
     dens = [_mixture_density_sx(spec.mixture, pos[j]) / spec.h_max for j in range(n)]
-    pxy = p[lay.p_past_xy]
-    pw = p[lay.p_past_w]
     g_over = spec.gamma / (r * r)
+    # Offsets δ_j = φ_j − φ_k from the measured position: the slot and bump exponents are
+    # affine in δ_j plus one shared quadratic (see encode_past), so each slot costs one
+    # exp and a few products instead of a squared distance.
+    dlt = [pos[j] - x0[0:2] for j in range(n)]
+    d2 = [dlt[j][0] ** 2 + dlt[j][1] ** 2 for j in range(n)]
+    pab = p[lay.p_past_ab]
+    pc = p[lay.p_past_c]
 
     def overlaps(j: int, qx: ca.SX, qy: ca.SX) -> ca.SX:
         """exp(γ/r² (4r² − |φ_j − q|²)) for a column of points q, exponent ≤ 4γ."""
-        d2 = (pos[j][0] - qx) ** 2 + (pos[j][1] - qy) ** 2
-        return ca.exp(g_over * (4.0 * r * r - d2))
+        dd = (pos[j][0] - qx) ** 2 + (pos[j][1] - qy) ** 2
+        return ca.exp(g_over * (4.0 * r * r - dd))
 
-    def past(j: int) -> tuple[ca.SX, ca.SX, ca.SX]:
+    def past(j: int) -> ca.SX | float:
+        """Σ_i w_i exp(γ/r² (4r² − |φ_j − q_i|²)) over stage j's slots (2.14)."""
         first, count = spec.slot_offsets[j]
         if count == 0:
-            return ca.SX(0, 1), ca.SX(0, 1), ca.SX(0, 1)
-        return (pxy[2 * first : 2 * (first + count) : 2],
-                pxy[2 * first + 1 : 2 * (first + count) : 2],
-                pw[first : first + count])
+            return 0
+        a = pab[2 * first : 2 * (first + count) : 2]
+        b = pab[2 * first + 1 : 2 * (first + count) : 2]
+        c = pc[first : first + count]
+        return ca.sum1(ca.exp(c + a * dlt[j][0] + b * dlt[j][1] - g_over * d2[j]))
 
     J = 0
     for j in range(n):
-        qx, qy, wq = past(j)
-        ob = ca.dot(wq, overlaps(j, qx, qy)) if qx.numel() else 0  # P^B (2.14) terms
+        ob = past(j)  # P^B (2.14) terms (+ weights)
         # P^H (2.15) terms: pairs i < j inside the horizon.
         oh = ca.sum1(overlaps(j, X[0, :j].T, X[1, :j].T)) if j else 0
         if spec.extended:
@@ -230,16 +259,16 @@ def build_nlp(spec: NLPSpec) -> tuple[dict, Layout, np.ndarray, np.ndarray]:
             J = J + dens[j] * _soft_floor(1.0 - spec.lam * (ob + oh))
         else:
             # (2.11): π r² h (2.16) − λ (P^B + P^H) with p = (2.18) = overlap − 1.
-            pb = ob - ca.sum1(wq) if qx.numel() else 0
-            ph = oh - j
-            J = J + dens[j] - spec.lam * (pb + ph)
+            J = J + dens[j] - spec.lam * (ob + oh - j)
+    if not spec.extended:
+        J = J + spec.lam * p[lay.p_past_wsum][0]  # the −1 of (2.18) in P^B: a constant
 
     if spec.extended:
         # Field reward and attractor on the stages weighted by ``field_weights`` (sum 1):
         # on every stage (default) arriving sooner pays, so the plan does not park its
         # last point on a reachable peak and creep (a terminal-only reward does that).
-        bxy = ca.reshape(p[lay.p_bump_xy], 2, spec.bumps)
-        ba = p[lay.p_bump_a]
+        bab = p[lay.p_bump_ab]
+        bc = p[lay.p_bump_c]
         axy = p[lay.p_att_xy]
         inv2s2 = 1.0 / (2.0 * spec.bump_sigma**2)
         field_val = 0
@@ -248,13 +277,11 @@ def build_nlp(spec: NLPSpec) -> tuple[dict, Layout, np.ndarray, np.ndarray]:
             if wj == 0.0:
                 continue
             q = pos[j]
-            fj = 0
-            for b in range(spec.bumps):
-                d2 = (q[0] - bxy[0, b]) ** 2 + (q[1] - bxy[1, b]) ** 2
-                fj = fj + ba[b] * ca.exp(-inv2s2 * d2)
+            fj = ca.sum1(ca.exp(bc + bab[0::2] * dlt[j][0] + bab[1::2] * dlt[j][1]
+                                - inv2s2 * d2[j]))
             field_val = field_val + wj * fj
-            d2 = (q[0] - axy[0]) ** 2 + (q[1] - axy[1]) ** 2
-            rho = rho + wj * (ca.sqrt(1.0 + d2 / spec.attractor_scale**2) - 1.0)  # arg ≥ 1
+            dd = (q[0] - axy[0]) ** 2 + (q[1] - axy[1]) ** 2
+            rho = rho + wj * (ca.sqrt(1.0 + dd / spec.attractor_scale**2) - 1.0)  # arg ≥ 1
         J = J + p[lay.p_term_w][0] * field_val
         J = J - p[lay.p_att_w][0] * rho
 
@@ -280,12 +307,12 @@ def build_nlp(spec: NLPSpec) -> tuple[dict, Layout, np.ndarray, np.ndarray]:
         put("dyn", j, [dyn[k] for k in range(4)], 0.0, 0.0)
         put("speed", j, [xn[2] ** 2 + xn[3] ** 2], -inf, vmax2)  # ‖v_j‖² ≤ v_max²
         put("accel", j, [U[0, j] ** 2 + U[1, j] ** 2], -inf, amax2)  # ‖u_j‖² ≤ a_max²
-        if spec.n_area:
+        rows_k = spec.row_halfplanes
+        if len(rows_k):
             Ah, bh = spec.halfplanes
-            put("area", j, [Ah[k, 0] * xn[0] + Ah[k, 1] * xn[1] for k in range(spec.n_area)],
-                -inf, 0.0)
+            put("area", j, [Ah[k, 0] * xn[0] + Ah[k, 1] * xn[1] for k in rows_k], -inf, 0.0)
             off, rows = lay.g_blocks["area"]
-            ubg[off + j * rows : off + (j + 1) * rows] = bh - AREA_MARGIN
+            ubg[off + j * rows : off + (j + 1) * rows] = bh[rows_k] - AREA_MARGIN
         if spec.n_circles:
             exprs = [
                 (xn[0] - c[0]) ** 2 + (xn[1] - c[1]) ** 2 for c in spec.circles
@@ -312,6 +339,80 @@ def build_nlp(spec: NLPSpec) -> tuple[dict, Layout, np.ndarray, np.ndarray]:
     return nlp, lay, lbg, ubg
 
 
+def variable_bounds(spec: NLPSpec, lay: Layout) -> tuple[np.ndarray, np.ndarray]:
+    """(lbx, ubx) of w: the axis-aligned area edges on x_1..x_N's positions (the margin
+    as for the rows), free elsewhere."""
+    lbx = np.full(lay.n_w, -np.inf)
+    ubx = np.full(lay.n_w, np.inf)
+    n = spec.horizon
+    for k in spec.bound_halfplanes:
+        a, b = spec.halfplanes[0][k], spec.halfplanes[1][k] - AREA_MARGIN
+        axis = int(np.argmax(np.abs(a)))  # a = ±e_axis: ±p_axis ≤ b
+        idx = 2 * n + 4 * np.arange(n) + axis
+        if a[axis] > 0:
+            ubx[idx] = np.minimum(ubx[idx], b)
+        else:
+            lbx[idx] = np.maximum(lbx[idx], -b)
+    return lbx, ubx
+
+
+# ------------------------------------------------------------------ slot parameters
+# Exponent constant of an empty slot or bump: exp(EMPTY_C − …) is 0 for every purpose
+# (< 1e-130) without underflowing to a subnormal (whose libm path is slow).
+EMPTY_C = -300.0
+
+
+def _encode(origin: np.ndarray, xy: np.ndarray, weight: np.ndarray, k: float,
+            offset: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """w exp(offset − k |φ − q|²) = exp(c + a·δ − k |δ|²) with δ = φ − origin:
+    a = 2k (q − origin), c = log w + offset − k |q − origin|². A zero weight is an empty
+    slot: (0, EMPTY_C)."""
+    d = np.asarray(xy, float) - np.asarray(origin, float)[:2]
+    w = np.asarray(weight, float)
+    used = w > 0.0
+    ab = np.where(used[:, None], 2.0 * k * d, 0.0)
+    logw = np.log(np.where(used, w, 1.0))
+    c = np.where(used, logw + offset - k * np.sum(d * d, axis=1), EMPTY_C)
+    return ab, c
+
+
+def _decode(origin: np.ndarray, ab: np.ndarray, c: np.ndarray, k: float,
+            offset: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Inverse of ``_encode``: (points (S, 2), weights (S,)); empty slots get weight 0.
+    (A used slot may have c below EMPTY_C — a far point — but then a ≠ 0.)"""
+    ab = np.asarray(ab, float).reshape(-1, 2)
+    c = np.asarray(c, float)
+    d = ab / (2.0 * k)
+    used = np.any(ab != 0.0, axis=1) | (c != EMPTY_C)
+    logw = np.where(used, c - offset + k * np.sum(d * d, axis=1), 0.0)
+    return np.asarray(origin, float)[:2] + d, np.where(used, np.exp(logw), 0.0)
+
+
+def encode_past(spec: NLPSpec, origin: np.ndarray, xy: np.ndarray, weight: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Slot parameters (ab (S, 2), c (S,)) of past points xy with weights (0 = empty):
+    w exp(γ/r² (4r² − |φ − q|²)) = exp(c + a·δ − γ/r² |δ|²), δ = φ − origin (the measured
+    position), so the exponent is the overlap's own and never exceeds 4γ + log w."""
+    k = spec.gamma / spec.radius**2
+    return _encode(origin, xy, weight, k, 4.0 * spec.gamma)
+
+
+def decode_past(spec: NLPSpec, lay: Layout, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(points (S, 2), weights (S,)) of the past slots in parameter vector p."""
+    k = spec.gamma / spec.radius**2
+    return _decode(p[lay.p_x0], p[lay.p_past_ab], p[lay.p_past_c], k, 4.0 * spec.gamma)
+
+
+def encode_bumps(spec: NLPSpec, origin: np.ndarray, xy: np.ndarray, height: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Bump parameters: A exp(−|φ − c|² / 2σ²) = exp(κ + α·δ − |δ|² / 2σ²)."""
+    return _encode(origin, xy, height, 0.5 / spec.bump_sigma**2)
+
+
+def decode_bumps(spec: NLPSpec, lay: Layout, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return _decode(p[lay.p_x0], p[lay.p_bump_ab], p[lay.p_bump_c], 0.5 / spec.bump_sigma**2)
+
+
 # --------------------------------------------------------------------------- numpy twin
 def penalty_numpy(a: np.ndarray, b: np.ndarray, r: float, gamma: float) -> np.ndarray:
     d2 = np.sum((np.asarray(a) - np.asarray(b)) ** 2, axis=-1)
@@ -333,8 +434,7 @@ def objective_numpy(spec: NLPSpec, lay: Layout, X: np.ndarray, p: np.ndarray) ->
     pos = np.asarray(X, float)[:, :2]
     r = spec.radius
     dens = spec.mixture.pdf(pos) / spec.h_max
-    past_xy = p[lay.p_past_xy].reshape(spec.n_slots, 2)
-    past_w = p[lay.p_past_w]
+    past_xy, past_w = decode_past(spec, lay, p)
     J = 0.0
     for j, (first, count) in enumerate(spec.slot_offsets):
         q, wq = past_xy[first : first + count], past_w[first : first + count]
@@ -347,8 +447,7 @@ def objective_numpy(spec: NLPSpec, lay: Layout, X: np.ndarray, p: np.ndarray) ->
             J += float(dens[j]) - spec.lam * ((ob - float(np.sum(wq))) + (oh - j))
     if spec.extended:
         wts = np.asarray(spec.field_weights, float)
-        bxy = p[lay.p_bump_xy].reshape(spec.bumps, 2)
-        ba = p[lay.p_bump_a]
+        bxy, ba = decode_bumps(spec, lay, p)
         d2 = np.sum((pos[:, None, :] - bxy[None, :, :]) ** 2, axis=-1)  # (N, nb)
         fj = np.exp(-d2 / (2.0 * spec.bump_sigma**2)) @ ba
         J += float(p[lay.p_term_w][0] * np.sum(wts * fj))

@@ -35,7 +35,15 @@ from uavmission.planners._mpc_field import (
     reach_radius,
     union_gain,
 )
-from uavmission.planners._mpc_nlp import NLPSpec, build_nlp, objective_numpy, rollout
+from uavmission.planners._mpc_nlp import (
+    NLPSpec,
+    build_nlp,
+    encode_bumps,
+    encode_past,
+    objective_numpy,
+    rollout,
+    variable_bounds,
+)
 from uavmission.planners._mpc_rti import LINE_SEARCH, RTISolver
 from uavmission.planners.base import CoverageProblem, StepResult
 
@@ -79,12 +87,13 @@ class _BufferedSolver:
     parameter vector holds thousands of slots, and ``lam_p`` as many) between numpy and
     DM, which cost ≈ 0.8 ms per solve (measured, gazebo-experiment-2)."""
 
-    def __init__(self, solver: ca.Function, lbg: np.ndarray, ubg: np.ndarray) -> None:
+    def __init__(self, solver: ca.Function, lbg: np.ndarray, ubg: np.ndarray,
+                 lbx: np.ndarray, ubx: np.ndarray) -> None:
         self.solver = solver
         self.args = {n: np.zeros(solver.nnz_in(n)) for n in solver.name_in()}
         self.res = {n: np.zeros(solver.nnz_out(n)) for n in ("x", "f", "lam_x", "lam_g")}
-        self.args["lbx"][:] = -np.inf
-        self.args["ubx"][:] = np.inf
+        self.args["lbx"][:] = lbx
+        self.args["ubx"][:] = ubx
         self.args["lbg"][:] = lbg
         self.args["ubg"][:] = ubg
         self._buf, self._trigger = solver.buffer()
@@ -179,6 +188,7 @@ class CoverageMPC:
     """The coverage MPC planner (name ``mpc``)."""
 
     name = "mpc"
+    area_as_bounds = True  # the IPOPT backend imposes axis-aligned area edges as bounds
 
     def __init__(self, settings: PlannerSettings | None = None) -> None:
         self.settings = settings if settings is not None else PlannerSettings()
@@ -240,8 +250,10 @@ class CoverageMPC:
             halfplanes=halfplanes,
             circles=self.circles,
             field_weights=self._field_weights(),
+            area_bounds=s.solver.backend == "ipopt" and self.area_as_bounds,
         )
         nlp, self.layout, self.lbg, self.ubg = build_nlp(self.spec)
+        self.lbx, self.ubx = variable_bounds(self.spec, self.layout)
         self._f_fun = ca.Function("f", [nlp["x"], nlp["p"]], [nlp["f"]])
         self._nlp = nlp
         self._solvers: dict[str, ca.Function] = {}
@@ -293,6 +305,9 @@ class CoverageMPC:
             "mu_strategy": "adaptive",
             "tol": float(s.tol),
             "max_iter": int(s.max_iter if kind == "warm" else s.first_max_iter),
+            # MUMPS' default workspace margin (1000%) is allocated and freed on every call;
+            # IPOPT doubles it on demand when a factorisation needs more.
+            "mumps_mem_percent": 10,
         }
         if kind == "warm":
             ipopt.update({
@@ -304,10 +319,12 @@ class CoverageMPC:
                 "warm_start_mult_bound_push": 1e-6,
             })
         ipopt.update(s.ipopt_options)
-        opts = {"ipopt": ipopt, "print_time": False, "error_on_fail": False}
+        # lam_p is never used: not computing it saves a reverse sweep over every parameter.
+        opts = {"ipopt": ipopt, "print_time": False, "error_on_fail": False,
+                "calc_lam_p": False}
         solver = ca.nlpsol(f"mpc_{kind}", "ipopt", self._nlp, opts)
         self._solvers[kind] = solver
-        self._buffers[kind] = _BufferedSolver(solver, self.lbg, self.ubg)
+        self._buffers[kind] = _BufferedSolver(solver, self.lbg, self.ubg, self.lbx, self.ubx)
         return solver
 
     # ------------------------------------------------------------------ per sample
@@ -349,8 +366,11 @@ class CoverageMPC:
                 centres, self._reach_r + self._cull, self.spec.stage_slots, near_to)
         else:
             pxy, pw, dropped = self.memory.parameters(x)
-        p[lay.p_past_xy] = pxy.ravel()
-        p[lay.p_past_w] = pw
+        ab, c = encode_past(self.spec, x, pxy, pw)
+        p[lay.p_past_ab] = ab.ravel()
+        p[lay.p_past_c] = c
+        # Σ of the weights every stage sees (the constant −1 of (2.18) in the thesis' P^B).
+        p[lay.p_past_wsum] = float(np.sum(pw)) * (1 if self.spec.stage_slots else self.N)
         extras: dict[str, float] = {"past_dropped": float(dropped),
                                     "past_kept": float(self.memory.count)}
         if self.extended:
@@ -359,8 +379,9 @@ class CoverageMPC:
                 self.field.refresh(self.grid)
                 self._bump_xy, self._bump_a = self.field.bumps()
                 self._bump_a = self._bump_a / self.spec.h_max  # same units as h / h_max
-            p[lay.p_bump_xy] = self._bump_xy.ravel()
-            p[lay.p_bump_a] = self._bump_a
+            ab, c = encode_bumps(self.spec, x, self._bump_xy, self._bump_a)
+            p[lay.p_bump_ab] = ab.ravel()
+            p[lay.p_bump_c] = c
             p[lay.p_term_w] = s.terminal.weight
             # How much uncovered mass the plan would cover, relative to a full-speed pass
             # through the densest uncovered region (the smoothed field's peak density).
@@ -439,6 +460,13 @@ class CoverageMPC:
             out[off : off + n * rows] = blk.ravel()
         return out
 
+    def _shift_bound_duals(self, lam: np.ndarray, sh: int) -> np.ndarray:
+        """The bound multipliers shifted like the primal (1.4)-(1.5), stage by stage."""
+        U, X = self.layout.split_w(lam)
+        U = np.concatenate([U[sh:], np.repeat(U[-1:], sh, axis=0)])
+        X = np.concatenate([X[sh:], np.repeat(X[-1:], sh, axis=0)])
+        return self.layout.join_w(U, X)
+
     # ------------------------------------------------------------------ solve
     def _solve(self, x: np.ndarray, guess: np.ndarray, params: np.ndarray) -> StepResult:
         backend = self.settings.solver.backend
@@ -448,7 +476,7 @@ class CoverageMPC:
             assert last is not None
             sh = self.k - last.k
             lam_g = self._shift_duals(last.lam_g, sh)
-            lam_x = np.zeros(self.layout.n_w)
+            lam_x = self._shift_bound_duals(last.lam_x, sh)
             kind = "rti" if backend == "rti" else "warm"
             every = int(self.settings.solver.rti_converge_every)
             if kind == "rti" and every and self.solves % every == 0:
