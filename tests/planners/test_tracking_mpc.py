@@ -199,3 +199,11 @@ def test_auto_objective_is_disc_while_searching_and_density_in_view() -> None:
                                   dens.parameters(x0, b))
     # and the two forms differ: (3.37) convolves with the footprint, (3.38) does not
     assert not np.allclose(disc.parameters(x0, b), dens.parameters(x0, b))
+    # ... solved with the log of the stage sum while searching, the stagewise form in view
+    assert (auto._form(False), auto._form(True)) == ("sum", "stagewise")
+    sw = TrackingMPC(TrackingProblem(radius=1.0, max_speed=4.0, max_accel=4.0,
+                                     sample_time=TS, horizon=3, target_matrix=A,
+                                     noise=NOISE, slots=2, objective="stagewise"))
+    w = np.random.default_rng(2).normal(size=auto.n_w)
+    p = auto.parameters(x0, b, in_view=True)
+    assert float(auto._f_funs["stagewise"](w, p)) == pytest.approx(float(sw._f_fun(w, p)))

@@ -182,8 +182,9 @@ class TrackingMPC(_Strict):
         "positions; `disc`: (3.37), the probability inside the footprint (closed-form "
         "approximation); `auto` (default, beyond the thesis): `disc` while the target is "
         "not in view (its search finds the target more often: P(found) 0.71 vs 0.68 and "
-        "0.54 vs 0.52 on the thesis' examples, bench/bench_track.py) and `density` while it "
-        "is (its sharp peak keeps the UAV centred on the target); `stagewise`: the mean over "
+        "0.54 vs 0.52 on the thesis' examples, bench/bench_track.py) and `stagewise` while "
+        "it is (a sharp peak at every stage keeps the UAV centred on the target); "
+        "`stagewise`: the mean over "
         "the stages of the log density, so every predicted position stays on the belief "
         "(beyond the thesis).",
     )

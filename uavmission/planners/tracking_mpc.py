@@ -17,10 +17,10 @@ the footprint's own second moment, r²/4 per axis; exact for wide components). I
 changes the parameters, not the NLP.
 
 Option ``objective="auto"`` (beyond the thesis, the default of the mission section): "disc"
-while the target is not in view — the reward is the chance of detecting it — and "density"
-while it is, whose sharp peak keeps the UAV centred on the target (the largest margin for
-its unpredictable motion; the disc's plateau lets the UAV drift to the footprint's edge).
-Both share one NLP (they differ only in the slot parameters).
+while the target is not in view — the reward is the chance of detecting it — and
+"stagewise" on the density while it is, whose sharp peak at every stage keeps the UAV
+centred on the target (the largest margin for its unpredictable motion; the disc's plateau
+lets the UAV drift to the footprint's edge). Two NLPs are built; the step picks one.
 
 Option ``objective="stagewise"`` (beyond the thesis): maximise the mean over stages of
 log p_j(φ_j), so every predicted position must stay on the belief, not only the best one;
@@ -256,44 +256,59 @@ class TrackingMPC:
                                                + s[5] * dy * dy))
         z = ca.vertcat(*terms)
         zg = ca.vertcat(*gterms)
-        if self.problem.objective == "stagewise":
-            # Σ_j log p_j(φ_j): every stage must stay on the belief (per-stage log-sum-exp).
-            logj = 0
-            for j in range(n):
-                zj = z[j * k : (j + 1) * k]
-                if j == n - 1:
-                    zj = ca.vertcat(zj, zg)
-                mj = ca.mmax(zj)
-                logj = logj + (mj + ca.log(ca.sum1(ca.exp(zj - mj)))) / n
-        else:
-            # log-sum-exp; the shift by max(z) cancels in value and gradient.
-            z = ca.vertcat(z, zg)
-            zmax = ca.mmax(z)
-            logj = zmax + ca.log(ca.sum1(ca.exp(z - zmax)))
-        # Attractor: gain·√(‖φ_N − a‖² + 1), a smooth distance to the best remaining mass.
-        f = -logj + attr[0] * ca.sqrt((prev[0] - attr[1]) ** 2 + (prev[1] - attr[2]) ** 2 + 1)
-        nlp = {"x": w, "p": p, "f": f, "g": ca.vertcat(*g)}
-        self._f_fun = ca.Function("f", [w, p], [f])  # for tests: the NLP's own objective
         inf = np.inf
         pr = self.problem
         lbg = np.tile([0, 0, 0, 0, -inf, -inf], n).astype(float)
         ubg = np.tile([0, 0, 0, 0, pr.max_speed**2, pr.max_accel**2], n).astype(float)
         self.lbg, self.ubg = lbg, ubg
         self.n_w, self.n_g = 6 * n, len(lbg)
-        self._solvers = {}
-        for kind in ("cold", "warm"):
-            ipopt = {"print_level": 0, "sb": "yes", "hessian_approximation": "exact",
-                     "mu_strategy": "adaptive", "tol": float(pr.tol),
-                     "max_iter": int(pr.max_iter if kind == "warm" else pr.first_max_iter)}
-            if kind == "warm":
-                ipopt.update({"warm_start_init_point": "yes",
-                              "warm_start_bound_push": 1e-6, "warm_start_bound_frac": 1e-6,
-                              "warm_start_slack_bound_push": 1e-6,
-                              "warm_start_slack_bound_frac": 1e-6,
-                              "warm_start_mult_bound_push": 1e-6})
-            self._solvers[kind] = ca.nlpsol(f"track_{kind}", "ipopt", nlp,
-                                            {"ipopt": ipopt, "print_time": False,
-                                             "error_on_fail": False})
+        self._solvers: dict[tuple[str, str], ca.Function] = {}
+        self._f_funs: dict[str, ca.Function] = {}
+        for form in self._forms():
+            if form == "stagewise":
+                # Σ_j log p_j(φ_j): every stage must stay on the belief (per-stage LSE).
+                logj = 0
+                for j in range(n):
+                    zj = z[j * k : (j + 1) * k]
+                    if j == n - 1:
+                        zj = ca.vertcat(zj, zg)
+                    mj = ca.mmax(zj)
+                    logj = logj + (mj + ca.log(ca.sum1(ca.exp(zj - mj)))) / n
+            else:
+                # log-sum-exp; the shift by max(z) cancels in value and gradient.
+                za = ca.vertcat(z, zg)
+                zmax = ca.mmax(za)
+                logj = zmax + ca.log(ca.sum1(ca.exp(za - zmax)))
+            # Attractor: gain·√(‖φ_N − a‖² + 1), a smooth distance to the best remaining mass.
+            f = -logj + attr[0] * ca.sqrt((prev[0] - attr[1]) ** 2 + (prev[1] - attr[2]) ** 2
+                                          + 1)
+            nlp = {"x": w, "p": p, "f": f, "g": ca.vertcat(*g)}
+            self._f_funs[form] = ca.Function("f", [w, p], [f])  # tests: the NLP's objective
+            for kind in ("cold", "warm"):
+                ipopt = {"print_level": 0, "sb": "yes", "hessian_approximation": "exact",
+                         "mu_strategy": "adaptive", "tol": float(pr.tol),
+                         "max_iter": int(pr.max_iter if kind == "warm" else pr.first_max_iter)}
+                if kind == "warm":
+                    ipopt.update({"warm_start_init_point": "yes",
+                                  "warm_start_bound_push": 1e-6, "warm_start_bound_frac": 1e-6,
+                                  "warm_start_slack_bound_push": 1e-6,
+                                  "warm_start_slack_bound_frac": 1e-6,
+                                  "warm_start_mult_bound_push": 1e-6})
+                self._solvers[form, kind] = ca.nlpsol(f"track_{form}_{kind}", "ipopt", nlp,
+                                                      {"ipopt": ipopt, "print_time": False,
+                                                       "error_on_fail": False})
+        self._f_fun = self._f_funs[self._forms()[0]]
+
+    def _forms(self) -> list[str]:
+        """The NLP forms this objective needs: the log of the sum over stages ("sum"), the
+        mean of the per-stage logs ("stagewise"), or both ("auto": sum while searching,
+        stagewise while the target is in view)."""
+        obj = self.problem.objective
+        return {"stagewise": ["stagewise"], "auto": ["sum", "stagewise"]}.get(obj, ["sum"])
+
+    def _form(self, in_view: bool) -> str:
+        forms = self._forms()
+        return forms[-1] if in_view else forms[0]
 
     def reset(self) -> None:
         self.k = -1
@@ -324,7 +339,7 @@ class TrackingMPC:
         stages = horizon_beliefs(belief, pr.target_matrix, pr.noise, self.N, self.K)
         objective = pr.objective
         if objective == "auto":
-            objective = "density" if in_view else "disc"
+            objective = "density" if in_view else "disc"  # (the NLP form: _form)
         slot = slot_parameters(stages, self.K, objective, pr.radius)
         guide, attr = guidance_parameters(stages[-1], self.Ks, self.N, pr, slot,
                                           np.asarray(state, float))
@@ -373,9 +388,12 @@ class TrackingMPC:
             sh = self.k - self._last.k
             blk = self._last.lam_g.reshape(self.N, _ROWS)
             lam_g = np.concatenate([blk[sh:], np.repeat(blk[-1:], sh, axis=0)]).ravel()
-        status, ok, it, sol = self._call("warm" if warm else "cold", guess, params, lam_g)
+        form = self._form(in_view)
+        status, ok, it, sol = self._call(form, "warm" if warm else "cold", guess, params,
+                                         lam_g)
         if not ok and warm:
-            status2, ok, it2, sol = self._call("cold", guess, params, np.zeros(self.n_g))
+            status2, ok, it2, sol = self._call(form, "cold", guess, params,
+                                               np.zeros(self.n_g))
             status, it = f"{status}; retry: {status2}", it + it2
         if ok:
             assert sol is not None
@@ -389,8 +407,9 @@ class TrackingMPC:
         res.solve_time_s = time.perf_counter() - t0
         return res
 
-    def _call(self, kind: str, guess: np.ndarray, params: np.ndarray, lam_g: np.ndarray):
-        solver = self._solvers[kind]
+    def _call(self, form: str, kind: str, guess: np.ndarray, params: np.ndarray,
+              lam_g: np.ndarray):
+        solver = self._solvers[form, kind]
         try:
             r = solver(x0=guess, p=params, lbg=self.lbg, ubg=self.ubg, lam_g0=lam_g,
                        lam_x0=np.zeros(self.n_w))
