@@ -174,8 +174,9 @@ def main() -> None:
     print(f"# Search and track, {len(seeds)} seeds × {span} per example, objective "
           f"{args.objective or 'as in the mission'}, overrides {overrides or 'none'}\n")
     print("| example | found | kept in view ≥95 % | in view (median) | truth in 95 % region "
-          "| filter ms (median) | MPC ms (median) | components (max) |")
-    print("|---|---|---|---|---|---|---|---|")
+          "| filter ms (median) | filter ms while searching (median / worst seed) "
+          "| MPC ms (median) | components (max) |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for name in [e for e in args.examples.split(",") if e]:
         t0 = time.perf_counter()
         rows = []
@@ -196,10 +197,12 @@ def main() -> None:
         f_med = float(np.median([r["filter_time_ms"]["median"] for r in rows]))
         m_med = float(np.median([r["solve_time_ms"]["median"] for r in rows]))
         cmax = max(r["components"]["max"] for r in rows)
+        f_search = [r["search_filter_ms"] for r in rows if np.isfinite(r["search_filter_ms"])]
+        fs = (f"{np.median(f_search):.1f} / {np.max(f_search):.1f}" if f_search else "—")
         print(f"| {name} | {found}/{n} | {kept}/{n} (goal ≥ {int(np.ceil(0.9 * n))}) | "
               f"{np.median(inview) if inview else float('nan'):.3f} | {region:.3f} "
-              f"(goal ≥ 0.90) | {f_med:.1f} (goal ≤ 30) | {m_med:.1f} (goal ≤ 40) | {cmax} |",
-              flush=True)
+              f"(goal ≥ 0.90) | {f_med:.1f} (goal ≤ 30) | {fs} | {m_med:.1f} (goal ≤ 40) | "
+              f"{cmax} |", flush=True)
         print(f"<!-- {name}: {time.perf_counter() - t0:.0f} s wall; first detection s: "
               f"{[r['first_detection_s'] for r in rows]} -->", flush=True)
 
