@@ -83,6 +83,13 @@ class SolverSettings(_Strict):
     tol: PositiveFloat = Field(
         1e-5, description="IPOPT convergence tolerance (dimensionless; 1e-4 lost coverage)."
     )
+    warm_barrier: Literal["monotone", "adaptive"] = Field(
+        "monotone",
+        description="Barrier strategy of the warm-started IPOPT solves: `monotone` from "
+        "μ = 1e-6 (the shifted plan starts next to the optimum; measured on the bundled "
+        "missions ≈ 15% fewer iterations and a lower p95) or IPOPT's `adaptive` oracle "
+        "(the first, cold solve always uses `adaptive`).",
+    )
     first_max_iter: PositiveInt = Field(
         500, description="Iteration cap of the first (cold) solve of a mission (count)."
     )

@@ -48,6 +48,8 @@ from uavmission.planners._mpc_rti import LINE_SEARCH, RTISolver
 from uavmission.planners.base import CoverageProblem, StepResult
 
 _IPOPT_OK = {"Solve_Succeeded", "Solved_To_Acceptable_Level"}
+# Barrier parameter a warm-started monotone IPOPT solve starts from (one decade below tol).
+WARM_MU_INIT = 1e-6
 # Feasibility tolerance when checking a plan or a returned solution.
 _FEAS_TOL = 1e-6
 # Relative shrink applied when projecting a control onto the limits (so the runner's
@@ -318,6 +320,10 @@ class CoverageMPC:
                 "warm_start_slack_bound_frac": 1e-6,
                 "warm_start_mult_bound_push": 1e-6,
             })
+            if s.warm_barrier == "monotone":
+                # The shifted plan and multipliers start next to the optimum: a small fixed
+                # barrier there took fewer iterations than the adaptive oracle (docs).
+                ipopt.update({"mu_strategy": "monotone", "mu_init": WARM_MU_INIT})
         ipopt.update(s.ipopt_options)
         # lam_p is never used: not computing it saves a reverse sweep over every parameter.
         opts = {"ipopt": ipopt, "print_time": False, "error_on_fail": False,
