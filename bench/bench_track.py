@@ -5,13 +5,18 @@
 
 Table 1, per thesis example and seed: did the UAV find the target, did it then keep it in
 view on ≥ 95 % of the steps, the fraction of steps whose 95 % region held the truth, and
-the medians of the filter and MPC times. Goals (printed next to the measured values):
-found and kept in ≥ 18 of 20 seeds, truth in region ≥ 90 %, filter median ≤ 30 ms and
-MPC median ≤ 40 ms with up to 200 components.
+the medians of the filter and MPC times (the filter's also over the search phase, where the
+belief is largest). Goals (printed next to the measured values): found and kept in ≥ 18 of
+20 seeds, truth in region ≥ 90 %, filter median ≤ 30 ms and MPC median ≤ 40 ms with up to
+200 components.
 
-Table 2: how the filter and MPC times grow with max_components (50, 100, 200, 400), on
-example 2 (whose belief fills the limit while searching), as medians and the ratio to the
-smallest setting measured in the same run.
+Table 2: the search's detection statistics over 20000 target paths (the search path is the
+same for every seed until the first detection), against a drifting-spiral search pattern.
+
+Table 3: how the filter and MPC times grow with max_components (50, 100, 200, 400) on a
+search of example 2 that never finds the target, with the mission's threshold and with
+λ = 0 (the belief fills the limit), as medians, p95 and the ratio to the smallest setting
+measured in the same run.
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -162,7 +168,6 @@ def main() -> None:
                     help="target paths for the search's P(found) table (0 = skip)")
     ap.add_argument("--scaling-duration", type=float, default=15.0)
     ap.add_argument("--scaling", default="50,100,200,400", help="max_components values")
-    ap.add_argument("--scaling-seeds", type=int, default=3)
     ap.add_argument("--examples", default=",".join(EXAMPLES))
     args = ap.parse_args()
     seeds = list(range(1, args.seeds + 1))
@@ -225,25 +230,44 @@ def main() -> None:
     values = [int(v) for v in args.scaling.split(",") if v]
     if not values:
         return
-    print(f"\n# Cost against max_components (example 2, {args.scaling_seeds} seeds × "
-          f"{args.scaling_duration:g} s)\n")
-    print("| max_components | components (max) | filter ms while searching (median) | ratio | "
-          "filter ms (p95) | MPC ms while searching (median) | ratio | MPC ms (p95) |")
-    print("|---|---|---|---|---|---|---|---|")
-    base_f = base_m = None
-    for mc in values:
-        rows = [run_one(ROOT / "missions" / EXAMPLES[1], s, args.scaling_duration, mc,
-                        objective=args.objective, mpc=overrides)
-                for s in range(1, args.scaling_seeds + 1)]
-        f_med = float(np.nanmedian([r["search_filter_ms"] for r in rows]))
-        f_p95 = float(np.median([r["filter_time_ms"]["p95"] for r in rows]))
-        m_med = float(np.nanmedian([r["search_mpc_ms"] for r in rows]))
-        m_p95 = float(np.median([r["solve_time_ms"]["p95"] for r in rows]))
-        base_f = base_f or f_med
-        base_m = base_m or m_med
-        cmax = max(r["components"]["max"] for r in rows)
-        print(f"| {mc} | {cmax} | {f_med:.1f} | {f_med / base_f:.2f} | {f_p95:.1f} | "
-              f"{m_med:.1f} | {m_med / base_m:.2f} | {m_p95:.1f} |", flush=True)
+    print(f"\n# Cost against max_components: the search of example 2 with the target out of "
+          f"reach ({args.scaling_duration:g} s, all of it searching; deterministic), with the "
+          "mission's threshold λ = 0.001 and with λ = 0 (only the limit: the belief fills "
+          "it)\n")
+    print("| max_components | λ | components (median / max) | filter ms (median) | ratio "
+          "| filter ms (p95) | MPC ms (median) | ratio | MPC ms (p95) |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    mission = load_mission(ROOT / "missions" / EXAMPLES[1]).mission
+    target = _with_mpc(target_settings(mission), overrides)
+    for lam in (None, 0.0):
+        base_f = base_m = None
+        for mc in values:
+            c = search_cost(mission, target, args.scaling_duration, mc, lam)
+            base_f = base_f or c["filter"][0]
+            base_m = base_m or c["mpc"][0]
+            lam_s = f"{target.reduction.threshold:g}" if lam is None else f"{lam:g}"
+            print(f"| {mc} | {lam_s} | {c['components'][0]:.0f} / {c['components'][1]} | "
+                  f"{c['filter'][0]:.1f} | {c['filter'][0] / base_f:.2f} | "
+                  f"{c['filter'][1]:.1f} | {c['mpc'][0]:.1f} | {c['mpc'][0] / base_m:.2f} | "
+                  f"{c['mpc'][1]:.1f} |", flush=True)
+
+
+def search_cost(mission, target, duration: float, max_components: int,
+                threshold: float | None) -> dict:
+    """Per-step filter and MPC time of a search that never finds the target (the belief at
+    its largest the whole run): medians and p95, and the belief's size."""
+    hidden = target.model_copy(update={"truth": target.truth.model_copy(
+        update={"state": (1e6, 1e6, 0.0, 0.0), "sample": False})})
+    setup = TrackSetup.from_mission(mission, hidden, max_components=max_components)
+    if threshold is not None:
+        setup = replace(setup, reduction=replace(setup.reduction, threshold=threshold))
+    steps = track_loop(setup, int(round(duration / setup.Ts)), 0)
+    f = [st.filter_ms for st in steps]
+    m = [st.solve_ms for st in steps]
+    comps = [st.belief.n_components for st in steps]
+    return {"filter": (float(np.median(f)), float(np.percentile(f, 95))),
+            "mpc": (float(np.median(m)), float(np.percentile(m, 95))),
+            "components": (float(np.median(comps)), int(max(comps)))}
 
 
 if __name__ == "__main__":
