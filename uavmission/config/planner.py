@@ -86,9 +86,10 @@ class SolverSettings(_Strict):
     warm_barrier: Literal["monotone", "adaptive"] = Field(
         "monotone",
         description="Barrier strategy of the warm-started IPOPT solves: `monotone` from "
-        "μ = 1e-6 (the shifted plan starts next to the optimum; measured on the bundled "
-        "missions ≈ 15% fewer iterations and a lower p95) or IPOPT's `adaptive` oracle "
-        "(the first, cold solve always uses `adaptive`).",
+        "μ = 1e-6 with the Chen-Goldfarb penalty line search (the shifted plan starts next "
+        "to the optimum; measured on the bundled missions ≈ 15% fewer iterations and a "
+        "lower p95) or IPOPT's defaults, the `adaptive` oracle and the filter (the first, "
+        "cold solve always uses those).",
     )
     first_max_iter: PositiveInt = Field(
         500, description="Iteration cap of the first (cold) solve of a mission (count)."

@@ -322,8 +322,11 @@ class CoverageMPC:
             })
             if s.warm_barrier == "monotone":
                 # The shifted plan and multipliers start next to the optimum: a small fixed
-                # barrier there took fewer iterations than the adaptive oracle (docs).
-                ipopt.update({"mu_strategy": "monotone", "mu_init": WARM_MU_INIT})
+                # barrier there took fewer iterations than the adaptive oracle, and the
+                # Chen-Goldfarb penalty line search fewer than the filter where a step
+                # blew up the violation of a no-fly row (docs/formulation.md).
+                ipopt.update({"mu_strategy": "monotone", "mu_init": WARM_MU_INIT,
+                              "line_search_method": "cg-penalty"})
         ipopt.update(s.ipopt_options)
         # lam_p is never used: not computing it saves a reverse sweep over every parameter.
         opts = {"ipopt": ipopt, "print_time": False, "error_on_fail": False,
