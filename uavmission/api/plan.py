@@ -22,15 +22,31 @@ from __future__ import annotations
 
 import contextlib
 import json
-import signal
 import time
-from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from uavmission.api.closed_loop import (
+    LIMIT_TOL,
+    MCAP_NAME,
+    STOP,
+    SUMMARY_NAME,
+    TRAJECTORY_NAME,
+    LoopRows,
+    Progress,
+    SafetyGuard,
+    StepRecorder,
+    coverage_figures,
+    json_default,
+    prepare_outdir,
+    quantiles,
+    run_closed_loop,
+    signals_raise,
+    step_metrics,
+)
 from uavmission.api.mission import MISSION_COPY_NAME, copy_mission
 from uavmission.api.problem import check_overrides, coverage_problem
 from uavmission.api.versions import package_versions
@@ -38,44 +54,16 @@ from uavmission.config.loader import LoadedMission
 from uavmission.config.planner import PlannerSettings
 from uavmission.core.coverage import CoverageGrid
 from uavmission.core.discretise import double_integrator
-from uavmission.core.geometry import (
-    convex_halfplanes,
-    is_convex,
-    points_in_circle,
-    points_in_polygon,
-)
 from uavmission.core.trajectory import Trajectory
 from uavmission.errors import InputError, Problem, RunError
 from uavmission.planners import PLANNER_KINDS, make_planner
-from uavmission.planners._tracking import braking_control
-from uavmission.planners.base import CoveragePlanner, CoverageProblem, StepResult
+from uavmission.planners.base import CoveragePlanner, CoverageProblem
+from uavmission.recording import RunRecorder, Terminated, stop_reason
 from uavmission.util.atomic import atomic_write_text
 
-try:  # the recorder is optional at import time (a run without it just has no run.mcap)
-    from uavmission.recording import RunRecorder, Terminated, stop_reason
-except ImportError:  # pragma: no cover - only while the recorder is not installed
-    RunRecorder = None  # type: ignore[assignment,misc]
-
-    class Terminated(Exception):  # type: ignore[no-redef]  # noqa: N818
-        """SIGTERM turned into an exception."""
-
-    def stop_reason(exc: BaseException) -> str:  # type: ignore[misc]
-        if isinstance(exc, KeyboardInterrupt):
-            return "interrupted by SIGINT (Ctrl-C)"
-        if isinstance(exc, Terminated):
-            return "terminated by SIGTERM"
-        return f"failed: {type(exc).__name__}: {exc}"
-
-
 MODES = ("receding", "offline")
-TRAJECTORY_NAME = "trajectory.csv"
-SUMMARY_NAME = "summary.json"
-MCAP_NAME = "run.mcap"
 CSV_HEADER = ("t", "x", "y", "vx", "vy", "ax", "ay", "coverage")
-# Relative slack of the limit checks: rounding may not count as a violation.
-LIMIT_TOL = 1e-9
 
-Progress = Callable[[int, int], None]
 
 
 # ----------------------------------------------------------------------------- results
@@ -102,249 +90,6 @@ class PlanRun:
     stop_reason: str = "completed"
 
 
-# ----------------------------------------------------------------------------- signals
-class _StopRequest:
-    """The last stop signal, kept so that a library swallowing the exception cannot hide it.
-
-    CasADi's IPOPT interface catches a KeyboardInterrupt raised during a solve, prints a
-    warning and returns; the loop calls :meth:`check` after every step to re-raise it.
-    """
-
-    def __init__(self) -> None:
-        self.exc: BaseException | None = None
-
-    def check(self) -> None:
-        if self.exc is not None:
-            exc, self.exc = self.exc, None
-            raise exc
-
-    def clear(self) -> None:
-        self.exc = None
-
-
-_STOP = _StopRequest()
-
-
-@contextlib.contextmanager
-def _sigterm_raises() -> Iterator[None]:
-    """Within the block SIGTERM raises :class:`Terminated` and SIGINT KeyboardInterrupt
-    (main thread only; a SIGINT the process ignores stays ignored); both are also noted in
-    ``_STOP``.  The previous handlers are restored on the way out."""
-
-    def on_term(signum: int, frame: Any) -> None:
-        _STOP.exc = Terminated("SIGTERM")
-        raise Terminated("SIGTERM")
-
-    def on_int(signum: int, frame: Any) -> None:
-        _STOP.exc = KeyboardInterrupt()
-        raise KeyboardInterrupt
-
-    try:
-        prev_term = signal.getsignal(signal.SIGTERM)
-        prev_int = signal.getsignal(signal.SIGINT)
-        signal.signal(signal.SIGTERM, on_term)
-        if prev_int is not signal.SIG_IGN:
-            signal.signal(signal.SIGINT, on_int)
-    except ValueError:  # not in the main thread: signals cannot be handled here
-        yield
-        return
-    _STOP.clear()
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, prev_term)
-        if prev_int is not signal.SIG_IGN:
-            signal.signal(signal.SIGINT, prev_int)
-        _STOP.clear()
-
-
-# ----------------------------------------------------------------------------- safety
-class _Guard:
-    """Checks a control before it is applied; supplies the braking fallback."""
-
-    def __init__(self, problem: CoverageProblem) -> None:
-        self.p = problem
-        self.A, self.B = double_integrator(problem.sample_time)
-        self._halfplanes = None
-        if problem.area is not None and is_convex(problem.area):
-            # Convex areas (all validated missions): A p ≤ b, the boundary counts as inside.
-            normals, offsets = convex_halfplanes(problem.area)
-            span = float(np.max(np.ptp(problem.area, axis=0)))
-            self._halfplanes = (normals, offsets + 1e-9 * max(span, 1.0))
-
-    def _inside_area(self, pos: np.ndarray) -> bool:
-        if self.p.area is None:
-            return True
-        if self._halfplanes is not None:
-            normals, offsets = self._halfplanes
-            return bool(np.all(normals @ pos <= offsets))
-        return bool(points_in_polygon(pos, self.p.area))
-
-    def position_ok(self, pos: np.ndarray) -> str | None:
-        """None when ``pos`` is allowed, else why not."""
-        p = self.p
-        if not self._inside_area(pos):
-            return "outside the area"
-        for i, (cx, cy, rad) in enumerate(p.no_fly_circles):
-            if bool(points_in_circle(pos, np.array([cx, cy]), rad)):
-                return f"inside no-fly circle {i}"
-        for i, poly in enumerate(p.no_fly_polygons):
-            if bool(points_in_polygon(pos, poly)):
-                return f"inside no-fly polygon {i}"
-        return None
-
-    def check(self, x: np.ndarray, u: np.ndarray) -> str | None:
-        """None when applying ``u`` at ``x`` respects every limit, else the reason."""
-        p = self.p
-        if u.shape != (2,) or not np.all(np.isfinite(u)):
-            return "control is not a finite 2-vector"
-        a = float(np.hypot(u[0], u[1]))
-        if a > p.max_accel * (1 + LIMIT_TOL):
-            return f"|u| = {a:.6g} m/s² exceeds a_max = {p.max_accel:g}"
-        nxt = self.A @ x + self.B @ u
-        v = float(np.hypot(nxt[2], nxt[3]))
-        if v > p.max_speed * (1 + LIMIT_TOL):
-            return f"|v| = {v:.6g} m/s would exceed v_max = {p.max_speed:g}"
-        return self.position_ok(nxt[:2])
-
-    def fallback(self, x: np.ndarray) -> np.ndarray:
-        return braking_control(x[2:], self.p.max_accel, self.p.sample_time)
-
-
-# ----------------------------------------------------------------------------- the loop
-@dataclass
-class _Loop:
-    """Rows of the closed loop as they are committed (arrays sized for the whole run)."""
-
-    problem: CoverageProblem
-    states: np.ndarray
-    controls: np.ndarray
-    coverage: np.ndarray
-    solve_ms: list[float] = field(default_factory=list)
-    n: int = 1  # committed rows (row 0 is the start)
-    failures: int = 0
-    fallbacks: int = 0
-    unsafe: int = 0  # steps where even braking could not keep the position allowed
-    logged: int = 0  # rows already in the log
-    events: list[tuple[float, str, str]] = field(default_factory=list)
-
-    def trajectory(self) -> Trajectory:
-        n = self.n
-        t = self.problem.sample_time * np.arange(n)
-        controls = self.controls[:n].copy()
-        controls[n - 1] = 0.0  # no control is applied from the last row
-        return Trajectory(t, self.states[:n].copy(), controls, self.coverage[:n].copy())
-
-
-class _Recorder:
-    """Thin wrapper: no-op when recording is off; knows the remaining-map rate."""
-
-    def __init__(self, rec: Any, period: float) -> None:
-        self.rec = rec
-        self.period = float(period)
-        self._last: float | None = None
-
-    def step(self, t: float, x: np.ndarray, u: np.ndarray, pred: np.ndarray | None,
-             metrics: dict[str, Any], grid: CoverageGrid) -> None:
-        if self.rec is None:
-            return
-        self.rec.log_step(t, x, u, pred, metrics)
-        if self._last is None or t - self._last >= self.period - 1e-9:
-            self.rec.log_remaining(t, grid.remaining())
-            self._last = t
-
-    def event(self, t: float, level: str, message: str) -> None:
-        if self.rec is not None:
-            self.rec.log_event(t, level, message)
-
-    def finish(self, traj: Trajectory, start_row: int, grid: CoverageGrid, reason: str) -> None:
-        """Log the rows from ``start_row`` not logged yet, the last row (no control, no
-        solve), the final remaining map, and close the log with ``reason``."""
-        if self.rec is None:
-            return
-        n = len(traj)
-        for k in range(start_row, n - 1):
-            x, u = traj.states[k], traj.controls[k]
-            self.rec.log_step(float(traj.t[k]), x, u, None,
-                              _metrics(None, traj.coverage[k], x, u, False))
-        t_end = float(traj.t[-1])
-        x_last = traj.states[-1]
-        self.rec.log_step(t_end, x_last, np.zeros(2), None,
-                          _metrics(None, traj.coverage[-1], x_last, np.zeros(2), False))
-        self.event(t_end, "info", f"coverage H(T) = {traj.coverage[-1]:.4f}")
-        with contextlib.suppress(Exception):
-            self.rec.log_remaining(t_end, grid.remaining(), force=True)
-        self.rec.close(reason=reason)
-
-
-def _metrics(res: StepResult | None, coverage: float, x: np.ndarray, u: np.ndarray,
-             fallback: bool) -> dict[str, Any]:
-    return {
-        "solve_time_ms": None if res is None else 1000.0 * float(res.solve_time_s),
-        "status": "final" if res is None else str(res.status),
-        "success": True if res is None else bool(res.success),
-        "iterations": 0 if res is None else int(res.iterations),
-        "objective": None if res is None else float(res.objective),
-        "coverage": float(coverage),
-        "speed": float(np.hypot(x[2], x[3])),
-        "accel": float(np.hypot(u[0], u[1])),
-        "fallback": bool(fallback),
-    }
-
-
-def _closed_loop(
-    problem: CoverageProblem,
-    planner: CoveragePlanner,
-    grid: CoverageGrid,
-    rec: _Recorder,
-    progress: Progress | None,
-    loop: _Loop,
-) -> None:
-    """Run the receding-horizon loop, committing rows into ``loop`` one by one."""
-    K = problem.steps
-    Ts = problem.sample_time
-    guard = _Guard(problem)
-    A, B = guard.A, guard.B
-    for k in range(K):
-        x = loop.states[k]
-        t = k * Ts
-        res = planner.step(x.copy())
-        _STOP.check()  # a Ctrl-C the planner's solver swallowed still stops the run
-        u = np.asarray(res.control, dtype=float).reshape(-1)
-        if not res.success:
-            loop.failures += 1
-            msg = f"t={t:.2f} s: solver failed ({res.status}); planner used its fallback"
-            loop.events.append((t, "warning", msg))
-            rec.event(t, "warning", msg)
-        why = guard.check(x, u)
-        fallback = why is not None
-        if fallback:
-            loop.fallbacks += 1
-            u = guard.fallback(x)
-            msg = f"t={t:.2f} s: control rejected ({why}); braking within a_max instead"
-            loop.events.append((t, "warning", msg))
-            rec.event(t, "warning", msg)
-            still = guard.check(x, u)
-            if still is not None:
-                loop.unsafe += 1
-                msg = f"t={t:.2f} s: even braking leaves the limits ({still})"
-                loop.events.append((t, "error", msg))
-                rec.event(t, "error", msg)
-        pred = None if res.predicted is None else np.asarray(res.predicted, dtype=float)
-        nxt = A @ x + B @ u
-        grid.add(nxt[:2])
-        # Commit row k's control and row k+1 together, then count them.
-        loop.controls[k] = u
-        loop.states[k + 1] = nxt
-        loop.coverage[k + 1] = grid.covered_mass  # H_k (2.20) of the normalised map
-        loop.solve_ms.append(1000.0 * float(res.solve_time_s))
-        loop.n = k + 2
-        rec.step(t, x, u, pred, _metrics(res, loop.coverage[k], x, u, fallback), grid)
-        loop.logged = k + 1
-        if progress is not None:
-            progress(k + 1, K)
-
-
 # ----------------------------------------------------------------------------- checks
 def trajectory_violations(traj: Trajectory, problem: CoverageProblem) -> list[str]:
     """Every way ``traj`` breaks the model (2.29), the limits or the geometry (empty if
@@ -364,7 +109,7 @@ def trajectory_violations(traj: Trajectory, problem: CoverageProblem) -> list[st
         out.append("acceleration above a_max")
     if float(np.max(np.hypot(*X[:, 2:].T))) > problem.max_speed * (1 + LIMIT_TOL):
         out.append("speed above v_max")
-    guard = _Guard(problem)
+    guard = SafetyGuard(problem)
     bad = [k for k, p in enumerate(X[:, :2]) if guard.position_ok(p) is not None]
     if bad:
         out.append(f"{len(bad)} positions outside the area or inside a no-fly zone")
@@ -389,40 +134,6 @@ def trajectory_csv(traj: Trajectory) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _quantiles(values: list[float]) -> dict[str, float | None]:
-    if not values:
-        return {"median": None, "p95": None, "max": None, "mean": None}
-    a = np.asarray(values, dtype=float)
-    return {
-        "median": float(np.median(a)),
-        "p95": float(np.percentile(a, 95)),
-        "max": float(np.max(a)),
-        "mean": float(np.mean(a)),
-    }
-
-
-def coverage_figures(traj: Trajectory, duration: float) -> dict[str, Any]:
-    """H at T/4, T/2, 3T/4 and T (with the times of the rows used) and the mean of H.
-
-    The mean is the area under H(t) over the planned duration, by the trapezoid rule,
-    divided by T; an interrupted run's missing tail counts as its last value.
-    """
-    H, t = traj.coverage, traj.t
-    Ts = float(t[1] - t[0]) if len(t) > 1 else 0.0
-    at: dict[str, float | None] = {}
-    at_t: dict[str, float] = {}
-    for label, frac in (("T/4", 0.25), ("T/2", 0.5), ("3T/4", 0.75), ("T", 1.0)):
-        k = int(round(frac * duration / Ts)) if Ts > 0 else 0
-        at_t[label] = k * Ts
-        at[label] = float(H[k]) if k < len(H) else None
-    if len(t) > 1:
-        area = float(np.trapezoid(H, t)) + float(H[-1]) * max(duration - float(t[-1]), 0.0)
-        mean = area / duration
-    else:
-        mean = float(H[0]) if len(H) else 0.0
-    return {"coverage_at": at, "coverage_at_t": at_t, "coverage_mean": mean}
-
-
 def _settings_dump(settings: PlannerSettings, problem: CoverageProblem) -> dict[str, Any]:
     return {
         "planner": settings.model_dump(mode="json", by_alias=True),
@@ -444,16 +155,6 @@ def _validate_choice(value: str, allowed: tuple[str, ...], name: str) -> str:
         raise InputError(Problem("<options>", f"must be one of {', '.join(allowed)}, got "
                                  f"{value!r}", name))
     return value
-
-
-def _prepare_outdir(outdir: Path) -> None:
-    if outdir.exists() and not outdir.is_dir():
-        raise InputError(Problem(str(outdir), "exists and is not a directory", "output"))
-    try:
-        outdir.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(Problem(str(outdir), f"cannot create the output folder: "
-                                 f"{exc.strerror or exc}", "output")) from None
 
 
 # ----------------------------------------------------------------------------- use case
@@ -496,12 +197,12 @@ def run_plan(
     settings = mission.planner.model_copy(update={"kind": kind, "duration": T, "horizon": N})
     problem = coverage_problem(mission, duration=T, horizon=N, start=start)
     out = Path(outdir)
-    _prepare_outdir(out)
+    prepare_outdir(out)
     mission_copy = copy_mission(loaded, out)
     wall0 = time.perf_counter()
 
     K = problem.steps
-    loop = _Loop(problem, np.zeros((K + 1, 4)), np.zeros((K + 1, 2)), np.zeros(K + 1))
+    loop = LoopRows(problem, np.zeros((K + 1, 4)), np.zeros((K + 1, 2)), np.zeros(K + 1))
     loop.states[0] = problem.start
     grid = CoverageGrid(problem.mixture, problem.bounds, problem.cell_size, problem.radius)
     grid.add(problem.start[:2])
@@ -540,10 +241,10 @@ def run_plan(
     setup_s = 0.0
     offline_info: dict[str, Any] | None = None
     final = None
-    with _sigterm_raises():
+    with signals_raise():
         try:
             raw_rec = open_recorder() if live else None
-            rec = _Recorder(raw_rec, remaining_period)
+            rec = StepRecorder(raw_rec, remaining_period)
             try:
                 t_setup = time.perf_counter()
                 plan_obj = planner if planner is not None else make_planner(settings)
@@ -555,13 +256,13 @@ def run_plan(
                     def loop_progress(done: int, total: int) -> None:
                         progress(done, 2 * total)
 
-                _closed_loop(problem, plan_obj, grid, rec, loop_progress, loop)
+                run_closed_loop(problem, plan_obj, grid, rec, loop_progress, loop)
                 final = loop.trajectory()
                 if mode == "offline":
                     final, offline_info = _offline(problem, settings, final, loop, progress)
             except (KeyboardInterrupt, Terminated) as exc:
                 reason = stop_reason(exc)
-                _STOP.clear()
+                STOP.clear()
             except Exception as exc:  # a planner (or solver) failure: save, then raise
                 reason = stop_reason(exc)
                 failure = exc
@@ -575,7 +276,7 @@ def run_plan(
                     rec.finish(final, logged, grid, reason)
                 else:
                     raw_rec = open_recorder()
-                    rec = _Recorder(raw_rec, remaining_period)
+                    rec = StepRecorder(raw_rec, remaining_period)
                     replay_grid = _replay(rec, final, problem, loop, offline_info,
                                           settings.horizon)
                     rec.finish(final, len(final) - 1, replay_grid, reason)
@@ -618,7 +319,7 @@ def run_plan(
     return PlanRun(final, summary, paths, interrupted=reason != "completed", stop_reason=reason)
 
 
-def _replay(rec: _Recorder, traj: Trajectory, problem: CoverageProblem, loop: _Loop,
+def _replay(rec: StepRecorder, traj: Trajectory, problem: CoverageProblem, loop: LoopRows,
             offline: dict[str, Any] | None, horizon: int) -> CoverageGrid:
     """Log the kept trajectory row by row (offline mode), horizons cut from it; returns
     the metric grid after the trajectory."""
@@ -630,7 +331,7 @@ def _replay(rec: _Recorder, traj: Trajectory, problem: CoverageProblem, loop: _L
     for k in range(len(traj) - 1):
         x, u = traj.states[k], traj.controls[k]
         pred = traj.states[k : k + horizon + 1]
-        metrics = _metrics(None, traj.coverage[k], x, u, False)
+        metrics = step_metrics(None, traj.coverage[k], x, u, False)
         metrics["status"] = "offline" if kept_offline else "receding"
         if not kept_offline and k < len(loop.solve_ms):
             metrics["solve_time_ms"] = loop.solve_ms[k]
@@ -643,7 +344,7 @@ def _replay(rec: _Recorder, traj: Trajectory, problem: CoverageProblem, loop: _L
 
 
 def _offline(problem: CoverageProblem, settings: PlannerSettings, warm: Trajectory,
-             loop: _Loop, progress: Progress | None = None
+             loop: LoopRows, progress: Progress | None = None
              ) -> tuple[Trajectory, dict[str, Any]]:
     """Optimise the whole mission from the receding result; keep the better trajectory.
 
@@ -666,7 +367,7 @@ def _offline(problem: CoverageProblem, settings: PlannerSettings, warm: Trajecto
         res = None
         error = f"{type(exc).__name__}: {exc}"
     wall = time.perf_counter() - t0
-    _STOP.check()  # interrupted inside the solver: the receding result stands
+    STOP.check()  # interrupted inside the solver: the receding result stands
     if res is None:
         info = {"status": f"failed: {error}", "solve_time_s": wall, "kept": "receding",
                 "improved": False, "coverage_warm": float(warm.coverage[-1])}
@@ -713,7 +414,7 @@ def _offline(problem: CoverageProblem, settings: PlannerSettings, warm: Trajecto
 
 def _summary(
     loaded: LoadedMission, mode: str, kind: str, settings: PlannerSettings,
-    problem: CoverageProblem, traj: Trajectory, loop: _Loop,
+    problem: CoverageProblem, traj: Trajectory, loop: LoopRows,
     offline: dict[str, Any] | None, *, reason: str, wall_s: float, setup_s: float,
     mcap: Path | None, outdir: Path,
 ) -> dict[str, Any]:
@@ -730,7 +431,7 @@ def _summary(
         "settings": _settings_dump(settings, problem),
         "coverage_final": float(traj.coverage[-1]),
         **coverage_figures(traj, problem.duration),
-        "solve_time_ms": _quantiles(loop.solve_ms),
+        "solve_time_ms": quantiles(loop.solve_ms),
         "solver_failures": loop.failures,
         "limit_fallbacks": loop.fallbacks,
         "unsafe_steps": loop.unsafe,
@@ -751,7 +452,7 @@ def _summary(
     }
     if offline is not None:
         summary["offline"] = {k: v for k, v in offline.items() if k != "message"}
-    return json.loads(json.dumps(summary, default=_json_default, allow_nan=True),
+    return json.loads(json.dumps(summary, default=json_default, allow_nan=True),
                       parse_constant=lambda c: None)
 
 
@@ -760,14 +461,6 @@ def _status(reason: str) -> str:
     if reason == "completed":
         return "completed"
     return "interrupted" if reason.startswith(("interrupted", "terminated")) else "failed"
-
-
-def _json_default(value: Any) -> Any:
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    return str(value)
 
 
 __all__ = [

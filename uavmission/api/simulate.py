@@ -58,20 +58,20 @@ from typing import Any
 
 import numpy as np
 
-from uavmission.api.mission import copy_mission
-from uavmission.api.plan import (
+from uavmission.api.closed_loop import (
     MCAP_NAME,
     SUMMARY_NAME,
     TRAJECTORY_NAME,
-    _closed_loop,
-    _Guard,
-    _json_default,
-    _Loop,
-    _prepare_outdir,
-    _quantiles,
-    _Recorder,
+    LoopRows,
+    SafetyGuard,
+    StepRecorder,
     coverage_figures,
+    json_default,
+    prepare_outdir,
+    quantiles,
+    run_closed_loop,
 )
+from uavmission.api.mission import copy_mission
 from uavmission.api.problem import coverage_problem
 from uavmission.api.versions import package_versions
 from uavmission.config.loader import LoadedMission
@@ -95,12 +95,8 @@ from uavmission.planners._tracking import braking_control
 from uavmission.planners.base import CoveragePlanner, CoverageProblem, StepResult
 from uavmission.plants.airframe import Airframe, load_airframe, max_horizontal_accel
 from uavmission.plants.quadrotor import Quadrotor, quat_to_euler, tilt_angle
+from uavmission.recording import RunRecorder, Terminated, stop_reason
 from uavmission.util.atomic import atomic_write_text
-
-try:
-    from uavmission.recording import RunRecorder, Terminated, stop_reason
-except ImportError:  # pragma: no cover
-    from uavmission.api.plan import RunRecorder, Terminated, stop_reason  # type: ignore
 
 PLANTS = ("double-integrator", "quadrotor")
 COMMANDS = ("setpoint", "waypoint-slice", "trajectory")
@@ -449,7 +445,7 @@ def run_simulate(
     problem = coverage_problem(mission, duration=options.duration)
     settings = mission.planner.model_copy(update={"duration": problem.duration})
     out = Path(outdir)
-    _prepare_outdir(out)
+    prepare_outdir(out)
     copy_mission(loaded, out)
     wall0 = time.perf_counter()
 
@@ -463,7 +459,7 @@ def run_simulate(
                      seed=sim.seed)
     nav = make_gps_error(problem.duration + Ts, None, _gps_profile(sim), seed=sim.seed)
     grid = CoverageGrid(problem.mixture, problem.bounds, problem.cell_size, problem.radius)
-    guard = _Guard(problem)
+    guard = SafetyGuard(problem)
     ref = _Reference(altitude, Ts, _feed_forward(sim, airframe), sim.controller.to_gains())
     lead_steps = 2 + int(math.ceil(ref.ff.lead / Ts))  # samples the lead can reach
     start_view = _PlannerStart(problem)
@@ -728,7 +724,7 @@ class _PlannerStart:
 
 
 def _braking_path(state: np.ndarray, Ts: float, a_max: float, a_hard: float,
-                  guard: _Guard) -> tuple[np.ndarray, np.ndarray]:
+                  guard: SafetyGuard) -> tuple[np.ndarray, np.ndarray]:
     """PX4 Hold-like braking: the ZOH double-integrator path (2.29) from ``state`` to rest.
 
     Brakes along the velocity at the planner's a_max or, when that would stop outside
@@ -764,11 +760,11 @@ def _event(rec: Any, t: float, level: str, message: str) -> None:
 
 
 def _nominal_plan(problem: CoverageProblem, planner: CoveragePlanner,
-                  stop: dict[str, BaseException | None]) -> tuple[Trajectory, _Loop]:
+                  stop: dict[str, BaseException | None]) -> tuple[Trajectory, LoopRows]:
     """The whole mission planned beforehand on the nominal model (plan's closed loop);
     also returns the loop's record (solve times, failures, fallbacks)."""
     K = problem.steps
-    loop = _Loop(problem, np.zeros((K + 1, 4)), np.zeros((K + 1, 2)), np.zeros(K + 1))
+    loop = LoopRows(problem, np.zeros((K + 1, 4)), np.zeros((K + 1, 2)), np.zeros(K + 1))
     loop.states[0] = problem.start
     grid = CoverageGrid(problem.mixture, problem.bounds, problem.cell_size, problem.radius)
     grid.add(problem.start[:2])
@@ -777,7 +773,7 @@ def _nominal_plan(problem: CoverageProblem, planner: CoveragePlanner,
         if stop["stop"] is not None:
             raise stop["stop"]
 
-    _closed_loop(problem, planner, grid, _Recorder(None, 1.0), check, loop)
+    run_closed_loop(problem, planner, grid, StepRecorder(None, 1.0), check, loop)
     traj = loop.trajectory()
     if len(traj) < K + 1:
         raise RunError("the nominal plan stopped early")
@@ -857,7 +853,7 @@ def _summary(loaded, sim: Simulation, problem: CoverageProblem, traj, vehicle: _
         "max_tilt_deg": math.degrees(vehicle.max_tilt),
         "motor_saturation_fraction": (vehicle.sat_ticks / vehicle.ticks) if vehicle.ticks
         else 0.0,
-        "solve_time_ms": _quantiles(solve_ms) if timing else _quantiles([]),
+        "solve_time_ms": quantiles(solve_ms) if timing else quantiles([]),
         "solver_failures": failures,
         "limit_fallbacks": fallbacks,
         "max_horizontal_accel_available": available,
@@ -879,7 +875,7 @@ def _summary(loaded, sim: Simulation, problem: CoverageProblem, traj, vehicle: _
                                              or sim.wind.gusts):
         summary["notes"] = ["wind does not act on the double integrator (2.26); only the "
                             "navigation error does"]
-    return json.loads(json.dumps(summary, default=_json_default, allow_nan=True),
+    return json.loads(json.dumps(summary, default=json_default, allow_nan=True),
                       parse_constant=lambda c: None)
 
 

@@ -30,15 +30,15 @@ from typing import Any
 import numpy as np
 from scipy.stats import chi2
 
-from uavmission.api.mission import copy_mission
-from uavmission.api.plan import (
+from uavmission.api.closed_loop import (
     MCAP_NAME,
     SUMMARY_NAME,
     TRAJECTORY_NAME,
-    _prepare_outdir,
-    _quantiles,
     coverage_figures,
+    prepare_outdir,
+    quantiles,
 )
+from uavmission.api.mission import copy_mission
 from uavmission.api.problem import coverage_problem
 from uavmission.api.versions import package_versions
 from uavmission.config.loader import LoadedMission
@@ -260,8 +260,8 @@ def track_figures(steps: list[TrackStep], radius: float) -> dict[str, Any]:
             "max": float(np.max(dist)) if dist else None},
         "components": {"median": float(np.median(comps)) if comps else None,
                        "max": int(max(comps)) if comps else None},
-        "filter_time_ms": {k: v for k, v in _quantiles(f_ms).items() if k in ("median", "p95")},
-        "solve_time_ms": {k: v for k, v in _quantiles(s_ms).items() if k in ("median", "p95")},
+        "filter_time_ms": {k: v for k, v in quantiles(f_ms).items() if k in ("median", "p95")},
+        "solve_time_ms": {k: v for k, v in quantiles(s_ms).items() if k in ("median", "p95")},
         "truth_in_region_fraction": (float(np.mean([s.in_region for s in steps]))
                                      if steps else None),
         "solver_failures": int(sum(not s.success for s in steps)),
@@ -353,7 +353,7 @@ def run_track(loaded: LoadedMission, outdir: str | Path, *, seed: int | None = N
     problem = coverage_problem(mission, duration=duration)
     n_steps = problem.steps
     out = Path(outdir)
-    _prepare_outdir(out)
+    prepare_outdir(out)
     copy_mission(loaded, out)
     grid = CoverageGrid(problem.mixture, problem.bounds, problem.cell_size, problem.radius)
     coverage: list[float] = []
@@ -439,7 +439,7 @@ def run_track(loaded: LoadedMission, outdir: str | Path, *, seed: int | None = N
         "target": target.model_dump(mode="json"),
         **figures,
         # solve_time_ms with max and mean too, like every other run's summary
-        "solve_time_ms": _quantiles(s_ms),
+        "solve_time_ms": quantiles(s_ms),
         "coverage_final": float(cov_rows[-1]) if cov_rows else 0.0,
         **(coverage_figures(traj, problem.duration) if n else {}),
         # The UAV flies the planning model exactly on this path: no tracking error or tilt.
