@@ -15,7 +15,8 @@ from uavmission.core.geometry import box_polygon
 from uavmission.core.mixture import GaussianMixture
 from uavmission.planners._mpc_nlp import objective_numpy, rollout
 from uavmission.planners.base import CoverageProblem
-from uavmission.planners.coverage_mpc import CoverageMPC, project_control
+from uavmission.planners.coverage_mpc import CoverageMPC
+from uavmission.planners.limits import project_control
 
 
 def _problem(duration: float = 2.0, start=(1.0, 1.0), area: bool = True,

@@ -233,7 +233,7 @@ def test_no_fly_zones_on_the_edge_and_at_the_end_of_the_sweep(circle):
 
 
 def test_feasible_control_respects_both_limits_and_keeps_feasible_requests():
-    from uavmission.planners._tracking import feasible_control
+    from uavmission.planners.limits import feasible_control
 
     rng = np.random.default_rng(7)
     for _ in range(2000):

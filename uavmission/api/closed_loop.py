@@ -32,8 +32,8 @@ from uavmission.core.geometry import (
 )
 from uavmission.core.trajectory import Trajectory
 from uavmission.errors import InputError, Problem
-from uavmission.planners._tracking import braking_control
 from uavmission.planners.base import CoveragePlanner, CoverageProblem, StepResult
+from uavmission.planners.limits import braking_control
 from uavmission.recording import Terminated
 
 TRAJECTORY_NAME = "trajectory.csv"

@@ -91,8 +91,8 @@ from uavmission.disturbances.gps import PROFILES, GpsProfile, make_gps_error
 from uavmission.disturbances.wind import Gust, make_wind
 from uavmission.errors import InputError, Problem, RunError
 from uavmission.planners import make_planner
-from uavmission.planners._tracking import braking_control
 from uavmission.planners.base import CoveragePlanner, CoverageProblem, StepResult
+from uavmission.planners.limits import braking_control
 from uavmission.plants.airframe import Airframe, load_airframe, max_horizontal_accel
 from uavmission.plants.quadrotor import Quadrotor, quat_to_euler, tilt_angle
 from uavmission.recording import RunRecorder, Terminated, stop_reason

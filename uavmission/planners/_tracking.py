@@ -1,9 +1,6 @@
-"""Shared pieces of the baseline planners: limits, braking, tracking on the ZOH model.
-
-Every control these helpers return satisfies ‖u‖ ≤ a_max and keeps the next velocity
-within v_max on the discrete double integrator (2.29), by construction (clipping and a
-projection), so a planner built on them is dynamically feasible on every row.
-"""
+"""Path tracking on the ZOH model for the baseline planners (lawnmower, greedy): the
+discrete double integrator (2.29) and state-feedback gains placed on it. The controls they
+feed are made feasible by :mod:`uavmission.planners.limits`."""
 
 from __future__ import annotations
 
@@ -11,38 +8,6 @@ import numpy as np
 from scipy.signal import place_poles
 
 from uavmission.core.discretise import double_integrator
-
-# Controls and speeds are kept this fraction inside the limits, so floating-point rounding
-# in the closed loop's checks can never see a violation.
-LIMIT_SLACK = 1e-9
-
-
-def clip_norm(vec: np.ndarray, limit: float) -> np.ndarray:
-    """``vec`` scaled down to norm ``limit`` when longer (unchanged otherwise)."""
-    n = float(np.hypot(vec[0], vec[1]))
-    return vec if n <= limit else vec * (limit / n)
-
-
-def feasible_control(
-    velocity: np.ndarray, desired: np.ndarray, max_speed: float, max_accel: float, Ts: float
-) -> np.ndarray:
-    """The control nearest to ``desired`` within ‖u‖ ≤ a_max and ‖v + Ts u‖ ≤ v_max.
-
-    First clip the acceleration, then project the next velocity onto the speed ball.  The
-    projection is non-expansive and the current velocity already lies in the ball, so the
-    projected control is no longer than the clipped one: both limits hold together.
-    """
-    a_lim = max_accel * (1.0 - LIMIT_SLACK)
-    v_lim = max_speed * (1.0 - LIMIT_SLACK)
-    v = clip_norm(np.asarray(velocity, dtype=float), v_lim)
-    u = clip_norm(np.asarray(desired, dtype=float), a_lim)
-    v_next = clip_norm(v + Ts * u, v_lim)
-    return clip_norm((v_next - np.asarray(velocity, dtype=float)) / Ts, a_lim)
-
-
-def braking_control(velocity: np.ndarray, max_accel: float, Ts: float) -> np.ndarray:
-    """Decelerate toward rest at up to a_max (reaches v = 0 exactly when within reach)."""
-    return clip_norm(-np.asarray(velocity, dtype=float) / Ts, max_accel * (1.0 - LIMIT_SLACK))
 
 
 def tracking_gains(Ts: float, poles: tuple[float, float] = (0.55, 0.65)) -> np.ndarray:

@@ -46,6 +46,7 @@ from uavmission.planners._mpc_nlp import (
 )
 from uavmission.planners._mpc_rti import LINE_SEARCH, RTISolver
 from uavmission.planners.base import CoverageProblem, StepResult
+from uavmission.planners.limits import LIMIT_SLACK, braking_control, project_control
 
 _IPOPT_OK = {"Solve_Succeeded", "Solved_To_Acceptable_Level"}
 # Barrier parameter a warm-started monotone IPOPT solve starts from (one decade below tol).
@@ -54,7 +55,7 @@ WARM_MU_INIT = 1e-6
 _FEAS_TOL = 1e-6
 # Relative shrink applied when projecting a control onto the limits (so the runner's
 # checks, done in floating point, never see the limit exceeded).
-_SHRINK = 1.0 - 1e-9
+_SHRINK = 1.0 - LIMIT_SLACK
 
 
 @contextlib.contextmanager
@@ -147,43 +148,6 @@ def constraint_geometry(problem: CoverageProblem, settings: PlannerSettings
         sag = rad - math.sqrt(max(rad * rad - (0.5 * chord) ** 2, 0.0))
         eff.append((cx, cy, rad + settings.no_fly_margin + sag))
     return halfplanes, np.array(eff, float).reshape(-1, 3)
-
-
-def project_control(u: np.ndarray, v: np.ndarray, a_max: float, v_max: float,
-                    Ts: float) -> np.ndarray:
-    """The control nearest along the ray to ``u`` with ‖u‖ ≤ a_max and ‖v + Ts u‖ ≤ v_max.
-
-    u = 0 satisfies both when ‖v‖ ≤ v_max, so shrinking u toward 0 finds a feasible one.
-    When the state itself is over speed, brake along −v.
-    """
-    u = np.where(np.isfinite(u), u, 0.0).astype(float)
-    v = np.asarray(v, float)
-    speed = float(np.linalg.norm(v))
-    if speed > v_max:
-        need = min(a_max, (speed - v_max) / Ts + 1e-12)
-        return -need * _SHRINK * v / speed
-    n = float(np.linalg.norm(u))
-    if n > a_max * _SHRINK:
-        u = u * (a_max * _SHRINK / n)
-    vn = v + Ts * u
-    if float(vn @ vn) > (v_max * _SHRINK) ** 2:
-        # Largest t in [0, 1] with ‖v + t Ts u‖ = v_max: a quadratic in t.
-        a = Ts * Ts * float(u @ u)
-        b = 2.0 * Ts * float(v @ u)
-        c = float(v @ v) - (v_max * _SHRINK) ** 2
-        disc = max(b * b - 4.0 * a * c, 0.0)
-        t = (-b + math.sqrt(disc)) / (2.0 * a) if a > 0 else 0.0
-        u = u * min(max(t, 0.0), 1.0) * _SHRINK
-    return u
-
-
-def braking_control(v: np.ndarray, a_max: float, Ts: float) -> np.ndarray:
-    """Decelerate along −v at most a_max, stopping exactly if possible this sample."""
-    v = np.asarray(v, float)
-    speed = float(np.linalg.norm(v))
-    if speed == 0.0:
-        return np.zeros(2)
-    return -v / speed * min(a_max * _SHRINK, speed / Ts)
 
 
 class CoverageMPC:

@@ -28,8 +28,9 @@ from scipy.signal import fftconvolve
 
 from uavmission.core.coverage import cell_masses
 from uavmission.core.geometry import convex_halfplanes, is_convex
-from uavmission.planners._tracking import DiscreteModel, braking_control, feasible_control
+from uavmission.planners._tracking import DiscreteModel
 from uavmission.planners.base import CoverageProblem, StepResult
+from uavmission.planners.limits import braking_control, feasible_control
 
 # The coarse grid is at most this many cells (it only has to rank goals).
 _MAX_CELLS = 250_000

@@ -29,13 +29,9 @@ import numpy as np
 
 from uavmission.core.coverage import default_bounds
 from uavmission.core.geometry import box_polygon, convex_halfplanes, ensure_ccw, is_convex
-from uavmission.planners._tracking import (
-    DiscreteModel,
-    braking_control,
-    feasible_control,
-    tracking_gains,
-)
+from uavmission.planners._tracking import DiscreteModel, tracking_gains
 from uavmission.planners.base import CoverageProblem, StepResult
+from uavmission.planners.limits import braking_control, feasible_control
 
 
 @dataclass(frozen=True)

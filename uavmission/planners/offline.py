@@ -35,7 +35,8 @@ from uavmission.core.mixture import max_density
 from uavmission.core.trajectory import Trajectory
 from uavmission.planners._mpc_nlp import SOFT_FLOOR_EPS, rollout
 from uavmission.planners.base import CoverageProblem
-from uavmission.planners.coverage_mpc import constraint_geometry, project_control
+from uavmission.planners.coverage_mpc import constraint_geometry
+from uavmission.planners.limits import project_control
 
 Progress = Callable[[float], None]
 

@@ -57,7 +57,7 @@ from uavmission.core.mixture import GaussianMixture
 from uavmission.estimators.gm_filter import ProcessNoise, predict_linear_arrays
 from uavmission.estimators.reduction import runnalls_reduce
 from uavmission.planners.base import StepResult
-from uavmission.planners.coverage_mpc import braking_control, project_control
+from uavmission.planners.limits import braking_control, project_control
 
 _IPOPT_OK = {"Solve_Succeeded", "Solved_To_Acceptable_Level"}
 _LOG_ZERO = -1.0e4  # log-weight of an unused slot: exp underflows to exactly 0
