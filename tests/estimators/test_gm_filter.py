@@ -327,3 +327,39 @@ def test_reduce_groups_equals_runnalls_within_each_row(seed: int, thr: float) ->
                                    / ref.weights.sum(), rtol=1e-9)
         np.testing.assert_allclose(mr[r, got][keyg], ref.means[key], rtol=1e-9, atol=1e-12)
         np.testing.assert_allclose(Pr[r, got][keyg], ref.covs[key], rtol=1e-9, atol=1e-12)
+
+
+@given(st.integers(0, 10_000), st.integers(1, 20))
+@settings(max_examples=25, deadline=None)
+def test_reduce_groups_makes_the_limits_merges_and_keeps_the_moments(seed: int,
+                                                                     excess: int) -> None:
+    from uavmission.estimators.gm_filter import reduce_groups
+
+    rng = np.random.default_rng(seed)
+    R, G = 6, 4
+    w = rng.uniform(0.1, 1.0, (R, G))
+    w = w / w.sum()
+    mu = rng.normal(0, 2.0, (R, G, 2))
+    A = rng.normal(0, 0.5, (R, G, 2, 2))
+    P = A @ np.swapaxes(A, -1, -2) + 0.2 * np.eye(2)
+    wr, mr, Pr = reduce_groups(w, mu, P, threshold=0.0, excess=excess)
+    # λ = 0 merges nothing by itself: exactly the excess (R·(G−1) merges are possible)
+    assert np.count_nonzero(wr) == R * G - min(excess, R * (G - 1))
+    # every merge is moment-preserving (3.22): the mixture's mean and covariance stay
+    live = wr > 0
+    m0, c0 = merge(w.ravel(), mu.reshape(-1, 2), P.reshape(-1, 2, 2))[1:]
+    m1, c1 = merge(wr[live], mr[live], Pr[live])[1:]
+    np.testing.assert_allclose(m1, m0, atol=1e-12)
+    np.testing.assert_allclose(c1, c0, atol=1e-10)
+
+
+def test_not_seen_update_does_the_limits_merges_among_siblings() -> None:
+    b = belief_1()
+    model = NotSeenModel(radius=1.0)
+    sensor = np.array([4.0, 6.0])  # on the prior's mean: the parent is split into groups
+    free, _ = not_seen_update(b, sensor, model, collapse_threshold=0.0, prune_weight=0.0)
+    capped, _ = not_seen_update(b, sensor, model, collapse_threshold=0.0, prune_weight=0.0,
+                                max_components=3)
+    assert free.n_components > 3 and capped.n_components == 3
+    np.testing.assert_allclose(capped.mean(), free.mean(), atol=1e-12)
+    np.testing.assert_allclose(capped.covariance(), free.covariance(), atol=1e-10)

@@ -249,7 +249,8 @@ class NotSeenInfo:
 
 def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenModel,
                     C: np.ndarray | None = None, *, collapse_threshold: float = 1e-3,
-                    prune_weight: float = 1e-9) -> tuple[GaussianMixture, NotSeenInfo]:
+                    prune_weight: float = 1e-9, max_components: int | None = None
+                    ) -> tuple[GaussianMixture, NotSeenInfo]:
     """The target was not in the footprint B_r(sensor): (3.17)–(3.18) with (3.33).
 
     Pseudo-measurement y = 0 with offsets v̄_n = −c_n, i.e. effective measurements z_n = c_n,
@@ -274,7 +275,9 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
       ½ (W log|Σ_merged| − Σ_G W_G log|Σ_G|) of merging its groups is below
       ``collapse_threshold`` (the threshold of the reduction, normalised weights);
       otherwise its non-empty groups are kept.
-    Children of normalised weight < ``prune_weight`` are dropped. Reduce afterwards.
+    Children of normalised weight < ``prune_weight`` are dropped. Reduce afterwards; with
+    ``max_components`` (the reduction's limit) the merges the limit will need are done
+    among siblings first (:func:`reduce_groups`).
     """
     C = position_matrix(belief.dim) if C is None else np.asarray(C, float)
     w_all, mu_in, P_in = belief.weights, belief.means, belief.covs
@@ -341,8 +344,10 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
         # Algorithm 1's threshold rule inside each parent first (its ≤ 8 groups, batched
         # over parents): most merges the global reduction would do are of siblings, and
         # here they cost one vectorised pass instead of one O(M) update each.
+        n_out = len(w_far) + int(np.count_nonzero(collapse)) + int(np.count_nonzero(gw[split]))
+        excess = 0 if max_components is None else max(n_out - int(max_components), 0)
         gw_e, mu_e, P_e = reduce_groups(gw[split], mu_g[split], P_g[split],
-                                        collapse_threshold)
+                                        collapse_threshold, excess)
         keep = gw_e > 0
         out_w.append(gw_e[keep])
         out_mu.append(mu_e[keep])
@@ -354,15 +359,19 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
     return mix, NotSeenInfo(False, len(centres), left_out, len(expand), mix.n_components)
 
 
-def reduce_groups(w: np.ndarray, mu: np.ndarray, P: np.ndarray, threshold: float
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def reduce_groups(w: np.ndarray, mu: np.ndarray, P: np.ndarray, threshold: float,
+                  excess: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Runnalls' thresholded reduction within each row: weights (R, G), means (R, G, d),
     covariances (R, G, d, d); a zero weight marks an empty slot.
 
     Each pass merges, in every row at once, the row's least-cost pair (3.23) if that cost
     is below ``threshold`` (weights as given: normalised over the whole mixture, like the
-    global reduction's); it stops when no row has such a pair. Returns the arrays with
-    merged-away slots at weight 0 (the merge (3.22) sits in the pair's first slot).
+    global reduction's) — and, while ``excess`` > 0 (the mixture holds that many components
+    more than the reduction's limit), also the rows' cheapest pairs above the threshold,
+    least cost first, one merge per unit of excess: the limit's merges done among siblings,
+    in a vectorised pass, instead of one O(M) global merge each. It stops when no row
+    merges. Returns the arrays with merged-away slots at weight 0 (the merge (3.22) sits in
+    the pair's first slot).
     """
     w, mu, P = w.copy(), mu.copy(), P.copy()
     R, G = w.shape
@@ -382,6 +391,14 @@ def reduce_groups(w: np.ndarray, mu: np.ndarray, P: np.ndarray, threshold: float
         k = np.argmin(cost, axis=1)
         best = cost[np.arange(len(r)), k]
         go = best < threshold
+        if excess > int(np.count_nonzero(go)):
+            # The limit still needs merges: the cheapest of the rows' best pairs as well.
+            extra = np.flatnonzero(~go & np.isfinite(best))
+            need = excess - int(np.count_nonzero(go))
+            if len(extra) > need:
+                extra = extra[np.argpartition(best[extra], need - 1)[:need]]
+            go[extra] = True
+        excess = max(excess - int(np.count_nonzero(go)), 0)
         active[r[~go]] = False
         r, k = r[go], k[go]
         if len(r) == 0:
@@ -525,7 +542,8 @@ class GMFilter:
             return detection_update(belief, measurement, self.R)
         out, _ = not_seen_update(belief, sensor_position, self.not_seen,
                                  collapse_threshold=self.reduction.threshold,
-                                 prune_weight=self.reduction.prune_weight)
+                                 prune_weight=self.reduction.prune_weight,
+                                 max_components=self.reduction.max_components)
         return out
 
     def reduce(self, belief: GaussianMixture) -> GaussianMixture:
