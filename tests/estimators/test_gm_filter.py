@@ -360,6 +360,8 @@ def test_not_seen_update_does_the_limits_merges_among_siblings() -> None:
     free, _ = not_seen_update(b, sensor, model, collapse_threshold=0.0, prune_weight=0.0)
     capped, _ = not_seen_update(b, sensor, model, collapse_threshold=0.0, prune_weight=0.0,
                                 max_components=3)
-    assert free.n_components > 3 and capped.n_components == 3
+    from uavmission.estimators.gm_filter import LIMIT_HEADROOM
+
+    assert free.n_components > 4 and capped.n_components == int(np.ceil(LIMIT_HEADROOM * 3))
     np.testing.assert_allclose(capped.mean(), free.mean(), atol=1e-12)
     np.testing.assert_allclose(capped.covariance(), free.covariance(), atol=1e-10)

@@ -36,6 +36,9 @@ from uavmission.estimators.reduction import (
 )
 
 _LOG_2PI = float(np.log(2.0 * np.pi))
+# The not-seen update does the reduction limit's merges among siblings only down to this
+# multiple of the limit; the global reduction does the rest in its exact order.
+LIMIT_HEADROOM = 1.2
 
 
 def _sym(c: np.ndarray) -> np.ndarray:
@@ -276,8 +279,9 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
       ``collapse_threshold`` (the threshold of the reduction, normalised weights);
       otherwise its non-empty groups are kept.
     Children of normalised weight < ``prune_weight`` are dropped. Reduce afterwards; with
-    ``max_components`` (the reduction's limit) the merges the limit will need are done
-    among siblings first (:func:`reduce_groups`).
+    ``max_components`` (the reduction's limit), when the children exceed it by more than
+    ``LIMIT_HEADROOM``, the merges down to that headroom are done among siblings first
+    (:func:`reduce_groups`).
     """
     C = position_matrix(belief.dim) if C is None else np.asarray(C, float)
     w_all, mu_in, P_in = belief.weights, belief.means, belief.covs
@@ -345,7 +349,10 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
         # over parents): most merges the global reduction would do are of siblings, and
         # here they cost one vectorised pass instead of one O(M) update each.
         n_out = len(w_far) + int(np.count_nonzero(collapse)) + int(np.count_nonzero(gw[split]))
-        excess = 0 if max_components is None else max(n_out - int(max_components), 0)
+        # Only far above the limit (as when λ = 0): near it the global reduction's exact
+        # least-cost order is kept (measured: the thesis examples' search is unchanged).
+        excess = (0 if max_components is None
+                  else max(n_out - int(np.ceil(LIMIT_HEADROOM * max_components)), 0))
         gw_e, mu_e, P_e = reduce_groups(gw[split], mu_g[split], P_g[split],
                                         collapse_threshold, excess)
         keep = gw_e > 0
