@@ -45,6 +45,7 @@ from uavmission.planners._mpc_nlp import (
     variable_bounds,
 )
 from uavmission.planners._mpc_rti import LINE_SEARCH, RTISolver
+from uavmission.planners._nlp_call import BufferedSolver
 from uavmission.planners.base import CoverageProblem, StepResult
 from uavmission.planners.limits import LIMIT_SLACK, braking_control, project_control
 
@@ -82,43 +83,6 @@ class _Solution:
     lam_g: np.ndarray
     lam_x: np.ndarray
     k: int  # sample index it was computed at
-
-
-class _BufferedSolver:
-    """An nlpsol called through CasADi's zero-copy buffer: the arguments and results live
-    in preallocated numpy arrays. A plain call converts every input and output (the
-    parameter vector holds thousands of slots, and ``lam_p`` as many) between numpy and
-    DM, which cost ≈ 0.8 ms per solve (measured, gazebo-experiment-2)."""
-
-    def __init__(self, solver: ca.Function, lbg: np.ndarray, ubg: np.ndarray,
-                 lbx: np.ndarray, ubx: np.ndarray) -> None:
-        self.solver = solver
-        self.args = {n: np.zeros(solver.nnz_in(n)) for n in solver.name_in()}
-        self.res = {n: np.zeros(solver.nnz_out(n)) for n in ("x", "f", "lam_x", "lam_g")}
-        self.args["lbx"][:] = lbx
-        self.args["ubx"][:] = ubx
-        self.args["lbg"][:] = lbg
-        self.args["ubg"][:] = ubg
-        self._buf, self._trigger = solver.buffer()
-        for n, a in self.args.items():
-            self._buf.set_arg(solver.index_in(n), memoryview(a))
-        for n, a in self.res.items():  # g and lam_p are not needed: left unset (not written)
-            self._buf.set_res(solver.index_out(n), memoryview(a))
-
-    def __call__(self, x0: np.ndarray, p: np.ndarray, lam_g0: np.ndarray,
-                 lam_x0: np.ndarray) -> tuple[dict[str, np.ndarray], dict]:
-        """Solve; returns (copies of x, f, lam_x, lam_g, the solver's stats)."""
-        a = self.args
-        a["x0"][:] = x0
-        a["p"][:] = p
-        a["lam_g0"][:] = lam_g0
-        a["lam_x0"][:] = lam_x0
-        self._trigger()
-        try:
-            stats = self._buf.stats()
-        except Exception:  # casadi 3.8 stats() can throw after a failed evaluation
-            stats = {"return_status": "stats unavailable", "success": False}
-        return {n: v.copy() for n, v in self.res.items()}, stats
 
 
 def circumscribed_circle(vertices: np.ndarray) -> tuple[float, float, float]:
@@ -223,7 +187,7 @@ class CoverageMPC:
         self._f_fun = ca.Function("f", [nlp["x"], nlp["p"]], [nlp["f"]])
         self._nlp = nlp
         self._solvers: dict[str, ca.Function] = {}
-        self._buffers: dict[str, _BufferedSolver] = {}
+        self._buffers: dict[str, BufferedSolver] = {}
         self._solver("cold")
         self._solver("warm")  # also the retry of a failed RTI step
         self._rti: RTISolver | None = None
@@ -297,7 +261,7 @@ class CoverageMPC:
                 "calc_lam_p": False}
         solver = ca.nlpsol(f"mpc_{kind}", "ipopt", self._nlp, opts)
         self._solvers[kind] = solver
-        self._buffers[kind] = _BufferedSolver(solver, self.lbg, self.ubg, self.lbx, self.ubx)
+        self._buffers[kind] = BufferedSolver(solver, self.lbg, self.ubg, self.lbx, self.ubx)
         return solver
 
     # ------------------------------------------------------------------ per sample

@@ -56,6 +56,7 @@ from uavmission.core.discretise import double_integrator
 from uavmission.core.mixture import GaussianMixture
 from uavmission.estimators.gm_filter import ProcessNoise, predict_linear_arrays
 from uavmission.estimators.reduction import runnalls_reduce
+from uavmission.planners._nlp_call import BufferedSolver
 from uavmission.planners.base import StepResult
 from uavmission.planners.limits import braking_control, project_control
 
@@ -263,6 +264,7 @@ class TrackingMPC:
         self.lbg, self.ubg = lbg, ubg
         self.n_w, self.n_g = 6 * n, len(lbg)
         self._solvers: dict[tuple[str, str], ca.Function] = {}
+        self._buffers: dict[tuple[str, str], BufferedSolver] = {}
         self._f_funs: dict[str, ca.Function] = {}
         for form in self._forms():
             if form == "stagewise":
@@ -296,7 +298,12 @@ class TrackingMPC:
                                   "warm_start_mult_bound_push": 1e-6})
                 self._solvers[form, kind] = ca.nlpsol(f"track_{form}_{kind}", "ipopt", nlp,
                                                       {"ipopt": ipopt, "print_time": False,
-                                                       "error_on_fail": False})
+                                                       "error_on_fail": False,
+                                                       "calc_lam_p": False})
+                # Called through the zero-copy buffer: p holds ≈ 2 000 slot entries.
+                self._buffers[form, kind] = BufferedSolver(
+                    self._solvers[form, kind], lbg, ubg, np.full(self.n_w, -np.inf),
+                    np.full(self.n_w, np.inf))
         self._f_fun = self._f_funs[self._forms()[0]]
 
     def _forms(self) -> list[str]:
@@ -409,18 +416,16 @@ class TrackingMPC:
 
     def _call(self, form: str, kind: str, guess: np.ndarray, params: np.ndarray,
               lam_g: np.ndarray):
-        solver = self._solvers[form, kind]
+        solver = self._buffers[form, kind]
         try:
-            r = solver(x0=guess, p=params, lbg=self.lbg, ubg=self.ubg, lam_g0=lam_g,
-                       lam_x0=np.zeros(self.n_w))
+            r, stats = solver(guess, params, lam_g, np.zeros(self.n_w))
         except Exception as exc:  # casadi raises RuntimeError on evaluation errors
             return f"exception: {exc}".splitlines()[0][:200], False, 0, None
-        stats = solver.stats()
         status = str(stats.get("return_status", "unknown"))
         it = int(stats.get("iter_count", 0) or 0)
         w = np.asarray(r["x"]).ravel()
         lg = np.asarray(r["lam_g"]).ravel()
-        f = float(r["f"])
+        f = float(r["f"][0])
         if not (np.all(np.isfinite(w)) and np.all(np.isfinite(lg)) and math.isfinite(f)):
             return f"{status}; non-finite result", False, it, None
         return status, status in _IPOPT_OK, it, (w, lg, f)
