@@ -70,6 +70,12 @@ def _with_mpc(target, mpc: dict | None):
         {**target.mpc.model_dump(), **mpc})})
 
 
+def hidden(target):
+    """The target section with the truth out of reach: the UAV never detects it."""
+    return target.model_copy(update={"truth": target.truth.model_copy(
+        update={"state": (1e6, 1e6, 0.0, 0.0), "sample": False})})
+
+
 def search_path(mission, target, duration: float, seed: int = 0) -> tuple[TrackSetup, np.ndarray]:
     """The MPC's search path (UAV positions (K, 2)) while the target has not been seen.
 
@@ -77,9 +83,7 @@ def search_path(mission, target, duration: float, seed: int = 0) -> tuple[TrackS
     depend on the target, so this path is the same for every seed: fly it once with the
     target out of reach.
     """
-    hidden = target.model_copy(update={"truth": target.truth.model_copy(
-        update={"state": (1e6, 1e6, 0.0, 0.0), "sample": False})})
-    setup = TrackSetup.from_mission(mission, hidden)
+    setup = TrackSetup.from_mission(mission, hidden(target))
     steps = int(round(duration / setup.Ts))
     return setup, np.array([st.uav[:2] for st in track_loop(setup, steps, seed, timing=False)])
 
@@ -256,9 +260,7 @@ def search_cost(mission, target, duration: float, max_components: int,
                 threshold: float | None) -> dict:
     """Per-step filter and MPC time of a search that never finds the target (the belief at
     its largest the whole run): medians and p95, and the belief's size."""
-    hidden = target.model_copy(update={"truth": target.truth.model_copy(
-        update={"state": (1e6, 1e6, 0.0, 0.0), "sample": False})})
-    setup = TrackSetup.from_mission(mission, hidden, max_components=max_components)
+    setup = TrackSetup.from_mission(mission, hidden(target), max_components=max_components)
     if threshold is not None:
         setup = replace(setup, reduction=replace(setup.reduction, threshold=threshold))
     steps = track_loop(setup, int(round(duration / setup.Ts)), 0)

@@ -200,7 +200,7 @@ def test_auto_objective_is_disc_while_searching_and_density_in_view() -> None:
     # and the two forms differ: (3.37) convolves with the footprint, (3.38) does not
     assert not np.allclose(disc.parameters(x0, b), dens.parameters(x0, b))
     # ... solved with the log of the stage sum while searching, the stagewise form in view
-    assert (auto._form(False), auto._form(True)) == ("sum", "stagewise")
+    assert (auto._mode(False)[1], auto._mode(True)[1]) == ("sum", "stagewise")
     sw = TrackingMPC(TrackingProblem(radius=1.0, max_speed=4.0, max_accel=4.0,
                                      sample_time=TS, horizon=3, target_matrix=A,
                                      noise=NOISE, slots=2, objective="stagewise"))

@@ -112,11 +112,10 @@ def _maha_2d(z: np.ndarray, gains: ParentGains) -> np.ndarray:
     ref = z.mean(axis=0)
     zr = z - ref
     m = gains.Cmu - ref  # (M, 2)
-    L = gains.S_chol
-    # S⁻¹ = [[a, b], [b, c]] from the Cholesky factor (S = L Lᵀ).
-    l00, l10, l11 = L[:, 0, 0], L[:, 1, 0], L[:, 1, 1]
-    det = (l00 * l11) ** 2
-    s00, s01, s11 = l00 * l00, l00 * l10, l10 * l10 + l11 * l11
+    # S⁻¹ = [[a, b], [b, c]] of the 2×2 innovation covariance.
+    S = gains.S
+    s00, s01, s11 = S[:, 0, 0], S[:, 0, 1], S[:, 1, 1]
+    det = s00 * s11 - s01 * s01
     a, b, c = s11 / det, -s01 / det, s00 / det
     mx, my = m[:, 0], m[:, 1]
     coef = np.column_stack([a, 2.0 * b, c, -2.0 * (a * mx + b * my), -2.0 * (b * mx + c * my),

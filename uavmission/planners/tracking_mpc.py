@@ -61,6 +61,15 @@ from uavmission.planners.base import StepResult
 from uavmission.planners.limits import braking_control, project_control
 
 _IPOPT_OK = {"Solve_Succeeded", "Solved_To_Acceptable_Level"}
+# objective -> ((slot parameters, NLP form) while searching, (...) while the target is in
+# view): the slots are (3.38) "density" or (3.37) "disc"; the NLP maximises the log of the
+# stage sum ("sum") or the mean of the per-stage logs ("stagewise").
+_MODES = {
+    "density": (("density", "sum"), ("density", "sum")),
+    "disc": (("disc", "sum"), ("disc", "sum")),
+    "stagewise": (("density", "stagewise"), ("density", "stagewise")),
+    "auto": (("disc", "sum"), ("density", "stagewise")),
+}
 _LOG_ZERO = -1.0e4  # log-weight of an unused slot: exp underflows to exactly 0
 _PER_SLOT = 7  # log w, μx, μy, Λxx, Λxy, Λyy, log-normaliser
 _ROWS = 6  # constraint rows per stage: dynamics (4), speed, accel
@@ -207,7 +216,7 @@ class TrackingMPC:
     name = "track_mpc"
 
     def __init__(self, problem: TrackingProblem) -> None:
-        if problem.objective not in ("density", "disc", "auto", "stagewise"):
+        if problem.objective not in _MODES:
             raise ValueError(f"unknown objective {problem.objective!r}")
         self.problem = problem
         self.N = int(problem.horizon)
@@ -263,7 +272,6 @@ class TrackingMPC:
         ubg = np.tile([0, 0, 0, 0, pr.max_speed**2, pr.max_accel**2], n).astype(float)
         self.lbg, self.ubg = lbg, ubg
         self.n_w, self.n_g = 6 * n, len(lbg)
-        self._solvers: dict[tuple[str, str], ca.Function] = {}
         self._buffers: dict[tuple[str, str], BufferedSolver] = {}
         self._f_funs: dict[str, ca.Function] = {}
         for form in self._forms():
@@ -296,26 +304,21 @@ class TrackingMPC:
                                   "warm_start_slack_bound_push": 1e-6,
                                   "warm_start_slack_bound_frac": 1e-6,
                                   "warm_start_mult_bound_push": 1e-6})
-                self._solvers[form, kind] = ca.nlpsol(f"track_{form}_{kind}", "ipopt", nlp,
-                                                      {"ipopt": ipopt, "print_time": False,
-                                                       "error_on_fail": False,
-                                                       "calc_lam_p": False})
+                solver = ca.nlpsol(f"track_{form}_{kind}", "ipopt", nlp,
+                                   {"ipopt": ipopt, "print_time": False,
+                                    "error_on_fail": False, "calc_lam_p": False})
                 # Called through the zero-copy buffer: p holds ≈ 2 000 slot entries.
                 self._buffers[form, kind] = BufferedSolver(
-                    self._solvers[form, kind], lbg, ubg, np.full(self.n_w, -np.inf),
-                    np.full(self.n_w, np.inf))
-        self._f_fun = self._f_funs[self._forms()[0]]
+                    solver, lbg, ubg, np.full(self.n_w, -np.inf), np.full(self.n_w, np.inf))
+        self._f_fun = self._f_funs[self._mode(False)[1]]
 
     def _forms(self) -> list[str]:
-        """The NLP forms this objective needs: the log of the sum over stages ("sum"), the
-        mean of the per-stage logs ("stagewise"), or both ("auto": sum while searching,
-        stagewise while the target is in view)."""
-        obj = self.problem.objective
-        return {"stagewise": ["stagewise"], "auto": ["sum", "stagewise"]}.get(obj, ["sum"])
+        """The NLP forms this objective needs (both for "auto")."""
+        return list(dict.fromkeys(form for _, form in _MODES[self.problem.objective]))
 
-    def _form(self, in_view: bool) -> str:
-        forms = self._forms()
-        return forms[-1] if in_view else forms[0]
+    def _mode(self, in_view: bool) -> tuple[str, str]:
+        """(slot parameters, NLP form) at a sample with or without the target in view."""
+        return _MODES[self.problem.objective][int(in_view)]
 
     def reset(self) -> None:
         self.k = -1
@@ -344,10 +347,7 @@ class TrackingMPC:
         the target was detected at this sample, which picks the "auto" objective's form)."""
         pr = self.problem
         stages = horizon_beliefs(belief, pr.target_matrix, pr.noise, self.N, self.K)
-        objective = pr.objective
-        if objective == "auto":
-            objective = "density" if in_view else "disc"  # (the NLP form: _form)
-        slot = slot_parameters(stages, self.K, objective, pr.radius)
+        slot = slot_parameters(stages, self.K, self._mode(in_view)[0], pr.radius)
         guide, attr = guidance_parameters(stages[-1], self.Ks, self.N, pr, slot,
                                           np.asarray(state, float))
         return np.concatenate([np.asarray(state, float), slot.reshape(-1), guide.reshape(-1),
@@ -395,7 +395,7 @@ class TrackingMPC:
             sh = self.k - self._last.k
             blk = self._last.lam_g.reshape(self.N, _ROWS)
             lam_g = np.concatenate([blk[sh:], np.repeat(blk[-1:], sh, axis=0)]).ravel()
-        form = self._form(in_view)
+        form = self._mode(in_view)[1]
         status, ok, it, sol = self._call(form, "warm" if warm else "cold", guess, params,
                                          lam_g)
         if not ok and warm:
