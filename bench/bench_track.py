@@ -11,7 +11,9 @@ belief is largest). Goals (printed next to the measured values): found and kept 
 200 components.
 
 Table 2: the search's detection statistics over 20000 target paths (the search path is the
-same for every seed until the first detection), against a drifting-spiral search pattern.
+same for every seed until the first detection), against a drifting-spiral search pattern:
+from the mission's true initial state, and from initial states drawn from the prior (what
+the planner's belief says; no search can be lucky with one truth there).
 
 Table 3: how the filter and MPC times grow with max_components (50, 100, 200, 400) on a
 search of example 2 that never finds the target, with the mission's threshold and with
@@ -60,7 +62,48 @@ def run_one(path: Path, seed: int, duration: float | None, max_components: int |
         else float("nan")
     fig["found"] = fig["first_detection_s"] is not None
     fig["kept"] = fig["found"] and fig["in_view_fraction"] >= 0.95
+    # Could anyone have kept this target? The oracle pursuer on this seed's true path.
+    fig["keepable"] = fig["found"] and bool(oracle_pursuit(
+        np.array([st.truth[:2] for st in steps[len(search):]])[None], setup.radius,
+        setup.max_speed, setup.Ts)[0] >= 0.95)
     return fig
+
+
+def oracle_pursuit(paths: np.ndarray, radius: float, max_speed: float, Ts: float
+                   ) -> np.ndarray:
+    """In-view fraction (P,) of an oracle pursuer on target paths (P, K, 2): it starts on
+    the target and at each sample moves straight toward the target's true next position by
+    up to v_max·Ts (it knows the truth and ignores a_max). What it loses, a target faster
+    than the UAV took out of view; no planner on a belief does better on those steps."""
+    q = paths[:, 0].copy()
+    seen = np.ones(paths.shape[:2], bool)
+    for k in range(1, paths.shape[1]):
+        d = paths[:, k] - q
+        nd = np.linalg.norm(d, axis=1, keepdims=True)
+        q = q + d * np.minimum(1.0, max_speed * Ts / np.maximum(nd, 1e-12))
+        seen[:, k] = np.linalg.norm(paths[:, k] - q, axis=1) < radius
+    return seen.mean(axis=1)
+
+
+def keepable_fraction(setup: TrackSetup, target, detect_s: float, duration: float,
+                      draws: int, seed: int = 0) -> float:
+    """P(the oracle pursuer keeps the target in view on ≥ 95 % of the steps after a
+    detection at ``detect_s``), over ``draws`` target paths from the mission's truth."""
+    rng = np.random.default_rng(seed)
+    x = np.repeat(np.asarray(target.truth.state, float)[None], draws, 0)
+    nz = setup.noise
+    beta = nz.weights / nz.weights.sum()
+    Lq = np.linalg.cholesky(nz.covs + 1e-12 * np.eye(4))
+    k0, steps = int(round(detect_s / setup.Ts)), int(round(duration / setup.Ts))
+    paths = np.empty((draws, steps - k0, 2))
+    for k in range(steps):
+        if k >= k0:
+            paths[:, k - k0] = x[:, :2]
+        m = rng.choice(len(beta), size=draws, p=beta)
+        x = x @ setup.A.T + nz.means[m] + np.einsum("nij,nj->ni", Lq[m],
+                                                    rng.standard_normal((draws, 4)))
+    return float(np.mean(oracle_pursuit(paths, setup.radius, setup.max_speed, setup.Ts)
+                         >= 0.95))
 
 
 def _with_mpc(target, mpc: dict | None):
@@ -149,13 +192,20 @@ def search_detection_probability(path: Path, duration: float, draws: int = 20000
                                  mpc: dict | None = None, seed: int = 0) -> dict:
     """P(first detection by t) of the planner's search over ``draws`` target paths: the
     exact detection statistics of this search, not the ±2-seed noise of 20 closed-loop
-    runs. Adds the same statistics of the drifting spiral (``spiral``) for comparison."""
+    runs, keyed "MPC" and "spiral" (the drifting spiral, for comparison), each with the
+    same statistics for prior-drawn initial states under "prior"."""
     mission = load_mission(path).mission
     target = _with_mpc(target_settings(mission), mpc)
     setup, uav = search_path(mission, target, duration, seed)
-    out = detection_statistics(setup, target, uav, draws, seed)
     spiral = drifting_spiral_path(setup, duration, 2.0 * setup.radius)
-    out["spiral"] = detection_statistics(setup, target, spiral, draws, seed)
+    # The same paths against targets whose initial state is drawn from the prior: what the
+    # belief itself says, so no search can be lucky with one truth here.
+    prior = target.model_copy(update={"truth": target.truth.model_copy(
+        update={"state": None, "sample": True})})
+    out = {}
+    for label, path in (("MPC", uav), ("spiral", spiral)):
+        out[label] = detection_statistics(setup, target, path, draws, seed)
+        out[label]["prior"] = detection_statistics(setup, prior, path, draws, seed)
     return out
 
 
@@ -182,10 +232,11 @@ def main() -> None:
         args.examples = ""
     print(f"# Search and track, {len(seeds)} seeds × {span} per example, objective "
           f"{args.objective or 'as in the mission'}, overrides {overrides or 'none'}\n")
-    print("| example | found | kept in view ≥95 % | in view (median) | truth in 95 % region "
+    print("| example | found | kept in view ≥95 % | found and keepable (oracle ≥ 95 %) "
+          "| in view (median) | truth in 95 % region "
           "| filter ms (median) | filter ms while searching (median / worst seed) "
           "| MPC ms (median) | components (max) |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for name in [e for e in args.examples.split(",") if e]:
         t0 = time.perf_counter()
         rows = []
@@ -194,13 +245,16 @@ def main() -> None:
                                 objective=args.objective, mpc=overrides))
             r = rows[-1]
             print(f"<!-- {name} seed {s}: found {r['found']} kept {r['kept']} first "
-                  f"{r['first_detection_s']} in view {r['in_view_fraction']} region "
+                  f"{r['first_detection_s']} in view {r['in_view_fraction']} keepable "
+                  f"{r['keepable']} region "
                   f"{r['truth_in_region_fraction']:.3f} filter {r['filter_time_ms']['median']:.1f} "
                   f"search filter {r['search_filter_ms']:.1f} MPC "
                   f"{r['solve_time_ms']['median']:.1f} -->", flush=True)
         n = len(rows)
         found = sum(r["found"] for r in rows)
         kept = sum(r["kept"] for r in rows)
+        keepable = sum(r["keepable"] for r in rows)
+        kept_k = sum(r["kept"] and r["keepable"] for r in rows)
         inview = [r["in_view_fraction"] for r in rows if r["found"]]
         region = float(np.mean([r["truth_in_region_fraction"] for r in rows]))
         f_med = float(np.median([r["filter_time_ms"]["median"] for r in rows]))
@@ -209,6 +263,7 @@ def main() -> None:
         f_search = [r["search_filter_ms"] for r in rows if np.isfinite(r["search_filter_ms"])]
         fs = (f"{np.median(f_search):.1f} / {np.max(f_search):.1f}" if f_search else "—")
         print(f"| {name} | {found}/{n} | {kept}/{n} (goal ≥ {int(np.ceil(0.9 * n))}) | "
+              f"{keepable}/{n} (kept {kept_k} of them) | "
               f"{np.median(inview) if inview else float('nan'):.3f} | {region:.3f} "
               f"(goal ≥ 0.90) | {f_med:.1f} (goal ≤ 30) | {fs} | {m_med:.1f} (goal ≤ 40) | "
               f"{cmax} |", flush=True)
@@ -219,17 +274,39 @@ def main() -> None:
         print(f"\n# Search: P(found) of the search path over {args.detection_draws} target "
               "paths (exact statistics of the same planner; the seeds above sample it)\n")
         print("| example | search | P(found by 5 s) | P(found by 10 s) | P(found by T) | "
-              "median first detection s |")
-        print("|---|---|---|---|---|---|")
+              "median first detection s | prior-drawn target: P(found by 5 s) | by T |")
+        print("|---|---|---|---|---|---|---|---|")
+        keep: dict[str, tuple[float, float]] = {}
+        found_by: dict[str, float] = {}
         for name in [e for e in args.examples.split(",") if e]:
             mission = load_mission(ROOT / "missions" / name).mission
             T = float(mission.planner.duration) if args.duration is None else args.duration
             d = search_detection_probability(ROOT / "missions" / name, T,
                                              args.detection_draws, overrides)
-            for label, r in (("MPC", d), ("drifting spiral, 2r lanes (no a_max)",
-                                          d["spiral"])):
+            for label, key in (("MPC", "MPC"), ("drifting spiral, 2r lanes (no a_max)",
+                                                "spiral")):
+                r, q = d[key], d[key]["prior"]
                 print(f"| {name} | {label} | {r['p_by'][5.0]:.3f} | {r['p_by'][10.0]:.3f} | "
-                      f"{r['p_found']:.3f} (T = {T:g} s) | {r['t_median']:.1f} |", flush=True)
+                      f"{r['p_found']:.3f} (T = {T:g} s) | {r['t_median']:.1f} | "
+                      f"{q['p_by'][5.0]:.3f} | {q['p_found']:.3f} |", flush=True)
+            keep[name] = (d["MPC"]["t_median"], T)
+            found_by[name] = d["MPC"]["p_found"]
+        print(f"\n# Keeping: P(an oracle pursuer — knows the truth, starts on the target at "
+              f"the search's median first detection, flies straight at it at v_max, no "
+              f"a_max — holds it in view on ≥ 95 % of the remaining steps), over "
+              f"{args.detection_draws} target paths; with P(found) it estimates the most seeds a "
+              "planner can find and keep\n")
+        print("| example | detection at s | P(keepable) | P(found by T) × P(keepable) | "
+              "expected seeds of 20 |")
+        print("|---|---|---|---|---|")
+        for name, (td, T) in keep.items():
+            mission = load_mission(ROOT / "missions" / name).mission
+            target = _with_mpc(target_settings(mission), overrides)
+            setup = TrackSetup.from_mission(mission, target)
+            pk = keepable_fraction(setup, target, td, T, args.detection_draws)
+            pf = found_by[name]
+            print(f"| {name} | {td:.1f} | {pk:.3f} | {pf * pk:.3f} | {20 * pf * pk:.1f} |",
+                  flush=True)
 
     values = [int(v) for v in args.scaling.split(",") if v]
     if not values:

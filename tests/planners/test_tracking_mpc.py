@@ -6,13 +6,15 @@ import math
 
 import numpy as np
 import pytest
-from scipy.stats import multivariate_normal
+from scipy.stats import multivariate_normal, ncx2
 
 from uavmission.core.mixture import GaussianMixture
 from uavmission.estimators.gm_filter import ProcessNoise, constant_velocity_matrices
 from uavmission.planners.tracking_mpc import (
     TrackingMPC,
     TrackingProblem,
+    edge_log_probability,
+    edge_parameters,
     horizon_beliefs,
     log_objective_numpy,
     slot_parameters,
@@ -184,7 +186,100 @@ def test_guidance_reward_enters_the_nlp_objective_in_closed_form() -> None:
     assert m.log_objective(U, x, prm) == pytest.approx(math.log(J + 0.5 * 4 * Js), rel=1e-9)
 
 
-def test_auto_objective_is_disc_while_searching_and_density_in_view() -> None:
+@pytest.mark.parametrize(("sigma", "tol"), [(0.02, 0.012), (0.05, 0.02), (0.1, 0.03),
+                                            (0.3, 0.07)])
+def test_edge_form_is_the_footprint_probability_of_a_narrow_component(sigma: float,
+                                                                     tol: float) -> None:
+    # Exact: ‖X − φ‖²/σ² is noncentral χ²(2, d²/σ²) for X ~ N(μ, σ² I) (scipy, independent).
+    r = 1.0
+    d = np.linspace(0.0, 2.0, 81)
+    stage = (np.ones(1), np.zeros((1, 2)), (sigma**2 * np.eye(2))[None])
+    prm = edge_parameters([stage] * len(d), 2, r)
+    approx = np.exp(edge_log_probability(np.stack([d, 0 * d], 1), prm))
+    exact = ncx2.cdf(r * r / sigma**2, 2, d * d / sigma**2)
+    assert np.max(np.abs(approx - exact)) < tol
+    # flat inside for a narrow component: centre to half the radius changes < 10⁻³
+    if sigma <= 0.05:
+        assert approx[0] - approx[20] < 1e-3
+
+
+def test_edge_form_of_a_mixture_is_the_weighted_sum() -> None:
+    w = np.array([0.25, 0.75])
+    mu = np.array([[0.0, 0.0], [1.5, 0.0]])
+    P = np.repeat((0.05**2 * np.eye(2))[None], 2, 0)
+    pts = np.array([[0.2, 0.1], [1.4, -0.3], [0.75, 0.0]])
+    got = np.exp(edge_log_probability(pts, edge_parameters([(w, mu, P)] * 3, 4, 1.0)))
+    each = [np.exp(edge_log_probability(pts, edge_parameters([(np.ones(1), mu[i:i + 1],
+                                                               P[i:i + 1])] * 3, 1, 1.0)))
+            for i in range(2)]
+    np.testing.assert_allclose(got, w[0] * each[0] + w[1] * each[1], rtol=1e-12)
+
+
+def _auto(**kw) -> TrackingMPC:
+    return TrackingMPC(TrackingProblem(radius=1.0, max_speed=4.0, max_accel=4.0,
+                                       sample_time=TS, horizon=kw.pop("horizon", 6),
+                                       target_matrix=A, noise=NOISE, slots=2,
+                                       objective="auto", **kw))
+
+
+def test_edge_nlp_objective_matches_its_numpy_twin() -> None:
+    planner = _auto(horizon=4, guidance_weight=1.0, attractor_gain=3.0)
+    rng = np.random.default_rng(4)
+    x0 = np.array([1.0, 1.0, 0.5, 0.0])
+    b = belief([1.5, 1.2, 0.3, 0.0], pos_var=0.01)
+    p = planner.parameters(x0, b, in_view=True)
+    U = rng.normal(size=(planner.N, 2))
+    X = planner.rollout(x0, U)
+    f = float(planner._f_funs["edge"](planner.join(U, X), p))
+    stages = horizon_beliefs(b, A, NOISE, planner.N, 2)
+    want = np.mean(edge_log_probability(X[:, :2], edge_parameters(stages, 2, 1.0)))
+    # guidance and attractor are off in view; the effort term is ρ Σ‖u‖²/N
+    want -= planner.problem.effort_weight * np.sum(U * U) / planner.N
+    assert -f == pytest.approx(want, rel=1e-9)
+
+
+def test_edge_form_does_not_chase_inside_the_footprint_but_holds_the_edge() -> None:
+    # A still, precisely known target 0.3 m off the UAV: the footprint already holds it,
+    # so the edge form barely moves; the stagewise density (3.38) chases its peak.
+    quiet = ProcessNoise.gaussian(np.zeros(4), 1e-8 * np.eye(4))
+    sharp = GaussianMixture(np.ones(1), np.array([[4.0, 4.0, 0.0, 0.0]]),
+                            np.diag([1e-3, 1e-3, 1e-6, 1e-6])[None])
+    x = np.array([3.7, 4.0, 0.0, 0.0])
+    controls = {}
+    for objective in ("auto", "auto-density"):
+        m = TrackingMPC(TrackingProblem(radius=1.0, max_speed=4.0, max_accel=4.0,
+                                        sample_time=TS, horizon=6, target_matrix=A,
+                                        noise=quiet, slots=2, objective=objective))
+        res = m.step(x, sharp, in_view=True)
+        assert res.success
+        controls[objective] = np.linalg.norm(res.control)
+    assert controls["auto"] < 0.1 < 2.0 < controls["auto-density"]
+    # Near the edge, flying away at 2 m/s: the plan brings every stage back inside.
+    planner = _auto()
+    b = belief([4.0, 4.0, 0.0, 0.0], pos_var=0.01)
+    x = np.array([3.3, 4.0, -2.0, 0.0])
+    for _ in range(20):
+        res = planner.step(x, b, in_view=bool(np.linalg.norm(x[:2] - 4.0) < 1.0))
+        assert res.success
+        x = planner.A @ x + planner.B @ res.control
+    assert np.linalg.norm(x[:2] - 4.0) < 0.9 and np.linalg.norm(x[2:]) < 0.5
+
+
+def test_auto_objective_is_disc_while_searching_and_the_edge_form_in_view() -> None:
+    auto = _auto(horizon=3, guidance_weight=1.0, attractor_gain=3.0)
+    b = belief([3.0, 2.0, 0.2, 0.0], pos_var=0.01)
+    x0 = np.array([1.0, 1.0, 0.0, 0.0])
+    assert (auto._mode(False), auto._mode(True)) == (("disc", "sum"), ("edge", "edge"))
+    p = auto.parameters(x0, b, in_view=True)
+    stages = horizon_beliefs(b, A, NOISE, 3, 2)
+    np.testing.assert_array_equal(p[4 : 4 + 3 * 2 * 7],
+                                  edge_parameters(stages, 2, 1.0).reshape(-1))
+    assert np.all(p[-3:] == 0.0)  # no attractor: the target is not lost
+    # while searching the attractor pulls toward the belief (the UAV is far from it)
+    assert auto.parameters(x0, b, in_view=False)[-3] == 3.0
+
+
+def test_auto_density_objective_is_disc_while_searching_and_density_in_view() -> None:
     def planner(objective: str) -> TrackingMPC:
         return TrackingMPC(TrackingProblem(radius=1.0, max_speed=4.0, max_accel=4.0,
                                            sample_time=TS, horizon=3, target_matrix=A,
@@ -192,7 +287,7 @@ def test_auto_objective_is_disc_while_searching_and_density_in_view() -> None:
 
     b = belief([3.0, 2.0, 0.2, 0.0])
     x0 = np.array([1.0, 1.0, 0.0, 0.0])
-    auto, disc, dens = planner("auto"), planner("disc"), planner("density")
+    auto, disc, dens = planner("auto-density"), planner("disc"), planner("density")
     np.testing.assert_array_equal(auto.parameters(x0, b, in_view=False),
                                   disc.parameters(x0, b))
     np.testing.assert_array_equal(auto.parameters(x0, b, in_view=True),

@@ -105,6 +105,7 @@ class TrackSetup:
     slots: int
     truth: Target
     guidance: tuple[float, float, float] = (0.0, 3.0, 0.0)  # weight, σ_s (m), attractor gain
+    effort_weight: float = 1e-3  # ρ of the in-view effort term
 
     @classmethod
     def from_mission(cls, mission: Any, target: Target, *,
@@ -129,7 +130,8 @@ class TrackSetup:
                 threshold=float(red.threshold)),
             objective=target.mpc.objective, slots=int(target.mpc.components), truth=target,
             guidance=(float(target.mpc.guidance_weight), float(target.mpc.guidance_sigma),
-                      float(target.mpc.attractor_gain)))
+                      float(target.mpc.attractor_gain)),
+            effort_weight=float(target.mpc.effort_weight))
 
     def filter(self) -> GMFilter:
         return GMFilter(self.A, self.noise, self.R, self.not_seen, self.reduction)
@@ -140,7 +142,7 @@ class TrackSetup:
             sample_time=self.Ts, horizon=self.horizon, target_matrix=self.A, noise=self.noise,
             slots=self.slots, objective=self.objective, guidance_weight=self.guidance[0],
             guidance_sigma=self.guidance[1], attractor_gain=self.guidance[2],
-            attractor_level=1.0))
+            attractor_level=1.0, effort_weight=self.effort_weight))
 
 
 # ----------------------------------------------------------------------------- the loop

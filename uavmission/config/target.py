@@ -176,17 +176,18 @@ class Reduction(_Strict):
 class TrackingMPC(_Strict):
     """Tracking MPC (3.43): the objective over the predicted belief."""
 
-    objective: Literal["auto", "density", "disc", "stagewise"] = Field(
+    objective: Literal["auto", "auto-density", "density", "disc", "stagewise"] = Field(
         "auto",
         description="`density`: (3.38), the position density at the predicted UAV "
         "positions; `disc`: (3.37), the probability inside the footprint (closed-form "
         "approximation); `auto` (default, beyond the thesis): `disc` while the target is "
         "not in view (its search finds the target more often: P(found) 0.71 vs 0.68 and "
-        "0.54 vs 0.52 on the thesis' examples, bench/bench_track.py) and `stagewise` while "
-        "it is (a sharp peak at every stage keeps the UAV centred on the target); "
-        "`stagewise`: the mean over "
-        "the stages of the log density, so every predicted position stays on the belief "
-        "(beyond the thesis).",
+        "0.54 vs 0.52 on the thesis' examples, bench/bench_track.py) and, while it is, the "
+        "footprint probability of each stage in its edge form for a belief narrower than "
+        "the footprint (flat inside, so the UAV does not chase measurement noise; every "
+        "stage must keep the target in view); `auto-density`: `disc` while searching and "
+        "`stagewise` in view; `stagewise`: the mean over the stages of the log density, so "
+        "every predicted position stays on the belief (beyond the thesis).",
     )
     components: PositiveInt = Field(
         20, description="Slots K per horizon step: the propagated belief is reduced to at "
@@ -199,6 +200,10 @@ class TrackingMPC(_Strict):
     )
     guidance_sigma: PositiveFloat = Field(
         6.0, description="σ_s of the smoothed reward and the attractor's mode (m)."
+    )
+    effort_weight: NonNegativeFloat = Field(
+        1e-3, description="ρ of the effort term ρ·mean‖u_j‖² added while the target is in "
+        "view with `auto`: it settles the plan inside the flat footprint ((m/s²)⁻²)."
     )
     attractor_gain: NonNegativeFloat = Field(
         3.0, description="Pull of the last predicted position toward the smoothed belief's "

@@ -17,10 +17,15 @@ the footprint's own second moment, r²/4 per axis; exact for wide components). I
 changes the parameters, not the NLP.
 
 Option ``objective="auto"`` (beyond the thesis, the default of the mission section): "disc"
-while the target is not in view — the reward is the chance of detecting it — and
-"stagewise" on the density while it is, whose sharp peak at every stage keeps the UAV
-centred on the target (the largest margin for its unpredictable motion; the disc's plateau
-lets the UAV drift to the footprint's edge). Two NLPs are built; the step picks one.
+while the target is not in view — the reward is the chance of detecting it — and, while it
+is, (3.37) again but in its edge form for a belief narrower than the footprint
+(``edge_parameters``): the mean over stages of log P_j(target in the footprint), flat
+inside the footprint and steep at its edge, plus a small effort term. Every stage must keep
+the target in view, and the UAV does not chase the measurement noise (the density's sharp
+peak did: full-authority corrections that overshot a slow target into an orbit). No
+beyond-horizon guidance or attractor in view: nothing is lost. "auto-density" is the
+earlier pairing ("disc" searching, "stagewise" in view). Two NLPs are built; the step
+picks one.
 
 Option ``objective="stagewise"`` (beyond the thesis): maximise the mean over stages of
 log p_j(φ_j), so every predicted position must stay on the belief, not only the best one;
@@ -68,8 +73,12 @@ _MODES = {
     "density": (("density", "sum"), ("density", "sum")),
     "disc": (("disc", "sum"), ("disc", "sum")),
     "stagewise": (("density", "stagewise"), ("density", "stagewise")),
-    "auto": (("disc", "sum"), ("density", "stagewise")),
+    "auto": (("disc", "sum"), ("edge", "edge")),
+    "auto-density": (("disc", "sum"), ("density", "stagewise")),
 }
+# 1.702·z: the logistic that matches the standard normal CDF to within 0.01 (Bowling 2009).
+_LOGISTIC_PROBIT = 1.702
+_EDGE_MIN_SIGMA = 0.02  # m: floor of the edge scale, so a fresh fix does not make a cliff
 _LOG_ZERO = -1.0e4  # log-weight of an unused slot: exp underflows to exactly 0
 _PER_SLOT = 7  # log w, μx, μy, Λxx, Λxy, Λyy, log-normaliser
 _ROWS = 6  # constraint rows per stage: dynamics (4), speed, accel
@@ -98,6 +107,7 @@ class TrackingProblem:
     guidance_slots: int = 8
     attractor_gain: float = 0.0
     attractor_level: float = 1.0  # density at the UAV below which the pull acts (1/m²)
+    effort_weight: float = 1e-3  # ρ of ρ Σ‖u_j‖²/N in the "edge" form ((m/s²)⁻², per stage)
     tol: float = 1e-6
     max_iter: int = 100
     first_max_iter: int = 500
@@ -133,12 +143,18 @@ def _limit(w: np.ndarray, mu: np.ndarray, P: np.ndarray, slots: int
     return tuple(runnalls_reduce(w, mu, P, max_components=slots, threshold=0.0))
 
 
+def _blank_slots(n: int, slots: int) -> np.ndarray:
+    """(n, K, 7) unused slots: weight exp(−10⁴) = 0 and a harmless unit precision."""
+    out = np.zeros((n, slots, _PER_SLOT))
+    out[:, :, 0] = _LOG_ZERO
+    out[:, :, 3] = out[:, :, 5] = 1.0
+    return out
+
+
 def slot_parameters(stages: list[tuple[np.ndarray, np.ndarray, np.ndarray]], slots: int,
                     objective: str, radius: float) -> np.ndarray:
     """(N, K, 7) slot parameters [log w, μ, Λ (xx, xy, yy), log-normaliser] per stage."""
-    out = np.zeros((len(stages), slots, _PER_SLOT))
-    out[:, :, 0] = _LOG_ZERO
-    out[:, :, 3] = out[:, :, 5] = 1.0  # a harmless unit precision in unused slots
+    out = _blank_slots(len(stages), slots)
     for j, (w, mu, P) in enumerate(stages):
         cov = P
         logw = np.log(np.maximum(w, 1e-300))
@@ -156,6 +172,39 @@ def slot_parameters(stages: list[tuple[np.ndarray, np.ndarray, np.ndarray]], slo
         out[j, :m, 5] = inv[:, 1, 1]
         out[j, :m, 6] = -math.log(2.0 * math.pi) - 0.5 * logdet
     return out
+
+
+def edge_parameters(stages: list[tuple[np.ndarray, np.ndarray, np.ndarray]], slots: int,
+                    radius: float) -> np.ndarray:
+    """(N, K, 7) slots [log w, μ, 1/s, r, 0, 0] of the footprint probability, edge form.
+
+    For a component narrower than the footprint, P(‖X − φ‖ ≤ r) with X ~ N(μ, Σ) is, to
+    first order in σ/r, Φ((r − d)/σ), d = ‖φ − μ‖ (the footprint's edge is locally
+    straight); Φ(z) ≈ logistic(1.702 z), and d − r ≈ (d² − r²)/(2r) near the edge, so
+    log P ≈ −softplus((d² − r²)/(2 r s)), s = σ/1.702, σ the component's largest standard
+    deviation (d², not d: no square root to make the NLP singular above the target).
+    Unlike a Gaussian it is flat inside the footprint — the UAV does not chase the
+    measurement noise — and pulls hard near the edge and beyond: the footprint
+    probability (3.37) for the tight belief of a target in view.
+    """
+    out = _blank_slots(len(stages), slots)
+    out[:, :, 4] = radius
+    for j, (w, mu, P) in enumerate(stages):
+        m = len(w)
+        sigma = np.sqrt(np.maximum(np.linalg.eigvalsh(P)[:, -1], 0.0))
+        s = np.maximum(sigma, _EDGE_MIN_SIGMA) / _LOGISTIC_PROBIT
+        out[j, :m, 0] = np.log(np.maximum(w, 1e-300))
+        out[j, :m, 1:3] = mu
+        out[j, :m, 3] = 1.0 / s
+    return out
+
+
+def edge_log_probability(positions: np.ndarray, params: np.ndarray) -> np.ndarray:
+    """Per-stage log P(target in the footprint) (N,) of edge slots (N, K, 7) at φ (N, 2)."""
+    d2 = np.sum((positions[:, None, :] - params[:, :, 1:3]) ** 2, axis=-1)
+    r = params[:, :, 4]
+    z = params[:, :, 0] - np.logaddexp(0.0, (d2 - r * r) * params[:, :, 3] / (2 * r))
+    return logsumexp(z, axis=1)
 
 
 def log_objective_numpy(positions: np.ndarray, params: np.ndarray,
@@ -242,6 +291,7 @@ class TrackingMPC:
         attr = p[off + ks * _PER_SLOT :]  # [gain, ax, ay]
         A, B = ca.DM(self.A), ca.DM(self.B)
         terms = []
+        edge_terms = []
         g = []
         prev = x0
         for j in range(n):
@@ -252,6 +302,9 @@ class TrackingMPC:
                 dy = xn[1] - s[2]
                 q = s[3] * dx * dx + 2 * s[4] * dx * dy + s[5] * dy * dy
                 terms.append(s[0] + s[6] - 0.5 * q)
+                # Edge form: log w − softplus((‖φ − μ‖ − r)/s), softplus written stably.
+                e = (dx * dx + dy * dy - s[4] * s[4]) * s[3] / (2 * s[4])
+                edge_terms.append(s[0] - ca.fmax(e, 0) - ca.log(1 + ca.exp(-ca.fabs(e))))
             g += [xn - (A @ prev + B @ U[:, j]),
                   xn[2] ** 2 + xn[3] ** 2,
                   U[0, j] ** 2 + U[1, j] ** 2]
@@ -274,8 +327,20 @@ class TrackingMPC:
         self.n_w, self.n_g = 6 * n, len(lbg)
         self._buffers: dict[tuple[str, str], BufferedSolver] = {}
         self._f_funs: dict[str, ca.Function] = {}
+        ze = ca.vertcat(*edge_terms)
+        effort = ca.sumsqr(U) / n
         for form in self._forms():
-            if form == "stagewise":
+            extra = 0
+            if form == "edge":
+                # Σ_j log P_j(in footprint)/N: every stage must keep the target in view; a
+                # small effort term settles the choice inside the flat footprint.
+                logj = 0
+                for j in range(n):
+                    zj = ze[j * k : (j + 1) * k]
+                    mj = ca.mmax(zj)
+                    logj = logj + (mj + ca.log(ca.sum1(ca.exp(zj - mj)))) / n
+                extra = pr.effort_weight * effort
+            elif form == "stagewise":
                 # Σ_j log p_j(φ_j): every stage must stay on the belief (per-stage LSE).
                 logj = 0
                 for j in range(n):
@@ -291,7 +356,7 @@ class TrackingMPC:
                 logj = zmax + ca.log(ca.sum1(ca.exp(za - zmax)))
             # Attractor: gain·√(‖φ_N − a‖² + 1), a smooth distance to the best remaining mass.
             f = -logj + attr[0] * ca.sqrt((prev[0] - attr[1]) ** 2 + (prev[1] - attr[2]) ** 2
-                                          + 1)
+                                          + 1) + extra
             nlp = {"x": w, "p": p, "f": f, "g": ca.vertcat(*g)}
             self._f_funs[form] = ca.Function("f", [w, p], [f])  # tests: the NLP's objective
             for kind in ("cold", "warm"):
@@ -347,9 +412,16 @@ class TrackingMPC:
         the target was detected at this sample, which picks the "auto" objective's form)."""
         pr = self.problem
         stages = horizon_beliefs(belief, pr.target_matrix, pr.noise, self.N, self.K)
-        slot = slot_parameters(stages, self.K, self._mode(in_view)[0], pr.radius)
-        guide, attr = guidance_parameters(stages[-1], self.Ks, self.N, pr, slot,
-                                          np.asarray(state, float))
+        kind = self._mode(in_view)[0]
+        if kind == "edge":
+            # The target is in view: no beyond-horizon guidance, no attractor (nothing lost).
+            slot = edge_parameters(stages, self.K, pr.radius)
+            guide = _blank_slots(1, self.Ks)[0]
+            attr = np.zeros(3)
+        else:
+            slot = slot_parameters(stages, self.K, kind, pr.radius)
+            guide, attr = guidance_parameters(stages[-1], self.Ks, self.N, pr, slot,
+                                              np.asarray(state, float))
         return np.concatenate([np.asarray(state, float), slot.reshape(-1), guide.reshape(-1),
                                attr])
 
