@@ -36,9 +36,12 @@ from uavmission.estimators.reduction import (
 )
 
 _LOG_2PI = float(np.log(2.0 * np.pi))
-# The not-seen update does the reduction limit's merges among siblings only down to this
-# multiple of the limit; the global reduction does the rest in its exact order.
-LIMIT_HEADROOM = 1.2
+# The not-seen update does the reduction limit's merges among siblings down to this
+# multiple of the limit; the global reduction does the rest in its exact order. 1.0: all of
+# them (λ = 0, 200 components: filter 26.9 ms against 34.4 ms at 1.2; the search's P(found)
+# on prior-drawn targets 0.328 / 0.578 against 0.335 / 0.579, within the ±0.01 a 1 mm
+# change of the start gives, bench/bench_track.py).
+LIMIT_HEADROOM = 1.0
 
 
 def _sym(c: np.ndarray) -> np.ndarray:
@@ -348,8 +351,8 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
         # over parents): most merges the global reduction would do are of siblings, and
         # here they cost one vectorised pass instead of one O(M) update each.
         n_out = len(w_far) + int(np.count_nonzero(collapse)) + int(np.count_nonzero(gw[split]))
-        # Only far above the limit (as when λ = 0): near it the global reduction's exact
-        # least-cost order is kept (measured: the thesis examples' search is unchanged).
+        # The limit's merges among siblings (one vectorised pass per parent), down to
+        # LIMIT_HEADROOM × the limit.
         excess = (0 if max_components is None
                   else max(n_out - int(np.ceil(LIMIT_HEADROOM * max_components)), 0))
         gw_e, mu_e, P_e = reduce_groups(gw[split], mu_g[split], P_g[split],
