@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import csv
 import json
-import os
 import signal
 from pathlib import Path
 
@@ -193,7 +192,7 @@ def test_interrupted_run_keeps_a_valid_folder(tmp_path):
 
 def test_sigterm_stops_cleanly_and_the_handler_is_restored(tmp_path):
     before = signal.getsignal(signal.SIGTERM)
-    planner = _Hover(at=3, hook=lambda: os.kill(os.getpid(), signal.SIGTERM))
+    planner = _Hover(at=3, hook=lambda: signal.raise_signal(signal.SIGTERM))
     result = run_plan(_loaded(), tmp_path, planner=planner)
     assert result.interrupted and "SIGTERM" in result.stop_reason
     assert result.summary["steps"] == 3
@@ -354,7 +353,10 @@ def test_ctrl_c_swallowed_by_the_solver_still_stops_the_run(tmp_path):
     # the loop must still stop after that step.
     def swallow():
         try:
-            os.kill(os.getpid(), signal.SIGINT)
+            # raise_signal, not os.kill: the kernel may hand a process-directed signal to
+            # a solver/BLAS thread, and the main thread then sees it only later (flaky
+            # under load); raise() delivers it to this thread at once.
+            signal.raise_signal(signal.SIGINT)
             for _ in range(1000):  # give the handler a chance to run, like a C callback
                 pass
         except KeyboardInterrupt:

@@ -289,7 +289,6 @@ def test_sigterm_swallowed_by_a_solver_still_stops_and_saves(loaded, tmp_path):
     """CasADi turns an exception raised in a signal handler into a failed solve; the run
     must stop anyway and save what was flown."""
     import contextlib
-    import os
     import signal
 
     class SwallowingPlanner(LawnmowerPlanner):
@@ -299,7 +298,7 @@ def test_sigterm_swallowed_by_a_solver_still_stops_and_saves(loaded, tmp_path):
             SwallowingPlanner.calls += 1
             if SwallowingPlanner.calls == 5:
                 with contextlib.suppress(Exception):  # what the solver does
-                    os.kill(os.getpid(), signal.SIGTERM)
+                    signal.raise_signal(signal.SIGTERM)
             return super().step(state)
 
     run = run_simulate(loaded, tmp_path, SimulateOptions(plant="quadrotor", duration=3.0),
