@@ -33,6 +33,7 @@ from uavmission.estimators.reduction import (
     pair_merge,
     runnalls_cost,
     runnalls_reduce,
+    spd_logdet,
 )
 
 _LOG_2PI = float(np.log(2.0 * np.pi))
@@ -387,15 +388,20 @@ def reduce_groups(w: np.ndarray, mu: np.ndarray, P: np.ndarray, threshold: float
     ia, ib = np.triu_indices(G, k=1)
     rows = np.arange(R)
     active = np.ones(R, dtype=bool)
+    # log|Σ| per slot, kept up to date after each merge (not recomputed per pair).
+    ld = np.where(w > 0, spd_logdet(np.where((w > 0)[..., None, None], P, np.eye(P.shape[-1]))),
+                  0.0)
     for _ in range(G - 1):
         r = rows[active]
         if len(r) == 0:
             break
         wa, wb = w[r][:, ia], w[r][:, ib]  # (R', pairs)
         ok = (wa > 0) & (wb > 0)
+        ldr = ld[r]
         with np.errstate(divide="ignore", invalid="ignore"):
             cost = runnalls_cost(np.where(ok, wa, 1.0), mu[r][:, ia], P[r][:, ia],
-                                 np.where(ok, wb, 1.0), mu[r][:, ib], P[r][:, ib])
+                                 np.where(ok, wb, 1.0), mu[r][:, ib], P[r][:, ib],
+                                 ldr[:, ia], ldr[:, ib])
         cost = np.where(ok, cost, np.inf)
         k = np.argmin(cost, axis=1)
         best = cost[np.arange(len(r)), k]
@@ -415,6 +421,7 @@ def reduce_groups(w: np.ndarray, mu: np.ndarray, P: np.ndarray, threshold: float
         a, b = ia[k], ib[k]
         wn, mn, cn = pair_merge(w[r, a], mu[r, a], P[r, a], w[r, b], mu[r, b], P[r, b])
         w[r, a], mu[r, a], P[r, a] = wn, mn, cn
+        ld[r, a] = spd_logdet(cn)
         w[r, b] = 0.0
     return w, mu, P
 

@@ -77,9 +77,11 @@ def pair_merge(wi: np.ndarray, mi: np.ndarray, ci: np.ndarray,
     return w, mu, _sym(c)
 
 
-def _logdet(c: np.ndarray) -> np.ndarray:
-    sign, ld = np.linalg.slogdet(c)
-    return np.where(sign > 0, ld, np.inf)
+def spd_logdet(c: np.ndarray) -> np.ndarray:
+    """log|c| of a batch of SPD matrices (inf where not positive definite)."""
+    d = c.shape[-1]
+    return _logdet_entries([[c[..., k, l] if l <= k else None for l in range(d)]
+                            for k in range(d)])  # type: ignore[list-item]
 
 
 def _logdet_entries(entry: list[list[np.ndarray]]) -> np.ndarray:
@@ -131,8 +133,8 @@ def runnalls_cost(wi: np.ndarray, mi: np.ndarray, ci: np.ndarray,
     wj = np.asarray(wj, float)
     mi, mj = np.asarray(mi, float), np.asarray(mj, float)
     ci, cj = np.asarray(ci, float), np.asarray(cj, float)
-    ldi = _logdet(ci) if logdet_i is None else logdet_i
-    ldj = _logdet(cj) if logdet_j is None else logdet_j
+    ldi = spd_logdet(ci) if logdet_i is None else logdet_i
+    ldj = spd_logdet(cj) if logdet_j is None else logdet_j
     ldm = merged_logdet(wi, mi, ci, wj, mj, cj)
     cost = 0.5 * ((wi + wj) * ldm - wi * ldi - wj * ldj)
     # The bound is ≥ 0 in exact arithmetic (log-det is concave); clip round-off.
@@ -220,7 +222,7 @@ def runnalls_reduce(weights: np.ndarray, means: np.ndarray, covs: np.ndarray, *,
         return Components(w * total, mu.copy(), cov.copy())
     mu = mu.copy()
     cov = cov.copy()
-    ld = _logdet(cov)
+    ld = spd_logdet(cov)
     active = np.ones(m, dtype=bool)
     d = mu.shape[1]
     muT = np.ascontiguousarray(mu.T)
@@ -252,7 +254,7 @@ def runnalls_reduce(weights: np.ndarray, means: np.ndarray, covs: np.ndarray, *,
         w[i], mu[i], cov[i] = wn, mn, cn
         muT[:, i] = mn
         cT[:, i] = cn.reshape(-1)
-        ld[i] = _logdet(cn[None])[0]
+        ld[i] = spd_logdet(cn[None])[0]
         active[j] = False
         w[j] = 0.0
         cost[j, :] = np.inf
