@@ -78,7 +78,10 @@ def pair_merge(wi: np.ndarray, mi: np.ndarray, ci: np.ndarray,
 
 
 def spd_logdet(c: np.ndarray) -> np.ndarray:
-    """log|c| of a batch of SPD matrices (inf where not positive definite)."""
+    """log|c| of an SPD matrix or a batch of them (inf where not positive definite)."""
+    if c.ndim == 2:  # one matrix: one LAPACK call beats the batched entry-wise form
+        sign, ld = np.linalg.slogdet(c)
+        return np.asarray(ld if sign > 0 else np.inf)
     d = c.shape[-1]
     return _logdet_entries([[c[..., k, l] if l <= k else None for l in range(d)]
                             for k in range(d)])  # type: ignore[list-item]
@@ -254,7 +257,7 @@ def runnalls_reduce(weights: np.ndarray, means: np.ndarray, covs: np.ndarray, *,
         w[i], mu[i], cov[i] = wn, mn, cn
         muT[:, i] = mn
         cT[:, i] = cn.reshape(-1)
-        ld[i] = spd_logdet(cn[None])[0]
+        ld[i] = spd_logdet(cn)
         active[j] = False
         w[j] = 0.0
         cost[j, :] = np.inf
