@@ -199,14 +199,17 @@ class TrackingMPC(_Strict):
         "counted as N stages; 0 switches it off (dimensionless)."
     )
     guidance_sigma: PositiveFloat = Field(
-        6.0, description="σ_s of the smoothed reward and the attractor's mode (m)."
+        10.0, description="σ_s of the smoothed reward and the attractor's mode (m). With "
+        "`attractor_gain` 1: P(found by 30 s) of a prior-drawn target 0.34 / 0.60 on the "
+        "thesis' examples, against 0.33 / 0.58 with σ_s 6 and gain 3 (robust to 1 mm start "
+        "perturbations; bench/bench_track.py)."
     )
     effort_weight: NonNegativeFloat = Field(
         1e-3, description="ρ of the effort term ρ·mean‖u_j‖² added while the target is in "
         "view with `auto`: it settles the plan inside the flat footprint ((m/s²)⁻²)."
     )
     attractor_gain: NonNegativeFloat = Field(
-        3.0, description="Pull of the last predicted position toward the smoothed belief's "
+        1.0, description="Pull of the last predicted position toward the smoothed belief's "
         "best mode while the density where the UAV is stays below 1/m² (per m); 0 = off."
     )
 
