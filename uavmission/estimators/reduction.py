@@ -94,6 +94,8 @@ def _logdet_entries(entry: list[list[np.ndarray]]) -> np.ndarray:
     operation per matrix entry: far faster than a LAPACK call per small matrix.
     """
     d = len(entry)
+    if d == 4:
+        return _logdet_entries_4(entry)
     low: list[list[np.ndarray]] = [[None] * d for _ in range(d)]  # type: ignore[list-item]
     logdet = np.zeros_like(entry[0][0])
     bad = np.zeros(logdet.shape, dtype=bool)
@@ -107,6 +109,34 @@ def _logdet_entries(entry: list[list[np.ndarray]]) -> np.ndarray:
         for i in range(j + 1, d):
             sij = entry[i][j] - sum((low[i][k] * low[j][k] for k in range(j)), start=0.0)
             low[i][j] = sij / ljj
+    return np.where(bad, np.inf, logdet)
+
+
+def _logdet_entries_4(e: list[list[np.ndarray]]) -> np.ndarray:
+    """:func:`_logdet_entries` for d = 4 written out (the target state [x, y, vx, vy]): the
+    same operations in the same order, without the generic loop's Python overhead."""
+    bad = ~(e[0][0] > 0)
+    s00 = np.where(e[0][0] > 0, e[0][0], 1.0)
+    l00 = np.sqrt(s00)
+    logdet = np.log(s00)
+    l10, l20, l30 = e[1][0] / l00, e[2][0] / l00, e[3][0] / l00
+    s11 = e[1][1] - l10 ** 2
+    bad |= ~(s11 > 0)
+    s11 = np.where(s11 > 0, s11, 1.0)
+    l11 = np.sqrt(s11)
+    logdet = logdet + np.log(s11)
+    l21 = (e[2][1] - l20 * l10) / l11
+    l31 = (e[3][1] - l30 * l10) / l11
+    s22 = e[2][2] - (l20 ** 2 + l21 ** 2)
+    bad |= ~(s22 > 0)
+    s22 = np.where(s22 > 0, s22, 1.0)
+    l22 = np.sqrt(s22)
+    logdet = logdet + np.log(s22)
+    l32 = (e[3][2] - (l30 * l20 + l31 * l21)) / l22
+    s33 = e[3][3] - (l30 ** 2 + l31 ** 2 + l32 ** 2)
+    bad |= ~(s33 > 0)
+    s33 = np.where(s33 > 0, s33, 1.0)
+    logdet = logdet + np.log(s33)
     return np.where(bad, np.inf, logdet)
 
 
