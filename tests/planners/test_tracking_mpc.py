@@ -274,9 +274,9 @@ def test_auto_objective_is_disc_while_searching_and_the_edge_form_in_view() -> N
     stages = horizon_beliefs(b, A, NOISE, 3, 2)
     np.testing.assert_array_equal(p[4 : 4 + 3 * 2 * 7],
                                   edge_parameters(stages, 2, 1.0).reshape(-1))
-    assert np.all(p[-3:] == 0.0)  # no attractor: the target is not lost
+    assert np.all(p[-4:] == 0.0)  # no attractor: the target is not lost
     # while searching the attractor pulls toward the belief (the UAV is far from it)
-    assert auto.parameters(x0, b, in_view=False)[-3] == 3.0
+    assert auto.parameters(x0, b, in_view=False)[-4] == 3.0
 
 
 def test_auto_density_objective_is_disc_while_searching_and_density_in_view() -> None:
@@ -302,3 +302,25 @@ def test_auto_density_objective_is_disc_while_searching_and_density_in_view() ->
     w = np.random.default_rng(2).normal(size=auto.n_w)
     p = auto.parameters(x0, b, in_view=True)
     assert float(auto._f_funs["stagewise"](w, p)) == pytest.approx(float(sw._f_fun(w, p)))
+
+
+def test_detection_speed_penalty_discounts_each_stage_by_its_speed() -> None:
+    # (3.37) with κ_v: log Σ_j Σ_c w π r² N(φ_j; μ, Σ + r²/4 I) exp(−κ_v ‖v_j‖²/v_max²),
+    # checked against scipy stage by stage (guidance and attractor off).
+    kappa = 0.7
+    m = TrackingMPC(TrackingProblem(radius=1.0, max_speed=4.0, max_accel=4.0,
+                                    sample_time=TS, horizon=4, target_matrix=A, noise=NOISE,
+                                    slots=2, objective="disc",
+                                    detection_speed_penalty=kappa))
+    b = belief([2.0, 1.5, 0.3, 0.0], pos_var=0.4)
+    x = np.array([1.0, 1.0, 2.0, 1.0])
+    prm = m.parameters(x, b)
+    U = np.tile([0.5, -0.3], (4, 1))
+    X = m.rollout(x, U)
+    stages = horizon_beliefs(b, A, NOISE, 4, slots=2)
+    terms = [math.pi * multivariate_normal(mu[0], c[0] + 0.25 * np.eye(2)).pdf(X[j, :2])
+             * math.exp(-kappa * float(X[j, 2:] @ X[j, 2:]) / 16.0)
+             for j, (_, mu, c) in enumerate(stages)]
+    assert m.log_objective(U, x, prm) == pytest.approx(math.log(sum(terms)), rel=1e-9)
+    # in view (the edge form) the discount is off: nothing left to detect
+    assert _auto(detection_speed_penalty=kappa).parameters(x, b, in_view=True)[-1] == 0.0

@@ -106,6 +106,7 @@ class TrackSetup:
     truth: Target
     guidance: tuple[float, float, float] = (0.0, 3.0, 0.0)  # weight, σ_s (m), attractor gain
     effort_weight: float = 1e-3  # ρ of the in-view effort term
+    detection_speed_penalty: float = 0.0  # κ_v of the search objective
 
     @classmethod
     def from_mission(cls, mission: Any, target: Target, *,
@@ -131,7 +132,8 @@ class TrackSetup:
             objective=target.mpc.objective, slots=int(target.mpc.components), truth=target,
             guidance=(float(target.mpc.guidance_weight), float(target.mpc.guidance_sigma),
                       float(target.mpc.attractor_gain)),
-            effort_weight=float(target.mpc.effort_weight))
+            effort_weight=float(target.mpc.effort_weight),
+            detection_speed_penalty=float(target.mpc.detection_speed_penalty))
 
     def filter(self) -> GMFilter:
         return GMFilter(self.A, self.noise, self.R, self.not_seen, self.reduction)
@@ -142,7 +144,8 @@ class TrackSetup:
             sample_time=self.Ts, horizon=self.horizon, target_matrix=self.A, noise=self.noise,
             slots=self.slots, objective=self.objective, guidance_weight=self.guidance[0],
             guidance_sigma=self.guidance[1], attractor_gain=self.guidance[2],
-            attractor_level=1.0, effort_weight=self.effort_weight))
+            attractor_level=1.0, effort_weight=self.effort_weight,
+            detection_speed_penalty=self.detection_speed_penalty))
 
 
 # ----------------------------------------------------------------------------- the loop

@@ -108,6 +108,9 @@ class TrackingProblem:
     attractor_gain: float = 0.0
     attractor_level: float = 1.0  # density at the UAV below which the pull acts (1/m²)
     effort_weight: float = 1e-3  # ρ of ρ Σ‖u_j‖²/N in the "edge" form ((m/s²)⁻², per stage)
+    # κ_v: while searching a detection at speed v counts exp(−κ_v v²/v_max²) (braking from
+    # v takes v²/(2 a_max) > r beyond 2.8 m/s at the thesis' limits: the target is lost).
+    detection_speed_penalty: float = 0.0
     tol: float = 1e-6
     max_iter: int = 100
     first_max_iter: int = 500
@@ -236,14 +239,14 @@ def smoothed_guidance(stage: tuple[np.ndarray, np.ndarray, np.ndarray], slots: i
 def guidance_parameters(stage: tuple[np.ndarray, np.ndarray, np.ndarray], slots: int, n: int,
                         pr: TrackingProblem, slot: np.ndarray, state: np.ndarray
                         ) -> tuple[np.ndarray, np.ndarray]:
-    """((Ks, 7) smoothed terminal slots, [gain, ax, ay] attractor) for the NLP."""
+    """((Ks, 7) smoothed terminal slots, [gain, ax, ay, κ_v] attractor and speed factor)."""
     w, mu, P = smoothed_guidance(stage, slots, pr.guidance_sigma)
     out = slot_parameters([(w, mu, P)], slots, "density", pr.radius)[0]
     if pr.guidance_weight > 0:
         out[: len(w), 0] += math.log(pr.guidance_weight * n)
     else:
         out[:, 0] = _LOG_ZERO
-    attr = np.zeros(3)
+    attr = np.array([0.0, 0.0, 0.0, pr.detection_speed_penalty])
     if pr.attractor_gain > 0:
         # Best mode of the smoothed mass among the component means (no peeking: belief only).
         d = mu[:, None, :] - mu[None, :, :]
@@ -255,7 +258,7 @@ def guidance_parameters(stage: tuple[np.ndarray, np.ndarray, np.ndarray], slots:
         # In-horizon density at the current position drifting on: small means "lost".
         here = log_objective_numpy(np.repeat(state[None, :2], n, 0), slot, True)
         if here < math.log(pr.attractor_level):
-            attr = np.array([pr.attractor_gain, a[0], a[1]])
+            attr = np.array([pr.attractor_gain, a[0], a[1], pr.detection_speed_penalty])
     return out, attr
 
 
@@ -281,15 +284,16 @@ class TrackingMPC:
         n, k = self.N, self.K
         w = ca.SX.sym("w", 6 * n)  # [u_0..u_{N-1}, x_1..x_N]
         ks = self.Ks
-        p = ca.SX.sym("p", 4 + n * k * _PER_SLOT + ks * _PER_SLOT + 3)
+        p = ca.SX.sym("p", 4 + n * k * _PER_SLOT + ks * _PER_SLOT + 4)
         U = ca.reshape(w[: 2 * n], 2, n)
         X = ca.reshape(w[2 * n :], 4, n)
         x0 = p[:4]
         slots = ca.reshape(p[4 : 4 + n * k * _PER_SLOT], _PER_SLOT, n * k)  # column j*K + c
         off = 4 + n * k * _PER_SLOT
         gslots = ca.reshape(p[off : off + ks * _PER_SLOT], _PER_SLOT, ks)
-        attr = p[off + ks * _PER_SLOT :]  # [gain, ax, ay]
+        attr = p[off + ks * _PER_SLOT :]  # [gain, ax, ay, κ_v]
         A, B = ca.DM(self.A), ca.DM(self.B)
+        vmax2 = float(self.problem.max_speed) ** 2
         terms = []
         edge_terms = []
         g = []
@@ -301,7 +305,9 @@ class TrackingMPC:
                 dx = xn[0] - s[1]
                 dy = xn[1] - s[2]
                 q = s[3] * dx * dx + 2 * s[4] * dx * dy + s[5] * dy * dy
-                terms.append(s[0] + s[6] - 0.5 * q)
+                # κ_v: a detection at speed is worth exp(−κ_v ‖v‖²/v_max²) of one at rest
+                terms.append(s[0] + s[6] - 0.5 * q
+                             - attr[3] * (xn[2] * xn[2] + xn[3] * xn[3]) / vmax2)
                 # Edge form: log w − softplus((‖φ − μ‖ − r)/s), softplus written stably.
                 e = (dx * dx + dy * dy - s[4] * s[4]) * s[3] / (2 * s[4])
                 edge_terms.append(s[0] - ca.fmax(e, 0) - ca.log(1 + ca.exp(-ca.fabs(e))))
@@ -417,7 +423,7 @@ class TrackingMPC:
             # The target is in view: no beyond-horizon guidance, no attractor (nothing lost).
             slot = edge_parameters(stages, self.K, pr.radius)
             guide = _blank_slots(1, self.Ks)[0]
-            attr = np.zeros(3)
+            attr = np.zeros(4)
         else:
             slot = slot_parameters(stages, self.K, kind, pr.radius)
             guide, attr = guidance_parameters(stages[-1], self.Ks, self.N, pr, slot,
