@@ -199,25 +199,25 @@ class TrackingMPC(_Strict):
         "counted as N stages; 0 switches it off (dimensionless)."
     )
     guidance_sigma: PositiveFloat = Field(
-        10.0, description="σ_s of the smoothed reward and the attractor's mode (m). With "
-        "`attractor_gain` 1: P(found by 30 s) of a prior-drawn target 0.34 / 0.60 on the "
-        "thesis' examples, against 0.33 / 0.58 with σ_s 6 and gain 3 (robust to 1 mm start "
-        "perturbations; bench/bench_track.py)."
+        6.0, description="σ_s of the smoothed reward and the attractor's mode (m). "
+        "σ_s 10 with `attractor_gain` 1 measured P(found by 30 s) of a prior-drawn target "
+        "0.34 / 0.60 on the thesis' examples against 0.33 / 0.58 (bench/bench_track.py); "
+        "within the seeds' spread, so the defaults stay."
     )
     effort_weight: NonNegativeFloat = Field(
         1e-3, description="ρ of the effort term ρ·mean‖u_j‖² added while the target is in "
         "view with `auto`: it settles the plan inside the flat footprint ((m/s²)⁻²)."
     )
     detection_speed_penalty: NonNegativeFloat = Field(
-        0.5, description="κ_v (beyond the thesis): while searching, a detection at speed v "
+        0.0, description="κ_v (beyond the thesis): while searching, a detection at speed v "
         "counts exp(−κ_v·v²/v_max²) of one at rest, so the search slows where a detection "
         "is likely (braking from full speed takes the target out of view); 0 = off. "
-        "Measured on the thesis' examples, 20 seeds each: found and kept 16 against 14 "
-        "with 0, prior-drawn P(found) unchanged (0.341 / 0.602 against 0.340 / 0.604); "
-        "κ_v = 1 kept 17 but lost two targets for good right after detection."
+        "Measured on the thesis' examples, 20 seeds each, with σ_s 10 and gain 1: found "
+        "and kept 16 (κ_v 0.5) and 17 (κ_v 1, which lost two targets for good right after "
+        "detection) against 14, prior-drawn P(found) unchanged."
     )
     attractor_gain: NonNegativeFloat = Field(
-        1.0, description="Pull of the last predicted position toward the smoothed belief's "
+        3.0, description="Pull of the last predicted position toward the smoothed belief's "
         "best mode while the density where the UAV is stays below 1/m² (per m); 0 = off."
     )
 

@@ -103,7 +103,7 @@ class TrackingProblem:
     # terminal position is pulled toward the smoothed belief's best mode with gain
     # ``attractor_gain`` (per metre, 0 = off) while the in-horizon density is small.
     guidance_weight: float = 0.0
-    guidance_sigma: float = 10.0  # σ_s (m)
+    guidance_sigma: float = 6.0  # σ_s (m)
     guidance_slots: int = 8
     attractor_gain: float = 0.0
     attractor_level: float = 1.0  # density at the UAV below which the pull acts (1/m²)
