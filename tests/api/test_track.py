@@ -118,7 +118,11 @@ def test_track_missions_validate_and_keep_the_thesis_setting(name: str) -> None:
     m = load_mission(MISSIONS / name).mission
     t = target_settings(m, name)
     assert m.planner.sample_time == 0.1 and m.planner.horizon == 15
-    assert m.sensor.footprint_radius == 1.0 and m.start.position == (1.0, 1.0)
+    assert m.sensor.footprint_radius == 1.0
+    if name == "track-disturbed.yaml":  # starts over the target: the run is about re-finding
+        assert np.hypot(*np.subtract(m.start.position, t.truth.state[:2])) < 1.0
+    else:
+        assert m.start.position == (1.0, 1.0)
     np.testing.assert_allclose(t.measurement_cov(), 0.01 * np.eye(2))
     w, mu, P = t.prior_arrays()
     if name == "track-example-1.yaml":  # (3.5.2)
