@@ -91,17 +91,13 @@ def keepable_fraction(setup: TrackSetup, target, detect_s: float, duration: floa
     detection at ``detect_s``), over ``draws`` target paths from the mission's truth."""
     rng = np.random.default_rng(seed)
     x = np.repeat(np.asarray(target.truth.state, float)[None], draws, 0)
-    nz = setup.noise
-    beta = nz.weights / nz.weights.sum()
-    Lq = np.linalg.cholesky(nz.covs + 1e-12 * np.eye(4))
+    advance = target_step(setup)
     k0, steps = int(round(detect_s / setup.Ts)), int(round(duration / setup.Ts))
     paths = np.empty((draws, steps - k0, 2))
     for k in range(steps):
         if k >= k0:
             paths[:, k - k0] = x[:, :2]
-        m = rng.choice(len(beta), size=draws, p=beta)
-        x = x @ setup.A.T + nz.means[m] + np.einsum("nij,nj->ni", Lq[m],
-                                                    rng.standard_normal((draws, 4)))
+        x = advance(x, rng)
     return float(np.mean(oracle_pursuit(paths, setup.radius, setup.max_speed, setup.Ts)
                          >= 0.95))
 
@@ -158,6 +154,20 @@ def drifting_spiral_path(setup: TrackSetup, duration: float, spacing: float) -> 
     return np.array(out)
 
 
+def target_step(setup: TrackSetup):
+    """x_{k+1} = A x_k + w_k (3.39) for a batch of target states (P, 4), w_k drawn from the
+    process-noise mixture: a function (x, rng) -> next x."""
+    nz = setup.noise
+    beta = nz.weights / nz.weights.sum()
+    Lq = np.linalg.cholesky(nz.covs + 1e-12 * np.eye(4))
+
+    def advance(x: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        m = rng.choice(len(beta), size=len(x), p=beta)
+        return x @ setup.A.T + nz.means[m] + np.einsum("nij,nj->ni", Lq[m],
+                                                       rng.standard_normal((len(x), 4)))
+    return advance
+
+
 def detection_statistics(setup: TrackSetup, target, uav: np.ndarray, draws: int,
                          seed: int = 0) -> dict:
     """P(first detection by t) of a fixed search path ``uav`` (K, 2), over ``draws`` target
@@ -171,16 +181,12 @@ def detection_statistics(setup: TrackSetup, target, uav: np.ndarray, draws: int,
         comp = rng.choice(pr.n_components, size=draws, p=pr.weights / pr.weights.sum())
         L = np.linalg.cholesky(pr.covs)
         x = pr.means[comp] + np.einsum("nij,nj->ni", L[comp], rng.standard_normal((draws, 4)))
-    nz = setup.noise
-    beta = nz.weights / nz.weights.sum()
-    Lq = np.linalg.cholesky(nz.covs + 1e-12 * np.eye(4))
+    advance = target_step(setup)
     first = np.full(draws, np.inf)
     for k in range(len(uav)):
         seen = np.hypot(*(x[:, :2] - uav[k]).T) < setup.radius
         first[seen & ~np.isfinite(first)] = k * setup.Ts
-        m = rng.choice(len(beta), size=draws, p=beta)
-        x = x @ setup.A.T + nz.means[m] + np.einsum("nij,nj->ni", Lq[m],
-                                                    rng.standard_normal((draws, 4)))
+        x = advance(x, rng)
     T = len(uav) * setup.Ts
     found = np.isfinite(first)
     return {"p_found": float(found.mean()), "draws": draws,

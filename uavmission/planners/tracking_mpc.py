@@ -246,7 +246,7 @@ def guidance_parameters(stage: tuple[np.ndarray, np.ndarray, np.ndarray], slots:
         out[: len(w), 0] += math.log(pr.guidance_weight * n)
     else:
         out[:, 0] = _LOG_ZERO
-    attr = np.array([0.0, 0.0, 0.0, pr.detection_speed_penalty])
+    attr = np.array([0.0, 0.0, 0.0, pr.detection_speed_penalty])  # [gain, ax, ay, κ_v]
     if pr.attractor_gain > 0:
         # Best mode of the smoothed mass among the component means (no peeking: belief only).
         d = mu[:, None, :] - mu[None, :, :]
@@ -258,8 +258,26 @@ def guidance_parameters(stage: tuple[np.ndarray, np.ndarray, np.ndarray], slots:
         # In-horizon density at the current position drifting on: small means "lost".
         here = log_objective_numpy(np.repeat(state[None, :2], n, 0), slot, True)
         if here < math.log(pr.attractor_level):
-            attr = np.array([pr.attractor_gain, a[0], a[1], pr.detection_speed_penalty])
+            attr[:3] = pr.attractor_gain, a[0], a[1]
     return out, attr
+
+
+def _lse(v: ca.SX) -> ca.SX:
+    """log Σ exp(v); the shift by max(v) cancels in value and gradient."""
+    m = ca.mmax(v)
+    return m + ca.log(ca.sum1(ca.exp(v - m)))
+
+
+def _mean_stage_lse(z: ca.SX, n: int, k: int, last: ca.SX | None = None) -> ca.SX:
+    """Mean over the n stages of the log-sum-exp of each stage's k terms (``last``: extra
+    terms of the final stage)."""
+    out = 0
+    for j in range(n):
+        zj = z[j * k : (j + 1) * k]
+        if last is not None and j == n - 1:
+            zj = ca.vertcat(zj, last)
+        out = out + _lse(zj) / n
+    return out
 
 
 class TrackingMPC:
@@ -308,7 +326,7 @@ class TrackingMPC:
                 # κ_v: a detection at speed is worth exp(−κ_v ‖v‖²/v_max²) of one at rest
                 terms.append(s[0] + s[6] - 0.5 * q
                              - attr[3] * (xn[2] * xn[2] + xn[3] * xn[3]) / vmax2)
-                # Edge form: log w − softplus((‖φ − μ‖ − r)/s), softplus written stably.
+                # Edge form: log w − softplus((d² − r²)/(2 r s)), softplus written stably.
                 e = (dx * dx + dy * dy - s[4] * s[4]) * s[3] / (2 * s[4])
                 edge_terms.append(s[0] - ca.fmax(e, 0) - ca.log(1 + ca.exp(-ca.fabs(e))))
             g += [xn - (A @ prev + B @ U[:, j]),
@@ -340,26 +358,13 @@ class TrackingMPC:
             if form == "edge":
                 # Σ_j log P_j(in footprint)/N: every stage must keep the target in view; a
                 # small effort term settles the choice inside the flat footprint.
-                logj = 0
-                for j in range(n):
-                    zj = ze[j * k : (j + 1) * k]
-                    mj = ca.mmax(zj)
-                    logj = logj + (mj + ca.log(ca.sum1(ca.exp(zj - mj)))) / n
+                logj = _mean_stage_lse(ze, n, k)
                 extra = pr.effort_weight * effort
             elif form == "stagewise":
                 # Σ_j log p_j(φ_j): every stage must stay on the belief (per-stage LSE).
-                logj = 0
-                for j in range(n):
-                    zj = z[j * k : (j + 1) * k]
-                    if j == n - 1:
-                        zj = ca.vertcat(zj, zg)
-                    mj = ca.mmax(zj)
-                    logj = logj + (mj + ca.log(ca.sum1(ca.exp(zj - mj)))) / n
+                logj = _mean_stage_lse(z, n, k, last=zg)
             else:
-                # log-sum-exp; the shift by max(z) cancels in value and gradient.
-                za = ca.vertcat(z, zg)
-                zmax = ca.mmax(za)
-                logj = zmax + ca.log(ca.sum1(ca.exp(za - zmax)))
+                logj = _lse(ca.vertcat(z, zg))
             # Attractor: gain·√(‖φ_N − a‖² + 1), a smooth distance to the best remaining mass.
             f = -logj + attr[0] * ca.sqrt((prev[0] - attr[1]) ** 2 + (prev[1] - attr[2]) ** 2
                                           + 1) + extra
