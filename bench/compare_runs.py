@@ -71,13 +71,20 @@ def compare(old: Path, new: Path) -> int:
     bad = 0
     for d in sorted(p for p in old.iterdir() if p.is_dir()):
         other = new / d.name
-        problems = []
+        problems: list[str] = []
+        notes: list[str] = []
         for name in ("trajectory.csv",):
             a, b = d / name, other / name
             if not b.exists():
                 problems.append(f"{name} missing")
             elif a.read_bytes() != b.read_bytes():
-                problems.append(f"{name} differs")
+                old_lines = a.read_text().splitlines()
+                new_lines = b.read_text().splitlines()
+                if new_lines[:len(old_lines)] == old_lines and len(new_lines) == len(
+                        old_lines) + 1:
+                    notes.append("trajectory.csv same, plus a closing row")
+                else:
+                    problems.append(f"{name} differs")
         sa, sb = d / "summary.json", other / "summary.json"
         if sb.exists() and sa.exists():
             fa = _figures(json.loads(sa.read_text()))
@@ -88,7 +95,9 @@ def compare(old: Path, new: Path) -> int:
             gone = sorted(set(fa) - set(fb))
             if gone:
                 problems.append(f"summary keys gone: {', '.join(gone)}")
-        print(f"{d.name}: {'same' if not problems else '; '.join(problems)}")
+        verdict = "; ".join(problems) if problems else ("same" + (
+            f" ({'; '.join(notes)})" if notes else ""))
+        print(f"{d.name}: {verdict}")
         bad += bool(problems)
     print(f"{bad} of {sum(1 for p in old.iterdir() if p.is_dir())} runs differ")
     return 1 if bad else 0

@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from uavmission.api.plan import coverage_figures, run_plan
+from uavmission.api.plan import run_plan
+from uavmission.api.run import coverage_figures
 from uavmission.api.problem import coverage_problem
 from uavmission.config.loader import load_mission, load_mission_text
 from uavmission.core.coverage import coverage_metric

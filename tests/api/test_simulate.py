@@ -99,8 +99,9 @@ def test_same_seed_gives_identical_files_and_the_log_has_the_topics(loaded, tmp_
 
     from uavmission.recording.reader import read_run
     counts = read_run(runs[0]).message_counts()
+    # 30 steps and the closing row: as many as the CSV's rows
     for topic in ("/uav/attitude", "/uav/reference", "/uav/motors", "/wind", "/metrics"):
-        assert counts.get(topic) == 30, topic
+        assert counts.get(topic) == 31, topic
 
 
 def test_double_integrator_flying_the_plan_reproduces_it(loaded, tmp_path):
@@ -387,11 +388,15 @@ def test_planner_start_is_moved_only_when_certainly_infeasible(loaded):
     """Box [0, 8]²: outside → just inside; too fast toward an edge to stop inside at a_max
     → the normal velocity that stops at the edge; a state that can still stop → as is."""
     from uavmission.api.problem import coverage_problem
-    from uavmission.api.simulate import _PlannerStart
+    from uavmission.core.envelope import StartAdjustments
 
     problem = coverage_problem(loaded.mission)
     a = problem.max_accel  # 2 m/s²
-    view = _PlannerStart(problem)
+    clips = StartAdjustments()
+
+    def view(state: np.ndarray) -> np.ndarray:
+        return problem.envelope.feasible_start(state, clips)
+
     x = view(np.array([8.03, 5.0, 0.0, 0.5]))  # 3 cm outside the east edge
     assert 8.0 - 2e-4 < x[0] < 8.0 - 1e-6 and x[1:].tolist() == [5.0, 0.0, 0.5]
     # 0.1 m from the edge at 1 m/s: braking needs 0.25 m; keeps its tangential velocity
@@ -401,9 +406,9 @@ def test_planner_start_is_moved_only_when_certainly_infeasible(loaded):
     # 0.3 m from the edge at 1 m/s can stop (0.25 m): unchanged
     state = np.array([7.7, 5.0, 1.0, -0.5])
     assert view(state).tolist() == state.tolist()
-    assert (view.area_clips, view.speed_clips) == (2, 0)
+    assert (clips.area_clips, clips.speed_clips) == (2, 0)
     # too fast: scaled just under v_max, direction kept
     x = view(np.array([4.0, 4.0, 1.8, -1.2]))
     assert np.hypot(x[2], x[3]) == pytest.approx(2.0 * (1 - 1e-6), rel=1e-12)
     assert x[2] / x[3] == pytest.approx(1.8 / -1.2)
-    assert view.speed_clips == 1
+    assert clips.speed_clips == 1

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from uavmission.api.track import TrackSetup, run_track, target_settings, track_loop
+from uavmission.api.track import run_track, target_settings, track_loop, track_parts
 from uavmission.config.loader import load_mission_text
 from uavmission.config.target import Target
 from uavmission.errors import InputError
@@ -69,17 +69,18 @@ def test_noise_input_enters_through_b_matrix() -> None:
 
 def test_loop_detects_a_target_in_view_and_converges() -> None:
     mission = loaded(1.5).mission
-    setup = TrackSetup.from_mission(mission, target_settings(mission))
-    steps = track_loop(setup, 10, seed=3)
-    assert steps[0].detected  # the truth starts 0.58 m from the UAV, inside r = 1
-    assert all(s.detected for s in steps)
-    last = steps[-1]
+    parts = track_parts(mission, target_settings(mission))
+    steps = track_loop(parts, 10, seed=3)
+    assert len(steps) == 10
+    assert steps[0].target.detected  # the truth starts 0.58 m from the UAV, inside r = 1
+    assert all(s.target.detected for s in steps)
+    last = steps[-1].target
     assert np.linalg.norm(last.belief.mean()[:2] - last.truth[:2]) < 0.2
     assert last.belief.n_components <= 30
     # deterministic given the seed
-    again = track_loop(setup, 10, seed=3)
-    np.testing.assert_array_equal(np.array([s.uav for s in steps]),
-                                  np.array([s.uav for s in again]))
+    again = track_loop(parts, 10, seed=3)
+    np.testing.assert_array_equal(np.array([s.state for s in steps]),
+                                  np.array([s.state for s in again]))
 
 
 def test_run_folder_has_tracking_figures_and_topics(tmp_path: Path) -> None:
@@ -96,9 +97,11 @@ def test_run_folder_has_tracking_figures_and_topics(tmp_path: Path) -> None:
     assert header.startswith("t,x,y,vx,vy,ax,ay,coverage,target_x")
     log = read_run(tmp_path / "r" / "run.mcap")
     assert log.has("/target/truth", "/target/belief", "/metrics")
-    assert len(log.topic("/target/truth")) == 15
+    # one truth per step and one on the closing row, like /metrics and the CSV rows
+    assert len(log.topic("/target/truth")) == 16 == len(log.topic("/metrics"))
+    assert len((tmp_path / "r" / "trajectory.csv").read_text().splitlines()) == 1 + 16
     n_meas = len(log.topic("/target/measurement"))
-    assert n_meas == sum(st.detected for st in run.steps)
+    assert n_meas == sum(st.target.detected for st in run.steps)
     assert (tmp_path / "r" / "mission.yaml").read_bytes() == loaded(4.0).text.encode()
 
 

@@ -2,25 +2,24 @@
 
 Closed loop on the nominal model (the thesis' simulations, 2.5): for k = 0 .. K−1,
 K = T / Ts, the planner returns u_k from x_k and the state advances by the ZOH double
-integrator x_{k+1} = A x_k + B u_k (2.29).  Before a control is applied it is checked —
-finite, ‖u_k‖ ≤ a_max, ‖v_{k+1}‖ ≤ v_max, the next position inside the area and outside
-every no-fly zone; a control that fails is replaced by braking within a_max, counted
-(``limit_fallbacks``) and logged, so no violation reaches the output.  The metric H_k
-(2.20) is kept incrementally on the mission's grid.
+integrator x_{k+1} = A x_k + B u_k (2.29).  Before a control is applied it is checked
+against the mission's flight envelope — finite, ‖u_k‖ ≤ a_max, ‖v_{k+1}‖ ≤ v_max, the
+next position inside the area and outside every no-fly zone; a control that fails is
+replaced by braking within a_max, counted (``limit_fallbacks``) and logged, so no
+violation reaches the output.  The metric H_k (2.20) is kept incrementally on the
+mission's grid.  The loop is :class:`~uavmission.runner.loop.ClosedLoop` with a
+:class:`~uavmission.runner.pilots.DirectPilot`.
 
 ``mode="offline"`` then optimises the whole mission as one trajectory warm-started from
 the receding-horizon result and keeps the better of the two.
 
-Outputs (all written atomically): OUTDIR/trajectory.csv, OUTDIR/summary.json,
-OUTDIR/mission.yaml (the mission file byte for byte) and OUTDIR/run.mcap (the recorder).
-Ctrl-C and SIGTERM stop the loop cleanly: what was planned so far is written, the
-summary says ``interrupted: true`` and the log is closed with the reason.  An exception
-inside a planner is handled the same way and then raised as ``RunError``.
+Ctrl-C, SIGTERM and SIGHUP stop the loop cleanly: what was planned so far is written, the
+summary says ``interrupted`` and the log is closed with the reason.  An exception inside
+a planner is handled the same way and then raised as ``RunError``.
 """
 
 from __future__ import annotations
 
-import contextlib
 import json
 import time
 from dataclasses import dataclass
@@ -29,47 +28,54 @@ from typing import Any
 
 import numpy as np
 
-from uavmission.api.closed_loop import (
-    LIMIT_TOL,
+from uavmission.api.problem import check_overrides, coverage_problem
+from uavmission.api.run import (
     MCAP_NAME,
-    STOP,
     SUMMARY_NAME,
     TRAJECTORY_NAME,
-    LoopRows,
-    Progress,
-    SafetyGuard,
-    StepRecorder,
-    coverage_figures,
-    json_default,
-    prepare_outdir,
-    quantiles,
-    run_closed_loop,
-    signals_raise,
-    step_metrics,
+    RunWriter,
+    base_summary,
+    clean_json,
+    stop_on_signals,
 )
-from uavmission.api.mission import MISSION_COPY_NAME, copy_mission
-from uavmission.api.problem import check_overrides, coverage_problem
-from uavmission.api.versions import package_versions
 from uavmission.config.loader import LoadedMission
 from uavmission.config.planner import PlannerSettings
 from uavmission.core.coverage import CoverageGrid
 from uavmission.core.discretise import double_integrator
+from uavmission.core.envelope import LIMIT_TOL
 from uavmission.core.trajectory import Trajectory
-from uavmission.errors import InputError, Problem, RunError
+from uavmission.errors import InputError, Problem
 from uavmission.planners import PLANNER_KINDS, make_planner
-from uavmission.planners.base import CoveragePlanner, CoverageProblem
-from uavmission.recording import RunRecorder, Terminated, stop_reason
-from uavmission.util.atomic import atomic_write_text
+from uavmission.planners.base import CoveragePlanner, CoverageProblem, StepResult
+from uavmission.recording import Terminated, stop_reason
+from uavmission.runner.loop import ClosedLoop, Progress
+from uavmission.runner.pilots import DirectPilot, LoopCounts
+from uavmission.runner.record import StepRecord
+from uavmission.runner.sinks import BASE_COLUMNS, EventList, McapSink, RecordList
+from uavmission.vehicles import DoubleIntegratorVehicle
 
 MODES = ("receding", "offline")
-CSV_HEADER = ("t", "x", "y", "vx", "vy", "ax", "ay", "coverage")
-
+CSV_HEADER = BASE_COLUMNS
 
 
 # ----------------------------------------------------------------------------- results
 @dataclass(frozen=True)
 class PlanPaths:
-    """Files of a run folder (``mcap`` is None when recording was off or unavailable)."""
+    """Files of a run folder.
+
+    Parameters
+    ----------
+    outdir : pathlib.Path
+        The run folder.
+    trajectory : pathlib.Path
+        trajectory.csv.
+    summary : pathlib.Path
+        summary.json.
+    mission : pathlib.Path
+        mission.yaml, the mission file byte for byte.
+    mcap : pathlib.Path or None
+        run.mcap (None when recording was off).
+    """
 
     outdir: Path
     trajectory: Path
@@ -80,8 +86,21 @@ class PlanPaths:
 
 @dataclass(frozen=True)
 class PlanRun:
-    """What ``run_plan`` produced: the flown trajectory, the summary (as written to
-    summary.json) and the files."""
+    """What :func:`run_plan` produced.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+        The rows of trajectory.csv.
+    summary : dict
+        summary.json's content.
+    paths : PlanPaths
+        The files.
+    interrupted : bool
+        Stopped by a signal.
+    stop_reason : str
+        Why it stopped (``completed`` when it did not).
+    """
 
     trajectory: Trajectory
     summary: dict[str, Any]
@@ -92,8 +111,21 @@ class PlanRun:
 
 # ----------------------------------------------------------------------------- checks
 def trajectory_violations(traj: Trajectory, problem: CoverageProblem) -> list[str]:
-    """Every way ``traj`` breaks the model (2.29), the limits or the geometry (empty if
-    none): the check applied to an offline result before it may replace the receding one.
+    """Every way ``traj`` breaks the model (2.29), the limits or the geometry.
+
+    The check applied to an offline result before it may replace the receding one.
+
+    Parameters
+    ----------
+    traj : Trajectory
+        A candidate trajectory.
+    problem : CoverageProblem
+        The mission's numbers.
+
+    Returns
+    -------
+    list of str
+        Empty when there is none.
     """
     out: list[str] = []
     A, B = double_integrator(problem.sample_time)
@@ -109,28 +141,28 @@ def trajectory_violations(traj: Trajectory, problem: CoverageProblem) -> list[st
         out.append("acceleration above a_max")
     if float(np.max(np.hypot(*X[:, 2:].T))) > problem.max_speed * (1 + LIMIT_TOL):
         out.append("speed above v_max")
-    guard = SafetyGuard(problem)
-    bad = [k for k, p in enumerate(X[:, :2]) if guard.position_ok(p) is not None]
+    env = problem.envelope
+    bad = [k for k, p in enumerate(X[:, :2]) if env.position_ok(p) is not None]
     if bad:
         out.append(f"{len(bad)} positions outside the area or inside a no-fly zone")
     return out
 
 
-def _coverage_of(problem: CoverageProblem, positions: np.ndarray) -> np.ndarray:
-    grid = CoverageGrid(problem.mixture, problem.bounds, problem.cell_size, problem.radius)
-    return grid.add_path(positions)
-
-
-# ----------------------------------------------------------------------------- outputs
-def _fmt(v: float) -> str:
-    return repr(float(v))
-
-
 def trajectory_csv(traj: Trajectory) -> str:
-    """The CSV text: header ``t,x,y,vx,vy,ax,ay,coverage``, floats at repr precision."""
+    """The CSV text of a plan: header ``t,x,y,vx,vy,ax,ay,coverage``, floats at repr
+    precision.
+
+    Parameters
+    ----------
+    traj : Trajectory
+
+    Returns
+    -------
+    str
+    """
     lines = [",".join(CSV_HEADER)]
     data = np.column_stack([traj.t, traj.states, traj.controls, traj.coverage])
-    lines += [",".join(_fmt(v) for v in row) for row in data]
+    lines += [",".join(repr(float(v)) for v in row) for row in data]
     return "\n".join(lines) + "\n"
 
 
@@ -157,6 +189,48 @@ def _validate_choice(value: str, allowed: tuple[str, ...], name: str) -> str:
     return value
 
 
+def nominal_loop(problem: CoverageProblem, planner: CoveragePlanner, sinks: list[Any], *,
+                 counts: LoopCounts, grid: CoverageGrid | None = None, stop: Any = None,
+                 progress: Progress | None = None) -> ClosedLoop:
+    """The closed loop of ``plan``: the planner on the nominal double integrator (2.29).
+
+    Parameters
+    ----------
+    problem : CoverageProblem
+        The mission's numbers.
+    planner : CoveragePlanner
+        Reset for ``problem`` already.
+    sinks : list
+        The loop's outputs.
+    counts : LoopCounts
+        Counters (shared with the pilot).
+    grid : CoverageGrid, optional
+        The metric's grid (fresh); made from ``problem`` when not given.
+    stop : object, optional
+        The stop mechanism.
+    progress : callable, optional
+        ``progress(done, total)``.
+
+    Returns
+    -------
+    ClosedLoop
+    """
+    from uavmission.api.run import STOP
+
+    stop = stop or STOP
+    env = problem.envelope
+    if grid is None:
+        grid = CoverageGrid(problem.mixture, problem.bounds, problem.cell_size,
+                            problem.radius)
+    sinks = list(sinks)
+    loop = ClosedLoop(
+        pilot=DirectPilot(planner, env, counts, lambda *e: loop.emit(*e), stop),
+        vehicle=DoubleIntegratorVehicle(problem.start, problem.sample_time, 0.0, None),
+        grid=grid, envelope=env, steps=problem.steps, counts=counts, sinks=sinks,
+        stop=stop, progress=progress)
+    return loop
+
+
 # ----------------------------------------------------------------------------- use case
 def run_plan(
     loaded: LoadedMission,
@@ -174,183 +248,154 @@ def run_plan(
 ) -> PlanRun:
     """Plan ``loaded``'s mission in closed loop and write the run folder ``outdir``.
 
-    ``planner_kind``/``duration``/``horizon``/``start`` override the mission's planner
-    section; ``planner`` injects a ready planner object (tests, other use cases) in
-    place of the one ``make_planner`` would build.  ``progress(done, total)`` is called
-    after every step.  ``remaining_period`` is the simulation-time period (s) of the
-    remaining-map snapshots in run.mcap.
+    Parameters
+    ----------
+    loaded : LoadedMission
+        The validated mission.
+    outdir : str or pathlib.Path
+        The run folder to write.
+    mode : str
+        ``receding`` (the closed-loop MPC) or ``offline`` (then one optimisation over the
+        whole mission, warm-started from it; the better is kept).
+    planner_kind : str, optional
+        Overrides the mission's ``planner.kind``.
+    duration : float, optional
+        Overrides T (s).
+    horizon : int, optional
+        Overrides N (steps).
+    start : tuple or numpy.ndarray, optional
+        Overrides the start ([x, y] at rest).
+    progress : callable, optional
+        ``progress(done, total)`` after every step.
+    record : bool
+        Write run.mcap.
+    remaining_period : float
+        Simulation time between remaining-map snapshots in run.mcap (s).
+    planner : CoveragePlanner, optional
+        A ready planner object used in place of the one ``make_planner`` would build.
 
-    Raises ``InputError`` for bad options, ``RunError`` when the planner fails (after
-    saving everything up to that point).  Ctrl-C/SIGTERM do not raise: the result says
-    ``interrupted=True``.
+    Returns
+    -------
+    PlanRun
+
+    Raises
+    ------
+    InputError
+        Bad options.
+    RunError
+        The planner failed (after everything up to that point was saved).
     """
     mission = loaded.mission
     _validate_choice(mode, MODES, "mode")
     kind = _validate_choice(planner_kind or mission.planner.kind, PLANNER_KINDS, "planner")
     label = kind if planner is None else str(getattr(planner, "name", kind))
     T, N = check_overrides(mission, duration=duration, horizon=horizon)
-    if mode == "offline":
-        try:
-            from uavmission.planners.offline import optimise_offline  # noqa: F401
-        except ImportError as exc:
-            raise RunError(f"offline mode is not available: {exc}") from None
     settings = mission.planner.model_copy(update={"kind": kind, "duration": T, "horizon": N})
     problem = coverage_problem(mission, duration=T, horizon=N, start=start)
-    out = Path(outdir)
-    prepare_outdir(out)
-    mission_copy = copy_mission(loaded, out)
-    wall0 = time.perf_counter()
-
-    K = problem.steps
-    loop = LoopRows(problem, np.zeros((K + 1, 4)), np.zeros((K + 1, 2)), np.zeros(K + 1))
-    loop.states[0] = problem.start
+    writer = RunWriter(loaded, outdir, problem=problem, record=record,
+                       remaining_period=remaining_period, metadata={
+                           "planner": label, "mode": mode,
+                           "settings": json.dumps(_settings_dump(settings, problem))})
+    writer.open()
+    live = mode == "receding"  # offline: the log holds the kept trajectory, written last
+    counts = LoopCounts()
+    records, events = RecordList(), EventList()
     grid = CoverageGrid(problem.mixture, problem.bounds, problem.cell_size, problem.radius)
-    grid.add(problem.start[:2])
-    loop.coverage[0] = grid.covered_mass
-
-    origin = None
-    if mission.origin is not None:
-        origin = (mission.origin.lat, mission.origin.lon, mission.origin.alt)
-    raw_rec = None
-    mcap_path = out / MCAP_NAME if record and RunRecorder is not None else None
-    # In offline mode the log holds the trajectory that is kept, written at the end.
-    live = mode == "receding"
-    metadata = {
-        "planner": label,
-        "mode": mode,
-        "settings": json.dumps(_settings_dump(settings, problem)),
-    }
-
-    def open_recorder() -> Any:
-        if mcap_path is None:
-            return None
-        return RunRecorder(
-            mcap_path,
-            mission_text=loaded.text,
-            mission_name=mission.name,
-            metadata=metadata,
-            problem=problem,
-            origin=origin,
-            altitude=float(mission.vehicle.altitude),
-            remaining_period=remaining_period,
-        )
-
-    reason = "completed"
-    record_error: str | None = None
-    failure: BaseException | None = None
-    setup_s = 0.0
-    offline_info: dict[str, Any] | None = None
-    final = None
-    with signals_raise():
+    reason, failure, setup_s, offline_info = "completed", None, 0.0, None
+    final: Trajectory | None = None
+    plan_obj = planner if planner is not None else make_planner(settings)
+    with stop_on_signals() as stop:
+        loop_progress = progress
+        if mode == "offline" and progress is not None:
+            def loop_progress(done: int, total: int) -> None:  # one bar, two phases
+                progress(done, 2 * total)
+        loop = nominal_loop(problem, plan_obj, [records, events], counts=counts, grid=grid,
+                            stop=stop, progress=loop_progress)
         try:
-            raw_rec = open_recorder() if live else None
-            rec = StepRecorder(raw_rec, remaining_period)
-            try:
-                t_setup = time.perf_counter()
-                plan_obj = planner if planner is not None else make_planner(settings)
-                plan_obj.reset(problem)
-                setup_s = time.perf_counter() - t_setup
-                loop_progress = progress
-                if mode == "offline" and progress is not None:
-                    # One bar for both phases: the loop is the first half.
-                    def loop_progress(done: int, total: int) -> None:
-                        progress(done, 2 * total)
-
-                run_closed_loop(problem, plan_obj, grid, rec, loop_progress, loop)
-                final = loop.trajectory()
-                if mode == "offline":
-                    final, offline_info = _offline(problem, settings, final, loop, progress)
-            except (KeyboardInterrupt, Terminated) as exc:
-                reason = stop_reason(exc)
-                STOP.clear()
-            except Exception as exc:  # a planner (or solver) failure: save, then raise
-                reason = stop_reason(exc)
-                failure = exc
-            if final is None:
-                final = loop.trajectory()
-            try:
-                if live:
-                    # The recorder's own count: a signal between log_step and the
-                    # bookkeeping below it must not log a row twice.
-                    logged = getattr(raw_rec, "steps", loop.logged)
-                    rec.finish(final, logged, grid, reason)
-                else:
-                    raw_rec = open_recorder()
-                    rec = StepRecorder(raw_rec, remaining_period)
-                    replay_grid = _replay(rec, final, problem, loop, offline_info,
-                                          settings.horizon)
-                    rec.finish(final, len(final) - 1, replay_grid, reason)
-            except Exception as exc:  # the log failed: still write the CSV and summary
-                record_error = f"{type(exc).__name__}: {exc}"
-                if raw_rec is not None:
-                    with contextlib.suppress(Exception):
-                        raw_rec.close(reason=f"failed: {record_error}")
-        except (KeyboardInterrupt, Terminated) as exc:
-            # A second interrupt while saving: still close the log, then write the files.
+            if live and writer.open_log() is not None:
+                loop.sinks.append(McapSink(writer.recorder, grid))
+            t_setup = time.perf_counter()
+            plan_obj.reset(problem)
+            setup_s = time.perf_counter() - t_setup
+            outcome = loop.run()
+            reason, failure = outcome.reason, outcome.failure
+            final = records.trajectory()
+            if mode == "offline" and reason == "completed":
+                final, offline_info = _offline(problem, settings, final, counts, events,
+                                               progress)
+        except (KeyboardInterrupt, Terminated) as exc:  # during setup or the offline phase
             reason = stop_reason(exc)
-            if raw_rec is not None:
-                with contextlib.suppress(Exception):
-                    raw_rec.close(reason=reason)
+        except InputError:
+            writer.close_log("bad input")
+            raise
+        except Exception as exc:  # setup failed: close the run, then report
+            reason, failure = stop_reason(exc), exc
+        with stop.shield():  # a second signal waits until the folder is complete
+            loop.finish()  # the closing row, if setup was interrupted before the loop
             if final is None:
-                final = loop.trajectory()
-        wall_s = time.perf_counter() - wall0
+                final = records.trajectory()
+            if not live:
+                try:
+                    _replay(writer.open_log(), final, problem, counts, events, offline_info,
+                            settings.horizon)
+                except Exception as exc:  # noqa: BLE001 - kept as the run's recording error
+                    writer.record_error = f"{type(exc).__name__}: {exc}"
+            writer.close_log(reason)
+            summary = base_summary(loaded, mode=mode, planner=label, reason=reason,
+                                   traj=final, duration=problem.duration, counts=counts,
+                                   planned_steps=problem.steps, wall_s=writer.wall_s(),
+                                   timing=True, recorded=writer.record)
+            summary["settings"] = _settings_dump(settings, problem)
+            summary["setup_s"] = setup_s
+            if offline_info is not None:
+                summary["offline"] = {k: v for k, v in offline_info.items() if k != "message"}
+            summary = clean_json(summary)
+            writer.write(trajectory_csv(final), summary)
+    out = writer.out
+    paths = PlanPaths(out, out / TRAJECTORY_NAME, out / SUMMARY_NAME, out / "mission.yaml",
+                      writer.mcap_path)
+    writer.raise_failure(f"planner {label!r}", len(final) - 1, problem.steps, failure)
+    return PlanRun(final, summary, paths, interrupted=summary["status"] == "interrupted",
+                   stop_reason=reason)
 
-        summary = _summary(
-            loaded, mode, label, settings, problem, final, loop, offline_info,
-            reason=reason, wall_s=wall_s, setup_s=setup_s,
-            mcap=mcap_path, outdir=out,
-        )
-        if record_error is not None:
-            summary["recording_error"] = record_error
-        traj_path = out / TRAJECTORY_NAME
-        summary_path = out / SUMMARY_NAME
-        atomic_write_text(traj_path, trajectory_csv(final))
-        atomic_write_text(summary_path, json.dumps(summary, indent=2, allow_nan=False) + "\n")
 
-    paths = PlanPaths(out, traj_path, summary_path, mission_copy, mcap_path)
-    if failure is not None:
-        raise RunError(
-            f"planner {label!r} failed after {loop.n - 1} of {K} steps: "
-            f"{type(failure).__name__}: {failure} (partial run saved in {out})"
-        ) from failure
-    if record_error is not None:
-        raise RunError(f"the run was planned and saved in {out}, but its log {mcap_path} "
-                       f"could not be written: {record_error}")
-    return PlanRun(final, summary, paths, interrupted=reason != "completed", stop_reason=reason)
-
-
-def _replay(rec: StepRecorder, traj: Trajectory, problem: CoverageProblem, loop: LoopRows,
-            offline: dict[str, Any] | None, horizon: int) -> CoverageGrid:
-    """Log the kept trajectory row by row (offline mode), horizons cut from it; returns
-    the metric grid after the trajectory."""
+def _replay(rec: Any, traj: Trajectory, problem: CoverageProblem, counts: LoopCounts,
+            events: EventList, offline: dict[str, Any] | None, horizon: int) -> None:
+    """Log the kept trajectory row by row (offline mode), horizons cut from it."""
+    if rec is None:
+        return
     grid = CoverageGrid(problem.mixture, problem.bounds, problem.cell_size, problem.radius)
     grid.add(traj.positions[0])
-    if rec.rec is None:
-        return grid
+    sink = McapSink(rec, grid)
     kept_offline = offline is not None and offline.get("kept") == "offline"
-    for k in range(len(traj) - 1):
-        x, u = traj.states[k], traj.controls[k]
-        pred = traj.states[k : k + horizon + 1]
-        metrics = step_metrics(None, traj.coverage[k], x, u, False)
-        metrics["status"] = "offline" if kept_offline else "receding"
-        if not kept_offline and k < len(loop.solve_ms):
-            metrics["solve_time_ms"] = loop.solve_ms[k]
-        rec.step(float(traj.t[k]), x, u, pred, metrics, grid)
+    status = "offline" if kept_offline else "receding"
+    n = len(traj) - 1
+    for k in range(n):
+        solve_s = float("nan")
+        if not kept_offline and k < len(counts.solve_ms):
+            solve_s = counts.solve_ms[k] / 1000.0
+        res = StepResult(traj.controls[k], traj.states[k: k + horizon + 1], status=status,
+                         solve_time_s=solve_s)
         grid.add(traj.positions[k + 1])
-    for t, level, message in loop.events:
-        rec.event(t, level, message)
-    grid.add(traj.positions[-1])
-    return grid
+        sink.step(StepRecord(k, float(traj.t[k]), traj.states[k], traj.controls[k],
+                             float(traj.coverage[k]), res, res.predicted))
+    for t, level, message in events.events:
+        sink.event(t, level, message)
+    sink.step(StepRecord(n, float(traj.t[n]), traj.states[n], np.zeros(2),
+                         float(traj.coverage[n]), final=True))
 
 
 def _offline(problem: CoverageProblem, settings: PlannerSettings, warm: Trajectory,
-             loop: LoopRows, progress: Progress | None = None
+             counts: LoopCounts, events: EventList, progress: Progress | None = None
              ) -> tuple[Trajectory, dict[str, Any]]:
     """Optimise the whole mission from the receding result; keep the better trajectory.
 
     ``progress(done, total)`` continues the receding loop's count: K steps done of 2K, the
     optimiser's fraction f of its work then shown as K + f K.
     """
+    from uavmission.api.run import STOP
+    from uavmission.planners.offline import optimise_offline
+
     K = problem.steps
 
     def report(fraction: float) -> None:
@@ -358,9 +403,8 @@ def _offline(problem: CoverageProblem, settings: PlannerSettings, warm: Trajecto
             f = min(max(float(fraction), 0.0), 1.0)
             progress(K + int(round(f * K)), 2 * K)
 
-    from uavmission.planners.offline import optimise_offline
-
     t0 = time.perf_counter()
+    error = ""
     try:
         res = optimise_offline(problem, warm, settings, progress=report)
     except Exception as exc:  # the receding result stands; say why there is no other
@@ -368,19 +412,19 @@ def _offline(problem: CoverageProblem, settings: PlannerSettings, warm: Trajecto
         error = f"{type(exc).__name__}: {exc}"
     wall = time.perf_counter() - t0
     STOP.check()  # interrupted inside the solver: the receding result stands
+    t_end = float(warm.t[-1])
     if res is None:
-        info = {"status": f"failed: {error}", "solve_time_s": wall, "kept": "receding",
-                "improved": False, "coverage_warm": float(warm.coverage[-1])}
+        info: dict[str, Any] = {"status": f"failed: {error}", "solve_time_s": wall,
+                                "kept": "receding", "improved": False,
+                                "coverage_warm": float(warm.coverage[-1])}
         info["message"] = f"offline optimisation failed ({error}); kept the receding trajectory"
-        loop.events.append((float(warm.t[-1]), "error", info["message"]))
+        events.event(t_end, "error", info["message"])
         return warm, info
     cand = getattr(res, "trajectory", None)
-    info: dict[str, Any] = {
-        "status": str(getattr(res, "status", "unknown")),
-        "solve_time_s": float(getattr(res, "solve_time_s", wall)),
-        "coverage_warm": float(warm.coverage[-1]),
-        "improved": bool(getattr(res, "improved", False)),
-    }
+    info = {"status": str(getattr(res, "status", "unknown")),
+            "solve_time_s": float(getattr(res, "solve_time_s", wall)),
+            "coverage_warm": float(warm.coverage[-1]),
+            "improved": bool(getattr(res, "improved", False))}
     reported = getattr(res, "coverage_optimised", None)
     if reported is not None and np.isfinite(reported):
         info["coverage_optimised"] = float(reported)
@@ -392,7 +436,9 @@ def _offline(problem: CoverageProblem, settings: PlannerSettings, warm: Trajecto
         info["rejected"] = "; ".join(problems)
     elif len(cand) == len(warm):
         # Score both with the run's own metric so the comparison is like for like.
-        H = _coverage_of(problem, cand.positions)
+        grid = CoverageGrid(problem.mixture, problem.bounds, problem.cell_size,
+                            problem.radius)
+        H = grid.add_path(cand.positions)
         cand = Trajectory(warm.t.copy(), cand.states.copy(),
                           np.vstack([cand.controls[:-1], np.zeros((1, 2))]), H)
         info["coverage_optimised"] = float(H[-1])
@@ -406,69 +452,10 @@ def _offline(problem: CoverageProblem, settings: PlannerSettings, warm: Trajecto
         f"offline optimisation ({info['status']}, {info['solve_time_s']:.2f} s): "
         f"H(T) {info['coverage_warm']:.4f} -> {info.get('coverage_optimised', float('nan')):.4f}"
         f", kept the {info['kept']} trajectory"
-        + (f" (offline result rejected: {info['rejected']})" if "rejected" in info else "")
-    )
-    loop.events.append((float(warm.t[-1]), "info", info["message"]))
+        + (f" (offline result rejected: {info['rejected']})" if "rejected" in info else ""))
+    events.event(t_end, "info", info["message"])
     return chosen, info
 
 
-def _summary(
-    loaded: LoadedMission, mode: str, kind: str, settings: PlannerSettings,
-    problem: CoverageProblem, traj: Trajectory, loop: LoopRows,
-    offline: dict[str, Any] | None, *, reason: str, wall_s: float, setup_s: float,
-    mcap: Path | None, outdir: Path,
-) -> dict[str, Any]:
-    speeds = np.hypot(*traj.states[:, 2:].T)
-    accels = np.hypot(*traj.controls.T)
-    summary: dict[str, Any] = {
-        "mission": loaded.mission.name,
-        "mission_file": str(loaded.path),
-        "mode": mode,
-        "planner": kind,
-        "status": _status(reason),
-        "interrupted": reason != "completed",
-        "stop_reason": reason,
-        "settings": _settings_dump(settings, problem),
-        "coverage_final": float(traj.coverage[-1]),
-        **coverage_figures(traj, problem.duration),
-        "solve_time_ms": quantiles(loop.solve_ms),
-        "solver_failures": loop.failures,
-        "limit_fallbacks": loop.fallbacks,
-        "unsafe_steps": loop.unsafe,
-        "max_speed_used": float(np.max(speeds)),
-        "max_accel_used": float(np.max(accels)),
-        "steps": len(traj) - 1,
-        "planned_steps": problem.steps,
-        "t_end": float(traj.t[-1]),
-        "setup_s": setup_s,
-        "wall_s": wall_s,
-        "versions": package_versions(),
-        "files": {
-            "trajectory": str(outdir / TRAJECTORY_NAME),
-            "summary": str(outdir / SUMMARY_NAME),
-            "mission": str(outdir / MISSION_COPY_NAME),
-            "mcap": None if mcap is None else str(mcap),
-        },
-    }
-    if offline is not None:
-        summary["offline"] = {k: v for k, v in offline.items() if k != "message"}
-    return json.loads(json.dumps(summary, default=json_default, allow_nan=True),
-                      parse_constant=lambda c: None)
-
-
-def _status(reason: str) -> str:
-    """completed, interrupted (Ctrl-C, SIGTERM) or failed (an exception)."""
-    if reason == "completed":
-        return "completed"
-    return "interrupted" if reason.startswith(("interrupted", "terminated")) else "failed"
-
-
-__all__ = [
-    "MODES",
-    "PlanPaths",
-    "PlanRun",
-    "coverage_figures",
-    "run_plan",
-    "trajectory_csv",
-    "trajectory_violations",
-]
+__all__ = ["MCAP_NAME", "MODES", "PlanPaths", "PlanRun", "nominal_loop", "run_plan",
+           "trajectory_csv", "trajectory_violations"]

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.special import logsumexp
@@ -551,6 +552,43 @@ class GMFilter:
     R: np.ndarray  # measurement noise R_v (2, 2) (3.31)
     not_seen: NotSeenModel
     reduction: ReductionSettings = ReductionSettings()
+
+    @classmethod
+    def from_settings(cls, target: Any, *, radius: float, sample_time: float,
+                      max_components: int | None = None,
+                      threshold: float | None = None) -> GMFilter:
+        """The filter of a mission's ``target`` section.
+
+        Parameters
+        ----------
+        target : uavmission.config.target.Target
+            The mission's ``target`` section (motion, measurement noise, not-seen grid,
+            reduction).
+        radius : float
+            Footprint radius r (m).
+        sample_time : float
+            Ts (s).
+        max_components : int, optional
+            Overrides ``target.reduction.max_components``.
+        threshold : float, optional
+            Overrides ``target.reduction.threshold``.
+
+        Returns
+        -------
+        GMFilter
+        """
+        A, _ = constant_velocity_matrices(sample_time)
+        red, ns = target.reduction, target.not_seen
+        cap = int(max_components or red.max_components)
+        return cls(
+            A, ProcessNoise(*target.noise_arrays(sample_time)), target.measurement_cov(),
+            NotSeenModel(radius=float(radius), cell_size=ns.cell_size,
+                         inscribed_mass=ns.inscribed_mass, confidence=ns.confidence),
+            ReductionSettings(max_components=cap,
+                              min_components=min(red.min_components,
+                                                 int(max_components or 10**9)),
+                              threshold=float(red.threshold if threshold is None
+                                              else threshold)))
 
     def update(self, belief: GaussianMixture, sensor_position: np.ndarray,
                measurement: np.ndarray | None) -> GaussianMixture:

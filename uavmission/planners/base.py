@@ -10,10 +10,12 @@ callers can log the horizon or take setpoints from it.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Protocol
 
 import numpy as np
 
+from uavmission.core.envelope import FlightEnvelope
 from uavmission.core.mixture import GaussianMixture
 
 
@@ -38,6 +40,12 @@ class CoverageProblem:
     def steps(self) -> int:
         """Number of planner steps K = round(T / Ts)."""
         return int(round(self.duration / self.sample_time))
+
+    @cached_property
+    def envelope(self) -> FlightEnvelope:
+        """The flight envelope of these numbers: area, no-fly zones, limits, Ts."""
+        return FlightEnvelope(self.max_speed, self.max_accel, self.sample_time, self.area,
+                              tuple(self.no_fly_circles), tuple(self.no_fly_polygons))
 
 
 @dataclass

@@ -52,6 +52,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -114,6 +115,45 @@ class TrackingProblem:
     tol: float = 1e-6
     max_iter: int = 100
     first_max_iter: int = 500
+
+    @classmethod
+    def from_settings(cls, mpc: Any, *, radius: float, max_speed: float, max_accel: float,
+                      sample_time: float, horizon: int, target_matrix: np.ndarray,
+                      noise: ProcessNoise) -> TrackingProblem:
+        """The problem from a mission's ``target.mpc`` section and the UAV's numbers.
+
+        Parameters
+        ----------
+        mpc : uavmission.config.target.TrackingMPC
+            The mission's ``target.mpc`` section.
+        radius : float
+            Footprint radius r (m).
+        max_speed : float
+            v_max (m/s).
+        max_accel : float
+            a_max (m/s²).
+        sample_time : float
+            Ts (s).
+        horizon : int
+            N.
+        target_matrix : numpy.ndarray
+            (4, 4) A_e (3.41).
+        noise : ProcessNoise
+            The target's process noise (3.25).
+
+        Returns
+        -------
+        TrackingProblem
+        """
+        return cls(radius=float(radius), max_speed=float(max_speed),
+                   max_accel=float(max_accel), sample_time=float(sample_time),
+                   horizon=int(horizon), target_matrix=target_matrix, noise=noise,
+                   slots=int(mpc.components), objective=mpc.objective,
+                   guidance_weight=float(mpc.guidance_weight),
+                   guidance_sigma=float(mpc.guidance_sigma),
+                   attractor_gain=float(mpc.attractor_gain), attractor_level=1.0,
+                   effort_weight=float(mpc.effort_weight),
+                   detection_speed_penalty=float(mpc.detection_speed_penalty))
 
 
 @dataclass

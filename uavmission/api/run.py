@@ -1,0 +1,415 @@
+"""What every run shares: the run folder, the log, the stop mechanism, the summary.
+
+:class:`RunWriter` opens the run folder and the MCAP log, hands the loop its sinks, and at
+the end closes the log with the reason the run stopped and writes trajectory.csv and
+summary.json — for ``plan``, ``simulate`` and search-and-track alike.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from uavmission.api.mission import MISSION_COPY_NAME, copy_mission
+from uavmission.api.versions import package_versions
+from uavmission.config.loader import LoadedMission
+from uavmission.core.trajectory import Trajectory
+from uavmission.errors import InputError, Problem, RunError
+from uavmission.planners.base import CoverageProblem
+from uavmission.recording import RunRecorder
+from uavmission.recording.recorder import _SHIELD, run_status
+from uavmission.runner.pilots import LoopCounts
+from uavmission.util.atomic import atomic_write_text
+
+TRAJECTORY_NAME = "trajectory.csv"
+SUMMARY_NAME = "summary.json"
+MCAP_NAME = "run.mcap"
+
+
+# ----------------------------------------------------------------------------- stopping
+class StopRequest:
+    """The last stop signal, kept so that a library swallowing the exception cannot hide it.
+
+    CasADi's IPOPT interface catches a KeyboardInterrupt raised during a solve, prints a
+    warning and returns; the loop calls :meth:`check` after every step to re-raise it.
+    """
+
+    def __init__(self) -> None:
+        self.exc: BaseException | None = None
+
+    def check(self) -> None:
+        """Re-raise a stop request that a library swallowed."""
+        if self.exc is not None:
+            exc, self.exc = self.exc, None
+            raise exc
+
+    def clear(self) -> None:
+        """Forget a pending request."""
+        self.exc = None
+
+    def shield(self) -> contextlib.AbstractContextManager[Any]:
+        """Defer stop signals while a step is committed.
+
+        Returns
+        -------
+        contextlib.AbstractContextManager
+        """
+        return _SHIELD
+
+
+STOP = StopRequest()
+
+
+@contextlib.contextmanager
+def stop_on_signals() -> Iterator[StopRequest]:
+    """Within the block SIGTERM and SIGHUP raise :class:`~uavmission.recording.Terminated`
+    and SIGINT KeyboardInterrupt (main thread only; a SIGINT the process ignores stays
+    ignored); each is also noted in ``STOP``.  The previous handlers are restored after.
+
+    Yields
+    ------
+    StopRequest
+    """
+    import signal
+
+    from uavmission.recording import Terminated
+
+    def on_signal(signum: int, frame: Any) -> None:
+        exc: BaseException = (KeyboardInterrupt() if signum == signal.SIGINT
+                              else Terminated(signal.Signals(signum).name))
+        STOP.exc = exc
+        raise exc
+
+    sigs = [signal.SIGINT, signal.SIGTERM, signal.SIGHUP]
+    try:
+        previous = {s: signal.getsignal(s) for s in sigs}
+        for s in sigs:
+            if previous[s] is not signal.SIG_IGN:
+                signal.signal(s, on_signal)
+    except ValueError:  # not in the main thread: signals cannot be handled here
+        yield STOP
+        return
+    STOP.clear()
+    try:
+        yield STOP
+    finally:
+        for s in sigs:
+            if previous[s] is not signal.SIG_IGN:
+                signal.signal(s, previous[s])
+        STOP.clear()
+
+
+# ----------------------------------------------------------------------------- figures
+def coverage_figures(traj: Trajectory, duration: float) -> dict[str, Any]:
+    """H at T/4, T/2, 3T/4 and T (with the times of the rows used) and the mean of H.
+
+    The mean is the area under H(t) over the planned duration, by the trapezoid rule,
+    divided by T; an interrupted run's missing tail counts as its last value.
+
+    Parameters
+    ----------
+    traj : Trajectory
+        The run's rows.
+    duration : float
+        The planned duration T (s).
+
+    Returns
+    -------
+    dict
+        ``coverage_at``, ``coverage_at_t`` and ``coverage_mean``.
+    """
+    H, t = traj.coverage, traj.t
+    Ts = float(t[1] - t[0]) if len(t) > 1 else 0.0
+    at: dict[str, float | None] = {}
+    at_t: dict[str, float] = {}
+    for label, frac in (("T/4", 0.25), ("T/2", 0.5), ("3T/4", 0.75), ("T", 1.0)):
+        k = int(round(frac * duration / Ts)) if Ts > 0 else 0
+        at_t[label] = k * Ts
+        at[label] = float(H[k]) if k < len(H) else None
+    if len(t) > 1:
+        area = float(np.trapezoid(H, t)) + float(H[-1]) * max(duration - float(t[-1]), 0.0)
+        mean = area / duration
+    else:
+        mean = float(H[0]) if len(H) else 0.0
+    return {"coverage_at": at, "coverage_at_t": at_t, "coverage_mean": mean}
+
+
+def quantiles(values: list[float]) -> dict[str, float | None]:
+    """Median, 95th percentile, maximum and mean of the finite ``values``.
+
+    Parameters
+    ----------
+    values : list of float
+        E.g. solve times (ms); NaN entries (timing off) are left out.
+
+    Returns
+    -------
+    dict
+        ``median``, ``p95``, ``max``, ``mean`` (None when there are none).
+    """
+    a = np.asarray([v for v in values if math.isfinite(v)], dtype=float)
+    if a.size == 0:
+        return {"median": None, "p95": None, "max": None, "mean": None}
+    return {"median": float(np.median(a)), "p95": float(np.percentile(a, 95)),
+            "max": float(np.max(a)), "mean": float(np.mean(a))}
+
+
+def json_default(value: Any) -> Any:
+    """JSON for numpy scalars and arrays (``json.dumps(default=...)``).
+
+    Parameters
+    ----------
+    value : object
+        What ``json`` cannot encode itself.
+
+    Returns
+    -------
+    object
+    """
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    return str(value)
+
+
+def base_summary(loaded: LoadedMission, *, mode: str, planner: str, reason: str,
+                 traj: Trajectory, duration: float, counts: LoopCounts, planned_steps: int,
+                 wall_s: float | None, timing: bool, recorded: bool) -> dict[str, Any]:
+    """The summary fields every run has.
+
+    Parameters
+    ----------
+    loaded : LoadedMission
+        The mission run.
+    mode : str
+        receding, offline or simulate.
+    planner : str
+        The planner's name.
+    reason : str
+        Why the run stopped (``completed``, ``interrupted by ...``, ``failed: ...``).
+    traj : Trajectory
+        The rows written to trajectory.csv.
+    duration : float
+        The planned duration T (s).
+    counts : LoopCounts
+        The loop's counters.
+    planned_steps : int
+        K.
+    wall_s : float or None
+        Wall time of the run (s).
+    timing : bool
+        False: wall-clock figures are null (byte-identical reruns).
+    recorded : bool
+        Whether run.mcap was written.
+
+    Returns
+    -------
+    dict
+    """
+    speeds = np.hypot(*traj.states[:, 2:].T)
+    accels = np.hypot(*traj.controls.T)
+    flown = float(traj.t[-1])
+    return {
+        "mission": loaded.mission.name,
+        "mission_file": str(loaded.path),
+        "mode": mode,
+        "planner": planner,
+        "status": run_status(reason),
+        "interrupted": run_status(reason) == "interrupted",
+        "stop_reason": reason,
+        "coverage_final": float(traj.coverage[-1]),
+        **coverage_figures(traj, duration),
+        "solve_time_ms": quantiles(counts.solve_ms) if timing else quantiles([]),
+        "solver_failures": counts.solver_failures,
+        "limit_fallbacks": counts.limit_fallbacks,
+        "unsafe_steps": counts.unsafe_steps,
+        "max_speed_used": float(np.max(speeds)),
+        "max_accel_used": float(np.max(accels)),
+        "steps": len(traj) - 1,
+        "planned_steps": planned_steps,
+        "t_end": flown,
+        "wall_s": wall_s if timing else None,
+        "real_time_factor": (flown / wall_s) if (timing and wall_s) else None,
+        "versions": package_versions(),
+        # Names inside the run folder: where the folder is must not change its files.
+        "files": {"trajectory": TRAJECTORY_NAME, "summary": SUMMARY_NAME,
+                  "mission": MISSION_COPY_NAME, "mcap": MCAP_NAME if recorded else None},
+    }
+
+
+def clean_json(summary: dict[str, Any]) -> dict[str, Any]:
+    """``summary`` through JSON: numpy values become plain, NaN and inf become null.
+
+    Parameters
+    ----------
+    summary : dict
+
+    Returns
+    -------
+    dict
+    """
+    return json.loads(json.dumps(summary, default=json_default, allow_nan=True),
+                      parse_constant=lambda c: None)
+
+
+# ----------------------------------------------------------------------------- run folder
+def prepare_outdir(outdir: Path) -> None:
+    """Create the output folder (and its parents) or say why it cannot be.
+
+    Parameters
+    ----------
+    outdir : pathlib.Path
+        The run folder.
+
+    Raises
+    ------
+    InputError
+        When the path is a file or cannot be created.
+    """
+    if outdir.exists() and not outdir.is_dir():
+        raise InputError(Problem(str(outdir), "exists and is not a directory", "output"))
+    try:
+        outdir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(Problem(str(outdir), f"cannot create the output folder: "
+                                 f"{exc.strerror or exc}", "output")) from None
+
+
+class RunWriter:
+    """The run folder of one run: mission copy, log, trajectory.csv and summary.json.
+
+    Parameters
+    ----------
+    loaded : LoadedMission
+        The mission run (copied byte for byte into the folder).
+    outdir : str or pathlib.Path
+        The run folder.
+    problem : CoverageProblem
+        Numbers the log's header records.
+    metadata : dict of str
+        The log's settings metadata (planner, mode, settings JSON).
+    record : bool
+        Write run.mcap.
+    timing : bool
+        Record wall-clock times in the log.
+    remaining_period : float
+        Simulation time between remaining-map snapshots (s).
+    """
+
+    def __init__(self, loaded: LoadedMission, outdir: str | Path, *,
+                 problem: CoverageProblem, metadata: dict[str, str], record: bool = True,
+                 timing: bool = True, remaining_period: float = 1.0) -> None:
+        self.loaded = loaded
+        self.out = Path(outdir)
+        self.problem = problem
+        self.metadata = metadata
+        self.record = record and RunRecorder is not None
+        self.timing = timing
+        self.remaining_period = remaining_period
+        self.recorder: Any = None
+        self.record_error: str | None = None
+        self.wall0 = time.perf_counter()
+
+    @property
+    def mcap_path(self) -> Path | None:
+        """Where the log is written (None when recording is off)."""
+        return self.out / MCAP_NAME if self.record else None
+
+    def open(self) -> None:
+        """Create the folder, copy the mission; the log is opened by :meth:`open_log`."""
+        prepare_outdir(self.out)
+        copy_mission(self.loaded, self.out)
+        self.wall0 = time.perf_counter()
+
+    def open_log(self) -> Any:
+        """Open run.mcap (None when recording is off).
+
+        Returns
+        -------
+        RunRecorder or None
+        """
+        if not self.record:
+            return None
+        m = self.loaded.mission
+        origin = None if m.origin is None else (m.origin.lat, m.origin.lon, m.origin.alt)
+        self.recorder = RunRecorder(
+            self.mcap_path, mission_text=self.loaded.text, mission_name=m.name,
+            metadata=self.metadata, problem=self.problem, origin=origin,
+            altitude=float(m.vehicle.altitude), remaining_period=self.remaining_period,
+            record_wall_time=self.timing)
+        return self.recorder
+
+    def close_log(self, reason: str) -> None:
+        """Close the log with ``reason``; a failure to write it is kept, not raised.
+
+        Parameters
+        ----------
+        reason : str
+            Why the run stopped.
+        """
+        if self.recorder is None:
+            return
+        try:
+            self.recorder.close(reason=reason)
+        except Exception as exc:  # the log failed: still write the CSV and summary
+            self.record_error = f"{type(exc).__name__}: {exc}"
+
+    def wall_s(self) -> float:
+        """Seconds since :meth:`open`.
+
+        Returns
+        -------
+        float
+        """
+        return time.perf_counter() - self.wall0
+
+    def write(self, csv_text: str, summary: dict[str, Any]) -> None:
+        """Write trajectory.csv and summary.json (atomically).
+
+        Parameters
+        ----------
+        csv_text : str
+            The table.
+        summary : dict
+            The summary (a recording error is added to it).
+        """
+        if self.record_error is not None:
+            summary["recording_error"] = self.record_error
+        atomic_write_text(self.out / TRAJECTORY_NAME, csv_text)
+        atomic_write_text(self.out / SUMMARY_NAME,
+                          json.dumps(summary, indent=2, allow_nan=False) + "\n")
+
+    def raise_failure(self, what: str, steps: int, planned: int,
+                      failure: BaseException | None) -> None:
+        """Raise :class:`RunError` when the run failed or its log could not be written.
+
+        Parameters
+        ----------
+        what : str
+            What failed, for the message ("planner 'mpc'", "simulation", ...).
+        steps : int
+            Steps done.
+        planned : int
+            Steps planned.
+        failure : BaseException or None
+            The exception that ended the run.
+
+        Raises
+        ------
+        RunError
+        """
+        if failure is not None:
+            raise RunError(f"{what} failed after {steps} of {planned} steps: "
+                           f"{type(failure).__name__}: {failure} (partial run saved in "
+                           f"{self.out})") from failure
+        if self.record_error is not None:
+            raise RunError(f"the run was saved in {self.out}, but its log {self.mcap_path} "
+                           f"could not be written: {self.record_error}")
