@@ -26,7 +26,6 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -34,10 +33,36 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from uavmission.api.track import TrackSetup, target_settings, track_figures, track_loop  # noqa: E402
+from uavmission.api.track import (  # noqa: E402
+    TrackParts,
+    target_settings,
+    track_figures,
+    track_loop,
+    track_parts,
+)
 from uavmission.config.loader import load_mission  # noqa: E402
 
 EXAMPLES = ("track-example-1.yaml", "track-example-2.yaml")
+
+
+class Setup:
+    """The numbers this bench reads off a run's components."""
+
+    def __init__(self, parts: TrackParts) -> None:
+        p = parts.problem
+        self.parts = parts
+        self.Ts, self.radius, self.max_speed = p.sample_time, p.radius, p.max_speed
+        self.start, self.prior = p.start, parts.prior
+        self.noise, self.A = parts.filter.noise, parts.filter.A
+
+
+def make_setup(mission, target, *, max_components=None, threshold=None) -> Setup:
+    return Setup(track_parts(mission, target, max_components=max_components,
+                             threshold=threshold))
+
+
+def solve_ms(st) -> float:
+    return 1000.0 * float(st.solve.solve_time_s)
 
 
 def run_one(path: Path, seed: int, duration: float | None, max_components: int | None = None,
@@ -49,22 +74,22 @@ def run_one(path: Path, seed: int, duration: float | None, max_components: int |
         update["objective"] = objective
     if update:
         target = _with_mpc(target, update)
-    setup = TrackSetup.from_mission(mission, target, max_components=max_components)
+    setup = make_setup(mission, target, max_components=max_components)
     duration = float(mission.planner.duration) if duration is None else duration
-    steps = track_loop(setup, int(round(duration / setup.Ts)), seed)
+    steps = track_loop(setup.parts, int(round(duration / setup.Ts)), seed)
     fig = track_figures(steps, setup.radius)
     # Search phase (before the first detection): the belief is at its largest there.
-    search = [st for st in steps[: next((i for i, st in enumerate(steps) if st.detected),
+    search = [st for st in steps[: next((i for i, st in enumerate(steps) if st.target.detected),
                                        len(steps))]]
-    fig["search_filter_ms"] = float(np.median([st.filter_ms for st in search])) if search \
+    fig["search_filter_ms"] = float(np.median([st.target.filter_ms for st in search])) if search \
         else float("nan")
-    fig["search_mpc_ms"] = float(np.median([st.solve_ms for st in search])) if search \
+    fig["search_mpc_ms"] = float(np.median([solve_ms(st) for st in search])) if search \
         else float("nan")
     fig["found"] = fig["first_detection_s"] is not None
     fig["kept"] = fig["found"] and fig["in_view_fraction"] >= 0.95
     # Could anyone have kept this target? The oracle pursuer on this seed's true path.
     fig["keepable"] = fig["found"] and bool(oracle_pursuit(
-        np.array([st.truth[:2] for st in steps[len(search):]])[None], setup.radius,
+        np.array([st.target.truth[:2] for st in steps[len(search):]])[None], setup.radius,
         setup.max_speed, setup.Ts)[0] >= 0.95)
     return fig
 
@@ -85,7 +110,7 @@ def oracle_pursuit(paths: np.ndarray, radius: float, max_speed: float, Ts: float
     return seen.mean(axis=1)
 
 
-def keepable_fraction(setup: TrackSetup, target, detect_s: float, duration: float,
+def keepable_fraction(setup: Setup, target, detect_s: float, duration: float,
                       draws: int, seed: int = 0) -> float:
     """P(the oracle pursuer keeps the target in view on ≥ 95 % of the steps after a
     detection at ``detect_s``), over ``draws`` target paths from the mission's truth."""
@@ -115,19 +140,20 @@ def hidden(target):
         update={"state": (1e6, 1e6, 0.0, 0.0), "sample": False})})
 
 
-def search_path(mission, target, duration: float, seed: int = 0) -> tuple[TrackSetup, np.ndarray]:
+def search_path(mission, target, duration: float, seed: int = 0) -> tuple[Setup, np.ndarray]:
     """The MPC's search path (UAV positions (K, 2)) while the target has not been seen.
 
     Until the first detection every filter update is a not-seen update, which does not
     depend on the target, so this path is the same for every seed: fly it once with the
     target out of reach.
     """
-    setup = TrackSetup.from_mission(mission, hidden(target))
+    setup = make_setup(mission, hidden(target))
     steps = int(round(duration / setup.Ts))
-    return setup, np.array([st.uav[:2] for st in track_loop(setup, steps, seed, timing=False)])
+    return setup, np.array([st.state[:2] for st in track_loop(setup.parts, steps, seed,
+                                                               timing=False)])
 
 
-def drifting_spiral_path(setup: TrackSetup, duration: float, spacing: float) -> np.ndarray:
+def drifting_spiral_path(setup: Setup, duration: float, spacing: float) -> np.ndarray:
     """A classic search pattern for comparison: fly to the prior's mean at v_max, then an
     Archimedean spiral with ``spacing`` between turns around the mean drifting with the
     prior's mean velocity (a moving datum), at v_max along the spiral relative to the
@@ -154,7 +180,7 @@ def drifting_spiral_path(setup: TrackSetup, duration: float, spacing: float) -> 
     return np.array(out)
 
 
-def target_step(setup: TrackSetup):
+def target_step(setup: Setup):
     """x_{k+1} = A x_k + w_k (3.39) for a batch of target states (P, 4), w_k drawn from the
     process-noise mixture: a function (x, rng) -> next x."""
     nz = setup.noise
@@ -168,7 +194,7 @@ def target_step(setup: TrackSetup):
     return advance
 
 
-def detection_statistics(setup: TrackSetup, target, uav: np.ndarray, draws: int,
+def detection_statistics(setup: Setup, target, uav: np.ndarray, draws: int,
                          seed: int = 0) -> dict:
     """P(first detection by t) of a fixed search path ``uav`` (K, 2), over ``draws`` target
     paths from the motion model (3.39) (initial state as the mission gives it, or drawn
@@ -308,7 +334,7 @@ def main() -> None:
         for name, (td, T) in keep.items():
             mission = load_mission(ROOT / "missions" / name).mission
             target = _with_mpc(target_settings(mission), overrides)
-            setup = TrackSetup.from_mission(mission, target)
+            setup = make_setup(mission, target)
             pk = keepable_fraction(setup, target, td, T, args.detection_draws)
             pf = found_by[name]
             print(f"| {name} | {td:.1f} | {pk:.3f} | {pf * pk:.3f} | {20 * pf * pk:.1f} |",
@@ -343,13 +369,12 @@ def search_cost(mission, target, duration: float, max_components: int,
                 threshold: float | None) -> dict:
     """Per-step filter and MPC time of a search that never finds the target (the belief at
     its largest the whole run): medians and p95, and the belief's size."""
-    setup = TrackSetup.from_mission(mission, hidden(target), max_components=max_components)
-    if threshold is not None:
-        setup = replace(setup, reduction=replace(setup.reduction, threshold=threshold))
-    steps = track_loop(setup, int(round(duration / setup.Ts)), 0)
-    f = [st.filter_ms for st in steps]
-    m = [st.solve_ms for st in steps]
-    comps = [st.belief.n_components for st in steps]
+    setup = make_setup(mission, hidden(target), max_components=max_components,
+                       threshold=threshold)
+    steps = track_loop(setup.parts, int(round(duration / setup.Ts)), 0)
+    f = [st.target.filter_ms for st in steps]
+    m = [solve_ms(st) for st in steps]
+    comps = [st.target.belief.n_components for st in steps]
     return {"filter": (float(np.median(f)), float(np.percentile(f, 95))),
             "mpc": (float(np.median(m)), float(np.percentile(m, 95))),
             "components": (float(np.median(comps)), int(max(comps)))}

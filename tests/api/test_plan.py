@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from uavmission.api.plan import run_plan
-from uavmission.api.run import coverage_figures
 from uavmission.api.problem import coverage_problem
+from uavmission.api.run import coverage_figures
 from uavmission.config.loader import load_mission, load_mission_text
 from uavmission.core.coverage import coverage_metric
 from uavmission.core.discretise import double_integrator

@@ -75,7 +75,7 @@ def _num(v: Any, fmt: str = ".4f") -> str:
     return "—" if v is None else format(float(v), fmt)
 
 
-def format_summary(summary: dict[str, Any]) -> str:
+def format_summary(summary: dict[str, Any], outdir: Path | None = None) -> str:
     """The short table printed after a run."""
     at, at_t = summary["coverage_at"], summary["coverage_at_t"]
     st = summary["solve_time_ms"]
@@ -102,7 +102,8 @@ def format_summary(summary: dict[str, Any]) -> str:
     files = summary["files"]
     for label in ("trajectory", "summary", "mission", "mcap"):
         if files.get(label):
-            rows.append((label, files[label]))
+            rows.append((label, str(outdir / files[label]) if outdir is not None
+                         else files[label]))
     width = max(len(r[0]) for r in rows)
     return "\n".join(f"  {k.ljust(width)}  {v}" for k, v in rows)
 
@@ -150,7 +151,7 @@ def register(app: typer.Typer) -> None:
             except InputError as exc:
                 raise _as_option_problems(exc) from None
             if not quiet:
-                typer.echo(format_summary(result.summary))
+                typer.echo(format_summary(result.summary, result.paths.outdir))
             if result.interrupted:
                 err(f"{result.stop_reason}: the run so far is saved in {output}")
                 return EXIT_INTERRUPTED
