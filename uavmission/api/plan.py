@@ -36,7 +36,6 @@ from uavmission.api.run import (
     RunWriter,
     base_summary,
     clean_json,
-    stop_on_signals,
 )
 from uavmission.config.loader import LoadedMission
 from uavmission.config.planner import PlannerSettings
@@ -47,7 +46,6 @@ from uavmission.core.trajectory import Trajectory
 from uavmission.errors import InputError, Problem
 from uavmission.planners import PLANNER_KINDS, make_planner
 from uavmission.planners.base import CoveragePlanner, CoverageProblem, StepResult
-from uavmission.recording import Terminated, stop_reason
 from uavmission.runner.loop import ClosedLoop, Progress
 from uavmission.runner.pilots import DirectPilot, LoopCounts
 from uavmission.runner.record import StepRecord
@@ -255,8 +253,7 @@ def run_plan(
     outdir : str or pathlib.Path
         The run folder to write.
     mode : str
-        ``receding`` (the closed-loop MPC) or ``offline`` (then one optimisation over the
-        whole mission, warm-started from it; the better is kept).
+        ``receding`` or ``offline`` (then the whole mission optimised from it).
     planner_kind : str, optional
         Overrides the mission's ``planner.kind``.
     duration : float, optional
@@ -272,7 +269,7 @@ def run_plan(
     remaining_period : float
         Simulation time between remaining-map snapshots in run.mcap (s).
     planner : CoveragePlanner, optional
-        A ready planner object used in place of the one ``make_planner`` would build.
+        A ready planner object in place of the one ``make_planner`` would build.
 
     Returns
     -------
@@ -297,66 +294,70 @@ def run_plan(
                            "planner": label, "mode": mode,
                            "settings": json.dumps(_settings_dump(settings, problem))})
     writer.open()
-    live = mode == "receding"  # offline: the log holds the kept trajectory, written last
-    counts = LoopCounts()
-    records, events = RecordList(), EventList()
-    grid = CoverageGrid(problem.mixture, problem.bounds, problem.cell_size, problem.radius)
-    reason, failure, setup_s, offline_info = "completed", None, 0.0, None
-    final: Trajectory | None = None
-    plan_obj = planner if planner is not None else make_planner(settings)
-    with stop_on_signals() as stop:
-        loop_progress = progress
-        if mode == "offline" and progress is not None:
-            def loop_progress(done: int, total: int) -> None:  # one bar, two phases
-                progress(done, 2 * total)
-        loop = nominal_loop(problem, plan_obj, [records, events], counts=counts, grid=grid,
-                            stop=stop, progress=loop_progress)
-        try:
-            if live and writer.open_log() is not None:
-                loop.sinks.append(McapSink(writer.recorder, grid))
-            t_setup = time.perf_counter()
-            plan_obj.reset(problem)
-            setup_s = time.perf_counter() - t_setup
-            outcome = loop.run()
-            reason, failure = outcome.reason, outcome.failure
-            final = records.trajectory()
-            if mode == "offline" and reason == "completed":
-                final, offline_info = _offline(problem, settings, final, counts, events,
-                                               progress)
-        except (KeyboardInterrupt, Terminated) as exc:  # during setup or the offline phase
-            reason = stop_reason(exc)
-        except InputError:
-            writer.close_log("bad input")
-            raise
-        except Exception as exc:  # setup failed: close the run, then report
-            reason, failure = stop_reason(exc), exc
-        with stop.shield():  # a second signal waits until the folder is complete
-            loop.finish()  # the closing row, if setup was interrupted before the loop
-            if final is None:
-                final = records.trajectory()
-            if not live:
-                try:
-                    _replay(writer.open_log(), final, problem, counts, events, offline_info,
-                            settings.horizon)
-                except Exception as exc:  # noqa: BLE001 - kept as the run's recording error
-                    writer.record_error = f"{type(exc).__name__}: {exc}"
-            writer.close_log(reason)
-            summary = base_summary(loaded, mode=mode, planner=label, reason=reason,
-                                   traj=final, duration=problem.duration, counts=counts,
-                                   planned_steps=problem.steps, wall_s=writer.wall_s(),
-                                   timing=True, recorded=writer.record)
-            summary["settings"] = _settings_dump(settings, problem)
-            summary["setup_s"] = setup_s
-            if offline_info is not None:
-                summary["offline"] = {k: v for k, v in offline_info.items() if k != "message"}
-            summary = clean_json(summary)
-            writer.write(trajectory_csv(final), summary)
+    state = _PlanState(problem, settings, mode, planner or make_planner(settings), progress)
+    reason, failure = writer.execute(
+        state.loop, lambda why: state.summarise(loaded, label, why, writer),
+        setup=state.setup, after=state.offline, closing=lambda: state.replay(writer),
+        mcap=(lambda rec: McapSink(rec, state.loop.grid)) if mode == "receding" else None)
+    summary, final = writer.summary, state.final()
     out = writer.out
     paths = PlanPaths(out, out / TRAJECTORY_NAME, out / SUMMARY_NAME, out / "mission.yaml",
                       writer.mcap_path)
     writer.raise_failure(f"planner {label!r}", len(final) - 1, problem.steps, failure)
     return PlanRun(final, summary, paths, interrupted=summary["status"] == "interrupted",
                    stop_reason=reason)
+
+
+class _PlanState:
+    """The parts of one ``plan`` run and its two phases (receding, then offline)."""
+
+    def __init__(self, problem: CoverageProblem, settings: PlannerSettings, mode: str,
+                 planner: CoveragePlanner, progress: Progress | None) -> None:
+        self.problem, self.settings, self.mode, self.planner = problem, settings, mode, planner
+        self.progress = progress
+        self.counts = LoopCounts()
+        self.records, self.events = RecordList(), EventList()
+        self.setup_s = 0.0
+        self.offline_info: dict[str, Any] | None = None
+        self.kept: Trajectory | None = None
+        loop_progress = progress
+        if mode == "offline" and progress is not None:
+            def loop_progress(done: int, total: int) -> None:  # one bar for both phases
+                progress(done, 2 * total)
+        self.loop = nominal_loop(problem, planner, [self.records, self.events],
+                                 counts=self.counts, progress=loop_progress)
+
+    def setup(self) -> None:
+        t0 = time.perf_counter()
+        self.planner.reset(self.problem)
+        self.setup_s = time.perf_counter() - t0
+
+    def offline(self) -> None:
+        if self.mode == "offline":
+            self.kept, self.offline_info = _offline(self.problem, self.settings,
+                                                    self.records.trajectory(), self.counts,
+                                                    self.events, self.progress)
+
+    def final(self) -> Trajectory:
+        return self.kept if self.kept is not None else self.records.trajectory()
+
+    def replay(self, writer: RunWriter) -> None:
+        if self.mode == "offline":  # the log holds the kept trajectory, written last
+            _replay(writer.open_log(), self.final(), self.problem, self.counts, self.events,
+                    self.offline_info, self.settings.horizon)
+
+    def summarise(self, loaded: LoadedMission, label: str, reason: str, writer: RunWriter
+                  ) -> tuple[str, dict[str, Any]]:
+        final = self.final()
+        summary = base_summary(loaded, mode=self.mode, planner=label, reason=reason,
+                               traj=final, duration=self.problem.duration, counts=self.counts,
+                               planned_steps=self.problem.steps, wall_s=writer.wall_s(),
+                               timing=True, recorded=writer.record)
+        summary["settings"] = _settings_dump(self.settings, self.problem)
+        summary["setup_s"] = self.setup_s
+        if self.offline_info is not None:
+            summary["offline"] = {k: v for k, v in self.offline_info.items() if k != "message"}
+        return trajectory_csv(final), clean_json(summary)
 
 
 def _replay(rec: Any, traj: Trajectory, problem: CoverageProblem, counts: LoopCounts,

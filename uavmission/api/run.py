@@ -11,7 +11,7 @@ import contextlib
 import json
 import math
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -23,7 +23,7 @@ from uavmission.config.loader import LoadedMission
 from uavmission.core.trajectory import Trajectory
 from uavmission.errors import InputError, Problem, RunError
 from uavmission.planners.base import CoverageProblem
-from uavmission.recording import RunRecorder
+from uavmission.recording import RunRecorder, Terminated, stop_reason
 from uavmission.recording.recorder import _SHIELD, run_status
 from uavmission.runner.pilots import LoopCounts
 from uavmission.util.atomic import atomic_write_text
@@ -316,6 +316,7 @@ class RunWriter:
         self.remaining_period = remaining_period
         self.recorder: Any = None
         self.record_error: str | None = None
+        self.summary: dict[str, Any] = {}
         self.wall0 = time.perf_counter()
 
     @property
@@ -386,6 +387,69 @@ class RunWriter:
         atomic_write_text(self.out / TRAJECTORY_NAME, csv_text)
         atomic_write_text(self.out / SUMMARY_NAME,
                           json.dumps(summary, indent=2, allow_nan=False) + "\n")
+
+    def execute(self, loop: Any, summarise: Callable[[str], tuple[str, dict[str, Any]]], *,
+                setup: Callable[[], None] | None = None,
+                after: Callable[[], None] | None = None,
+                closing: Callable[[], None] | None = None,
+                mcap: Callable[[Any], Any] | None = None) -> tuple[str, BaseException | None]:
+        """Run ``loop`` under the stop mechanism and write the folder whatever happens.
+
+        Order: the log is opened (``mcap(recorder)`` makes its sink), ``setup()`` (e.g.
+        the planner's solver build), the loop, ``after()`` when it completed; then, with
+        stop signals deferred, the closing row, ``closing()``, the log is closed and
+        ``summarise(reason)`` gives the table and the summary that are written.
+
+        Parameters
+        ----------
+        loop : ClosedLoop
+            The run's loop (its stop mechanism is set here).
+        summarise : callable
+            ``summarise(reason) -> (csv_text, summary)``.
+        setup : callable, optional
+            Work before the loop that a stop may interrupt.
+        after : callable, optional
+            Work after a completed loop (offline optimisation).
+        closing : callable, optional
+            Work before the log is closed (an offline plan's replay into the log).
+        mcap : callable, optional
+            ``mcap(recorder) -> sink`` for the log; no log without it.
+
+        Returns
+        -------
+        tuple
+            (reason the run stopped, the exception that failed it or None).
+        """
+        reason, failure = "completed", None
+        with stop_on_signals() as stop:
+            loop.stop = stop
+            try:
+                if mcap is not None and self.open_log() is not None:
+                    loop.sinks.append(mcap(self.recorder))
+                if setup is not None:
+                    setup()
+                outcome = loop.run()
+                reason, failure = outcome.reason, outcome.failure
+                if after is not None and reason == "completed":
+                    after()
+            except (KeyboardInterrupt, Terminated) as exc:  # during setup or after
+                reason = stop_reason(exc)
+            except InputError:
+                self.close_log("bad input")
+                raise
+            except Exception as exc:  # setup failed: close the run, then report
+                reason, failure = stop_reason(exc), exc
+            with stop.shield():  # a second signal waits until the folder is complete
+                loop.finish()  # the closing row, also when setup was interrupted
+                if closing is not None:
+                    try:
+                        closing()
+                    except Exception as exc:  # noqa: BLE001 - kept as the recording error
+                        self.record_error = f"{type(exc).__name__}: {exc}"
+                self.close_log(reason)
+                csv_text, self.summary = summarise(reason)
+                self.write(csv_text, self.summary)
+        return reason, failure
 
     def raise_failure(self, what: str, steps: int, planned: int,
                       failure: BaseException | None) -> None:
