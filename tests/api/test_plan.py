@@ -254,7 +254,6 @@ def test_baselines_respect_every_limit_on_bundled_missions(tmp_path, path, kind)
 
 # ------------------------------------------------------------------------ MPC and offline
 def test_short_mpc_run_is_feasible(tmp_path):
-    pytest.importorskip("uavmission.planners.coverage_mpc")
     loaded = _loaded(MISSION.replace("kind: lawnmower", "kind: mpc"))
     result = run_plan(loaded, tmp_path, duration=2.0, horizon=8, record=False)
     _, data = _read_csv(tmp_path / "trajectory.csv")
@@ -266,7 +265,6 @@ def test_short_mpc_run_is_feasible(tmp_path):
 
 
 def test_offline_mode_keeps_the_better_trajectory(tmp_path):
-    pytest.importorskip("uavmission.planners.offline")
     calls: list[tuple[int, int]] = []
     result = run_plan(_loaded(), tmp_path, mode="offline", duration=2.0, horizon=5,
                       progress=lambda done, total: calls.append((done, total)))

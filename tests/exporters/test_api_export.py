@@ -18,7 +18,9 @@ from exporters.fixtures import (
     write_run,
 )
 from uavmission.api.export import ExportOptions, export_waypoints, read_trajectory_csv
+from uavmission.api.problem import coverage_problem
 from uavmission.errors import InputError
+from uavmission.recording import RunRecorder
 
 
 def test_run_folder_defaults(tmp_path: Path) -> None:
@@ -94,18 +96,15 @@ def test_not_a_run(tmp_path: Path) -> None:
 
 
 def test_a_run_mcap_is_read_through_the_recorder(tmp_path: Path) -> None:
-    recording = pytest.importorskip("uavmission.recording")
-    from uavmission.api.problem import coverage_problem
-
     text = mission_yaml()
     m = mission()
     traj = ellipse_trajectory(duration=20.0)
     path = tmp_path / "run" / "run.mcap"
     path.parent.mkdir()
-    with recording.RunRecorder(path, mission_text=text, mission_name=m.name, metadata={},
-                               problem=coverage_problem(m), origin=(m.origin.lat, m.origin.lon,
-                                                                    m.origin.alt),
-                               altitude=m.vehicle.altitude) as rec:
+    origin = (m.origin.lat, m.origin.lon, m.origin.alt)
+    with RunRecorder(path, mission_text=text, mission_name=m.name, metadata={},
+                     problem=coverage_problem(m), origin=origin,
+                     altitude=m.vehicle.altitude) as rec:
         for k in range(len(traj)):
             rec.log_step(float(traj.t[k]), traj.states[k], traj.controls[k], None,
                          {"coverage": 0.0})
@@ -120,7 +119,6 @@ def test_a_run_mcap_is_read_through_the_recorder(tmp_path: Path) -> None:
 
 
 def test_a_mission_file_is_planned_first(tmp_path: Path, monkeypatch) -> None:
-    pytest.importorskip("uavmission.api.plan")
     text = mission_yaml() + "planner: {kind: lawnmower, duration: 4.0, horizon: 5}\n"
     path = tmp_path / "m.yaml"
     path.write_text(text)

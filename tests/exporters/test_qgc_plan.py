@@ -18,8 +18,8 @@ from uavmission.api.export import build_export
 from uavmission.exporters import QgcPlanExporter
 
 SCHEMA = json.loads((Path(__file__).parent / "qgc_plan.schema.json").read_text())
-QGC_SAMPLE = Path("/work/shared/reference/qgc-simple_square.plan")  # QGC's own test plan
-
+# QGroundControl's own sample plan, kept as a data file (see data/README.md).
+QGC_SAMPLE = Path(__file__).parent / "data" / "qgc-simple_square.plan"
 
 
 def validator() -> jsonschema.Draft202012Validator:
@@ -39,7 +39,6 @@ def test_schema_accepts_our_plans(end: str, firmware: str) -> None:
     validator().validate(plan(end, firmware))
 
 
-@pytest.mark.skipif(not QGC_SAMPLE.is_file(), reason="QGC's sample plan is not on this machine")
 def test_schema_accepts_qgcs_own_test_plan() -> None:
     validator().validate(json.loads(QGC_SAMPLE.read_text()))
 
