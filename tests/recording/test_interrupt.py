@@ -243,8 +243,8 @@ def test_our_metadata_with_a_broken_problem_is_refused(tmp_path: Path) -> None:
     bad = tmp_path / "fake.mcap"
     with open(bad, "wb") as fh:
         w = Writer(fh, use_summary_offsets=False)
-        w.start()
-        w.add_metadata("uavmission.run", {"mission_name": "fake"})
+        w.start(library="uavmission 0 (log format 1)")  # ours in every way but the problem
+        w.add_metadata("uavmission.run", {"mission_name": "fake", "format_version": "1"})
         w.add_attachment(0, 0, "problem.json", "application/json", b'{"radius": 1}')
         w.finish()
     with pytest.raises(InputError) as info:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import base64
 import json
-import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import jsonschema
@@ -168,14 +168,19 @@ def test_foxglove_payloads_are_consistent(run) -> None:
     np.testing.assert_allclose([e0, n0], [10.0, 9.0], atol=1e-6)
 
 
-@pytest.mark.skipif(
-    shutil.which("pymcap-cli") is None and not Path("/work/venv/bin/pymcap-cli").exists(),
-    reason="pymcap-cli not installed",
-)
-def test_pymcap_cli_doctor_passes(run) -> None:
-    exe = shutil.which("pymcap-cli") or "/work/venv/bin/pymcap-cli"
-    proc = subprocess.run([exe, "doctor", str(run.path)], capture_output=True, text=True)
+# The console script of pymcap-cli (a test extra) sits beside the interpreter running the
+# tests, whether or not that virtualenv is activated.
+PYMCAP_CLI = Path(sys.executable).parent / "pymcap-cli"
+
+
+def test_pymcap_cli_doctor_passes(run, tmp_path: Path) -> None:
+    proc = subprocess.run([PYMCAP_CLI, "doctor", str(run.path)], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stdout + proc.stderr
+    # and it does look: the same log followed by stray bytes is an error to it
+    bad = tmp_path / "stray.mcap"
+    bad.write_bytes(run.path.read_bytes() + b"stray")
+    proc = subprocess.run([PYMCAP_CLI, "doctor", str(bad)], capture_output=True, text=True)
+    assert proc.returncode != 0, proc.stdout + proc.stderr
 
 
 def test_identical_runs_write_identical_files(tmp_path: Path) -> None:
