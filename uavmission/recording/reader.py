@@ -427,10 +427,10 @@ def _check_ours(file: Path, c: _Contents, salvaged: bool) -> None:
         if salvaged and c.header is not None and c.header.library.startswith(_LIBRARY_PREFIX):
             raise _bad(file, "nothing to salvage: the log ends before its run metadata")
         raise _bad(file, f"not a uavmission run log (no {rec.META_RUN} metadata)")
-    library = "" if c.header is None else c.header.library
-    if not library.startswith(_LIBRARY_PREFIX) or c.header.profile != rec.PROFILE:
-        raise _bad(file, f"not a uavmission run log (written by {library or 'an unnamed writer'!r} "
-                         f"with profile {'' if c.header is None else c.header.profile!r})")
+    header = c.header or Header(profile="", library="")
+    if not header.library.startswith(_LIBRARY_PREFIX) or header.profile != rec.PROFILE:
+        raise _bad(file, f"not a uavmission run log (written by {header.library!r} "
+                         f"with profile {header.profile!r})")
     version = c.metadata[rec.META_RUN].get("format_version", "")
     if version != rec.FORMAT_VERSION:
         raise _bad(file, f"uavmission log format {version or '?'!r}; this version reads "
