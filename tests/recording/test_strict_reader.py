@@ -251,6 +251,15 @@ def test_a_truncated_log_needs_salvage(tmp_path: Path) -> None:
     assert result.exit_code == 0, result.stderr
     steps = int(result.stdout.split("salvaged, ")[1].split(" steps")[0])
     assert 0 < steps < 30
+    # a run folder holding only a killed run's run.mcap.partial: refused, then salvaged
+    folder = tmp_path / "killed"
+    folder.mkdir()
+    partial = folder / "run.mcap.partial"
+    partial.write_bytes(bad.read_bytes())
+    refused(report(folder, tmp_path / "r"), partial, "never finalised")
+    result = report(folder, tmp_path / "s2", "--salvage")
+    assert result.exit_code == 0, result.stderr
+    assert f"salvaged, {steps} steps" in result.stdout
 
 
 def test_salvage_of_a_log_cut_before_its_metadata(good: Path, tmp_path: Path) -> None:
