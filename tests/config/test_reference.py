@@ -1,4 +1,5 @@
-"""The README's mission reference is generated from the models and documents every key."""
+"""docs/mission-reference.md is generated from the models and documents every key; the
+README links to it and its examples are what the code accepts and prints."""
 
 from __future__ import annotations
 
@@ -9,7 +10,9 @@ import pytest
 from uavmission.config import model
 from uavmission.config.reference import END, SECTIONS, START, markdown, replace_block
 
-README = Path(__file__).resolve().parents[2] / "README.md"
+REPO = Path(__file__).resolve().parents[2]
+README = REPO / "README.md"
+REFERENCE = REPO / "docs" / "mission-reference.md"
 OWN_SECTIONS = [(h, cls) for h, cls in SECTIONS if cls.__module__ == model.__name__]
 
 
@@ -33,13 +36,28 @@ def test_generated_reference_has_every_key_with_a_description() -> None:
             assert row.rstrip("| ").split("|")[-1].strip(), f"{heading}.{key} undocumented"
 
 
+def reference_block() -> str:
+    """The generated part of docs/mission-reference.md (between the markers)."""
+    text = REFERENCE.read_text("utf-8")
+    return text[text.index(START) + len(START) : text.index(END)]
+
+
+def test_reference_file_is_what_the_generator_writes() -> None:
+    regenerate = "run python -m uavmission.config.reference --write docs/mission-reference.md"
+    assert reference_block().strip() == markdown().strip(), f"stale reference; {regenerate}"
+
+
 @pytest.mark.parametrize(("heading", "cls"), OWN_SECTIONS)
-def test_readme_documents_every_mission_key(heading: str, cls) -> None:
-    readme = README.read_text("utf-8")
-    reference = readme[readme.index(START) : readme.index(END)]
-    table = block(reference, heading)
+def test_reference_file_documents_every_mission_key(heading: str, cls) -> None:
+    table = block(reference_block(), heading)
     for key in keys(cls):
-        assert f"| `{key}` |" in table, f"README lacks {heading}.{key}; regenerate it"
+        assert f"| `{key}` |" in table, f"docs/mission-reference.md lacks {heading}.{key}"
+
+
+def test_readme_links_the_reference_and_holds_no_copy() -> None:
+    readme = README.read_text("utf-8")
+    assert "(docs/mission-reference.md)" in readme
+    assert START not in readme and "#### `top level`" not in readme
 
 
 def test_readme_starts_with_the_two_fresh_machine_commands() -> None:

@@ -1,7 +1,7 @@
 """Markdown reference of the mission file, generated from the models' field descriptions.
 
-``python -m uavmission.config.reference`` prints it (the README's "Mission file
-reference" is this output), so the documentation follows the code.
+``python -m uavmission.config.reference`` prints it; ``--write docs/mission-reference.md``
+refreshes the generated part of that file, so the documentation follows the code.
 """
 
 from __future__ import annotations
