@@ -33,10 +33,31 @@ def default_bounds(
     points: np.ndarray | None = None,
     n_sigma: float = 3.0,
 ) -> Bounds:
-    """Box holding every component's n_sigma ellipse and the given points, padded by r.
+    """Box holding every component's ``n_sigma`` ellipse and the given points, padded by r.
 
-    The n_sigma ellipse of N(mu, Sigma) reaches exactly mu_x +- n_sigma sqrt(Sigma_xx) in x
-    (and likewise in y), so the box is tight around the ellipses.
+    The ``n_sigma`` ellipse of N(μ, Σ) reaches exactly μ_x ± n_sigma √Σ_xx in x (and likewise
+    in y), so the box is tight around the ellipses.
+
+    Parameters
+    ----------
+    mixture : GaussianMixture
+        The 2-D map h (2.1).
+    radius : float
+        Footprint radius r (m), the padding on every side.
+    points : numpy.ndarray or None, optional
+        Positions (K, 2) the box must also hold (e.g. the start and the area's vertices).
+    n_sigma : float, optional
+        How many standard deviations of each component the box holds (default 3).
+
+    Returns
+    -------
+    tuple of float
+        ``(xmin, ymin, xmax, ymax)`` in metres.
+
+    Raises
+    ------
+    ValueError
+        If the mixture is not 2-D.
     """
     _check_2d(mixture)
     half = n_sigma * np.sqrt(np.stack([mixture.covs[:, 0, 0], mixture.covs[:, 1, 1]], axis=1))
@@ -116,9 +137,35 @@ def _component_cell_mass(
 
 
 def cell_masses(mixture: GaussianMixture, x_edges: np.ndarray, y_edges: np.ndarray) -> np.ndarray:
-    """Integral of the (unnormalised) map over each cell [x_i, x_i+1] x [y_j, y_j+1].
+    r"""Integral of the (unnormalised) map over each grid cell.
 
-    ``x_edges`` (nx + 1,) and ``y_edges`` (ny + 1,) must increase; returns (ny, nx).
+    .. math::
+
+        m_{ji} = \sum_{c=1}^{M} w_c \int_{x_i}^{x_{i+1}} \int_{y_j}^{y_{j+1}}
+                 \mathcal{N}(\mathbf{p}; \boldsymbol{\mu}_c, \boldsymbol{\Sigma}_c)
+                 \, dy \, dx
+
+    Uncorrelated components are integrated exactly (products of normal CDF differences);
+    correlated ones exactly in y given x and by Gauss-Legendre quadrature in x.
+
+    Parameters
+    ----------
+    mixture : GaussianMixture
+        The 2-D map h (2.1).
+    x_edges : numpy.ndarray
+        Cell edges in x, shape (nx + 1,), strictly increasing.
+    y_edges : numpy.ndarray
+        Cell edges in y, shape (ny + 1,), strictly increasing.
+
+    Returns
+    -------
+    numpy.ndarray
+        Cell masses, shape (ny, nx) (row j is y, column i is x).
+
+    Raises
+    ------
+    ValueError
+        If the edges do not increase or the mixture is not 2-D.
     """
     if np.any(np.diff(x_edges) <= 0) or np.any(np.diff(y_edges) <= 0):
         raise ValueError("cell edges must be strictly increasing")
@@ -130,20 +177,42 @@ def cell_masses(mixture: GaussianMixture, x_edges: np.ndarray, y_edges: np.ndarr
 
 
 class CoverageGrid:
-    """Incremental H_k (2.20): map mass over the union of discs B_r(phi_i), i = 0..k.
+    r"""Incremental coverage metric H_k (2.20): the map mass over the union of footprints.
+
+    .. math::
+
+        H_k(\boldsymbol{\Phi}_k) = \int_{\bigcup_{i=0}^{k} \mathcal{B}_r(\boldsymbol{\varphi}_i)}
+                                   h(\mathbf{p}) \, d\mathbf{p}
 
     Cells of side ``cell_size`` tile ``bounds`` from (xmin, ymin) (the last row/column may
     reach past xmax/ymax).  ``mass`` (ny, nx) holds each cell's exact map mass; a position
     covers the cells whose centre is strictly within ``radius`` (the open disc (2.3)).
     The discretisation error of H therefore comes only from cells cut by the boundary of
-    the union of footprints: every misclassified point lies within cell_size / sqrt(2) of
-    it, so |H_grid - H| <= sqrt(2) cell_size L max h (L the boundary length, at most
-    2 pi r per footprint, max h on the boundary); in practice lattice errors largely
-    cancel and the error is far below this bound (both are tested).
+    the union of footprints: every misclassified point lies within cell_size / √2 of it, so
+    |H_grid − H| ≤ √2 · cell_size · L · max h (L the boundary length, at most 2πr per
+    footprint, max h on the boundary); in practice lattice errors largely cancel and the
+    error is far below this bound (both are tested).
 
     Positions may lie anywhere: a footprint partly or wholly outside the grid covers only
     its cells inside.  ``add`` touches only the cells of one disc's bounding window
     (``last_touched`` reports how many), never the whole grid.
+
+    Parameters
+    ----------
+    mixture : GaussianMixture
+        The 2-D map h (2.1); its cell masses are integrated once, here.
+    bounds : sequence of float
+        ``(xmin, ymin, xmax, ymax)`` of the grid (m), e.g. from :func:`default_bounds`.
+    cell_size : float
+        Side of a square cell (m); the default in a mission is r / 10.
+    radius : float
+        Footprint radius r (m).
+
+    Raises
+    ------
+    ValueError
+        For a mixture that is not 2-D, bounds that are not finite or empty, a non-positive
+        cell size or radius, or a grid of more than ``MAX_CELLS`` cells.
     """
 
     def __init__(
@@ -164,7 +233,30 @@ class CoverageGrid:
     def from_mass(
         cls, mass: np.ndarray, bounds: Sequence[float], cell_size: float, radius: float
     ) -> CoverageGrid:
-        """A grid with an injected (ny, nx) cell-mass array (e.g. a uniform map)."""
+        """A grid over an injected cell-mass array instead of a mixture (e.g. a uniform map).
+
+        Parameters
+        ----------
+        mass : numpy.ndarray
+            Cell masses, shape (ny, nx) as :func:`cell_masses` returns for ``bounds``; finite
+            and non-negative.
+        bounds : sequence of float
+            ``(xmin, ymin, xmax, ymax)`` of the grid (m).
+        cell_size : float
+            Side of a square cell (m).
+        radius : float
+            Footprint radius r (m).
+
+        Returns
+        -------
+        CoverageGrid
+            A grid with nothing covered yet.
+
+        Raises
+        ------
+        ValueError
+            If ``mass`` does not have the grid's shape or holds a negative or non-finite value.
+        """
         m = np.array(mass, dtype=float)
         shape = _grid_shape(bounds, cell_size)
         if m.shape != shape:
@@ -198,6 +290,7 @@ class CoverageGrid:
 
     @property
     def shape(self) -> tuple[int, int]:
+        """Grid shape ``(ny, nx)``."""
         return self.mass.shape  # type: ignore[return-value]
 
     def _window(self, position: np.ndarray) -> tuple[slice, slice, np.ndarray] | None:
@@ -216,7 +309,26 @@ class CoverageGrid:
         return slice(j0, j1), slice(i0, i1), mask
 
     def add(self, position: np.ndarray) -> float:
-        """Cover the disc at ``position`` (2,); return the newly covered mass (>= 0)."""
+        """Cover the footprint at ``position`` and return the mass it newly covers.
+
+        H_k = H_{k−1} + (mass of the cells inside B_r(φ_k) not covered before), so the return
+        value is H_k − H_{k−1} (2.20).
+
+        Parameters
+        ----------
+        position : numpy.ndarray
+            Horizontal position φ_k (2,), m.
+
+        Returns
+        -------
+        float
+            The newly covered mass (≥ 0).
+
+        Raises
+        ------
+        ValueError
+            If ``position`` is not a finite (2,) array.
+        """
         p = np.asarray(position, dtype=float).reshape(-1)
         if p.shape != (2,) or not np.all(np.isfinite(p)):
             raise ValueError("position must be a finite (2,) array")
@@ -233,7 +345,18 @@ class CoverageGrid:
         return gained
 
     def add_path(self, positions: np.ndarray) -> np.ndarray:
-        """Add positions (K, 2) in order; return the cumulative H after each, (K,)."""
+        """Add positions in order and return H after each.
+
+        Parameters
+        ----------
+        positions : numpy.ndarray
+            Positions φ_0 … φ_{K−1}, shape (K, 2), m.
+
+        Returns
+        -------
+        numpy.ndarray
+            Cumulative covered mass H_k (2.20) after each position, shape (K,).
+        """
         pts = np.asarray(positions, dtype=float).reshape(-1, 2)
         out = np.empty(len(pts))
         for k, p in enumerate(pts):
@@ -242,18 +365,30 @@ class CoverageGrid:
         return out
 
     def remaining(self) -> np.ndarray:
-        """Map mass not yet covered, per cell (ny, nx)."""
+        """Map mass not yet covered, per cell.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (ny, nx): ``mass`` where a cell is not covered, 0 where it is.
+        """
         return np.where(self.covered, 0.0, self.mass)
 
     def copy(self) -> CoverageGrid:
-        """An independent copy (shares the read-only mass array)."""
+        """An independent copy (it shares the read-only mass array).
+
+        Returns
+        -------
+        CoverageGrid
+            A grid with the same covered cells, which later ``add`` calls do not share.
+        """
         other = CoverageGrid.__new__(CoverageGrid)
         other.__dict__.update(self.__dict__)
         other.covered = self.covered.copy()
         return other
 
     def reset(self) -> None:
-        """Forget every covered cell."""
+        """Forget every covered cell (H back to 0)."""
         self.covered[:] = False
         self.covered_mass = 0.0
         self.last_touched = 0
@@ -266,7 +401,27 @@ def coverage_metric(
     cell_size: float,
     bounds: Sequence[float] | None = None,
 ) -> np.ndarray:
-    """Cumulative H_k (2.20) after each of the positions (K, 2), shape (K,)."""
+    """Cumulative coverage H_k (2.20) of a trajectory, computed on a fresh grid.
+
+    Parameters
+    ----------
+    mixture : GaussianMixture
+        The 2-D map h (2.1).
+    positions : numpy.ndarray
+        Positions φ_0 … φ_{K−1}, shape (K, 2), m.
+    radius : float
+        Footprint radius r (m).
+    cell_size : float
+        Side of a grid cell (m).
+    bounds : sequence of float or None, optional
+        ``(xmin, ymin, xmax, ymax)`` of the grid; by default :func:`default_bounds` of the
+        map and the positions.
+
+    Returns
+    -------
+    numpy.ndarray
+        H_k after each position, shape (K,).
+    """
     pts = np.asarray(positions, dtype=float).reshape(-1, 2)
     if bounds is None:
         bounds = default_bounds(mixture, radius, pts)

@@ -31,10 +31,33 @@ def _check_radius(radius: float) -> float:
 
 
 def disc_mass_small(mixture: GaussianMixture, centers: np.ndarray, radius: float) -> np.ndarray:
-    """pi r^2 h(c): the small-footprint approximation (2.16), centers (..., 2) -> (...).
+    r"""Small-footprint approximation of the map mass in a footprint, π r² h(c) (2.16).
 
-    Its relative error is O((r/sigma)^2): for a centred isotropic component it is
-    (r^2/2s^2) / (1 - exp(-r^2/2s^2)) - 1 ~ r^2/(4 s^2).
+    .. math::
+
+        \int_{\mathcal{B}_r(\mathbf{c})} h(\mathbf{p}) \, d\mathbf{p} \approx \pi r^2 h(\mathbf{c})
+
+    Its relative error is O((r/σ)²): for a centred isotropic component it is
+    (r²/2σ²) / (1 − exp(−r²/2σ²)) − 1 ≈ r²/(4σ²).
+
+    Parameters
+    ----------
+    mixture : GaussianMixture
+        The 2-D map h (2.1).
+    centers : numpy.ndarray
+        Footprint centres c, shape (..., 2), m.
+    radius : float
+        Footprint radius r (m), > 0.
+
+    Returns
+    -------
+    numpy.ndarray
+        π r² h(c), shape (...).
+
+    Raises
+    ------
+    ValueError
+        For a mixture that is not 2-D or a radius that is not positive and finite.
     """
     _check_2d(mixture)
     r = _check_radius(radius)
@@ -70,12 +93,41 @@ def disc_mass_polar(
     n_radial: int = 16,
     n_angular: int = 32,
 ) -> np.ndarray:
-    """Integral of h over B_r(c) by a polar product rule centred on c, (..., 2) -> (...).
+    r"""Integral of h over the disc B_r(c) (2.3) by a polar product rule centred on c.
 
-    Gauss-Legendre in rho (n_radial nodes) times the periodic trapezoid rule in theta
-    (n_angular nodes).  Exponentially accurate when every component is wide against the
-    disc (sigma >~ r/3), but it misses most of a component much narrower than the disc
-    (sigma = r/30 can lose 50 %): use :func:`disc_mass` unless you need this exact rule.
+    .. math::
+
+        \int_{\mathcal{B}_r(\mathbf{c})} h(\mathbf{p}) \, d\mathbf{p}
+        = r^2 \int_0^{2\pi} \int_0^1 h(\mathbf{c} + r\rho [\cos\theta, \sin\theta]^\top)
+          \, \rho \, d\rho \, d\theta
+
+    Gauss-Legendre in ρ (``n_radial`` nodes) times the periodic trapezoid rule in θ
+    (``n_angular`` nodes).  Exponentially accurate when every component is wide against the
+    disc (σ ≳ r/3), but it misses most of a component much narrower than the disc (σ = r/30
+    can lose 50 %): use :func:`disc_mass` unless you need this exact rule.
+
+    Parameters
+    ----------
+    mixture : GaussianMixture
+        The 2-D map h (2.1).
+    centers : numpy.ndarray
+        Footprint centres c, shape (..., 2), m.
+    radius : float
+        Footprint radius r (m), > 0.
+    n_radial : int, optional
+        Gauss-Legendre nodes in ρ (≥ 1, default 16).
+    n_angular : int, optional
+        Trapezoid nodes in θ (≥ 3, default 32).
+
+    Returns
+    -------
+    numpy.ndarray
+        The mass in each disc, shape (...).
+
+    Raises
+    ------
+    ValueError
+        For a mixture that is not 2-D, a bad radius, too few nodes or non-finite centres.
     """
     _check_2d(mixture)
     r = _check_radius(radius)
@@ -174,14 +226,43 @@ def disc_mass(
     n_radial: int = 16,
     n_angular: int = 32,
 ) -> np.ndarray:
-    """Integral of h over the open disc B_r(c) for centers (..., 2) -> (...).
+    r"""Integral of h over the open disc B_r(c) (2.3), accurate for components of any width.
+
+    .. math::
+
+        \int_{\mathcal{B}_r(\mathbf{c})} h(\mathbf{p}) \, d\mathbf{p}
+        = \sum_{m=1}^{M} w_m \, P\!\left(\mathbf{X}_m \in \mathcal{B}_r(\mathbf{c})\right),
+        \quad \mathbf{X}_m \sim \mathcal{N}(\boldsymbol{\mu}_m, \boldsymbol{\Sigma}_m)
 
     Each component is integrated by whichever of two rules suits its width:
-    - sigma_min >= r/5: the polar product rule about c (:func:`disc_mass_polar`,
-      n_radial x n_angular nodes), smooth integrand, error < 2e-8 per unit weight;
-    - narrower (down to needles and near-points): the chord rule of
-      :func:`_chord_disc_probs`, exact across the component's minor axis, error < 2e-5
-      per unit weight in any pose, including astride the rim.
+
+    - σ_min ≥ r/5: the polar product rule about c (:func:`disc_mass_polar`,
+      ``n_radial`` × ``n_angular`` nodes), smooth integrand, error < 2e-8 per unit weight;
+    - narrower (down to needles and near-points): a chord rule exact across the component's
+      minor axis, error < 2e-5 per unit weight in any pose, including astride the rim.
+
+    Parameters
+    ----------
+    mixture : GaussianMixture
+        The 2-D map h (2.1).
+    centers : numpy.ndarray
+        Footprint centres c, shape (..., 2), m.
+    radius : float
+        Footprint radius r (m), > 0.
+    n_radial : int, optional
+        Radial nodes of the polar rule (≥ 1, default 16).
+    n_angular : int, optional
+        Angular nodes of the polar rule (≥ 3, default 32).
+
+    Returns
+    -------
+    numpy.ndarray
+        The mass in each disc, shape (...).
+
+    Raises
+    ------
+    ValueError
+        For a mixture that is not 2-D, a bad radius, too few nodes or non-finite centres.
     """
     _check_2d(mixture)
     r = _check_radius(radius)

@@ -9,10 +9,36 @@ from scipy.linalg import expm
 
 
 def zoh_discretise(Ac: np.ndarray, Bc: np.ndarray, Ts: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretisation (1.10) of x' = Ac x + Bc u.
+    r"""Exact zero-order-hold discretisation (1.10) of x' = A_c x + B_c u.
 
-    Ad = e^{Ac Ts}, Bd = int_0^Ts e^{Ac tau} Bc dtau, both read off one matrix exponential
-    of the block matrix [[Ac, Bc], [0, 0]] Ts (Van Loan), which needs no inverse of Ac.
+    .. math::
+
+        \mathbf{A}_d = e^{\mathbf{A}_c T_s}, \qquad
+        \mathbf{B}_d = \int_0^{T_s} e^{\mathbf{A}_c \tau} \, d\tau \; \mathbf{B}_c
+
+    Both are read off one matrix exponential of the block matrix [[A_c, B_c], [0, 0]] T_s
+    (Van Loan), which needs no inverse of A_c.
+
+    Parameters
+    ----------
+    Ac : numpy.ndarray
+        Continuous-time state matrix, shape (n, n).
+    Bc : numpy.ndarray
+        Continuous-time input matrix, shape (n, m) (or (n,) for one input).
+    Ts : float
+        Sample time T_s (s), > 0.
+
+    Returns
+    -------
+    Ad : numpy.ndarray
+        Discrete state matrix, shape (n, n).
+    Bd : numpy.ndarray
+        Discrete input matrix, shape (n, m).
+
+    Raises
+    ------
+    ValueError
+        For matrices of the wrong shapes or a sample time that is not positive.
     """
     A = np.atleast_2d(np.asarray(Ac, dtype=float))
     B = np.asarray(Bc, dtype=float)
@@ -32,9 +58,34 @@ def zoh_discretise(Ac: np.ndarray, Bc: np.ndarray, Ts: float) -> tuple[np.ndarra
 
 
 def double_integrator(Ts: float, dim: int = 2) -> tuple[np.ndarray, np.ndarray]:
-    """Closed-form ZOH double integrator (2.29) for state [p (dim), v (dim)], input a (dim).
+    r"""Closed-form ZOH double integrator (2.29) for the state [p, v] and the input a.
 
-    A = [[I, Ts I], [0, I]],  B = [[Ts^2/2 I], [Ts I]]; equal to zoh_discretise of (2.26).
+    .. math::
+
+        \mathbf{A} = \begin{bmatrix} \mathbf{I} & T_s \mathbf{I} \\ \mathbf{0} & \mathbf{I}
+        \end{bmatrix}, \qquad
+        \mathbf{B} = \begin{bmatrix} \tfrac{T_s^2}{2} \mathbf{I} \\ T_s \mathbf{I} \end{bmatrix}
+
+    This equals :func:`zoh_discretise` of the planning model (2.26).
+
+    Parameters
+    ----------
+    Ts : float
+        Sample time T_s (s), > 0.
+    dim : int, optional
+        Number of axes (default 2: the horizontal plane).
+
+    Returns
+    -------
+    A : numpy.ndarray
+        State matrix, shape (2 dim, 2 dim).
+    B : numpy.ndarray
+        Input matrix, shape (2 dim, dim).
+
+    Raises
+    ------
+    ValueError
+        If the sample time is not positive.
     """
     if not (np.isfinite(Ts) and Ts > 0):
         raise ValueError("sample time must be positive")
@@ -51,7 +102,29 @@ def rk4_step(
     u: np.ndarray,
     dt: float,
 ) -> np.ndarray:
-    """One classical Runge-Kutta step (1.12)-(1.13) of x' = f(x, u), u held constant."""
+    r"""One classical Runge-Kutta step (1.12)-(1.13) of x' = f(x, u) with u held constant.
+
+    .. math::
+
+        \mathbf{x}_{k+1} = \mathbf{x}_k + \tfrac{\Delta t}{6}
+        (\mathbf{k}_1 + 2\mathbf{k}_2 + 2\mathbf{k}_3 + \mathbf{k}_4)
+
+    Parameters
+    ----------
+    f : callable
+        The dynamics ``f(x, u) -> x'``.
+    x : numpy.ndarray
+        State at the start of the step.
+    u : numpy.ndarray
+        Input, held over the step.
+    dt : float
+        Step length Δt (s).
+
+    Returns
+    -------
+    numpy.ndarray
+        The state after ``dt``.
+    """
     x = np.asarray(x, dtype=float)
     k1 = np.asarray(f(x, u), dtype=float)
     k2 = np.asarray(f(x + 0.5 * dt * k1, u), dtype=float)

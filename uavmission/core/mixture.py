@@ -17,11 +17,35 @@ _LOG_2PI = float(np.log(2.0 * np.pi))
 
 @dataclass(frozen=True)
 class GaussianMixture:
-    """h(p) = sum_i w_i N(p; mu_i, Sigma_i)  (2.1), N as in (2.2), in d dimensions.
+    r"""A Gaussian mixture in d dimensions: the uncertainty map (2.1) or a filter's belief.
 
-    ``weights`` (M,), ``means`` (M, d), ``covs`` (M, d, d).  Weights need not sum to one
-    (an uncertainty map is not necessarily a pdf); use :meth:`normalised` for that.
-    Covariances must be symmetric positive definite (checked by Cholesky factorisation).
+    .. math::
+
+        h(\mathbf{p}) = \sum_{i=1}^{M} w_i \, \mathcal{N}(\mathbf{p}; \boldsymbol{\mu}_i,
+        \boldsymbol{\Sigma}_i), \qquad
+        \mathcal{N}(\mathbf{p}; \boldsymbol{\mu}, \boldsymbol{\Sigma}) =
+        \frac{\exp\{-\tfrac12 (\mathbf{p} - \boldsymbol{\mu})^\top \boldsymbol{\Sigma}^{-1}
+        (\mathbf{p} - \boldsymbol{\mu})\}}{\sqrt{(2\pi)^d |\boldsymbol{\Sigma}|}}
+
+    N as in (2.2).  Weights need not sum to one (an uncertainty map is not necessarily a pdf);
+    use :meth:`normalised` for that.  The arrays are stored read-only, so a mixture is
+    immutable and hashable.
+
+    Parameters
+    ----------
+    weights : numpy.ndarray
+        Component weights w_i ≥ 0, shape (M,).
+    means : numpy.ndarray
+        Component means μ_i, shape (M, d).
+    covs : numpy.ndarray
+        Component covariances Σ_i, shape (M, d, d), symmetric positive definite (checked by
+        Cholesky factorisation).
+
+    Raises
+    ------
+    ValueError
+        For inconsistent shapes, no component, non-finite values, a negative weight or a
+        covariance that is not symmetric positive definite.
     """
 
     weights: np.ndarray
@@ -77,14 +101,17 @@ class GaussianMixture:
     # ------------------------------------------------------------------ basic properties
     @property
     def n_components(self) -> int:
+        """Number of components M."""
         return int(self.weights.shape[0])
 
     @property
     def dim(self) -> int:
+        """Dimension d of the space."""
         return int(self.means.shape[1])
 
     @property
     def total_weight(self) -> float:
+        """Sum of the weights (the map's volume of uncertainty)."""
         return float(np.sum(self.weights))
 
     # ------------------------------------------------------------------ densities
@@ -95,7 +122,23 @@ class GaussianMixture:
         return p
 
     def component_log_pdfs(self, points: np.ndarray) -> np.ndarray:
-        """log(w_i N(p; mu_i, Sigma_i)) for every component, shape (..., M)."""
+        """Logarithm of every weighted component density, log(w_i N(p; μ_i, Σ_i)).
+
+        Parameters
+        ----------
+        points : numpy.ndarray
+            Points p, shape (..., d).
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (..., M); −inf for a component of weight 0.
+
+        Raises
+        ------
+        ValueError
+            If the last axis of ``points`` is not d.
+        """
         p = self._check_points(points)
         batch = p.shape[:-1]
         flat = p.reshape(-1, self.dim)
@@ -109,19 +152,68 @@ class GaussianMixture:
         return out.T.reshape(*batch, self.n_components)
 
     def component_pdfs(self, points: np.ndarray) -> np.ndarray:
-        """Weighted component densities w_i N(p; mu_i, Sigma_i), shape (..., M)."""
+        """Every weighted component density w_i N(p; μ_i, Σ_i).
+
+        Parameters
+        ----------
+        points : numpy.ndarray
+            Points p, shape (..., d).
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (..., M).
+        """
         return np.exp(self.component_log_pdfs(points))
 
     def log_pdf(self, points: np.ndarray) -> np.ndarray:
-        """log h(p), evaluated stably with logsumexp (no underflow far from the means)."""
+        """log h(p), evaluated stably with logsumexp (no underflow far from the means).
+
+        Parameters
+        ----------
+        points : numpy.ndarray
+            Points p, shape (..., d).
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (...).
+        """
         return logsumexp(self.component_log_pdfs(points), axis=-1)
 
     def pdf(self, points: np.ndarray) -> np.ndarray:
-        """h(p) (2.1) at points (..., d) -> (...)."""
+        """The mixture density h(p) (2.1).
+
+        Parameters
+        ----------
+        points : numpy.ndarray
+            Points p, shape (..., d).
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (...).
+        """
         return np.sum(self.component_pdfs(points), axis=-1)
 
     def grad_pdf(self, points: np.ndarray) -> np.ndarray:
-        """Gradient of h at points (..., d) -> (..., d)."""
+        r"""Gradient of the density.
+
+        .. math::
+
+            \nabla h(\mathbf{p}) = -\sum_i w_i \mathcal{N}(\mathbf{p}; \boldsymbol{\mu}_i,
+            \boldsymbol{\Sigma}_i) \, \boldsymbol{\Sigma}_i^{-1} (\mathbf{p} - \boldsymbol{\mu}_i)
+
+        Parameters
+        ----------
+        points : numpy.ndarray
+            Points p, shape (..., d).
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (..., d).
+        """
         p = self._check_points(points)
         comp = self.component_pdfs(p)  # (..., M)
         prec = np.linalg.inv(self.covs)  # (M, d, d)
@@ -131,7 +223,24 @@ class GaussianMixture:
 
     # ------------------------------------------------------------------ derived mixtures
     def marginal(self, dims: Sequence[int]) -> GaussianMixture:
-        """Marginal over the chosen coordinates (e.g. [0, 1]: position of [x, y, vx, vy])."""
+        """Marginal over the chosen coordinates (e.g. ``[0, 1]``: the position of [x, y, vx, vy]).
+
+        Parameters
+        ----------
+        dims : sequence of int
+            Coordinate indices to keep, in order, without repeats (negative indices count from
+            the end).
+
+        Returns
+        -------
+        GaussianMixture
+            The same weights, the means and covariances restricted to ``dims``.
+
+        Raises
+        ------
+        ValueError
+            For an empty, out-of-range or repeating ``dims``.
+        """
         idx = np.asarray(list(dims), dtype=int)
         if idx.ndim != 1 or idx.size == 0:
             raise ValueError("dims must be a non-empty sequence of coordinate indices")
@@ -147,7 +256,18 @@ class GaussianMixture:
         )
 
     def normalised(self) -> GaussianMixture:
-        """The same mixture with weights scaled to sum to one."""
+        """The same mixture with weights scaled to sum to one.
+
+        Returns
+        -------
+        GaussianMixture
+            Weights w_i / Σ_j w_j, the same means and covariances.
+
+        Raises
+        ------
+        ValueError
+            If the total weight is zero.
+        """
         total = self.total_weight
         if total <= 0:
             raise ValueError("cannot normalise a mixture of zero total weight")
@@ -155,14 +275,28 @@ class GaussianMixture:
 
     # ------------------------------------------------------------------ moments
     def mean(self) -> np.ndarray:
-        """Mean of the normalised mixture, sum_i pi_i mu_i, shape (d,)."""
+        """Mean of the normalised mixture, m = Σ_i π_i μ_i with π_i = w_i / Σ_j w_j.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (d,).
+        """
         pi = self.weights / self.total_weight
         return pi @ self.means
 
     def covariance(self) -> np.ndarray:
-        """Covariance of the normalised mixture by the law of total covariance, (d, d).
+        r"""Covariance of the normalised mixture by the law of total covariance.
 
-        Cov = sum_i pi_i (Sigma_i + (mu_i - m)(mu_i - m)^T).
+        .. math::
+
+            \operatorname{Cov} = \sum_i \pi_i \left(\boldsymbol{\Sigma}_i
+            + (\boldsymbol{\mu}_i - \mathbf{m})(\boldsymbol{\mu}_i - \mathbf{m})^\top\right)
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (d, d), symmetric.
         """
         pi = self.weights / self.total_weight
         diff = self.means - self.mean()
@@ -172,7 +306,30 @@ class GaussianMixture:
 
 
 def covariance_from_sigma(sigma: tuple[float, float], angle_deg: float) -> np.ndarray:
-    """2-D covariance R diag(sx^2, sy^2) R^T with R the rotation by ``angle_deg`` (CCW)."""
+    r"""2-D covariance from standard deviations along rotated axes.
+
+    .. math::
+
+        \boldsymbol{\Sigma} = \mathbf{R}(\alpha) \operatorname{diag}(\sigma_x^2, \sigma_y^2)
+        \mathbf{R}(\alpha)^\top
+
+    Parameters
+    ----------
+    sigma : tuple of float
+        (σ_x, σ_y), both > 0 (m), along the component's own axes.
+    angle_deg : float
+        Rotation α of those axes, counter-clockwise from x (degrees).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (2, 2), symmetric positive definite.
+
+    Raises
+    ------
+    ValueError
+        If a standard deviation is not positive.
+    """
     sx, sy = (float(s) for s in sigma)
     if not (sx > 0 and sy > 0):
         raise ValueError("sigma components must be positive")
@@ -184,13 +341,24 @@ def covariance_from_sigma(sigma: tuple[float, float], angle_deg: float) -> np.nd
 
 
 def max_density(mixture: GaussianMixture) -> tuple[float, np.ndarray]:
-    """Global maximum of the mixture pdf and where it is attained.
+    """Global maximum of the mixture density and where it is attained.
 
-    Runs a local optimiser (BFGS on -log h, analytic gradient) from every mean and keeps
-    the best point found (the means themselves included).  The highest mode of a mixture
-    sits at or near a component's peak, or where overlapping components merge, and ascent
-    from the means reaches those; this is a multistart local search, not a certificate.
-    Returns (h_max, argmax (d,)).
+    Runs a local optimiser (BFGS on −log h, analytic gradient) from every mean and keeps the
+    best point found (the means themselves included).  The highest mode of a mixture sits at
+    or near a component's peak, or where overlapping components merge, and ascent from the
+    means reaches those; this is a multistart local search, not a certificate.
+
+    Parameters
+    ----------
+    mixture : GaussianMixture
+        The density h.
+
+    Returns
+    -------
+    h_max : float
+        The largest density found.
+    argmax : numpy.ndarray
+        Where it is attained, shape (d,).
     """
 
     def fun(x: np.ndarray) -> tuple[float, np.ndarray]:

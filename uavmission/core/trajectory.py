@@ -9,12 +9,25 @@ import numpy as np
 
 @dataclass(frozen=True)
 class Trajectory:
-    """A sampled horizontal trajectory.
+    """A sampled horizontal trajectory of the planning model (2.26).
 
-    ``t`` (K,) seconds; ``states`` (K, 4) rows [x, y, vx, vy] (m, m/s);
-    ``controls`` (K, 2) rows [ax, ay] (m/s²) applied from t[k] to t[k+1]
-    (the last row repeats the previous one or is zero); ``coverage`` (K,) the
-    metric H_k (2.20) after visiting row k (NaN when not computed).
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Sample times (s), shape (K,).
+    states : numpy.ndarray
+        Rows [x, y, vx, vy] (m, m/s), shape (K, 4).
+    controls : numpy.ndarray
+        Rows [ax, ay] (m/s²) applied from t[k] to t[k+1], shape (K, 2) (the last row repeats
+        the previous one or is zero).
+    coverage : numpy.ndarray, optional
+        The metric H_k (2.20) after visiting row k, shape (K,); omitted (empty) means not
+        computed, stored as NaN.
+
+    Raises
+    ------
+    ValueError
+        If the arrays' shapes do not agree.
     """
 
     t: np.ndarray
@@ -33,10 +46,12 @@ class Trajectory:
 
     @property
     def positions(self) -> np.ndarray:
+        """Horizontal positions φ_k, shape (K, 2) (a view of ``states``)."""
         return self.states[:, :2]
 
     @property
     def velocities(self) -> np.ndarray:
+        """Horizontal velocities, shape (K, 2) (a view of ``states``)."""
         return self.states[:, 2:]
 
     def __len__(self) -> int:
