@@ -37,29 +37,84 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def box_polygon(xmin: float, ymin: float, xmax: float, ymax: float) -> np.ndarray:
-    """The axis-aligned box as a counter-clockwise (4, 2) polygon."""
+    """The axis-aligned box as a counter-clockwise polygon.
+
+    Parameters
+    ----------
+    xmin, ymin : float
+        Lower-left corner (m).
+    xmax, ymax : float
+        Upper-right corner (m), with xmax > xmin and ymax > ymin.
+
+    Returns
+    -------
+    numpy.ndarray
+        Vertices, shape (4, 2), counter-clockwise from (xmin, ymin).
+
+    Raises
+    ------
+    ValueError
+        If the box is empty.
+    """
     if not (xmax > xmin and ymax > ymin):
         raise ValueError("box needs xmax > xmin and ymax > ymin")
     return np.array([[xmin, ymin], [xmax, ymin], [xmax, ymax], [xmin, ymax]], dtype=float)
 
 
 def polygon_signed_area(vertices: np.ndarray) -> float:
-    """Shoelace area: positive for counter-clockwise vertex order."""
+    r"""Signed area of a polygon by the shoelace formula.
+
+    .. math::
+
+        A = \tfrac12 \sum_{i} (x_i y_{i+1} - x_{i+1} y_i)
+
+    Parameters
+    ----------
+    vertices : numpy.ndarray
+        Polygon vertices, shape (V ≥ 3, 2), m; a repeated closing vertex is dropped.
+
+    Returns
+    -------
+    float
+        The area (m²): positive for counter-clockwise vertex order, negative for clockwise.
+    """
     v = _as_polygon(vertices)
     return 0.5 * float(np.sum(_cross(v, np.roll(v, -1, axis=0))))
 
 
 def ensure_ccw(vertices: np.ndarray) -> np.ndarray:
-    """The polygon with counter-clockwise orientation (a copy)."""
+    """The polygon with counter-clockwise orientation.
+
+    Parameters
+    ----------
+    vertices : numpy.ndarray
+        Polygon vertices, shape (V ≥ 3, 2), m; a repeated closing vertex is dropped.
+
+    Returns
+    -------
+    numpy.ndarray
+        A copy of the vertices, reversed if they were clockwise.
+    """
     v = _as_polygon(vertices)
     return v[::-1].copy() if polygon_signed_area(v) < 0 else v.copy()
 
 
 def is_convex(vertices: np.ndarray) -> bool:
-    """True for a (weakly) convex simple polygon; collinear vertices are allowed.
+    """Whether a polygon is (weakly) convex and simple; collinear vertices are allowed.
 
     All turns must have the same sign and the turning must add up to one full revolution
     (which rules out self-intersecting stars whose turns all share a sign).
+
+    Parameters
+    ----------
+    vertices : numpy.ndarray
+        Polygon vertices, shape (V ≥ 3, 2), m; a repeated closing vertex is dropped.
+
+    Returns
+    -------
+    bool
+        True for a convex polygon; False for a non-convex, self-intersecting, degenerate
+        (all collinear) one or one with a repeated vertex.
     """
     v = _as_polygon(vertices)
     e = np.roll(v, -1, axis=0) - v
@@ -93,9 +148,21 @@ def _on_box(a: np.ndarray, b: np.ndarray, p: np.ndarray, tol: float) -> np.ndarr
 def segments_intersect(
     a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, tol: float = 0.0
 ) -> np.ndarray:
-    """Whether closed segments [a, b] and [c, d] meet (touching counts), broadcast (..., 2).
+    """Whether closed segments [a, b] and [c, d] meet (touching counts), broadcast over (..., 2).
 
-    ``tol`` is an area tolerance for collinearity (0: exact sign tests).
+    Parameters
+    ----------
+    a, b : numpy.ndarray
+        Ends of the first segments, shape (..., 2).
+    c, d : numpy.ndarray
+        Ends of the second segments, shape (..., 2).
+    tol : float, optional
+        Area tolerance for the collinearity decisions (0, the default: exact sign tests).
+
+    Returns
+    -------
+    numpy.ndarray
+        Boolean, shape of the broadcast (...).
     """
     a, b, c, d = (np.asarray(x, dtype=float) for x in (a, b, c, d))
     o1, o2 = _orient(a, b, c, tol), _orient(a, b, d, tol)
@@ -112,11 +179,21 @@ def segments_intersect(
 
 
 def is_simple_polygon(vertices: np.ndarray) -> bool:
-    """True when no two edges meet except neighbours at their shared vertex.
+    """Whether no two edges meet except neighbours at their shared vertex.
 
     Rejects self-intersections (bow-ties, stars), repeated vertices and spikes that fold
-    back along the previous edge.  O(V^2) vectorised, fine for fences of a few hundred
+    back along the previous edge.  O(V²) vectorised, fine for fences of a few hundred
     vertices.
+
+    Parameters
+    ----------
+    vertices : numpy.ndarray
+        Polygon vertices, shape (V ≥ 3, 2), m; a repeated closing vertex is dropped.
+
+    Returns
+    -------
+    bool
+        True for a simple polygon.
     """
     v = _as_polygon(vertices)
     n = v.shape[0]
@@ -139,14 +216,38 @@ def is_simple_polygon(vertices: np.ndarray) -> bool:
 
 
 def polygon_bounds(vertices: np.ndarray) -> tuple[float, float, float, float]:
-    """(xmin, ymin, xmax, ymax) of the vertices."""
+    """Bounding box of the vertices.
+
+    Parameters
+    ----------
+    vertices : numpy.ndarray
+        Polygon vertices, shape (V ≥ 3, 2), m; a repeated closing vertex is dropped.
+
+    Returns
+    -------
+    tuple of float
+        ``(xmin, ymin, xmax, ymax)`` (m).
+    """
     v = _as_polygon(vertices)
     lo, hi = v.min(axis=0), v.max(axis=0)
     return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
 
 
 def distance_point_to_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Euclidean distance from points p (..., 2) to segments [a, b] (broadcast (..., 2))."""
+    """Euclidean distance from points to segments, broadcast over (..., 2).
+
+    Parameters
+    ----------
+    p : numpy.ndarray
+        Points, shape (..., 2).
+    a, b : numpy.ndarray
+        Segment ends, shape (..., 2); a = b is a point.
+
+    Returns
+    -------
+    numpy.ndarray
+        Distances (m), shape of the broadcast (...).
+    """
     p = np.asarray(p, dtype=float)
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
@@ -160,9 +261,27 @@ def distance_point_to_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np
 
 
 def points_in_polygon(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
-    """Even-odd point-in-polygon test, vectorised over points (..., 2) -> bool (...).
+    """Even-odd point-in-polygon test, vectorised over points.
 
-    Points on the boundary (within a relative tolerance) count as inside.
+    Points on the boundary (within a relative tolerance) count as inside: a UAV on the fence
+    line is still within its area.
+
+    Parameters
+    ----------
+    points : numpy.ndarray
+        Points, shape (..., 2).
+    vertices : numpy.ndarray
+        Polygon vertices, shape (V ≥ 3, 2), m; a repeated closing vertex is dropped.
+
+    Returns
+    -------
+    numpy.ndarray
+        Boolean, shape (...).
+
+    Raises
+    ------
+    ValueError
+        For points whose last axis is not 2 or a polygon with fewer than 3 finite vertices.
     """
     v = _as_polygon(vertices)
     p = np.asarray(points, dtype=float)
@@ -193,16 +312,53 @@ def _points_in_polygon_flat(flat: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 def points_in_circle(points: np.ndarray, center: np.ndarray, radius: float) -> np.ndarray:
-    """Strictly inside the open disc ||p - c|| < r (2.3), points (..., 2) -> bool (...)."""
+    r"""Whether points lie strictly inside the open disc (2.3).
+
+    .. math::
+
+        \mathcal{B}_r(\mathbf{c}) = \{\mathbf{p} : \|\mathbf{p} - \mathbf{c}\| < r\}
+
+    Parameters
+    ----------
+    points : numpy.ndarray
+        Points, shape (..., 2).
+    center : numpy.ndarray
+        Disc centre c, shape (2,).
+    radius : float
+        Disc radius r (m).
+
+    Returns
+    -------
+    numpy.ndarray
+        Boolean, shape (...).
+    """
     d = np.asarray(points, dtype=float) - np.asarray(center, dtype=float)
     return np.sum(d * d, axis=-1) < float(radius) ** 2
 
 
 def convex_halfplanes(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Half-planes (A (V, 2), b (V,)) of a convex polygon: inside <=> A @ p <= b.
+    """Half-planes of a convex polygon: p is inside exactly when A p ≤ b.
 
-    Rows of A are unit outward edge normals, so (A p - b)_i is the signed distance from p
-    to the line through edge i (negative inside).  Either orientation is accepted.
+    Rows of A are unit outward edge normals, so (A p − b)_i is the signed distance from p to
+    the line through edge i (negative inside); the MPC keeps the UAV in the area with these
+    linear constraints.  Either orientation is accepted.
+
+    Parameters
+    ----------
+    vertices : numpy.ndarray
+        Polygon vertices, shape (V ≥ 3, 2), m; a repeated closing vertex is dropped.
+
+    Returns
+    -------
+    A : numpy.ndarray
+        Unit outward normals, shape (V, 2).
+    b : numpy.ndarray
+        Offsets, shape (V,).
+
+    Raises
+    ------
+    ValueError
+        If the polygon is not convex.
     """
     v = ensure_ccw(vertices)
     if not is_convex(v):
@@ -258,8 +414,20 @@ def _segment_edge_params(p0: np.ndarray, p1: np.ndarray, v: np.ndarray) -> np.nd
 
 
 def segment_intersects_polygon(p0: np.ndarray, p1: np.ndarray, vertices: np.ndarray) -> bool:
-    """True when the closed segment meets the closed polygon (crosses/touches an edge or
-    lies inside it)."""
+    """Whether the closed segment [p0, p1] meets the closed polygon.
+
+    Parameters
+    ----------
+    p0, p1 : numpy.ndarray
+        Segment ends, shape (2,).
+    vertices : numpy.ndarray
+        Polygon vertices, shape (V ≥ 3, 2), m; a repeated closing vertex is dropped.
+
+    Returns
+    -------
+    bool
+        True when the segment crosses or touches an edge or lies inside the polygon.
+    """
     v = _as_polygon(vertices)
     p0 = np.asarray(p0, dtype=float)
     p1 = np.asarray(p1, dtype=float)
@@ -270,11 +438,23 @@ def segment_intersects_polygon(p0: np.ndarray, p1: np.ndarray, vertices: np.ndar
 
 
 def segment_inside_polygon(p0: np.ndarray, p1: np.ndarray, vertices: np.ndarray) -> bool:
-    """True when the whole segment lies in the closed polygon (convex or not).
+    """Whether the whole segment [p0, p1] lies in the closed polygon (convex or not).
 
-    The segment is cut at every point where it meets the boundary; it is inside exactly
-    when both ends and the midpoint of every piece are inside (a piece between two
-    consecutive boundary contacts is entirely inside or entirely outside).
+    The segment is cut at every point where it meets the boundary; it is inside exactly when
+    both ends and the midpoint of every piece are inside (a piece between two consecutive
+    boundary contacts is entirely inside or entirely outside).
+
+    Parameters
+    ----------
+    p0, p1 : numpy.ndarray
+        Segment ends, shape (2,).
+    vertices : numpy.ndarray
+        Polygon vertices, shape (V ≥ 3, 2), m; a repeated closing vertex is dropped.
+
+    Returns
+    -------
+    bool
+        True when every point of the segment is inside or on the boundary.
     """
     v = _as_polygon(vertices)
     p0 = np.asarray(p0, dtype=float)
@@ -292,14 +472,49 @@ def segment_inside_polygon(p0: np.ndarray, p1: np.ndarray, vertices: np.ndarray)
 def segment_intersects_circle(
     p0: np.ndarray, p1: np.ndarray, center: np.ndarray, radius: float
 ) -> bool:
-    """True when the segment passes strictly inside the open disc (min distance < r)."""
+    """Whether the segment [p0, p1] passes strictly inside the open disc.
+
+    Parameters
+    ----------
+    p0, p1 : numpy.ndarray
+        Segment ends, shape (2,).
+    center : numpy.ndarray
+        Disc centre, shape (2,).
+    radius : float
+        Disc radius (m).
+
+    Returns
+    -------
+    bool
+        True when the segment's distance to the centre is < radius.
+    """
     return bool(distance_point_to_segment(center, p0, p1) < float(radius))
 
 
 def circle_polygon(center: np.ndarray, radius: float, n: int = 32) -> np.ndarray:
-    """A regular n-gon (CCW) that contains the disc: vertices at radius / cos(pi / n).
+    """A regular n-gon (counter-clockwise) that contains the disc.
 
-    Its edges are tangent to the circle, so avoiding the polygon avoids the disc.
+    Its vertices lie at radius / cos(π/n), so its edges are tangent to the circle and
+    avoiding the polygon avoids the disc.
+
+    Parameters
+    ----------
+    center : numpy.ndarray
+        Disc centre, shape (2,).
+    radius : float
+        Disc radius (m).
+    n : int, optional
+        Number of vertices (≥ 3, default 32).
+
+    Returns
+    -------
+    numpy.ndarray
+        Vertices, shape (n, 2).
+
+    Raises
+    ------
+    ValueError
+        If n < 3.
     """
     if n < 3:
         raise ValueError("need n >= 3")

@@ -21,11 +21,24 @@ Firmware = Literal["px4", "ardupilot"]
 
 @dataclass(frozen=True)
 class Waypoints:
-    """The selected trajectory samples, in order. All arrays have length n (n >= 2).
+    """The selected trajectory samples, in order; every array has length n (n ≥ 2).
 
-    ``source_index`` is each waypoint's row in the trajectory; ``xy`` local ENU (m);
-    ``lat``/``lon`` WGS84 (deg); ``alt`` metres above home; ``speed`` the planned ground
-    speed |v| at that instant (m/s).
+    Parameters
+    ----------
+    source_index : numpy.ndarray
+        Each waypoint's row in the trajectory.
+    t : numpy.ndarray
+        Time of each waypoint along the plan (s).
+    xy : numpy.ndarray
+        Local ENU positions (m), shape (n, 2).
+    lat : numpy.ndarray
+        WGS84 latitudes (deg).
+    lon : numpy.ndarray
+        WGS84 longitudes (deg).
+    alt : numpy.ndarray
+        Altitudes above home (m).
+    speed : numpy.ndarray
+        The planned ground speed |v| at that instant (m/s).
     """
 
     source_index: np.ndarray
@@ -42,7 +55,21 @@ class Waypoints:
 
 @dataclass(frozen=True)
 class FenceZone:
-    """A geofence shape in WGS84: a polygon ``[[lat, lon], ...]`` or a circle."""
+    """A geofence shape in WGS84: a polygon or a circle.
+
+    Parameters
+    ----------
+    name : str
+        The zone's name (the mission area, or the no-fly zone's name).
+    inclusion : bool
+        True for the area the vehicle must stay in, False for a zone it must stay out of.
+    polygon : numpy.ndarray or None, optional
+        Vertices ``[[lat, lon], ...]`` (deg), shape (V, 2), counter-clockwise, not closed.
+    center : tuple of float or None, optional
+        Circle centre ``(lat, lon)`` (deg).
+    radius : float or None, optional
+        Circle radius (m).
+    """
 
     name: str
     inclusion: bool
@@ -53,7 +80,33 @@ class FenceZone:
 
 @dataclass(frozen=True)
 class WaypointExport:
-    """A mission ready to be written: waypoints, home, fence, and the flight settings."""
+    """A mission ready to be written: waypoints, home, fence and the flight settings.
+
+    Parameters
+    ----------
+    mission_name : str
+        The mission's name.
+    waypoints : Waypoints
+        The waypoints to fly.
+    home : tuple of float
+        Home ``(lat, lon, alt)``: degrees and metres above mean sea level.
+    path_lat : numpy.ndarray
+        Latitude of every planned position (deg), for the GeoJSON LineString.
+    path_lon : numpy.ndarray
+        Longitude of every planned position (deg).
+    fence : list of FenceZone, optional
+        The area and the no-fly zones.
+    cruise_speed : float, optional
+        Speed for DO_CHANGE_SPEED and the ``.plan`` speeds (m/s, default 1).
+    end : {"rtl", "land", "hold"}, optional
+        What the vehicle does after the last waypoint (default ``"rtl"``).
+    firmware : {"px4", "ardupilot"}, optional
+        The autopilot the file is for (default ``"px4"``).
+    max_deviation : float, optional
+        Largest distance of the planned path from the straight segments (m).
+    added_for_safety : int, optional
+        Waypoints inserted so that no segment cuts a zone.
+    """
 
     mission_name: str
     waypoints: Waypoints
@@ -69,11 +122,30 @@ class WaypointExport:
 
 
 class Exporter(Protocol):
-    """One output format: a CLI name, a file suffix, and text rendering."""
+    """One output format: a CLI name, a file suffix and text rendering.
+
+    Attributes
+    ----------
+    format : str
+        The name given to ``-f`` (class attribute).
+    suffix : str
+        The file name ending, with its dot (class attribute).
+    """
 
     format: ClassVar[str]  # the name given to ``-f``
     suffix: ClassVar[str]  # the file name ending, with its dot
 
     def render(self, export: WaypointExport) -> str:
-        """The complete file content (nothing is written here)."""
+        """The complete file content (nothing is written here).
+
+        Parameters
+        ----------
+        export : WaypointExport
+            The checked mission to format.
+
+        Returns
+        -------
+        str
+            The file's text.
+        """
         ...

@@ -19,7 +19,35 @@ from uavmission.core.mixture import GaussianMixture
 
 @dataclass(frozen=True)
 class CoverageProblem:
-    """Everything a coverage planner needs, in SI units, local ENU metres."""
+    """Everything a coverage planner needs, in SI units and local ENU metres.
+
+    Parameters
+    ----------
+    mixture : GaussianMixture
+        The 2-D uncertainty map h (2.1), weights summing to 1.
+    radius : float
+        Sensor footprint radius r (m) (2.3).
+    max_speed : float
+        v_max (m/s), the bound ‖C′x_j‖ ≤ v_max of (2.28).
+    max_accel : float
+        a_max (m/s²), the bound ‖u_j‖ ≤ a_max of (2.28).
+    sample_time : float
+        T_s (s) of the planning model (2.29).
+    duration : float
+        Mission duration T (s).
+    start : numpy.ndarray
+        Initial state x_0 = [x, y, vx, vy], shape (4,).
+    bounds : tuple of float
+        ``(xmin, ymin, xmax, ymax)`` of the grid the coverage metric H_k (2.20) is computed on.
+    cell_size : float
+        Side of a metric grid cell (m).
+    area : numpy.ndarray or None, optional
+        Counter-clockwise polygon vertices (V, 2) the UAV must stay inside; None: no area.
+    no_fly_circles : tuple of tuple of float, optional
+        ``(cx, cy, radius)`` of each circular no-fly zone (m).
+    no_fly_polygons : tuple of numpy.ndarray, optional
+        Vertices (V, 2) of each polygonal no-fly zone.
+    """
 
     mixture: GaussianMixture  # 2-D uncertainty map h (2.1), weights sum to 1
     radius: float  # sensor footprint radius r (m) (2.3)
@@ -36,13 +64,33 @@ class CoverageProblem:
 
     @property
     def steps(self) -> int:
-        """Number of planner steps K = round(T / Ts)."""
+        """Number of planner steps K = round(T / T_s)."""
         return int(round(self.duration / self.sample_time))
 
 
 @dataclass
 class StepResult:
-    """Outcome of one planner step."""
+    """Outcome of one planner step.
+
+    Parameters
+    ----------
+    control : numpy.ndarray
+        Acceleration u_k to apply now (m/s²), shape (2,).
+    predicted : numpy.ndarray
+        Predicted states x̂_{k,0..N}, shape (N + 1, 4); row 0 is the given state.
+    success : bool, optional
+        False when the solve failed and a fallback was used (default True).
+    status : str, optional
+        Solver status text (default ``"ok"``).
+    solve_time_s : float, optional
+        Wall-clock time of the step (s).
+    iterations : int, optional
+        Solver iterations.
+    objective : float, optional
+        Objective value J_k of the returned plan (NaN when not computed).
+    extras : dict of str to float, optional
+        Planner-specific figures logged with the step.
+    """
 
     control: np.ndarray  # (2,) acceleration to apply now (m/s²)
     predicted: np.ndarray  # (N+1, 4) predicted states, row 0 = the given state
@@ -55,15 +103,59 @@ class StepResult:
 
 
 class CoveragePlanner(Protocol):
-    """A step-wise coverage planner (MPC, lawnmower, greedy ...)."""
+    r"""A step-wise coverage planner (MPC, lawnmower, greedy ...).
+
+    It is reset once per mission and then asked, sample by sample, for the control to apply
+    from the current (estimated) state.  The MPC solves (2.28) at every step k:
+
+    .. math::
+
+        \max_{\hat{\mathbf{U}}_k} J_k(\hat{\mathbf{X}}_k, \hat{\mathbf{U}}_k)
+        \quad \text{s.t.} \quad \hat{\mathbf{x}}_{k,0} = \mathbf{x}_k, \;
+        \hat{\mathbf{x}}_{k,j+1} = \mathbf{A}\hat{\mathbf{x}}_{k,j}
+        + \mathbf{B}\hat{\mathbf{u}}_{k,j},
+        \; \|\mathbf{C}'\hat{\mathbf{x}}_{k,j}\| \le v^{\max}, \;
+        \|\hat{\mathbf{u}}_{k,j}\| \le a^{\max}
+
+    Attributes
+    ----------
+    name : str
+        The planner's name in summaries and logs.
+    """
 
     name: str
 
     def reset(self, problem: CoverageProblem) -> None:
-        """Prepare for a mission (build solvers once, precompute paths)."""
+        """Prepare for a mission (build solvers once, precompute paths).
+
+        Parameters
+        ----------
+        problem : CoverageProblem
+            The mission to plan.
+        """
 
     def observe(self, state: np.ndarray) -> None:
-        """Record that the vehicle was at ``state`` (4,) without planning."""
+        """Record that the vehicle was at ``state`` without planning.
+
+        Used when a plan slice is flown between solves (thesis 2.6.6), so the past-footprint
+        penalty (2.14) still sees every visited position.
+
+        Parameters
+        ----------
+        state : numpy.ndarray
+            The visited state [x, y, vx, vy], shape (4,).
+        """
 
     def step(self, state: np.ndarray) -> StepResult:
-        """Observe ``state`` (4,) and return the control to apply from it."""
+        """Observe ``state`` and return the control to apply from it.
+
+        Parameters
+        ----------
+        state : numpy.ndarray
+            The current (measured or estimated) state x_k = [x, y, vx, vy], shape (4,).
+
+        Returns
+        -------
+        StepResult
+            The control, the predicted horizon and the solver's figures.
+        """
