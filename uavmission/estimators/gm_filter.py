@@ -50,7 +50,18 @@ def _sym(c: np.ndarray) -> np.ndarray:
 
 
 def position_matrix(dim: int = 4) -> np.ndarray:
-    """C_e = [I₂ 0] (3.42): the position [x, y] of a state [x, y, vx, vy, ...]."""
+    """The position selector C_e = [I₂ 0] (3.42) for a state [x, y, vx, vy, ...].
+
+    Parameters
+    ----------
+    dim : int, optional
+        Dimension of the state (default 4).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (2, dim).
+    """
     c = np.zeros((2, dim))
     c[0, 0] = c[1, 1] = 1.0
     return c
@@ -59,7 +70,29 @@ def position_matrix(dim: int = 4) -> np.ndarray:
 # ----------------------------------------------------------------------------- Kalman core
 @dataclass(frozen=True)
 class ParentGains:
-    """Per-parent quantities of (3.17), shared by all children of a parent."""
+    r"""Per-parent quantities of the Kalman update (3.17), shared by all children of a parent.
+
+    .. math::
+
+        \mathbf{S} = \mathbf{C}\mathbf{P}\mathbf{C}^\top + \mathbf{R}, \quad
+        \mathbf{K} = \mathbf{P}\mathbf{C}^\top\mathbf{S}^{-1}, \quad
+        \mathbf{P}^+ = \mathbf{P} - \mathbf{K}\mathbf{S}\mathbf{K}^\top
+
+    Parameters
+    ----------
+    S : numpy.ndarray
+        Innovation covariances C P Cᵀ + R, shape (M, ny, ny).
+    K : numpy.ndarray
+        Gains P Cᵀ S⁻¹, shape (M, d, ny).
+    P_post : numpy.ndarray
+        Posterior covariances P⁺ (Joseph form), shape (M, d, d).
+    S_chol : numpy.ndarray
+        Cholesky factors of S, shape (M, ny, ny).
+    log_norm : numpy.ndarray
+        −½ log|2π S|, shape (M,).
+    Cmu : numpy.ndarray
+        Predicted measurements C μ, shape (M, ny).
+    """
 
     S: np.ndarray  # (M, ny, ny) innovation covariance C P Cᵀ + R
     K: np.ndarray  # (M, d, ny) gain P Cᵀ S⁻¹
@@ -71,7 +104,27 @@ class ParentGains:
 
 def parent_gains(means: np.ndarray, covs: np.ndarray, C: np.ndarray, R: np.ndarray
                  ) -> ParentGains:
-    """S, K and P⁺ of (3.17) once per component (vectorised)."""
+    """S, K and P⁺ of (3.17) once per component (vectorised).
+
+    P⁺ is computed in Joseph form, (I − KC) P (I − KC)ᵀ + K R Kᵀ, which equals P − K S Kᵀ in
+    exact arithmetic but stays symmetric positive definite under round-off.
+
+    Parameters
+    ----------
+    means : numpy.ndarray
+        Prior component means μ_l, shape (M, d).
+    covs : numpy.ndarray
+        Prior component covariances P_l, shape (M, d, d).
+    C : numpy.ndarray
+        Measurement matrix, shape (ny, d).
+    R : numpy.ndarray
+        Measurement noise covariance, shape (ny, ny).
+
+    Returns
+    -------
+    ParentGains
+        The per-component quantities.
+    """
     P = np.asarray(covs, float)
     PCt = P @ C.T  # (M, d, ny)
     S = _sym(C @ PCt + R)
@@ -90,9 +143,29 @@ def parent_gains(means: np.ndarray, covs: np.ndarray, C: np.ndarray, R: np.ndarr
 
 def child_log_weights(weights: np.ndarray, gains: ParentGains, z: np.ndarray,
                       log_gamma: np.ndarray) -> np.ndarray:
-    """Unnormalised log weights of (3.18), shape (M, N), for effective measurements z (N, ny).
+    r"""Unnormalised log weights of the updated components (3.18).
 
-    log w̄ = log w_l + log γ_n + log N(z_n; C μ_l, S_l).
+    .. math::
+
+        \log \bar{w}^s = \log w^l + \log \gamma^n
+        + \log \mathcal{N}(\mathbf{z}_n; \mathbf{C}\boldsymbol{\mu}_l, \mathbf{S}_l),
+        \qquad s = (l, n)
+
+    Parameters
+    ----------
+    weights : numpy.ndarray
+        Prior weights w^l, shape (M,).
+    gains : ParentGains
+        The parents' S, its Cholesky factor and C μ (:func:`parent_gains`).
+    z : numpy.ndarray
+        Effective measurements z_n = y − v̄_n, shape (N, ny).
+    log_gamma : numpy.ndarray
+        Log weights log γ^n of the likelihood's components, shape (N,).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (M, N): row l, column n is child s = (l, n).
     """
     L = gains.S_chol
     if L.shape[-1] == 2:
@@ -133,10 +206,40 @@ def kalman_mixture_update(weights: np.ndarray, means: np.ndarray, covs: np.ndarr
                           C: np.ndarray, R: np.ndarray, z: np.ndarray,
                           log_gamma: np.ndarray | None = None
                           ) -> tuple[Components, float]:
-    """(3.17)–(3.18) for the likelihood Σ_n γ_n N(z_n; C x, R) (common C and R).
+    r"""The Gaussian-mixture update (3.17)-(3.18) for a likelihood with common C and R.
 
-    ``z`` (N, ny) are the effective measurements y − v̄_n. Returns the M·N posterior
-    components in the order s = N(l − 1) + n and the log evidence log p(y | Y_{k−1}).
+    .. math::
+
+        p(\mathbf{y} | \mathbf{x}) = \sum_{n=1}^{N} \gamma_n \,
+        \mathcal{N}(\mathbf{z}_n; \mathbf{C}\mathbf{x}, \mathbf{R})
+
+    Every prior component l and likelihood component n give the child s = N(l − 1) + n with
+    mean μ_l + K_l (z_n − C μ_l), covariance P⁺_l and weight (3.18), normalised in the log
+    domain.
+
+    Parameters
+    ----------
+    weights : numpy.ndarray
+        Prior weights, shape (M,).
+    means : numpy.ndarray
+        Prior means, shape (M, d).
+    covs : numpy.ndarray
+        Prior covariances, shape (M, d, d).
+    C : numpy.ndarray
+        Measurement matrix, shape (ny, d).
+    R : numpy.ndarray
+        Measurement noise covariance, shape (ny, ny).
+    z : numpy.ndarray
+        Effective measurements y − v̄_n, shape (N, ny) (or (ny,) for one).
+    log_gamma : numpy.ndarray or None, optional
+        log γ_n, shape (N,); None: all γ_n equal to 1.
+
+    Returns
+    -------
+    components : Components
+        The M·N posterior components, weights summing to one.
+    log_evidence : float
+        log p(y | Y_{k−1}), the log of the normaliser (3.9).
     """
     z = np.atleast_2d(np.asarray(z, float))
     lg = np.zeros(len(z)) if log_gamma is None else np.asarray(log_gamma, float)
@@ -153,9 +256,30 @@ def kalman_mixture_update(weights: np.ndarray, means: np.ndarray, covs: np.ndarr
 
 def detection_update(belief: GaussianMixture, measurement: np.ndarray, R: np.ndarray,
                      C: np.ndarray | None = None) -> GaussianMixture:
-    """The target was seen at ``measurement`` (2,): (3.17)–(3.18) with (3.31).
+    r"""The update when the target was seen: (3.17)-(3.18) with the likelihood (3.31).
+
+    .. math::
+
+        p(\mathbf{y}_k | \boldsymbol{\varphi}_k^e) = \mathcal{N}(\mathbf{y}_k;
+        \boldsymbol{\varphi}_k^e, \mathbf{R}_v)
 
     A one-component belief gives exactly the Kalman filter update.
+
+    Parameters
+    ----------
+    belief : GaussianMixture
+        The predicted belief over the target state.
+    measurement : numpy.ndarray
+        The measured target position y_k, shape (2,).
+    R : numpy.ndarray
+        Measurement noise covariance R_v, shape (2, 2).
+    C : numpy.ndarray or None, optional
+        Measurement matrix; None: :func:`position_matrix` of the belief's dimension.
+
+    Returns
+    -------
+    GaussianMixture
+        The updated belief, as many components as the prior.
     """
     C = position_matrix(belief.dim) if C is None else np.asarray(C, float)
     out, _ = kalman_mixture_update(belief.weights, belief.means, belief.covs, C,
@@ -165,10 +289,32 @@ def detection_update(belief: GaussianMixture, measurement: np.ndarray, R: np.nda
 
 # ----------------------------------------------------------------------------- not seen
 def inscribed_circle_cov(cell_size: float, inscribed_mass: float) -> float:
-    """Variance σ² of the isotropic cell Gaussian whose inscribed circle holds the mass.
+    r"""Variance σ² of the isotropic cell Gaussian whose inscribed circle holds a given mass.
 
-    For N(0, σ² I₂), P(‖z‖ < ρ) = 1 − exp(−ρ² / 2σ²); with ρ = cell/2 and the required
-    mass q: σ² = ρ² / (−2 log(1 − q)). The thesis (3.5.1) chose q = 0.4 %.
+    For N(0, σ² I₂), P(‖z‖ < ρ) = 1 − exp(−ρ²/2σ²); with ρ = cell/2 and the required mass q:
+
+    .. math::
+
+        \sigma^2 = \frac{\rho^2}{-2 \log(1 - q)}
+
+    The thesis (3.5.1) chose q = 0.4 %.
+
+    Parameters
+    ----------
+    cell_size : float
+        Side s of a grid cell (m).
+    inscribed_mass : float
+        The mass q in (0, 1) inside the circle of radius s/2.
+
+    Returns
+    -------
+    float
+        σ² (m²).
+
+    Raises
+    ------
+    ValueError
+        If ``inscribed_mass`` is not in (0, 1).
     """
     if not 0.0 < inscribed_mass < 1.0:
         raise ValueError("inscribed_mass must be in (0, 1)")
@@ -178,11 +324,33 @@ def inscribed_circle_cov(cell_size: float, inscribed_mass: float) -> float:
 
 def confidence_rectangle(means: np.ndarray, covs: np.ndarray, confidence: float
                          ) -> tuple[np.ndarray, np.ndarray]:
-    """Axis-aligned rectangle (lo (2,), hi (2,)) bounding each 2-D ellipse (3.34).
+    r"""Axis-aligned rectangle bounding every component's confidence ellipse (3.34).
 
-    The ellipse (z − μ)ᵀ Σ⁻¹ (z − μ) ≤ χ²₂(confidence) reaches exactly μ_x ± sqrt(χ²₂ Σ_xx)
-    along x: the tightest axis-aligned box holding every ellipse (the thesis' Fig. 3.4
-    takes the vertices of each ellipse's own-axes rectangle, a box at least as large).
+    .. math::
+
+        \mathcal{E}(\boldsymbol{\mu}, \boldsymbol{\Sigma}) = \{\mathbf{z} :
+        (\mathbf{z} - \boldsymbol{\mu})^\top \boldsymbol{\Sigma}^{-1} (\mathbf{z} -
+        \boldsymbol{\mu}) \le \chi^2_2\}
+
+    Each ellipse reaches exactly μ_x ± √(χ²₂ Σ_xx) along x: the tightest axis-aligned box
+    holding every ellipse (the thesis' Fig. 3.4 takes the vertices of each ellipse's own-axes
+    rectangle, a box at least as large).
+
+    Parameters
+    ----------
+    means : numpy.ndarray
+        Position means, shape (M, 2).
+    covs : numpy.ndarray
+        Position covariances, shape (M, 2, 2).
+    confidence : float
+        Probability 1 − ε of each ellipse, e.g. 0.95.
+
+    Returns
+    -------
+    lo : numpy.ndarray
+        Lower-left corner, shape (2,).
+    hi : numpy.ndarray
+        Upper-right corner, shape (2,).
     """
     k2 = float(chi2.ppf(confidence, df=2))
     half = np.sqrt(k2 * np.diagonal(covs, axis1=1, axis2=2))  # (M, 2)
@@ -191,7 +359,26 @@ def confidence_rectangle(means: np.ndarray, covs: np.ndarray, confidence: float
 
 @dataclass(frozen=True)
 class NotSeenModel:
-    """Settings of the grid approximation (3.33) of the not-seen likelihood (3.32)."""
+    r"""Settings of the grid approximation (3.33) of the not-seen likelihood (3.32).
+
+    .. math::
+
+        p(\mathbf{y}_k | \boldsymbol{\varphi}_k^e) \approx \sum_{n=1}^{M_y} \gamma_k \,
+        \mathcal{N}(\mathbf{y}_k; \boldsymbol{\varphi}_k^e + \bar{\mathbf{v}}_k^n, \mathbf{R})
+
+    Parameters
+    ----------
+    radius : float
+        Footprint radius r (m).
+    cell_size : float or None, optional
+        Grid cell side s (m); None: r (thesis 3.5.1).
+    inscribed_mass : float, optional
+        Mass of a cell Gaussian in the cell's inscribed circle (default 0.004, the thesis').
+    confidence : float, optional
+        Probability of each component's ellipse (3.34) (default 0.95).
+    margin_cells : int or None, optional
+        Extra rings of cells around the rectangle; None: ⌈3σ / s⌉ (see :attr:`margin`).
+    """
 
     radius: float  # footprint radius r (m)
     cell_size: float | None = None  # grid cell side (m); None = r (thesis 3.5.1)
@@ -201,6 +388,7 @@ class NotSeenModel:
 
     @property
     def cell(self) -> float:
+        """Grid cell side s (m): ``cell_size``, or r when that is None."""
         return self.radius if self.cell_size is None else float(self.cell_size)
 
     @property
@@ -218,16 +406,35 @@ class NotSeenModel:
 
     @property
     def cell_var(self) -> float:
+        """Variance σ² of a cell Gaussian (:func:`inscribed_circle_cov`)."""
         return inscribed_circle_cov(self.cell, self.inscribed_mass)
 
 
 def not_seen_grid(pos_means: np.ndarray, pos_covs: np.ndarray, sensor: np.ndarray,
                   model: NotSeenModel) -> tuple[np.ndarray, int]:
-    """Centres (N, 2) of the cells outside the footprint, and the number left out.
+    """Centres of the grid cells outside the footprint, and the number left out.
 
     The lattice is anchored on the sensor position (cell centres at sensor + s(i + ½, j + ½)),
     so the left-out cells sit symmetrically in the footprint; it covers the confidence
     rectangle (3.34) expanded to whole cells plus ``model.margin`` rings.
+
+    Parameters
+    ----------
+    pos_means : numpy.ndarray
+        Position means of the components, shape (M, 2).
+    pos_covs : numpy.ndarray
+        Position covariances, shape (M, 2, 2).
+    sensor : numpy.ndarray
+        The UAV's position φ_k^p, shape (2,).
+    model : NotSeenModel
+        Grid settings.
+
+    Returns
+    -------
+    centres : numpy.ndarray
+        Centres of the cells carrying a Gaussian, shape (N, 2).
+    left_out : int
+        Cells whose centre lies inside the footprint (no Gaussian there).
     """
     s = model.cell
     lo, hi = confidence_rectangle(pos_means, pos_covs, model.confidence)
@@ -244,7 +451,21 @@ def not_seen_grid(pos_means: np.ndarray, pos_covs: np.ndarray, sensor: np.ndarra
 
 @dataclass(frozen=True)
 class NotSeenInfo:
-    """What :func:`not_seen_update` did (for logging and tests)."""
+    """What :func:`not_seen_update` did (for logging and tests).
+
+    Parameters
+    ----------
+    bypassed : bool
+        True when no cell centre was in the footprint (the update changed nothing).
+    cells : int
+        Grid cells carrying a Gaussian.
+    left_out : int
+        Cells inside the footprint (no Gaussian).
+    expanded_parents : int
+        Parents whose children were kept apart.
+    children : int
+        Components after the update, before any reduction.
+    """
 
     bypassed: bool
     cells: int  # grid cells carrying a Gaussian
@@ -285,6 +506,30 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
     ``max_components`` (the reduction's limit), when the children exceed it by more than
     ``LIMIT_HEADROOM``, the merges down to that headroom are done among siblings first
     (:func:`reduce_groups`).
+
+    Parameters
+    ----------
+    belief : GaussianMixture
+        The predicted belief over the target state.
+    sensor : numpy.ndarray
+        The UAV's position φ_k^p, the footprint's centre, shape (2,).
+    model : NotSeenModel
+        Grid settings (cell side, cell Gaussian, confidence, margin).
+    C : numpy.ndarray or None, optional
+        Position selector; None: :func:`position_matrix` of the belief's dimension.
+    collapse_threshold : float, optional
+        Runnalls' bound below which a parent's groups collapse into one component (b).
+    prune_weight : float, optional
+        Children of smaller normalised weight are dropped.
+    max_components : int or None, optional
+        The reduction's limit M_max; None: no merges toward a limit here.
+
+    Returns
+    -------
+    belief : GaussianMixture
+        The updated belief, weights summing to one (the input itself when bypassed).
+    info : NotSeenInfo
+        What the update did.
     """
     C = position_matrix(belief.dim) if C is None else np.asarray(C, float)
     w_all, mu_in, P_in = belief.weights, belief.means, belief.covs
@@ -380,8 +625,26 @@ def reduce_groups(w: np.ndarray, mu: np.ndarray, P: np.ndarray, threshold: float
     more than the reduction's limit), also the rows' cheapest pairs above the threshold,
     least cost first, one merge per unit of excess: the limit's merges done among siblings,
     in a vectorised pass, instead of one O(M) global merge each. It stops when no row
-    merges. Returns the arrays with merged-away slots at weight 0 (the merge (3.22) sits in
-    the pair's first slot).
+    merges.
+
+    Parameters
+    ----------
+    w : numpy.ndarray
+        Weights, shape (R, G); 0 marks an empty slot.
+    mu : numpy.ndarray
+        Means, shape (R, G, d).
+    P : numpy.ndarray
+        Covariances, shape (R, G, d, d).
+    threshold : float
+        λ of Algorithm 1: pairs cheaper than this (3.23) are merged.
+    excess : int, optional
+        Merges still needed to reach the reduction's limit (default 0).
+
+    Returns
+    -------
+    w, mu, P : numpy.ndarray
+        Copies of the inputs after the merges: merged-away slots at weight 0, each merge
+        (3.22) in its pair's first slot.
     """
     w, mu, P = w.copy(), mu.copy(), P.copy()
     R, G = w.shape
@@ -465,7 +728,22 @@ def _group_merge(wc: np.ndarray, centres: np.ndarray, g: ParentGains, mu0: np.nd
 # ----------------------------------------------------------------------------- prediction
 @dataclass(frozen=True)
 class ProcessNoise:
-    """The disturbance mixture (3.25): weights β (K,), means w̄ (K, d), covariances Q (K, d, d)."""
+    r"""The disturbance mixture (3.25).
+
+    .. math::
+
+        p(\mathbf{w}_k) = \sum_{m=1}^{M_x} \beta^m \, \mathcal{N}(\mathbf{w}_k;
+        \bar{\mathbf{w}}^m, \mathbf{Q}^m)
+
+    Parameters
+    ----------
+    weights : numpy.ndarray
+        Weights β, shape (K,) (normalised when used).
+    means : numpy.ndarray
+        Means w̄, shape (K, d).
+    covs : numpy.ndarray
+        Covariances Q, shape (K, d, d).
+    """
 
     weights: np.ndarray
     means: np.ndarray
@@ -473,16 +751,56 @@ class ProcessNoise:
 
     @classmethod
     def gaussian(cls, mean: np.ndarray, cov: np.ndarray) -> ProcessNoise:
+        """A one-component noise N(mean, cov).
+
+        Parameters
+        ----------
+        mean : numpy.ndarray
+            Mean w̄, shape (d,).
+        cov : numpy.ndarray
+            Covariance Q, shape (d, d).
+
+        Returns
+        -------
+        ProcessNoise
+            Weight 1, the given mean and covariance.
+        """
         return cls(np.ones(1), np.asarray(mean, float)[None], np.asarray(cov, float)[None])
 
     @property
     def n_components(self) -> int:
+        """Number of noise components K."""
         return len(self.weights)
 
 
 def predict_linear_arrays(weights: np.ndarray, means: np.ndarray, covs: np.ndarray,
                           A: np.ndarray, noise: ProcessNoise) -> Components:
-    """(3.21): components l = K(s − 1) + m, mean A μ_s + w̄_m, cov A P_s Aᵀ + Q_m, weight w_s β_m."""
+    r"""The prediction (3.21) on arrays: every belief component s and noise component m.
+
+    .. math::
+
+        \bar{\mathbf{x}}^l = \mathbf{A}\bar{\mathbf{x}}^s + \bar{\mathbf{w}}^m, \quad
+        \mathbf{P}^l = \mathbf{A}\mathbf{P}^s\mathbf{A}^\top + \mathbf{Q}^m, \quad
+        w^l = w^s \beta^m, \qquad l = K(s - 1) + m
+
+    Parameters
+    ----------
+    weights : numpy.ndarray
+        Belief weights w^s, shape (M,).
+    means : numpy.ndarray
+        Belief means, shape (M, d).
+    covs : numpy.ndarray
+        Belief covariances, shape (M, d, d).
+    A : numpy.ndarray
+        State transition matrix, shape (d, d).
+    noise : ProcessNoise
+        The disturbance mixture (K components).
+
+    Returns
+    -------
+    Components
+        The M·K predicted components.
+    """
     mu = means @ A.T  # (M, d)
     P = A @ covs @ A.T  # (M, d, d)
     return _add_noise(weights, mu, P, noise)
@@ -501,7 +819,22 @@ def _add_noise(weights: np.ndarray, mu: np.ndarray, P: np.ndarray, noise: Proces
 
 def predict_linear(belief: GaussianMixture, A: np.ndarray, noise: ProcessNoise
                    ) -> GaussianMixture:
-    """Prediction (3.21) through x⁺ = A x + w, w ~ the noise mixture (M → M·K components)."""
+    """Prediction (3.21) through x⁺ = A x + w, w drawn from the noise mixture.
+
+    Parameters
+    ----------
+    belief : GaussianMixture
+        The updated belief (M components).
+    A : numpy.ndarray
+        State transition matrix A_e, shape (d, d).
+    noise : ProcessNoise
+        The disturbance mixture (K components).
+
+    Returns
+    -------
+    GaussianMixture
+        The predicted belief, M·K components (see :func:`predict_linear_arrays`).
+    """
     return GaussianMixture(*predict_linear_arrays(belief.weights, belief.means, belief.covs,
                                                   np.asarray(A, float), noise))
 
@@ -510,10 +843,31 @@ def predict_linearised(belief: GaussianMixture,
                        f: Callable[[np.ndarray], np.ndarray],
                        jacobian: Callable[[np.ndarray], np.ndarray],
                        noise: ProcessNoise) -> GaussianMixture:
-    """Linearised prediction (3.28)–(3.29) for x⁺ = f(x) + w.
+    r"""Linearised prediction (3.28)-(3.29) for x⁺ = f(x) + w.
 
-    ``f`` and ``jacobian`` take a single state (d,) and return (d,) and (d, d); each
-    component is propagated about its own mean: mean f(μ_s) + w̄_m, cov F P_s Fᵀ + Q_m.
+    .. math::
+
+        \mathbf{F}^s = \nabla\mathbf{f}(\bar{\mathbf{x}}^s), \quad
+        \bar{\mathbf{x}}^l = \mathbf{f}(\bar{\mathbf{x}}^s) + \bar{\mathbf{w}}^m, \quad
+        \mathbf{P}^l = \mathbf{F}^s\mathbf{P}^s(\mathbf{F}^s)^\top + \mathbf{Q}^m
+
+    Each component is propagated about its own mean.
+
+    Parameters
+    ----------
+    belief : GaussianMixture
+        The updated belief (M components).
+    f : callable
+        The motion function, a state (d,) to the next state (d,).
+    jacobian : callable
+        Its Jacobian, a state (d,) to a matrix (d, d).
+    noise : ProcessNoise
+        The disturbance mixture (K components).
+
+    Returns
+    -------
+    GaussianMixture
+        The predicted belief, M·K components.
     """
     mu = np.array([np.asarray(f(m), float) for m in belief.means])
     F = np.array([np.asarray(jacobian(m), float) for m in belief.means])  # (3.28)
@@ -523,7 +877,27 @@ def predict_linearised(belief: GaussianMixture,
 
 # ----------------------------------------------------------------------------- the filter
 def constant_velocity_matrices(sample_time: float) -> tuple[np.ndarray, np.ndarray]:
-    """A_e, B_e of (3.41) for the state [x, y, vx, vy]."""
+    r"""A_e and B_e of the target model (3.41) for the state [x, y, vx, vy].
+
+    .. math::
+
+        \mathbf{A}_e = \begin{bmatrix} \mathbf{I} & T_s \mathbf{I} \\ \mathbf{0} & \mathbf{I}
+        \end{bmatrix}, \qquad
+        \mathbf{B}_e = \begin{bmatrix} \tfrac{T_s^2}{2} \mathbf{I} \\ T_s \mathbf{I}
+        \end{bmatrix}
+
+    Parameters
+    ----------
+    sample_time : float
+        T_s (s).
+
+    Returns
+    -------
+    A : numpy.ndarray
+        Shape (4, 4).
+    B : numpy.ndarray
+        Shape (4, 2).
+    """
     t = float(sample_time)
     A = np.eye(4)
     A[0, 2] = A[1, 3] = t
@@ -533,6 +907,19 @@ def constant_velocity_matrices(sample_time: float) -> tuple[np.ndarray, np.ndarr
 
 @dataclass(frozen=True)
 class ReductionSettings:
+    """Settings of the mixture reduction (Algorithm 1).
+
+    Parameters
+    ----------
+    max_components : int, optional
+        M_max: the reduction merges while there are more components (default 200).
+    min_components : int, optional
+        M_min: the threshold rule stops at this many (default 1).
+    threshold : float, optional
+        λ: pairs whose merge cost (3.23) is below it are merged (default 10⁻³).
+    prune_weight : float, optional
+        Components of smaller weight are dropped first (default 10⁻⁹).
+    """
     max_components: int = 200
     min_components: int = 1
     threshold: float = 1e-3
@@ -541,9 +928,23 @@ class ReductionSettings:
 
 @dataclass
 class GMFilter:
-    """One step of the thesis' filter: update (seen / not seen), reduce, predict.
+    """One step of the thesis' filter: update (seen or not seen), reduce, predict.
 
-    Implements the :mod:`uavmission.estimators.base` protocols.
+    Implements the :mod:`uavmission.estimators.base` protocols (``Updater``, ``Reducer``,
+    ``Predictor``) for the linear target model x_{k+1} = A x_k + w_k (3.26).
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        State transition matrix A_e, shape (d, d).
+    noise : ProcessNoise
+        The disturbance mixture (3.25).
+    R : numpy.ndarray
+        Measurement noise covariance R_v, shape (2, 2) (3.31).
+    not_seen : NotSeenModel
+        Settings of the not-seen grid (3.33).
+    reduction : ReductionSettings, optional
+        Settings of the reduction (Algorithm 1).
     """
 
     A: np.ndarray
@@ -554,6 +955,22 @@ class GMFilter:
 
     def update(self, belief: GaussianMixture, sensor_position: np.ndarray,
                measurement: np.ndarray | None) -> GaussianMixture:
+        """The update (3.7): :func:`detection_update` if seen, else :func:`not_seen_update`.
+
+        Parameters
+        ----------
+        belief : GaussianMixture
+            The predicted belief.
+        sensor_position : numpy.ndarray
+            The UAV's position φ_k^p, shape (2,).
+        measurement : numpy.ndarray or None
+            The measured target position, shape (2,), or None when the target was not seen.
+
+        Returns
+        -------
+        GaussianMixture
+            The updated belief.
+        """
         if measurement is not None:
             return detection_update(belief, measurement, self.R)
         out, _ = not_seen_update(belief, sensor_position, self.not_seen,
@@ -563,6 +980,18 @@ class GMFilter:
         return out
 
     def reduce(self, belief: GaussianMixture) -> GaussianMixture:
+        """Runnalls' reduction (Algorithm 1) with this filter's settings.
+
+        Parameters
+        ----------
+        belief : GaussianMixture
+            The belief to reduce.
+
+        Returns
+        -------
+        GaussianMixture
+            At most ``reduction.max_components`` components.
+        """
         r = self.reduction
         return GaussianMixture(*runnalls_reduce(
             belief.weights, belief.means, belief.covs, max_components=r.max_components,
@@ -570,4 +999,16 @@ class GMFilter:
             prune_weight=r.prune_weight))
 
     def predict(self, belief: GaussianMixture) -> GaussianMixture:
+        """The prediction (3.21) through A and the process-noise mixture.
+
+        Parameters
+        ----------
+        belief : GaussianMixture
+            The updated (and reduced) belief.
+
+        Returns
+        -------
+        GaussianMixture
+            The predicted belief.
+        """
         return predict_linear(belief, self.A, self.noise)

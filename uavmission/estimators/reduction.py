@@ -31,7 +31,17 @@ from uavmission.core.mixture import GaussianMixture
 
 
 class Components(NamedTuple):
-    """Raw mixture arrays: weights (M,), means (M, d), covs (M, d, d)."""
+    """Raw mixture arrays, as the array functions take and return them.
+
+    Parameters
+    ----------
+    weights : numpy.ndarray
+        Weights, shape (M,).
+    means : numpy.ndarray
+        Means, shape (M, d).
+    covs : numpy.ndarray
+        Covariances, shape (M, d, d).
+    """
 
     weights: np.ndarray
     means: np.ndarray
@@ -44,10 +54,40 @@ def _sym(c: np.ndarray) -> np.ndarray:
 
 def merge(weights: np.ndarray, means: np.ndarray, covs: np.ndarray
           ) -> tuple[float, np.ndarray, np.ndarray]:
-    """Moment-preserving merge (3.22) of components (L,), (L, d), (L, d, d) into one.
+    r"""Moment-preserving merge (3.22) of L components into one.
 
-    Returns (w_merged, μ_merged (d,), Σ_merged (d, d)); the merged Gaussian has the mean
-    and covariance of the sub-mixture.
+    .. math::
+
+        w = \sum_{i=1}^{L} w_i, \quad
+        \boldsymbol{\mu} = \frac{1}{w} \sum_{i=1}^{L} w_i \boldsymbol{\mu}_i, \quad
+        \boldsymbol{\Sigma} = \sum_{i=1}^{L} \frac{w_i}{w} \left(\boldsymbol{\Sigma}_i
+        + (\boldsymbol{\mu}_i - \boldsymbol{\mu})(\boldsymbol{\mu}_i - \boldsymbol{\mu})^\top
+        \right)
+
+    The merged Gaussian has the mean and covariance of the sub-mixture.
+
+    Parameters
+    ----------
+    weights : numpy.ndarray
+        Weights, shape (L,), summing to more than 0.
+    means : numpy.ndarray
+        Means, shape (L, d).
+    covs : numpy.ndarray
+        Covariances, shape (L, d, d).
+
+    Returns
+    -------
+    weight : float
+        The merged weight.
+    mean : numpy.ndarray
+        The merged mean, shape (d,).
+    cov : numpy.ndarray
+        The merged covariance, shape (d, d).
+
+    Raises
+    ------
+    ValueError
+        If the weights sum to zero.
     """
     w = np.asarray(weights, float)
     mu = np.asarray(means, float)
@@ -65,7 +105,28 @@ def merge(weights: np.ndarray, means: np.ndarray, covs: np.ndarray
 def pair_merge(wi: np.ndarray, mi: np.ndarray, ci: np.ndarray,
                wj: np.ndarray, mj: np.ndarray, cj: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(3.22) for two components, vectorised over leading axes."""
+    r"""The merge (3.22) of two components, vectorised over leading axes.
+
+    .. math::
+
+        \boldsymbol{\Sigma}_{ij} = a\boldsymbol{\Sigma}_i + b\boldsymbol{\Sigma}_j
+        + ab(\boldsymbol{\mu}_i - \boldsymbol{\mu}_j)(\boldsymbol{\mu}_i - \boldsymbol{\mu}_j)^\top,
+        \quad a = \frac{w_i}{w_i + w_j}, \; b = \frac{w_j}{w_i + w_j}
+
+    Parameters
+    ----------
+    wi, wj : numpy.ndarray
+        Weights of the two components, shape (...).
+    mi, mj : numpy.ndarray
+        Their means, shape (..., d).
+    ci, cj : numpy.ndarray
+        Their covariances, shape (..., d, d).
+
+    Returns
+    -------
+    w, mu, cov : numpy.ndarray
+        The merged weights (...), means (..., d) and covariances (..., d, d).
+    """
     w = wi + wj
     a = (wi / w)[..., None]
     b = (wj / w)[..., None]
@@ -78,7 +139,19 @@ def pair_merge(wi: np.ndarray, mi: np.ndarray, ci: np.ndarray,
 
 
 def spd_logdet(c: np.ndarray) -> np.ndarray:
-    """log|c| of an SPD matrix or a batch of them (inf where not positive definite)."""
+    """log|c| of a symmetric positive definite matrix or a batch of them.
+
+    Parameters
+    ----------
+    c : numpy.ndarray
+        One matrix (d, d) or a batch (..., d, d).
+
+    Returns
+    -------
+    numpy.ndarray
+        log-determinants, shape (...) (0-d for one matrix); inf where a matrix is not
+        positive definite.
+    """
     if c.ndim == 2:  # one matrix: one LAPACK call beats the batched entry-wise form
         sign, ld = np.linalg.slogdet(c)
         return np.asarray(ld if sign > 0 else np.inf)
@@ -142,7 +215,22 @@ def _logdet_entries_4(e: list[list[np.ndarray]]) -> np.ndarray:
 
 def merged_logdet(wi: np.ndarray, mi: np.ndarray, ci: np.ndarray,
                   wj: np.ndarray, mj: np.ndarray, cj: np.ndarray) -> np.ndarray:
-    """log|Σ_ij| of the pairwise merge (3.22), vectorised, without forming Σ_ij."""
+    """log|Σ_ij| of the pairwise merge (3.22), vectorised, without forming Σ_ij.
+
+    Parameters
+    ----------
+    wi, wj : numpy.ndarray
+        Weights of the two components, shape (...).
+    mi, mj : numpy.ndarray
+        Their means, shape (..., d).
+    ci, cj : numpy.ndarray
+        Their covariances, shape (..., d, d).
+
+    Returns
+    -------
+    numpy.ndarray
+        log|Σ_ij|, shape (...); inf where Σ_ij is not positive definite.
+    """
     w = wi + wj
     a = wi / w
     b = wj / w
@@ -158,9 +246,28 @@ def runnalls_cost(wi: np.ndarray, mi: np.ndarray, ci: np.ndarray,
                   wj: np.ndarray, mj: np.ndarray, cj: np.ndarray,
                   logdet_i: np.ndarray | None = None, logdet_j: np.ndarray | None = None
                   ) -> np.ndarray:
-    """Runnalls' bound on the KL increase of merging i and j (3.23), vectorised.
+    r"""Runnalls' bound on the KL-divergence increase of merging i and j (3.23), vectorised.
 
-    c_ij = ½ ((w_i + w_j) log|Σ_ij| − w_i log|Σ_i| − w_j log|Σ_j|) ≥ 0.
+    .. math::
+
+        c_{ij} = \tfrac12 \left((w_i + w_j) \log|\boldsymbol{\Sigma}_{ij}|
+        - w_i \log|\boldsymbol{\Sigma}_i| - w_j \log|\boldsymbol{\Sigma}_j|\right) \ge 0
+
+    Parameters
+    ----------
+    wi, wj : numpy.ndarray
+        Weights of the two components, shape (...).
+    mi, mj : numpy.ndarray
+        Their means, shape (..., d).
+    ci, cj : numpy.ndarray
+        Their covariances, shape (..., d, d).
+    logdet_i, logdet_j : numpy.ndarray or None, optional
+        log|Σ_i| and log|Σ_j| when already known (computed otherwise).
+
+    Returns
+    -------
+    numpy.ndarray
+        c_ij ≥ 0, shape (...).
     """
     wi = np.asarray(wi, float)
     wj = np.asarray(wj, float)
@@ -220,6 +327,22 @@ def prune(weights: np.ndarray, means: np.ndarray, covs: np.ndarray,
     """Drop components whose normalised weight is below ``min_weight`` (the largest stays).
 
     The total weight is kept (the survivors are rescaled), so callers see the same mass.
+
+    Parameters
+    ----------
+    weights : numpy.ndarray
+        Weights, shape (M,).
+    means : numpy.ndarray
+        Means, shape (M, d).
+    covs : numpy.ndarray
+        Covariances, shape (M, d, d).
+    min_weight : float
+        Smallest normalised weight kept.
+
+    Returns
+    -------
+    Components
+        The kept components, with the input's total weight.
     """
     w = np.asarray(weights, float)
     total = float(np.sum(w))
@@ -236,11 +359,38 @@ def runnalls_reduce(weights: np.ndarray, means: np.ndarray, covs: np.ndarray, *,
                     threshold: float = 1e-3, prune_weight: float = 1e-9) -> Components:
     """Algorithm 1 (thesis 3.3.3; Wills et al. 2023) on raw arrays.
 
-    Negligible components (normalised weight < ``prune_weight``) are dropped first; then
-    the least-cost pair (3.23) is merged (3.22) while M > ``max_components`` or
+    Negligible components (normalised weight < ``prune_weight``) are dropped first; then the
+    least-cost pair (3.23) is merged (3.22) while M > ``max_components`` or
     (M > ``min_components`` and least cost < ``threshold``). ``threshold`` applies to
-    normalised weights (see the module docstring); the result keeps the input's total
-    weight. Returns the reduced arrays.
+    normalised weights (see the module docstring); the result keeps the input's total weight.
+
+    Parameters
+    ----------
+    weights : numpy.ndarray
+        Weights, shape (M,).
+    means : numpy.ndarray
+        Means, shape (M, d).
+    covs : numpy.ndarray
+        Covariances, shape (M, d, d).
+    max_components : int
+        M_max ≥ 1: merge while there are more components.
+    min_components : int, optional
+        M_min ≥ 1: the threshold rule stops at this many (default 1).
+    threshold : float, optional
+        λ ≥ 0 for normalised weights: merge while the least cost (3.23) is below it
+        (default 10⁻³, the thesis').
+    prune_weight : float, optional
+        Components of smaller normalised weight are dropped first (default 10⁻⁹).
+
+    Returns
+    -------
+    Components
+        The reduced components.
+
+    Raises
+    ------
+    ValueError
+        For a limit below 1 or a negative threshold.
     """
     if max_components < 1 or min_components < 1:
         raise ValueError("max_components and min_components must be at least 1")
@@ -320,7 +470,27 @@ def runnalls_reduce(weights: np.ndarray, means: np.ndarray, covs: np.ndarray, *,
 def reduce_mixture(mixture: GaussianMixture, *, max_components: int,
                    min_components: int = 1, threshold: float = 1e-3,
                    prune_weight: float = 1e-9) -> GaussianMixture:
-    """Runnalls/thresholded-KL reduction (Algorithm 1) of a :class:`GaussianMixture`."""
+    """Runnalls' thresholded-KL reduction (Algorithm 1) of a :class:`GaussianMixture`.
+
+    Parameters
+    ----------
+    mixture : GaussianMixture
+        The mixture to reduce.
+    max_components : int
+        M_max ≥ 1: merge while there are more components.
+    min_components : int, optional
+        M_min ≥ 1: the threshold rule stops at this many (default 1).
+    threshold : float, optional
+        λ ≥ 0 for normalised weights: merge while the least cost (3.23) is below it
+        (default 10⁻³, the thesis').
+    prune_weight : float, optional
+        Components of smaller normalised weight are dropped first (default 10⁻⁹).
+
+    Returns
+    -------
+    GaussianMixture
+        The reduced mixture, with the input's total weight.
+    """
     out = runnalls_reduce(mixture.weights, mixture.means, mixture.covs,
                           max_components=max_components, min_components=min_components,
                           threshold=threshold, prune_weight=prune_weight)
