@@ -64,14 +64,9 @@ def printed(tmp_path_factory: pytest.TempPathFactory) -> tuple[list[tuple[str, s
     args = first_command_args()
     out = tmp_path_factory.mktemp("readme") / "x"
     args[args.index("-o") + 1] = str(out)
-    old = Path.cwd()
-    try:
-        import os
-
-        os.chdir(REPO)  # the command names the mission relative to the checkout
+    with pytest.MonkeyPatch.context() as mp:
+        mp.chdir(REPO)  # the command names the mission relative to the checkout
         result = CliRunner().invoke(app, args)
-    finally:
-        os.chdir(old)
     assert result.exit_code == 0, result.output + result.stderr
     summary = json.loads((out / "summary.json").read_text("utf-8"))
     return table_rows(result.stdout.rstrip("\n")), summary
@@ -105,3 +100,22 @@ def test_readme_sample_figures_are_the_summary_json(printed) -> None:
     assert float(sample["coverage mean over T"]) == pytest.approx(summary["coverage_mean"],
                                                                   abs=5e-5)
     assert sample["steps"] == f"{summary['steps']} of {summary['planned_steps']}"
+
+
+def test_readme_library_snippet_runs(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The "Using the library" snippet runs as shown and its comments are true."""
+    import numpy as np
+
+    from uavmission.core.mixture import GaussianMixture
+
+    text = README.read_text("utf-8")
+    [snippet] = fenced_blocks(text[text.index("## Using the library") :], "python")[:1]
+    monkeypatch.chdir(REPO)  # the snippet names the mission relative to the checkout
+    scope: dict = {}
+    exec(compile(snippet, "README.md", "exec"), scope)  # noqa: S102 - the README's own code
+    assert isinstance(scope["mixture"], GaussianMixture)
+    assert scope["mixture"].total_weight == pytest.approx(1.0)
+    assert scope["x0"].shape == (4,)
+    from uavmission.core.geometry import polygon_signed_area
+
+    assert polygon_signed_area(np.asarray(scope["area"])) > 0  # counter-clockwise
