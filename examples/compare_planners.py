@@ -40,9 +40,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{'planner':<10} {'mean':>7} {'H(T)':>7} {'steps':>6}  run folder")
     for kind in PLANNERS:
         run = run_plan(loaded, outdir / kind, planner_kind=kind, duration=args.duration)
-        summary = run.summary
+        summary = run.summary  # what the run wrote to outdir/kind/summary.json
         print(f"{kind:<10} {summary['coverage_mean']:7.4f} {summary['coverage_at']['T']:7.4f} "
-              f"{summary['steps']:6d}  {run.paths.outdir}")
+              f"{summary['steps']:6d}  {outdir / kind}")
         if run.interrupted:
             return 130
     return 0

@@ -16,7 +16,7 @@ The rules (numpydoc's style guide, https://numpydoc.readthedocs.io/en/latest/for
   section; ``__init__`` and properties have none (a property's docstring says what it is);
 - a listed parameter that the signature does not have is an error too (stale docs).
 
-Add a module to ``MODULES`` to hold it to the same rules.
+Add a module (or ``package.*``) to ``MODULES`` to hold it to the same rules.
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ from __future__ import annotations
 import ast
 import importlib
 import inspect
+import pkgutil
 import re
 import textwrap
 from collections.abc import Callable, Iterator
@@ -31,18 +32,11 @@ from typing import Any
 
 import pytest
 
+# A name ending in ".*" stands for every public submodule of that package.
 MODULES = [
-    "uavmission.core.coverage",
-    "uavmission.core.disc",
-    "uavmission.core.discretise",
-    "uavmission.core.geometry",
-    "uavmission.core.mixture",
-    "uavmission.core.overlap",
-    "uavmission.core.trajectory",
+    "uavmission.core.*",
     "uavmission.planners.base",
-    "uavmission.estimators.base",
-    "uavmission.estimators.gm_filter",
-    "uavmission.estimators.reduction",
+    "uavmission.estimators.*",
     "uavmission.exporters.base",
     "uavmission.plants.base",
 ]
@@ -172,11 +166,27 @@ def problems(qualname: str, obj: Any, kind: str) -> list[str]:
     return found
 
 
+def expand(names: list[str]) -> list[str]:
+    """Module names, with each ``package.*`` replaced by the package's public submodules."""
+    out: list[str] = []
+    for name in names:
+        if not name.endswith(".*"):
+            out.append(name)
+            continue
+        package = importlib.import_module(name[:-2])
+        subs = sorted(info.name for info in pkgutil.iter_modules(package.__path__)
+                      if not info.name.startswith("_"))
+        assert subs, f"{name}: the package has no public submodules"
+        out += [f"{package.__name__}.{sub}" for sub in subs]
+    return out
+
+
+CHECKED = expand(MODULES)
 ITEMS = [(module, qualname, obj, kind)
-         for module in MODULES for qualname, obj, kind in public_objects(module)]
+         for module in CHECKED for qualname, obj, kind in public_objects(module)]
 
 
-@pytest.mark.parametrize("module", MODULES)
+@pytest.mark.parametrize("module", CHECKED)
 def test_module_has_public_objects(module: str) -> None:
     assert any(m == module for m, *_ in ITEMS), f"{module}: nothing public to check"
 
