@@ -35,7 +35,7 @@ import numpy as np
 
 from uavmission.api.plan import nominal_loop
 from uavmission.api.problem import coverage_problem
-from uavmission.api.run import RunWriter, base_summary, clean_json, stop_on_signals
+from uavmission.api.run import RunWriter, base_summary, clean_json
 from uavmission.config.loader import LoadedMission
 from uavmission.config.simulation import Simulation
 from uavmission.controllers.px4 import FeedForward, rotor_drag_per_speed
@@ -46,7 +46,7 @@ from uavmission.disturbances.wind import Gust, make_wind
 from uavmission.errors import InputError, Problem, RunError
 from uavmission.planners import make_planner
 from uavmission.planners.base import CoveragePlanner, CoverageProblem
-from uavmission.recording import Terminated, stop_reason
+from uavmission.recording import Terminated
 from uavmission.runner.loop import ClosedLoop, Navigation, Progress
 from uavmission.runner.pilots import COMMANDS as PILOTS
 from uavmission.runner.pilots import LoopCounts
@@ -190,11 +190,11 @@ def _feed_forward(sim: Simulation, vehicle: Any) -> FeedForward:
     return FeedForward(lead=f.lead, drag_per_speed=drag, d_term=f.d_term)
 
 
-def _nominal_plan(problem: CoverageProblem, planner: CoveragePlanner, counts: LoopCounts,
-                  stop: Any) -> Trajectory:
+def _nominal_plan(problem: CoverageProblem, planner: CoveragePlanner, counts: LoopCounts
+                  ) -> Trajectory:
     """The whole mission planned beforehand on the nominal model (``plan``'s loop)."""
     rows = RecordList()
-    outcome = nominal_loop(problem, planner, [rows], counts=counts, stop=stop).run()
+    outcome = nominal_loop(problem, planner, [rows], counts=counts).run()
     if outcome.failure is not None:
         raise outcome.failure
     if outcome.reason != "completed":
@@ -205,10 +205,26 @@ def _nominal_plan(problem: CoverageProblem, planner: CoveragePlanner, counts: Lo
     return traj
 
 
+def _vehicle(sim: Simulation, problem: CoverageProblem, loaded: LoadedMission,
+             altitude: float) -> tuple[Any, Any, Any]:
+    """The vehicle of ``simulation.plant`` with its navigation error and wind (seeded)."""
+    Ts = problem.sample_time
+    nav_error = make_gps_error(problem.duration + Ts, None, _gps_profile(sim), seed=sim.seed)
+    vehicle = VEHICLES[sim.plant](sim, problem.start, Ts, altitude, navigation=nav_error,
+                                  mission_path=Path(loaded.path),
+                                  max_accel=float(loaded.mission.vehicle.max_accel))
+    vehicle.wind = make_wind(problem.duration + Ts, vehicle.dt, speed=sim.wind.speed,
+                             direction_deg=sim.wind.direction_deg,
+                             turbulence=sim.wind.turbulence, altitude=altitude,
+                             airspeed=problem.max_speed, w20=sim.wind.w20,
+                             gusts=tuple(Gust(**g.model_dump()) for g in sim.wind.gusts),
+                             seed=sim.seed)
+    return vehicle, nav_error, vehicle.wind
+
+
 def _flight_loop(sim: Simulation, problem: CoverageProblem, vehicle: Any, planner: Any,
                  nav: Navigation, wind: Any, counts: LoopCounts, sinks: list[Any],
-                 stop: Any, progress: Progress | None, horizon: int,
-                 altitude: float) -> ClosedLoop:
+                 progress: Progress | None, horizon: int, altitude: float) -> ClosedLoop:
     """The loop of a flown run: the command mode's pilot, the vehicle, the estimate."""
     env = problem.envelope
     ref = Reference(altitude, problem.sample_time, _feed_forward(sim, vehicle),
@@ -226,7 +242,7 @@ def _flight_loop(sim: Simulation, problem: CoverageProblem, vehicle: Any, planne
                       grid=CoverageGrid(problem.mixture, problem.bounds, problem.cell_size,
                                         problem.radius),
                       envelope=env, steps=problem.steps, counts=counts, sinks=sinks,
-                      navigation=nav, wind=wind, stop=stop, progress=progress)
+                      navigation=nav, wind=wind, progress=progress)
     return loop
 
 
@@ -275,53 +291,33 @@ def run_simulate(
     problem = coverage_problem(mission, duration=options.duration)
     settings = mission.planner.model_copy(update={"duration": problem.duration})
     altitude = float(mission.vehicle.altitude)
-    Ts = problem.sample_time
-    nav_error = make_gps_error(problem.duration + Ts, None, _gps_profile(sim), seed=sim.seed)
-    vehicle = VEHICLES[sim.plant](sim, problem.start, Ts, altitude, navigation=nav_error,
-                                  mission_path=Path(loaded.path),
-                                  max_accel=float(mission.vehicle.max_accel))
-    wind = make_wind(problem.duration + Ts, vehicle.dt, speed=sim.wind.speed,
-                     direction_deg=sim.wind.direction_deg, turbulence=sim.wind.turbulence,
-                     altitude=altitude, airspeed=problem.max_speed, w20=sim.wind.w20,
-                     gusts=tuple(Gust(**g.model_dump()) for g in sim.wind.gusts),
-                     seed=sim.seed)
-    vehicle.wind = wind
+    vehicle, nav_error, wind = _vehicle(sim, problem, loaded, altitude)
     writer = RunWriter(loaded, outdir, problem=problem, record=options.record,
                        timing=options.timing, metadata={
                            "planner": settings.kind, "mode": "simulate",
                            "settings": json.dumps(sim.model_dump(mode="json"))})
     writer.open()
-    counts = LoopCounts()
-    nav = Navigation(nav_error)
-    records = RecordList()
+    counts, nav, records = LoopCounts(), Navigation(nav_error), RecordList()
     csv = CsvSink(csv_columns(flown=True, n_motors=vehicle.n_motors))
     plan_obj = planner if planner is not None else make_planner(settings)
-    reason, failure = "completed", None
-    with stop_on_signals() as stop:
-        loop = _flight_loop(sim, problem, vehicle, plan_obj, nav, wind, counts,
-                            [records, csv], stop, progress, settings.horizon, altitude)
-        try:
-            if writer.open_log() is not None:
-                loop.sinks.append(McapSink(writer.recorder, loop.grid, timing=options.timing))
-            plan_obj.reset(problem)
-            if sim.command == "trajectory":
-                # the solves that made the flown plan: their timing and failures are the run's
-                loop.pilot.plan = _nominal_plan(problem, plan_obj, counts, stop)
-            outcome = loop.run()
-            reason, failure = outcome.reason, outcome.failure
-        except (KeyboardInterrupt, Terminated) as exc:  # during setup
-            reason = stop_reason(exc)
-        except InputError:
-            writer.close_log("bad input")
-            raise
-        except Exception as exc:  # setup failed: close the run, then report
-            reason, failure = stop_reason(exc), exc
-        with stop.shield():
-            loop.finish()  # the closing row, if setup was interrupted before the loop
-            writer.close_log(reason)
-            summary = _summary(loaded, sim, problem, records, vehicle, counts, nav, reason,
-                               writer, options.timing, getattr(loop.pilot, "plan", None))
-            writer.write(csv.text(), summary)
+    loop = _flight_loop(sim, problem, vehicle, plan_obj, nav, wind, counts, [records, csv],
+                        progress, settings.horizon, altitude)
+
+    def setup() -> None:
+        plan_obj.reset(problem)
+        if sim.command == "trajectory":
+            # the solves that made the flown plan: their timing and failures are the run's
+            loop.pilot.plan = _nominal_plan(problem, plan_obj, counts)
+
+    def summarise(reason: str) -> tuple[str, dict[str, Any]]:
+        return csv.text(), _summary(loaded, sim, problem, records, vehicle, counts, nav,
+                                    reason, writer, options.timing,
+                                    getattr(loop.pilot, "plan", None))
+
+    reason, failure = writer.execute(
+        loop, summarise, setup=setup,
+        mcap=lambda rec: McapSink(rec, loop.grid, timing=options.timing))
+    summary = writer.summary
     writer.raise_failure("simulation", summary["steps"], problem.steps, failure)
     return SimulateRun(summary, writer.out, interrupted=summary["status"] == "interrupted",
                        stop_reason=reason)

@@ -26,7 +26,6 @@ from uavmission.api.run import (
     base_summary,
     clean_json,
     quantiles,
-    stop_on_signals,
 )
 from uavmission.config.loader import LoadedMission
 from uavmission.config.target import Target
@@ -36,7 +35,6 @@ from uavmission.errors import InputError, Problem
 from uavmission.estimators.gm_filter import GMFilter
 from uavmission.planners.base import CoverageProblem
 from uavmission.planners.tracking_mpc import TrackingMPC, TrackingProblem
-from uavmission.recording import Terminated, stop_reason
 from uavmission.runner.loop import ClosedLoop, Progress
 from uavmission.runner.pilots import LoopCounts, TrackingPilot
 from uavmission.runner.record import StepRecord
@@ -367,45 +365,32 @@ def run_track(loaded: LoadedMission, outdir: str | Path, *, seed: int | None = N
                                  "settings": json.dumps({"seed": seed, "target": target.model_dump(
                                      mode="json")})})
     writer.open()
-    counts = LoopCounts()
-    records = RecordList()
+    counts, records = LoopCounts(), RecordList()
     csv = CsvSink(csv_columns(flown=False, target=True))
-    reason, failure = "completed", None
-    with stop_on_signals() as stop:
-        loop = tracking_loop(parts, seed, [records, csv], timing=timing, counts=counts,
-                             stop=stop, progress=progress)
-        try:
-            if writer.open_log() is not None:
-                loop.sinks.append(McapSink(writer.recorder, loop.grid, timing=timing,
-                                           belief_period=snapshot_period))
-            outcome = loop.run()
-            reason, failure = outcome.reason, outcome.failure
-        except (KeyboardInterrupt, Terminated) as exc:
-            reason = stop_reason(exc)
-        except Exception as exc:  # noqa: BLE001 - reported as RunError after saving
-            reason, failure = stop_reason(exc), exc
-        with stop.shield():
-            loop.finish()
-            writer.close_log(reason)
-            steps = records.records[:-1]
-            traj = records.trajectory()
-            summary = base_summary(loaded, mode="simulate", planner="track_mpc",
-                                   reason=reason, traj=traj, duration=problem.duration,
-                                   counts=counts, planned_steps=problem.steps,
-                                   wall_s=writer.wall_s(), timing=timing,
-                                   recorded=writer.record)
-            summary.update({
-                "plant": "double-integrator", "command": "setpoint", "seed": seed,
-                "target": target.model_dump(mode="json"),
-                **track_figures(steps, problem.radius),
-                "solve_time_ms": quantiles(counts.solve_ms),
-                # The UAV flies the planning model exactly on this path: no tracking error.
-                "tracking_error_m": {"rms": 0.0, "max": 0.0},
-                "max_tilt_deg": 0.0, "motor_saturation_fraction": 0.0})
-            summary = clean_json(summary)
-            writer.write(csv.text(), summary)
+    loop = tracking_loop(parts, seed, [records, csv], timing=timing, counts=counts,
+                         progress=progress)
+
+    def summarise(reason: str) -> tuple[str, dict[str, Any]]:
+        summary = base_summary(loaded, mode="simulate", planner="track_mpc", reason=reason,
+                               traj=records.trajectory(), duration=problem.duration,
+                               counts=counts, planned_steps=problem.steps,
+                               wall_s=writer.wall_s(), timing=timing, recorded=writer.record)
+        summary.update({
+            "plant": "double-integrator", "command": "setpoint", "seed": seed,
+            "target": target.model_dump(mode="json"),
+            **track_figures(records.records[:-1], problem.radius),
+            "solve_time_ms": quantiles(counts.solve_ms),
+            # The UAV flies the planning model exactly on this path: no tracking error.
+            "tracking_error_m": {"rms": 0.0, "max": 0.0},
+            "max_tilt_deg": 0.0, "motor_saturation_fraction": 0.0})
+        return csv.text(), clean_json(summary)
+
+    reason, failure = writer.execute(loop, summarise, mcap=lambda rec: McapSink(
+        rec, loop.grid, timing=timing, belief_period=snapshot_period))
+    steps = records.records[:-1]
     writer.raise_failure("tracking simulation", len(steps), problem.steps, failure)
-    return TrackRun(summary, writer.out, summary["status"] == "interrupted", reason, steps)
+    return TrackRun(writer.summary, writer.out, writer.summary["status"] == "interrupted",
+                    reason, steps)
 
 
 def run_track_for_simulate(loaded: LoadedMission, outdir: str | Path, options: Any = None, *,
