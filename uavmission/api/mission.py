@@ -6,9 +6,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from uavmission.config.loader import LoadedMission, load_mission
+from uavmission.runner.summary import MISSION_COPY_NAME
 from uavmission.util.atomic import atomic_write_bytes
-
-MISSION_COPY_NAME = "mission.yaml"
 
 __all__ = ["MISSION_COPY_NAME", "LoadedMission", "copy_mission", "open_mission"]
 

@@ -18,8 +18,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from uavmission.api.problem import coverage_problem
 from uavmission.api.run import (
     RunWriter,
@@ -29,18 +27,19 @@ from uavmission.api.run import (
 )
 from uavmission.config.loader import LoadedMission
 from uavmission.config.target import Target
-from uavmission.core.coverage import CoverageGrid
-from uavmission.core.mixture import GaussianMixture
 from uavmission.errors import InputError, Problem
 from uavmission.estimators.gm_filter import GMFilter
-from uavmission.planners.base import CoverageProblem
-from uavmission.planners.tracking_mpc import TrackingMPC, TrackingProblem
-from uavmission.runner.loop import ClosedLoop, Progress
-from uavmission.runner.pilots import LoopCounts, TrackingPilot
+from uavmission.runner.loop import Progress
+from uavmission.runner.pilots import LoopCounts
 from uavmission.runner.record import StepRecord
-from uavmission.runner.sinks import CsvSink, McapSink, RecordList, csv_columns, distance
-from uavmission.runner.target import TargetScenario
-from uavmission.vehicles import DoubleIntegratorVehicle
+from uavmission.runner.sinks import CsvSink, McapSink, RecordList, csv_columns
+from uavmission.runner.tracking import (  # noqa: F401 - the library's names for them
+    TrackParts,
+    initial_truth,
+    track_figures,
+    track_loop,
+    tracking_loop,
+)
 
 
 # ----------------------------------------------------------------------------- settings
@@ -80,46 +79,6 @@ def target_settings(mission: Any, file: str = "<mission>") -> Target:
         ]) from None
 
 
-@dataclass(frozen=True)
-class TrackParts:
-    """The components of a search-and-track run, built from a mission.
-
-    Parameters
-    ----------
-    problem : CoverageProblem
-        The UAV's numbers (Ts, r, limits, start) and the map its coverage is measured on.
-    target : Target
-        The mission's target section.
-    filter : GMFilter
-        The Bayes filter.
-    horizon : int
-        N of the tracking MPC.
-    """
-
-    problem: CoverageProblem
-    target: Target
-    filter: GMFilter
-    horizon: int
-
-    @property
-    def prior(self) -> GaussianMixture:
-        """The initial belief p(x_0)."""
-        return GaussianMixture(*self.target.prior_arrays())
-
-    def mpc(self) -> TrackingMPC:
-        """A fresh tracking MPC (3.43).
-
-        Returns
-        -------
-        TrackingMPC
-        """
-        p = self.problem
-        return TrackingMPC(TrackingProblem.from_settings(
-            self.target.mpc, radius=p.radius, max_speed=p.max_speed, max_accel=p.max_accel,
-            sample_time=p.sample_time, horizon=self.horizon, target_matrix=self.filter.A,
-            noise=self.filter.noise))
-
-
 def track_parts(mission: Any, target: Target, *, duration: float | None = None,
                 max_components: int | None = None,
                 threshold: float | None = None) -> TrackParts:
@@ -147,149 +106,6 @@ def track_parts(mission: Any, target: Target, *, duration: float | None = None,
                                   sample_time=problem.sample_time,
                                   max_components=max_components, threshold=threshold)
     return TrackParts(problem, target, filt, int(mission.planner.horizon))
-
-
-def initial_truth(target: Target, prior: GaussianMixture, rng: np.random.Generator
-                  ) -> np.ndarray:
-    """The target's true initial state: given in the mission, or drawn from the prior.
-
-    Parameters
-    ----------
-    target : Target
-        The target section.
-    prior : GaussianMixture
-        The prior.
-    rng : numpy.random.Generator
-        The run's target stream.
-
-    Returns
-    -------
-    numpy.ndarray
-        (4,) state.
-    """
-    if target.truth.state is not None:
-        return np.asarray(target.truth.state, float)
-    m = int(rng.choice(prior.n_components, p=prior.weights / prior.weights.sum()))
-    return rng.multivariate_normal(prior.means[m], prior.covs[m])
-
-
-def tracking_loop(parts: TrackParts, seed: int, sinks: list[Any], *, timing: bool = True,
-                  counts: LoopCounts | None = None, stop: Any = None,
-                  progress: Progress | None = None) -> ClosedLoop:
-    """The closed loop of a search-and-track run.
-
-    Random streams (``seed``): the initial truth (if sampled), the target's disturbance
-    and the measurement noise share one generator; the region test has its own, so it
-    cannot change the run.
-
-    Parameters
-    ----------
-    parts : TrackParts
-        The components.
-    seed : int
-        The run's seed.
-    sinks : list
-        The loop's outputs.
-    timing : bool
-        Keep wall-clock times (False: NaN).
-    counts : LoopCounts, optional
-        Counters.
-    stop : object, optional
-        The stop mechanism.
-    progress : callable, optional
-        ``progress(done, total)``.
-
-    Returns
-    -------
-    ClosedLoop
-    """
-    p = parts.problem
-    rng = np.random.default_rng(seed)
-    prior = parts.prior
-    truth = initial_truth(parts.target, prior, rng)
-    scenario = TargetScenario(truth, parts.filter.A, parts.filter.noise, parts.filter.R,
-                              parts.filter, prior, p.radius, rng,
-                              np.random.default_rng([seed, 1]), timing)
-    counts = counts or LoopCounts()
-    loop: ClosedLoop
-    pilot = TrackingPilot(parts.mpc(), p.envelope, counts, lambda *e: loop.emit(*e), timing)
-    loop = ClosedLoop(
-        pilot=pilot, vehicle=DoubleIntegratorVehicle(p.start, p.sample_time, 0.0, None),
-        grid=CoverageGrid(p.mixture, p.bounds, p.cell_size, p.radius), envelope=p.envelope,
-        steps=p.steps, counts=counts, sinks=sinks, target=scenario, stop=stop,
-        progress=progress)
-    return loop
-
-
-def track_loop(parts: TrackParts, steps: int, seed: int, *, timing: bool = True
-               ) -> list[StepRecord]:
-    """Run the search-and-track loop for ``steps`` samples without I/O (deterministic).
-
-    Parameters
-    ----------
-    parts : TrackParts
-        The components.
-    steps : int
-        Samples to run.
-    seed : int
-        The run's seed.
-    timing : bool
-        Keep wall-clock times.
-
-    Returns
-    -------
-    list of StepRecord
-        One per sample (the closing row left out).
-    """
-    rows = RecordList()
-    loop = tracking_loop(parts, seed, [rows], timing=timing)
-    loop.K = int(steps)
-    outcome = loop.run()
-    if outcome.failure is not None:
-        raise outcome.failure
-    return rows.records[:-1]
-
-
-def track_figures(records: list[StepRecord], radius: float) -> dict[str, Any]:
-    """The summary's tracking figures.
-
-    Parameters
-    ----------
-    records : list of StepRecord
-        The run's samples (without the closing row).
-    radius : float
-        Footprint radius r (m).
-
-    Returns
-    -------
-    dict
-        first_detection_s, in_view_fraction, distance_after_detection_m, components,
-        filter_time_ms, solve_time_ms, truth_in_region_fraction, solver_failures,
-        footprint_radius_m.
-    """
-    det = [i for i, s in enumerate(records) if s.target.detected]
-    first = det[0] if det else None
-    after = records[first:] if first is not None else []
-    dist = [distance(s) for s in after]
-    comps = [s.target.belief.n_components for s in records]
-    f_ms = [s.target.filter_ms for s in records]
-    s_ms = [1000.0 * float(s.solve.solve_time_s) for s in records if s.solve is not None]
-    return {
-        "first_detection_s": None if first is None else float(records[first].t),
-        "in_view_fraction": (float(np.mean([s.target.detected for s in after]))
-                             if after else None),
-        "distance_after_detection_m": {
-            "mean": float(np.mean(dist)) if dist else None,
-            "max": float(np.max(dist)) if dist else None},
-        "components": {"median": float(np.median(comps)) if comps else None,
-                       "max": int(max(comps)) if comps else None},
-        "filter_time_ms": {k: v for k, v in quantiles(f_ms).items() if k in ("median", "p95")},
-        "solve_time_ms": {k: v for k, v in quantiles(s_ms).items() if k in ("median", "p95")},
-        "truth_in_region_fraction": (float(np.mean([s.target.in_region for s in records]))
-                                     if records else None),
-        "solver_failures": int(sum(not s.solve.success for s in records if s.solve)),
-        "footprint_radius_m": radius,
-    }
 
 
 @dataclass(frozen=True)
