@@ -1,7 +1,9 @@
 """Command-line interface (typer). Thin: parse, call ``uavmission.api``, report.
 
 This package is the only place that prints or chooses exit codes:
-0 ok, 1 runtime failure, 2 bad input.
+0 ok, 1 runtime failure, 2 bad input (a mission file or an argument), 3 the output
+could not be written (see :mod:`uavmission.errors`), 130 interrupted.  Shell completion:
+``uavmission --install-completion`` (or ``--show-completion SHELL`` to print the script).
 """
 
 from __future__ import annotations
@@ -21,12 +23,14 @@ from uavmission.cli import plan as _plan  # noqa: E402
 from uavmission.cli import report as _report  # noqa: E402
 from uavmission.cli import simulate as _simulate  # noqa: E402
 from uavmission.cli import validate as _validate  # noqa: E402
+from uavmission.cli._common import OneLineErrors  # noqa: E402
 
 app = typer.Typer(
     name="uavmission",
     help="Plan UAV surveillance missions with model-predictive control.",
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,
+    cls=OneLineErrors,
     pretty_exceptions_enable=False,
 )
 

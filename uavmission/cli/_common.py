@@ -1,20 +1,30 @@
-"""Helpers shared by the CLI commands: error reporting and exit codes."""
+"""Helpers shared by the CLI commands: error reporting, exit codes, choices and JSON output."""
 
 from __future__ import annotations
 
+import json
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
+from enum import StrEnum
 from typing import Any, TypeVar
 
 import typer
+from typer.core import TyperGroup
 
-from uavmission.errors import InputError, RunError
+from uavmission.errors import InputError, OutputError, RunError
 
 T = TypeVar("T")
 
 EXIT_OK = 0
 EXIT_RUNTIME = 1
 EXIT_BAD_INPUT = 2
+EXIT_OUTPUT = 3  # the output folder could not be created or a file in it not written
+EXIT_INTERRUPTED = 130
+
+# typer >= 0.12 raises click's (or, from 0.2x, its vendored copy of click's) UsageError;
+# BadParameter is a UsageError in both, so its base names the right class either way.
+_UsageError: type[Exception] = typer.BadParameter.__mro__[1]
 
 
 def err(message: str) -> None:
@@ -24,8 +34,8 @@ def err(message: str) -> None:
 def guarded(call: Callable[[], T]) -> T:
     """Run ``call``; turn our exceptions into one-line messages and exit codes.
 
-    Never lets a traceback reach the user for bad input (exit 2) or a runtime
-    failure we anticipated (exit 1).
+    Never lets a traceback reach the user for bad input (exit 2), a runtime
+    failure we anticipated (exit 1) or an output that could not be written (exit 3).
     """
     try:
         return call()
@@ -33,12 +43,15 @@ def guarded(call: Callable[[], T]) -> T:
         for problem in exc.problems:
             err(f"error: {problem}")
         raise typer.Exit(EXIT_BAD_INPUT) from None
+    except OutputError as exc:
+        err(f"error: {exc}")
+        raise typer.Exit(EXIT_OUTPUT) from None
     except RunError as exc:
         err(f"error: {exc}")
         raise typer.Exit(EXIT_RUNTIME) from None
     except KeyboardInterrupt:
         err("interrupted")
-        raise typer.Exit(130) from None
+        raise typer.Exit(EXIT_INTERRUPTED) from None
     except MemoryError:
         err("error: out of memory")
         raise typer.Exit(EXIT_RUNTIME) from None
@@ -47,10 +60,11 @@ def guarded(call: Callable[[], T]) -> T:
         _silence_stdout()
         raise typer.Exit(EXIT_OK) from None
     except OSError as exc:
-        # Disk full, permission denied on an output folder, ...: a runtime failure.
-        where = f" {exc.filename}" if exc.filename else ""
-        err(f"error: cannot access{where}: {exc.strerror or exc}")
-        raise typer.Exit(EXIT_RUNTIME) from None
+        # Inputs are read through loaders that report their own problems (exit 2), so an
+        # OSError reaching here is an output that could not be written: disk full, a
+        # read-only folder, permission denied.
+        err(f"error: {OutputError.from_os_error(exc)}")
+        raise typer.Exit(EXIT_OUTPUT) from None
 
 
 def _silence_stdout() -> None:
@@ -68,6 +82,78 @@ def not_built(command: str, issue: str) -> None:
     err(f"uavmission {command}: not built yet ({issue}).")
     sys.stderr.flush()
     raise typer.Exit(EXIT_RUNTIME)
+
+
+def choice(name: str, values: Iterable[str]) -> type[StrEnum]:
+    """An enum of the allowed ``values`` of one option, so ``--help`` lists them.
+
+    Parameters
+    ----------
+    name
+        The enum's class name (shown nowhere; for tracebacks and reprs).
+    values
+        The allowed values, in the order ``--help`` shows them; taken from the registry
+        that defines them so the command line cannot drift from it.
+
+    Returns
+    -------
+    type[StrEnum]
+        An enum whose members' values (and names) are ``values``.
+    """
+    return StrEnum(name, [(v, v) for v in values])  # type: ignore[return-value]
+
+
+def value(member: StrEnum | None) -> str | None:
+    """The plain string of a choice (``None`` stays ``None``): what the api takes."""
+    return None if member is None else str(member.value)
+
+
+def print_json(document: Any) -> None:
+    """Print ``document`` as the one JSON document on stdout (for ``--json``)."""
+    typer.echo(json.dumps(document, indent=2, allow_nan=False, ensure_ascii=False))
+
+
+def usage_line(exc: Exception) -> str:
+    """One line for a command-line usage error: ``command line: --opt: what is wrong``."""
+    param = getattr(exc, "param", None)
+    ctx = getattr(exc, "ctx", None)
+    if type(exc).__name__ == "BadParameter" and param is not None:
+        # A bad value: name the option by its long spelling, as our other errors do.
+        opts = [o for o in getattr(param, "opts", []) if o.startswith("--")]
+        where = opts[0] if opts else getattr(param, "human_readable_name", param.name)
+        # typer >= 0.2x validates with pydantic, whose messages start "Value error, ".
+        what = str(getattr(exc, "message", exc)).removeprefix("Value error, ")
+        text = f"{where}: {what}"
+    else:
+        format_message = getattr(exc, "format_message", None)
+        text = format_message() if format_message is not None else str(exc)
+    text = " ".join(text.split())  # one line, whatever the message held
+    hint = f" (see '{ctx.command_path} --help')" if ctx is not None else ""
+    return f"command line: {text.rstrip('.')}{hint}"
+
+
+@contextmanager
+def _one_line_usage_errors() -> Iterator[None]:
+    try:
+        yield
+    except _UsageError as exc:
+        if type(exc).__name__ == "NoArgsIsHelpError":
+            raise  # `uavmission` alone prints the help, as it should
+        err(f"error: {usage_line(exc)}")
+        raise typer.Exit(EXIT_BAD_INPUT) from None
+
+
+class OneLineErrors(TyperGroup):
+    """The root command: a usage error (unknown option, bad choice, missing argument) is
+    one ``error: command line: ...`` line and exit 2, like every other bad input."""
+
+    def make_context(self, *args: Any, **kwargs: Any) -> Any:
+        with _one_line_usage_errors():
+            return super().make_context(*args, **kwargs)
+
+    def invoke(self, ctx: Any) -> Any:
+        with _one_line_usage_errors():
+            return super().invoke(ctx)
 
 
 class ProgressBar:

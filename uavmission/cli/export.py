@@ -3,45 +3,30 @@ MAVSDK and GIS tools.
 
 Prints the number of waypoints, the largest deviation from the planned path and every
 file written. Exit 0 ok, 2 bad input (including a refused safety check: nothing is
-written then), 1 runtime failure.
+written then), 1 runtime failure, 3 a file could not be written.
 """
 
 from __future__ import annotations
 
-from enum import StrEnum
 from pathlib import Path
 
 import typer
 
 from uavmission.cli._common import err, guarded
+from uavmission.cli.choices import End, ExportFormat, FirmwareChoice
 
-
-class Format(StrEnum):
-    csv = "csv"
-    qgc_plan = "qgc-plan"
-    qgc_wpl = "qgc-wpl"
-    geojson = "geojson"
-
-
-class End(StrEnum):
-    rtl = "rtl"
-    land = "land"
-    hold = "hold"
-
-
-class Firmware(StrEnum):
-    px4 = "px4"
-    ardupilot = "ardupilot"
+DEFAULT_END = End("rtl")
+DEFAULT_FIRMWARE = FirmwareChoice("px4")
 
 
 def run(
     source: Path,
-    formats: list[Format],
+    formats: list[ExportFormat],
     output: Path | None,
     every: float | None,
     tolerance: float | None,
     end: End,
-    firmware: Firmware,
+    firmware: FirmwareChoice,
 ) -> None:
     from uavmission.api.export import ExportOptions, export_waypoints
 
@@ -74,7 +59,7 @@ def register(app: typer.Typer) -> None:
                  "(planned first with its own settings).",
             show_default=False,
         ),
-        formats: list[Format] = typer.Option(  # noqa: B008
+        formats: list[ExportFormat] = typer.Option(  # noqa: B008
             [], "--format", "-f",
             help="Output format; repeat for several files (default: qgc-plan).",
             show_default=False,
@@ -94,9 +79,11 @@ def register(app: typer.Typer) -> None:
             help="Fewest waypoints whose segments stay within METRES of the planned path "
                  "(Ramer–Douglas–Peucker).", show_default=False,
         ),
-        end: End = typer.Option(End.rtl, "--end", help="After the last waypoint."),  # noqa: B008
-        firmware: Firmware = typer.Option(  # noqa: B008
-            Firmware.px4, "--firmware", help="Autopilot the .plan is for."
+        end: End = typer.Option(  # noqa: B008
+            DEFAULT_END, "--end", help="What the vehicle does after the last waypoint."
+        ),
+        firmware: FirmwareChoice = typer.Option(  # noqa: B008
+            DEFAULT_FIRMWARE, "--firmware", help="Autopilot the .plan is for."
         ),
     ) -> None:
         """Export a run's trajectory as CSV, QGC .plan, QGC WPL 110 or GeoJSON waypoints."""

@@ -1,8 +1,10 @@
 """`uavmission plan MISSION -o OUTDIR`: plan a coverage trajectory and write a run folder.
 
 Thin: checks the option values, loads the mission, calls
-:func:`uavmission.api.plan.run_plan` with a progress bar, prints a summary table.
-Exit 0 ok, 1 runtime failure, 2 bad input, 130 when interrupted (after saving).
+:func:`uavmission.api.plan.run_plan` with a progress bar, prints a summary table (or,
+with ``--json``, the summary as JSON).  A mission's ``target`` section is not used here:
+a note on stderr says so.  Exit 0 ok, 1 runtime failure, 2 bad input, 3 the run folder
+could not be written, 130 when interrupted (after saving).
 """
 
 from __future__ import annotations
@@ -13,13 +15,22 @@ from typing import Annotated, Any
 
 import typer
 
-from uavmission.cli._common import EXIT_BAD_INPUT, ProgressBar, err, guarded
+from uavmission.cli._common import (
+    EXIT_BAD_INPUT,
+    EXIT_INTERRUPTED,
+    ProgressBar,
+    err,
+    guarded,
+    print_json,
+    value,
+)
+from uavmission.cli.choices import Mode, Planner
 from uavmission.errors import InputError, Problem
 
-EXIT_INTERRUPTED = 130
-MODES = ("receding", "offline")
-PLANNERS = ("mpc", "lawnmower", "greedy")
 OPTIONS_FILE = "command line"  # the "file" of a bad option in error lines
+DEFAULT_MODE = Mode("receding")
+TARGET_NOTE = ("note: the mission's target is ignored by plan: it plans coverage of the map; "
+               "use simulate to search for and track the target")
 
 
 def _bad(option: str, message: str) -> InputError:
@@ -27,16 +38,13 @@ def _bad(option: str, message: str) -> InputError:
 
 
 def check_options(
-    mode: str, planner: str | None, duration: float | None, horizon: int | None,
-    start: str | None,
+    duration: float | None, horizon: int | None, start: str | None,
 ) -> tuple[float, float] | None:
-    """Raise ``InputError`` naming the option for a bad value; return the parsed start."""
+    """Raise ``InputError`` naming the option for a bad value; return the parsed start.
+
+    (``--mode`` and ``--planner`` are choices: the parser refuses other values.)
+    """
     problems: list[Problem] = []
-    if mode not in MODES:
-        problems += _bad("--mode", f"must be one of {', '.join(MODES)}, got {mode!r}").problems
-    if planner is not None and planner not in PLANNERS:
-        problems += _bad("--planner", f"must be one of {', '.join(PLANNERS)}, "
-                                      f"got {planner!r}").problems
     if duration is not None and not (math.isfinite(duration) and duration > 0):
         problems += _bad("--duration", f"must be a positive number of seconds, "
                                        f"got {duration:g}").problems
@@ -75,12 +83,24 @@ def _num(v: Any, fmt: str = ".4f") -> str:
     return "—" if v is None else format(float(v), fmt)
 
 
-def format_summary(summary: dict[str, Any]) -> str:
-    """The short table printed after a run."""
+def planner_label(planner: str, mode: str) -> str:
+    """``mpc (receding)`` / ``mpc (offline)``; the other planners have no receding mode,
+    so only the offline optimisation they warm-start is named."""
+    if planner == "mpc":
+        return f"mpc ({mode})"
+    return f"{planner}, then optimised offline" if mode == "offline" else planner
+
+
+def format_summary(summary: dict[str, Any], outdir: Path | None = None) -> str:
+    """The short table printed after a run; each label names its summary.json key's figure.
+
+    File names (relative to the run folder in the summary) are shown under ``outdir``
+    when given.
+    """
     at, at_t = summary["coverage_at"], summary["coverage_at_t"]
     st = summary["solve_time_ms"]
     rows = [("mission", summary["mission"]),
-            ("planner", f"{summary['planner']} ({summary['mode']})")]
+            ("planner", planner_label(summary["planner"], summary["mode"]))]
     for key in ("T/4", "T/2", "3T/4", "T"):
         rows.append((f"coverage H({key} = {at_t[key]:g} s)", _num(at[key])))
     rows.append(("coverage mean over T", _num(summary["coverage_mean"])))
@@ -102,7 +122,8 @@ def format_summary(summary: dict[str, Any]) -> str:
     files = summary["files"]
     for label in ("trajectory", "summary", "mission", "mcap"):
         if files.get(label):
-            rows.append((label, files[label]))
+            name = files[label]
+            rows.append((label, str(outdir / name) if outdir is not None else name))
     width = max(len(r[0]) for r in rows)
     return "\n".join(f"  {k.ljust(width)}  {v}" for k, v in rows)
 
@@ -114,12 +135,12 @@ def register(app: typer.Typer) -> None:
         output: Annotated[Path, typer.Option(
             "-o", "--output", metavar="OUTDIR", help="Run folder to write (created if missing).",
         )],
-        mode: Annotated[str, typer.Option(
+        mode: Annotated[Mode, typer.Option(
             "--mode", help="receding (closed-loop MPC) or offline (one optimisation over the "
             "whole mission, warm-started from the receding result).",
-        )] = "receding",
-        planner: Annotated[str | None, typer.Option(
-            "--planner", help="mpc, lawnmower or greedy (default: the mission's planner.kind).",
+        )] = DEFAULT_MODE,
+        planner: Annotated[Planner | None, typer.Option(
+            "--planner", help="The planner (default: the mission's planner.kind).",
         )] = None,
         duration: Annotated[float | None, typer.Option(
             "--duration", metavar="S", help="Mission duration T (s); overrides the file.",
@@ -130,6 +151,10 @@ def register(app: typer.Typer) -> None:
         start: Annotated[str | None, typer.Option(
             "--start", metavar="X,Y", help="Start position (m, at rest); overrides the file.",
         )] = None,
+        as_json: Annotated[bool, typer.Option(
+            "--json", help="Print the summary (summary.json's content) as JSON on stdout, "
+            "nothing else there; no progress bar.",
+        )] = False,
         quiet: Annotated[bool, typer.Option(
             "--quiet", "-q", help="No progress bar and no summary table.",
         )] = False,
@@ -140,17 +165,21 @@ def register(app: typer.Typer) -> None:
             from uavmission.api.mission import open_mission
             from uavmission.api.plan import run_plan
 
-            xy = check_options(mode, planner, duration, horizon, start)
+            xy = check_options(duration, horizon, start)
             loaded = open_mission(mission)
+            if getattr(loaded.mission, "target", None) is not None:
+                err(TARGET_NOTE)
             try:
-                with ProgressBar("planning", quiet) as progress:
-                    result = run_plan(loaded, output, mode=mode, planner_kind=planner,
-                                      duration=duration, horizon=horizon, start=xy,
-                                      progress=progress)
+                with ProgressBar("planning", quiet or as_json) as progress:
+                    result = run_plan(loaded, output, mode=value(mode),
+                                      planner_kind=value(planner), duration=duration,
+                                      horizon=horizon, start=xy, progress=progress)
             except InputError as exc:
                 raise _as_option_problems(exc) from None
-            if not quiet:
-                typer.echo(format_summary(result.summary))
+            if as_json:
+                print_json(result.summary)
+            elif not quiet:
+                typer.echo(format_summary(result.summary, output))
             if result.interrupted:
                 err(f"{result.stop_reason}: the run so far is saved in {output}")
                 return EXIT_INTERRUPTED
@@ -161,4 +190,4 @@ def register(app: typer.Typer) -> None:
             raise typer.Exit(code)
 
 
-__all__ = ["EXIT_BAD_INPUT", "check_options", "format_summary", "register"]
+__all__ = ["EXIT_BAD_INPUT", "check_options", "format_summary", "planner_label", "register"]

@@ -1,7 +1,7 @@
 """`uavmission report RUN... -o REPORTDIR [--format png|svg|pdf]`: figures and report.html.
 
 Reads only each run's MCAP log.  Exit 0 on success, 2 for a bad, missing or foreign log
-(one line per problem on stderr).
+(one line per problem on stderr), 3 when the report could not be written.
 """
 
 from __future__ import annotations
@@ -10,7 +10,10 @@ from pathlib import Path
 
 import typer
 
-from uavmission.cli._common import guarded
+from uavmission.cli._common import guarded, value
+from uavmission.cli.choices import ReportFormat
+
+DEFAULT_FORMAT = ReportFormat("png")
 
 
 def run(runs: list[Path], outdir: Path, fmt: str, salvage: bool = False) -> int:
@@ -20,7 +23,9 @@ def run(runs: list[Path], outdir: Path, fmt: str, salvage: bool = False) -> int:
     for s in result.runs:
         h = s.coverage_at["T"]
         cover = "—" if h != h else f"{h:.4f}"
-        typer.echo(f"{s.label}: {s.status}, {s.steps} steps, H(T) = {cover}")
+        fallbacks = "" if s.limit_fallbacks is None else f", {s.limit_fallbacks} limit fallbacks"
+        typer.echo(f"{s.label}: {s.status}, {s.steps} of {s.planned_steps} steps, "
+                   f"H(T) = {cover}, {s.solver_failures} solver failures{fallbacks}")
     typer.echo(f"wrote {result.html} and {len(result.figures)} figure(s) in {result.outdir}")
     return 0
 
@@ -34,8 +39,8 @@ def register(app: typer.Typer) -> None:
         outdir: Path = typer.Option(  # noqa: B008
             ..., "--output", "-o", metavar="REPORTDIR", help="Folder for the report."
         ),
-        fmt: str = typer.Option(
-            "png", "--format", "-f", help="Figure file format: png, svg or pdf."
+        fmt: ReportFormat = typer.Option(  # noqa: B008
+            DEFAULT_FORMAT, "--format", "-f", help="Figure file format."
         ),
         salvage: bool = typer.Option(
             False,
@@ -45,6 +50,6 @@ def register(app: typer.Typer) -> None:
         ),
     ) -> None:
         """Build figures and a self-contained report.html from run logs (MCAP only)."""
-        code = guarded(lambda: run(runs, outdir, fmt, salvage))
+        code = guarded(lambda: run(runs, outdir, value(fmt) or "png", salvage))
         if code:
             raise typer.Exit(code)

@@ -1,8 +1,9 @@
 """`uavmission simulate MISSION -o OUTDIR`: fly the mission on a vehicle model.
 
 Thin: parses the options, loads the mission, calls
-:func:`uavmission.api.simulate.run_simulate` with a progress bar, prints the figures.
-Exit 0 ok, 1 runtime failure, 2 bad input, 130 when interrupted (after saving).
+:func:`uavmission.api.simulate.run_simulate` with a progress bar, prints the figures (or,
+with ``--json``, the summary as JSON).  Exit 0 ok, 1 runtime failure, 2 bad input, 3 the
+run folder could not be written, 130 when interrupted (after saving).
 """
 
 from __future__ import annotations
@@ -13,10 +14,9 @@ from typing import Annotated, Any
 
 import typer
 
-from uavmission.cli._common import ProgressBar, err, guarded
+from uavmission.cli._common import EXIT_INTERRUPTED, ProgressBar, err, guarded, print_json, value
+from uavmission.cli.choices import Command, Gps, Plant, Turbulence
 from uavmission.errors import InputError, Problem
-
-EXIT_INTERRUPTED = 130
 
 
 def parse_wind(text: str | None) -> tuple[float | None, float | None]:
@@ -41,20 +41,25 @@ def _num(v: Any, fmt: str = ".4f") -> str:
 
 
 def format_summary(s: dict[str, Any], outdir: Path | None = None) -> str:
-    """The figures as an aligned table; file names (relative to the run folder in the
-    summary) are shown under ``outdir`` when given."""
+    """The figures as an aligned table, each label naming its summary.json key's figure;
+    file names (relative to the run folder in the summary) are shown under ``outdir``
+    when given."""
     at, at_t = s["coverage_at"], s["coverage_at_t"]
     st = s["solve_time_ms"]
-    rows = [("mission", s["mission"]), ("plant / command", f"{s['plant']} / {s['command']}")]
+    quadrotor = s["plant"] == "quadrotor"
+    rows = [("mission", s["mission"]), ("planner", s["planner"]),
+            ("plant / command", f"{s['plant']} / {s['command']}")]
     for key in ("T/4", "T/2", "3T/4", "T"):
         rows.append((f"coverage H({key} = {at_t[key]:g} s)", _num(at[key])))
+    if "coverage_mean" in s:
+        rows.append(("coverage mean over T", _num(s["coverage_mean"])))
     if "coverage_planned_final" in s:
         rows.append(("planned coverage H(T)", _num(s["coverage_planned_final"])))
     te = s["tracking_error_m"]
     rows.append(("horizontal tracking error rms / max", f"{_num(te['rms'], '.3f')} / "
                                              f"{_num(te['max'], '.3f')} m"))
     ae = s.get("altitude_error_m")
-    if ae is not None and s["plant"] == "quadrotor":
+    if ae is not None and quadrotor:
         rows.append(("altitude error rms / max", f"{_num(ae['rms'], '.3f')} / "
                                                  f"{_num(ae['max'], '.3f')} m"))
     ne = s.get("navigation_error_m")
@@ -65,12 +70,16 @@ def format_summary(s: dict[str, Any], outdir: Path | None = None) -> str:
         if ce is not None:
             rows.append(("estimate vs reference rms / max", f"{_num(ce['rms'], '.3f')} / "
                                                             f"{_num(ce['max'], '.3f')} m"))
-    rows.append(("max tilt", f"{_num(s['max_tilt_deg'], '.1f')} deg"))
-    rows.append(("motor saturation", f"{100 * s['motor_saturation_fraction']:.1f} % of steps"))
+    if quadrotor:  # a double integrator has no attitude and no motors
+        rows.append(("max tilt", f"{_num(s['max_tilt_deg'], '.1f')} deg"))
+        rows.append(("motor saturation",
+                     f"{100 * s['motor_saturation_fraction']:.1f} % of steps"))
     rows.append(("solve time median / p95 / max",
                  f"{_num(st['median'], '.3f')} / {_num(st['p95'], '.3f')} / "
                  f"{_num(st['max'], '.3f')} ms"))
     rows.append(("solver failures", str(s["solver_failures"])))
+    if "limit_fallbacks" in s:
+        rows.append(("limit fallbacks", str(s["limit_fallbacks"])))
     if "first_detection_s" in s:  # search and track (thesis chapter 3)
         first = s["first_detection_s"]
         rows.append(("first detection", "never" if first is None else f"{first:.1f} s"))
@@ -95,6 +104,7 @@ def format_summary(s: dict[str, Any], outdir: Path | None = None) -> str:
         rows.append(("planner starts adjusted", f"{s.get('planner_speed_clips', 0)} speed > "
                      f"v_max, {s.get('planner_area_clips', 0)} outside / unable to stop in "
                      "the area"))
+    rows.append(("steps", f"{s['steps']} of {s['planned_steps']}"))
     rows.append(("wall time", "—" if s["wall_s"] is None else
                  f"{s['wall_s']:.2f} s ({_num(s['real_time_factor'], '.1f')}x real time)"))
     for label in ("trajectory", "summary", "mcap"):
@@ -112,17 +122,18 @@ def register(app: typer.Typer) -> None:
         output: Annotated[Path, typer.Option(
             "-o", "--output", metavar="OUTDIR", help="Run folder to write (created if missing).",
         )],
-        plant: Annotated[str | None, typer.Option(
-            "--plant", help="double-integrator or quadrotor (default: the mission's "
-            "simulation.plant, else quadrotor).")] = None,
-        command: Annotated[str | None, typer.Option(
-            "--command", help="setpoint, waypoint-slice or trajectory.")] = None,
+        plant: Annotated[Plant | None, typer.Option(
+            "--plant", help="The vehicle model (default: the mission's simulation.plant, "
+            "else quadrotor).")] = None,
+        command: Annotated[Command | None, typer.Option(
+            "--command", help="What the planner sends the vehicle (default: the mission's "
+            "simulation.command).")] = None,
         wind: Annotated[str | None, typer.Option(
             "--wind", metavar="SPEED[@DIR]",
             help="Mean wind in m/s, @ the direction it blows from (deg from north).")] = None,
-        turbulence: Annotated[str | None, typer.Option(
-            "--turbulence", help="Dryden turbulence: none, light, moderate or severe.")] = None,
-        gps: Annotated[str | None, typer.Option(
+        turbulence: Annotated[Turbulence | None, typer.Option(
+            "--turbulence", help="Dryden turbulence intensity.")] = None,
+        gps: Annotated[Gps | None, typer.Option(
             "--gps", help="Navigation error: none, gps (~1 m drifting bias) or rtk (cm).")] = None,
         seed: Annotated[int | None, typer.Option("--seed", help="Seed of the disturbances.")]
         = None,
@@ -131,6 +142,9 @@ def register(app: typer.Typer) -> None:
         no_timing: Annotated[bool, typer.Option(
             "--no-timing", help="Leave wall-clock figures out (byte-identical reruns).")]
         = False,
+        as_json: Annotated[bool, typer.Option(
+            "--json", help="Print the summary (summary.json's content) as JSON on stdout, "
+            "nothing else there; no progress bar.")] = False,
         quiet: Annotated[bool, typer.Option(
             "--quiet", "-q", help="No progress bar and no summary table.")] = False,
     ) -> None:
@@ -142,18 +156,21 @@ def register(app: typer.Typer) -> None:
         def call() -> Any:
             speed, direction = parse_wind(wind)
             loaded = open_mission(mission)
-            opts = SimulateOptions(plant=plant, command=command, wind_speed=speed,
-                                   wind_direction=direction, turbulence=turbulence, gps=gps,
-                                   seed=seed, duration=duration, timing=not no_timing)
+            opts = SimulateOptions(plant=value(plant), command=value(command),
+                                   wind_speed=speed, wind_direction=direction,
+                                   turbulence=value(turbulence), gps=value(gps), seed=seed,
+                                   duration=duration, timing=not no_timing)
             try:
-                with ProgressBar("simulating", quiet) as progress:
+                with ProgressBar("simulating", quiet or as_json) as progress:
                     return run_simulate(loaded, output, opts, progress=progress)
             except InputError as exc:
                 raise _as_option_problems(exc) from None
 
         result = guarded(call)
-        if not quiet:
+        if as_json:
+            print_json(result.summary)
+        elif not quiet:
             typer.echo(format_summary(result.summary, result.outdir))
         if result.interrupted:
-            err(f"stopped: {result.stop_reason} (what was flown is saved)")
+            err(f"{result.stop_reason}: the run so far is saved in {result.outdir}")
             raise typer.Exit(EXIT_INTERRUPTED)

@@ -1,16 +1,24 @@
 """`uavmission validate MISSION...`: check mission files, print a summary of each.
 
-Exit 0 when every file is valid, 2 otherwise; problems go to stderr, one line each,
-as ``error: FILE:LINE: field.path: message``.
+A folder stands for every ``*.yaml`` / ``*.yml`` file in it (not its sub-folders), in
+sorted order.  Exit 0 when every file is valid, 2 otherwise; problems go to stderr, one
+line each, as ``error: FILE:LINE: field.path: message``.  With ``--json`` the results are
+one JSON document on stdout instead of the summaries (the problems still go to stderr).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from pathlib import Path
+from typing import Any
 
 import typer
 
-from uavmission.cli._common import EXIT_BAD_INPUT, err, guarded
+from uavmission.cli._common import EXIT_BAD_INPUT, err, guarded, print_json
+from uavmission.errors import Problem
+
+MISSION_SUFFIXES = (".yaml", ".yml")
 
 
 def _g(x: float) -> str:
@@ -37,7 +45,8 @@ def format_summary(path: Path, summary: object, notes: list[str]) -> str:
     """The human-readable summary block of one valid mission."""
     from uavmission.config.summary import MissionSummary
 
-    assert isinstance(summary, MissionSummary)
+    if not isinstance(summary, MissionSummary):
+        raise TypeError(f"expected a MissionSummary, got {type(summary).__name__}")
     s = summary
     p = s.planner
     area = "none (unbounded)"
@@ -86,36 +95,101 @@ def format_summary(path: Path, summary: object, notes: list[str]) -> str:
     return "\n".join(lines)
 
 
-def run(missions: list[Path], quiet: bool) -> int:
+def expand(paths: list[Path]) -> tuple[list[Path], list[Problem]]:
+    """Each file as given; each folder as its ``*.yaml`` / ``*.yml`` files, sorted.
+
+    Returns the files to validate and a problem for each folder that holds none.
+    """
+    files: list[Path] = []
+    problems: list[Problem] = []
+    for path in paths:
+        if not path.is_dir():
+            files.append(path)  # missing or odd paths: the loader says what is wrong
+            continue
+        found = sorted(p for p in path.iterdir()
+                       if p.suffix.lower() in MISSION_SUFFIXES and p.is_file())
+        if not found:
+            problems.append(Problem(str(path), "folder holds no mission files "
+                                               f"({', '.join('*' + s for s in MISSION_SUFFIXES)})"))
+        files += found
+    return files, problems
+
+
+def _jsonable(value: Any) -> Any:
+    """Plain JSON values: tuples as lists, non-finite floats as null."""
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _problem_json(problem: Problem) -> dict[str, Any]:
+    return {"file": problem.file, "line": problem.line, "path": problem.path,
+            "message": problem.message, "text": str(problem)}
+
+
+def results_json(results: list[Any], folder_problems: list[Problem]) -> dict[str, Any]:
+    """The ``--json`` document: one entry per file, with its summary or its problems."""
+    entries = [
+        {
+            "path": str(r.path),
+            "ok": r.ok,
+            "problems": [_problem_json(p) for p in r.problems],
+            "notes": list(r.notes),
+            "summary": None if r.summary is None else _jsonable(dataclasses.asdict(r.summary)),
+        }
+        for r in results
+    ]
+    return {
+        "files": entries,
+        "valid": sum(r.ok for r in results),
+        "invalid": sum(not r.ok for r in results),
+        "problems": [_problem_json(p) for p in folder_problems],  # folders without missions
+    }
+
+
+def run(missions: list[Path], quiet: bool, as_json: bool = False) -> int:
     from uavmission.api.validate import validate_missions
 
-    results = validate_missions(missions)
+    files, folder_problems = expand(missions)
+    results = validate_missions(files)
+    if as_json:
+        print_json(results_json(results, folder_problems))
     for r in results:
-        if r.ok and not quiet:
+        if r.ok and not (quiet or as_json):
             typer.echo(format_summary(r.path, r.summary, r.notes))
             typer.echo("")
     bad = [r for r in results if not r.ok]
     for r in bad:
         for problem in r.problems:
             err(f"error: {problem}")
-    if bad:
-        if len(results) > 1:
-            err(f"{len(bad)} of {len(results)} mission files have problems")
-        return EXIT_BAD_INPUT
-    return 0
+    for problem in folder_problems:
+        err(f"error: {problem}")
+    if bad and len(results) > 1:
+        err(f"{len(bad)} of {len(results)} mission files have problems")
+    return EXIT_BAD_INPUT if bad or folder_problems else 0
 
 
 def register(app: typer.Typer) -> None:
     @app.command()
     def validate(
         missions: list[Path] = typer.Argument(  # noqa: B008 (typer's declaration style)
-            ..., metavar="MISSION", help="Mission YAML files to check.", show_default=False
+            ..., metavar="MISSION",
+            help="Mission YAML files, or folders (every *.yaml / *.yml in each).",
+            show_default=False,
+        ),
+        as_json: bool = typer.Option(
+            False, "--json",
+            help="Print the results (each file's summary or problems) as JSON on stdout.",
         ),
         quiet: bool = typer.Option(
             False, "--quiet", "-q", help="Print only problems, no summaries."
         ),
     ) -> None:
         """Validate mission files and print a summary of each (exit 2 if any is invalid)."""
-        code = guarded(lambda: run(missions, quiet))
+        code = guarded(lambda: run(missions, quiet, as_json))
         if code:
             raise typer.Exit(code)

@@ -28,6 +28,7 @@ from uavmission.core.coverage import CoverageGrid
 from uavmission.core.discretise import double_integrator
 from uavmission.core.geometry import convex_halfplanes
 from uavmission.core.mixture import max_density
+from uavmission.errors import RunError
 from uavmission.planners._mpc_field import (
     FAR,
     PastMemory,
@@ -126,6 +127,12 @@ class CoverageMPC:
         self.failures = 0
 
     # ------------------------------------------------------------------ set-up
+    def _require_problem(self) -> CoverageProblem:
+        """The problem given to :meth:`reset`; a ``RunError`` before the first reset."""
+        if self.problem is None:
+            raise RunError("CoverageMPC: reset(problem) must be called before planning")
+        return self.problem
+
     def reset(self, problem: CoverageProblem) -> None:
         s = self.settings
         self.problem = problem
@@ -311,7 +318,9 @@ class CoverageMPC:
         extras: dict[str, float] = {"past_dropped": float(dropped),
                                     "past_kept": float(self.memory.count)}
         if self.extended:
-            assert self.field is not None and self.grid is not None
+            if self.field is None or self.grid is None:
+                raise RunError("CoverageMPC: the extended formulation has no coverage grid "
+                               "(reset() not called)")
             if self.solves % s.terminal.refresh_every == 0:
                 self.field.refresh(self.grid)
                 self._bump_xy, self._bump_a = self.field.bumps()
@@ -339,7 +348,9 @@ class CoverageMPC:
 
     def _plan_gain(self, positions: np.ndarray) -> float:
         """Uncovered mass under the plan's footprints / that of a pass at peak density."""
-        assert self.grid is not None and self.field is not None
+        if self.grid is None or self.field is None:
+            raise RunError("CoverageMPC: the plan's gain needs the coverage grid "
+                           "(extended formulation after reset())")
         peak = self.field.peak_density()
         if peak <= 0.0:
             return 0.0
@@ -379,8 +390,7 @@ class CoverageMPC:
         ang = math.radians(7.0)
         rot = np.array([[math.cos(ang), -math.sin(ang)], [math.sin(ang), math.cos(ang)]])
         d = rot @ (d / np.linalg.norm(d))
-        p = self.problem
-        assert p is not None
+        p = self._require_problem()
         U = np.zeros((self.N, 2))
         v = x[2:].copy()
         for j in range(self.N):
@@ -409,8 +419,7 @@ class CoverageMPC:
         backend = self.settings.solver.backend
         last = self._last
         warm = last is not None and 0 < self.k - last.k < self.N
-        if warm:
-            assert last is not None
+        if warm and last is not None:  # warm implies a last solution; the test narrows it
             sh = self.k - last.k
             lam_g = self._shift_duals(last.lam_g, sh)
             lam_x = self._shift_bound_duals(last.lam_x, sh)
@@ -440,7 +449,9 @@ class CoverageMPC:
             ok = False
             status = f"{status}; first step leaves the area or enters a no-fly zone"
         if ok:
-            assert sol is not None
+            if sol is None:
+                raise RunError(f"CoverageMPC: the solver reported success ({status}) "
+                               "but returned no solution")
             w, lg, lx, fval = sol
             self._last = _Solution(w, lg, lx, self.k)
             U, X = self.layout.split_w(w)
@@ -485,7 +496,9 @@ class CoverageMPC:
         only a plan flown with projected controls that stays feasible and does not lower J
         (docs/formulation.md). Same return as ``_call``."""
         rti = self._rti
-        assert rti is not None and self.problem is not None
+        if rti is None or self.problem is None:
+            raise RunError("CoverageMPC: a real-time iteration needs the rti backend "
+                           "set up by reset()")
         lam_c = lam_g[rti.rows]
         try:
             stp = rti.step(guess, params, lam_c)
@@ -516,8 +529,7 @@ class CoverageMPC:
         """(projected controls (N, 2), states x_1..x_N (N, 4)) of U flown from x: each
         control projected onto ‖u‖ ≤ a_max, ‖v + Ts u‖ ≤ v_max (scalar code: this runs
         several times per sample)."""
-        p = self.problem
-        assert p is not None
+        p = self._require_problem()
         amax, vmax, ts = p.max_accel * _SHRINK, p.max_speed * _SHRINK, self.Ts
         vmax2 = vmax * vmax
         px, py, vx, vy = (float(c) for c in x)
@@ -549,8 +561,7 @@ class CoverageMPC:
         return out_u, out_x
 
     def _fly_slow(self, U: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        p = self.problem
-        assert p is not None
+        p = self._require_problem()
         Up = np.empty_like(U)
         X = np.empty((len(U), 4))
         xs = np.asarray(x, float)
@@ -563,8 +574,9 @@ class CoverageMPC:
     def _first_step_safe(self, w: np.ndarray) -> bool:
         """The position the (projected) first control reaches is inside the area and out of
         every no-fly zone: what a linearised RTI step must guarantee before it is used."""
-        p = self.problem
-        assert p is not None and self.last_params is not None
+        p = self._require_problem()
+        if self.last_params is None:
+            raise RunError("CoverageMPC: no parameters yet (step() sets them)")
         x = self.last_params[self.layout.p_x0]
         U, _ = self.layout.split_w(w)
         u = project_control(U[0], x[2:], p.max_accel, p.max_speed, self.Ts)
@@ -579,8 +591,7 @@ class CoverageMPC:
 
     def _result(self, x: np.ndarray, U: np.ndarray, X: np.ndarray, ok: bool, status: str,
                 it: int, objective: float, retried: float) -> StepResult:
-        p = self.problem
-        assert p is not None
+        p = self._require_problem()
         u = project_control(U[0], x[2:], p.max_accel, p.max_speed, self.Ts)
         predicted = np.vstack([x, X])
         return StepResult(control=u, predicted=predicted, success=ok, status=status,
@@ -600,8 +611,7 @@ class CoverageMPC:
                 res = self._result(x, U, X, False, f"{status}; fallback: shifted plan", it,
                                    float("nan"), retried)
                 return res
-        p = self.problem
-        assert p is not None
+        p = self._require_problem()
         U = np.zeros((self.N, 2))
         v = x[2:].copy()
         # Braking: the last resort; on the nominal model it only follows a feasible plan,
@@ -614,8 +624,7 @@ class CoverageMPC:
                             float("nan"), retried)
 
     def _plan_feasible(self, U: np.ndarray, X: np.ndarray) -> bool:
-        p = self.problem
-        assert p is not None
+        p = self._require_problem()
         tol = _FEAS_TOL
         if np.any(np.sum(U * U, axis=1) > p.max_accel**2 + tol):
             return False

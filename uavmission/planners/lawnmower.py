@@ -29,6 +29,7 @@ import numpy as np
 
 from uavmission.core.coverage import default_bounds
 from uavmission.core.geometry import box_polygon, convex_halfplanes, ensure_ccw, is_convex
+from uavmission.errors import RunError
 from uavmission.planners._tracking import DiscreteModel, tracking_gains
 from uavmission.planners.base import CoverageProblem, StepResult
 from uavmission.planners.limits import braking_control, feasible_control
@@ -378,15 +379,11 @@ class LawnmowerPlanner:
         halfplanes = convex_halfplanes(work)
         self.lane_spacing = spacing
         start_w = rest[::-1] if swap else rest
-        best = None
-        for order in (lanes, lanes[::-1]):
-            for first_dir in (1, -1):
-                pts = _sweep_points(order, first_dir, step, halfplanes, margin)
-                d = float(np.hypot(*(pts[0] - start_w)))
-                if best is None or d < best[0]:
-                    best = (d, pts)
-        assert best is not None
-        sweep = best[1][:, ::-1] if swap else best[1]
+        sweeps = [_sweep_points(order, first_dir, step, halfplanes, margin)
+                  for order in (lanes, lanes[::-1]) for first_dir in (1, -1)]
+        # The sweep that begins nearest the start; min() keeps the first of equals.
+        best = min(sweeps, key=lambda pts: float(np.hypot(*(pts[0] - start_w))))
+        sweep = best[:, ::-1] if swap else best
         path = np.vstack([_densify(np.array([rest, sweep[0]]), step), sweep[1:]])
         path = self._avoid_no_fly(problem, path, step, margin)
         keep = np.concatenate([[True], np.hypot(*np.diff(path, axis=0).T) > 1e-9 * r])
@@ -430,12 +427,14 @@ class LawnmowerPlanner:
 
     # ---------------------------------------------------------------- stepping
     def _row(self, k: int) -> int:
-        assert self.states is not None
+        if self.states is None:
+            raise RunError("lawnmower: reset(problem) must be called before planning")
         return min(k, len(self.states) - 1)
 
     def _tracking_control(self, state: np.ndarray, k: int) -> np.ndarray:
         """Feed-forward of the plan plus feedback toward its state k (after a deviation)."""
-        assert self.states is not None and self.controls is not None
+        if self.states is None or self.controls is None:
+            raise RunError("lawnmower: reset(problem) must be called before planning")
         p = self._problem
         ff = self.controls[min(k, len(self.controls) - 1)]
         ref = self.states[self._row(k)]

@@ -59,6 +59,7 @@ from scipy.special import logsumexp
 
 from uavmission.core.discretise import double_integrator
 from uavmission.core.mixture import GaussianMixture
+from uavmission.errors import RunError
 from uavmission.estimators.gm_filter import ProcessNoise, predict_linear_arrays
 from uavmission.estimators.reduction import runnalls_reduce
 from uavmission.planners._nlp_call import BufferedSolver
@@ -473,8 +474,7 @@ class TrackingMPC:
         self.last_params = params
         guess, warm = self._guess(x, belief)
         lam_g = np.zeros(self.n_g)
-        if warm:
-            assert self._last is not None
+        if warm and self._last is not None:  # warm implies a last solution
             sh = self.k - self._last.k
             blk = self._last.lam_g.reshape(self.N, _ROWS)
             lam_g = np.concatenate([blk[sh:], np.repeat(blk[-1:], sh, axis=0)]).ravel()
@@ -486,7 +486,9 @@ class TrackingMPC:
                                                np.zeros(self.n_g))
             status, it = f"{status}; retry: {status2}", it + it2
         if ok:
-            assert sol is not None
+            if sol is None:
+                raise RunError(f"TrackingMPC: the solver reported success ({status}) "
+                               "but returned no solution")
             w, lg, f = sol
             self._last = _Solution(w, lg, self.k)
             U, X = self.split(w)

@@ -61,6 +61,7 @@ from typing import Any
 import numpy as np
 from mcap.writer import CompressionType, Writer
 
+from uavmission.errors import RunError
 from uavmission.planners.base import CoverageProblem
 from uavmission.recording import messages as msg
 from uavmission.recording.schemas import (
@@ -611,7 +612,8 @@ class RunRecorder:
     def _geodetic(self, xy: np.ndarray, z: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         import pymap3d
 
-        assert self.origin is not None
+        if self.origin is None:
+            raise RunError("RunRecorder: geodetic positions need the mission's origin")
         lat0, lon0, h0 = self.origin
         e = np.asarray(xy, dtype=float)[:, 0]
         n = np.asarray(xy, dtype=float)[:, 1]

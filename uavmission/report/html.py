@@ -85,7 +85,7 @@ def summary_table(rows: Sequence[RunSummary]) -> str:
         "<tr><th>mission</th><th>planner</th><th>settings</th><th>status</th><th>steps</th>"
         "<th>H(T/4)</th><th>H(T/2)</th><th>H(T)</th>"
         "<th>solve median (ms)</th><th>solve p95 (ms)</th><th>solve max (ms)</th>"
-        "<th>solver fallbacks</th><th>run time (s)</th></tr>"
+        "<th>solver failures</th><th>limit fallbacks</th><th>run time (s)</th></tr>"
     )
     body = []
     for r in rows:
@@ -98,7 +98,7 @@ def summary_table(rows: Sequence[RunSummary]) -> str:
             f'<td class="text">{html.escape(r.planner)}</td>',
             f'<td class="text">{settings or "—"}</td>',
             f'<td class="text">{status}</td>',
-            f"<td>{r.steps}</td>",
+            f"<td>{r.steps} of {r.planned_steps}</td>",
             *(
                 f"<td>{_coverage(r.coverage_at[k], r.coverage_total)}</td>"
                 for k in ("T/4", "T/2", "T")
@@ -106,7 +106,9 @@ def summary_table(rows: Sequence[RunSummary]) -> str:
             f"<td>{_fmt(r.solve_ms_median)}</td>",
             f"<td>{_fmt(r.solve_ms_p95)}</td>",
             f"<td>{_fmt(r.solve_ms_max)}</td>",
-            f"<td{' class=bad' if r.solver_fallbacks else ''}>{r.solver_fallbacks}</td>",
+            f"<td{' class=bad' if r.solver_failures else ''}>{r.solver_failures}</td>",
+            f"<td{' class=bad' if r.limit_fallbacks else ''}>"
+            f"{'—' if r.limit_fallbacks is None else r.limit_fallbacks}</td>",
             f"<td>{_fmt(r.wall_s)}</td>",
         ]
         body.append("<tr>" + "".join(cells) + "</tr>")
