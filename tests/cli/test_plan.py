@@ -158,3 +158,84 @@ def test_planner_failure_exits_1(mission, tmp_path, monkeypatch):
     assert res.exit_code == 1, res.output
     assert "solver blew up" in res.output and "Traceback" not in res.output
     assert _summary(out)["status"] == "failed"
+
+
+def test_json_prints_the_summary_and_nothing_else(mission, tmp_path):
+    out = tmp_path / "run"
+    res = _run(str(mission), "-o", str(out), "--json")
+    assert res.exit_code == 0, res.output
+    assert json.loads(res.stdout) == _summary(out)  # all of stdout: summary.json's content
+    assert "planning" not in res.stderr  # no progress bar either
+
+
+def test_json_stdout_is_clean_in_a_real_process_with_the_mpc(mission, tmp_path):
+    """The solver (a C library) writes to file descriptor 1 directly if let: only a real
+    process shows whether anything but the JSON reaches stdout."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "run"
+    proc = subprocess.run(
+        [sys.executable, "-m", "uavmission", "plan", str(mission), "-o", str(out),
+         "--planner", "mpc", "--duration", "0.5", "--horizon", "5", "--json"],
+        capture_output=True, text=True, timeout=600, check=False,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout) == _summary(out)
+
+
+def test_table_labels_follow_the_summary(mission, tmp_path):
+    """The same words and counts as summary.json: steps N of M, solver failures, limit
+    fallbacks; a mode only beside the MPC (the other planners have no receding mode)."""
+    import re
+
+    from uavmission.cli.plan import planner_label
+
+    out = tmp_path / "run"
+    res = _run(str(mission), "-o", str(out))
+    assert res.exit_code == 0, res.output
+    s = _summary(out)
+    rows = dict(re.split(r"\s{2,}", ln.strip(), maxsplit=1) for ln in res.stdout.splitlines())
+    assert rows["planner"] == "lawnmower"
+    assert rows["steps"] == f"{s['steps']} of {s['planned_steps']}" == "30 of 30"
+    assert rows["solver failures"] == str(s["solver_failures"])
+    assert rows["limit fallbacks"] == str(s["limit_fallbacks"])
+    assert planner_label("mpc", "receding") == "mpc (receding)"
+    assert planner_label("mpc", "offline") == "mpc (offline)"
+    assert planner_label("greedy", "offline") == "greedy, then optimised offline"
+
+
+def test_a_target_mission_says_plan_ignores_the_target(mission, tmp_path):
+    repo = Path(__file__).resolve().parents[2]
+    out = tmp_path / "run"
+    res = _run(str(repo / "missions" / "track-example-1.yaml"), "-o", str(out),
+               "--planner", "lawnmower", "--duration", "2", "--json")
+    assert res.exit_code == 0, res.output
+    assert "target is ignored by plan" in res.stderr and "use simulate" in res.stderr
+    assert json.loads(res.stdout)["planner"] == "lawnmower"  # stdout stays pure JSON
+    res = _run(str(mission), "-o", str(tmp_path / "plain"), "-q")  # no target, no note
+    assert res.exit_code == 0 and "ignored by plan" not in res.stderr
+
+
+@pytest.mark.parametrize(
+    ("option", "registry"),
+    [("--mode", "uavmission.api.plan:MODES"),
+     ("--planner", "uavmission.planners:PLANNER_KINDS")],
+)
+def test_help_lists_and_parser_enforces_each_choice(mission, tmp_path, option, registry):
+    import importlib
+
+    module, name = registry.split(":")
+    allowed = getattr(importlib.import_module(module), name)
+    res = CliRunner().invoke(app, ["plan", "--help"], env={"COLUMNS": "300"})
+    assert res.exit_code == 0
+    [line] = [ln for ln in res.stdout.splitlines() if f" {option} " in ln]
+    assert f"<{'|'.join(allowed)}>" in line
+    out = tmp_path / "run"
+    res = _run(str(mission), "-o", str(out), option, "nope")
+    assert res.exit_code == 2 and res.stdout == ""
+    assert res.stderr.splitlines() == [
+        f"error: command line: {option}: 'nope' is not one of "
+        f"{', '.join(repr(v) for v in allowed)} (see 'uavmission plan --help')"
+    ]
+    assert not out.exists()

@@ -34,7 +34,9 @@ def test_report_writes_html_and_says_so(run_dir: Path, tmp_path: Path) -> None:
     assert result.exit_code == 0, result.stderr
     assert (out / "report.html").is_file() and (out / "coverage.png").is_file()
     assert f"wrote {out / 'report.html'}" in result.stdout
-    assert "synthetic / mpc: completed, 25 steps" in result.stdout
+    # 25 steps of the synthetic 6 s mission at 0.1 s; its solves fail at steps 5 and 22
+    assert "synthetic / mpc: completed, 25 of 60 steps, H(T) = —, 2 solver failures\n" in (
+        result.stdout)
 
 
 @pytest.mark.parametrize("kind", ["truncated", "foreign", "missing"])
@@ -57,7 +59,8 @@ def test_bad_format_exit_2(run_dir: Path, tmp_path: Path) -> None:
     result = invoke(str(run_dir), "-o", str(tmp_path), "--format", "bmp")
     assert result.exit_code == 2
     assert result.stderr.strip().splitlines() == [
-        "error: --format: must be one of png, svg, pdf, got 'bmp'"
+        "error: command line: --format: 'bmp' is not one of 'png', 'svg', 'pdf' "
+        "(see 'uavmission report --help')"
     ]
 
 
@@ -100,3 +103,26 @@ def test_plan_then_report_from_the_log_alone(tmp_path: Path) -> None:
     traj = read_run(run).trajectory
     logged = np.column_stack([traj.t, traj.states, traj.controls, traj.coverage])
     np.testing.assert_array_equal(logged, data)  # the CSV's repr floats, bit for bit
+
+
+def test_report_counts_steps_and_failures_as_the_summary_does(tmp_path: Path) -> None:
+    """One vocabulary: the report's steps, solver failures and limit fallbacks are
+    summary.json's ``steps`` of ``planned_steps``, ``solver_failures``, ``limit_fallbacks``
+    (the log's final-state row is not a step)."""
+    import json
+
+    mission = tmp_path / "m.yaml"
+    mission.write_text(MISSION, encoding="utf-8")
+    run = tmp_path / "run"
+    planned = CliRunner().invoke(app, ["plan", str(mission), "-o", str(run), "-q"])
+    assert planned.exit_code == 0, planned.stderr
+    s = json.loads((run / "summary.json").read_text())
+    result = invoke(str(run), "-o", str(tmp_path / "report"))
+    assert result.exit_code == 0, result.stderr
+    assert (f"{s['steps']} of {s['planned_steps']} steps, H(T) = {s['coverage_final']:.4f}, "
+            f"{s['solver_failures']} solver failures, {s['limit_fallbacks']} limit fallbacks"
+            in result.stdout)
+    assert s["steps"] == s["planned_steps"] == 40
+    page = (tmp_path / "report" / "report.html").read_text()
+    assert "<th>solver failures</th><th>limit fallbacks</th>" in page
+    assert f"<td>{s['steps']} of {s['planned_steps']}</td>" in page

@@ -92,11 +92,69 @@ def test_unusable_file_one_line_exit_2(
     assert result.stdout == ""
 
 
-def test_directory_exit_2(tmp_path: Path) -> None:
+def test_a_folder_without_mission_files_exits_2(tmp_path: Path) -> None:
+    write(tmp_path, "notes.txt", MISSION)  # not a *.yaml / *.yml file
     result = run(str(tmp_path))
     assert result.exit_code == 2
     [m] = error_lines(result)
-    assert m["file"] == str(tmp_path) and "directory" in m["rest"]
+    assert m["file"] == str(tmp_path) and "no mission files (*.yaml, *.yml)" in m["rest"]
+
+
+def test_a_folder_validates_each_yaml_and_yml_file_in_sorted_order(tmp_path: Path) -> None:
+    folder = tmp_path / "missions"
+    (folder / "sub").mkdir(parents=True)
+    names = ["b.yml", "a.yaml", "C.YAML"]
+    for i, name in enumerate(names):
+        write(folder, name, MISSION.replace("name: cli test", f"name: mission {i}"))
+    write(folder, "readme.txt", "not a mission")
+    write(folder / "sub", "deeper.yaml", "not: [a, mission")  # sub-folders are not read
+    result = run(str(folder))
+    assert result.exit_code == 0, result.stderr
+    heads = [ln for ln in result.stdout.splitlines() if ": ok — " in ln]
+    expected = sorted(folder / n for n in names)
+    assert heads == [f"{p}: ok — mission {names.index(p.name)}" for p in expected]
+
+
+def test_a_folder_with_a_bad_file_reports_it_beside_a_given_file(tmp_path: Path) -> None:
+    folder = tmp_path / "missions"
+    folder.mkdir()
+    write(folder, "good.yaml", MISSION)
+    bad = write(folder, "bad.yaml", MISSION.replace("max_speed: 4.0", "max_speed: -4.0"))
+    single = write(tmp_path, "single.yaml", MISSION)
+    result = run(str(single), str(folder))
+    assert result.exit_code == 2
+    assert [m["file"] for m in error_lines(result)] == [str(bad)]
+    assert "vehicle.max_speed" in error_lines(result)[0]["rest"]
+    assert f"{single}: ok" in result.stdout and f"{folder / 'good.yaml'}: ok" in result.stdout
+    assert "1 of 3 mission files have problems" in result.stderr
+
+
+def test_json_prints_one_document_with_each_result(tmp_path: Path) -> None:
+    import json
+
+    from uavmission.config.loader import load_mission
+    from uavmission.config.summary import summarise
+
+    good = write(tmp_path, "good.yaml", MISSION)
+    bad = write(tmp_path, "bad.yaml", MISSION.replace("footprint_radius: 1.0",
+                                                      "footprint_radius: -1"))
+    result = run("--json", str(good), str(bad))
+    assert result.exit_code == 2
+    doc = json.loads(result.stdout)  # the whole of stdout is one JSON document
+    assert (doc["valid"], doc["invalid"]) == (1, 1)
+    ok, broken = doc["files"]
+    assert ok["path"] == str(good) and ok["ok"] is True and ok["problems"] == []
+    expected = summarise(load_mission(good).mission)
+    assert ok["summary"]["name"] == expected.name == "cli test"
+    assert ok["summary"]["planner"]["steps"] == expected.planner.steps
+    assert ok["summary"]["weight_sum"] == expected.weight_sum == 4.0
+    assert [c["weight_normalised"] for c in ok["summary"]["components"]] == [0.75, 0.25]
+    assert ok["notes"] == ["map weights normalised from sum 4 to 1"]
+    assert broken["ok"] is False and broken["summary"] is None
+    [problem] = broken["problems"]
+    assert problem["file"] == str(bad) and problem["path"] == "sensor.footprint_radius"
+    # the same problem, as text, is the stderr line
+    assert f"error: {problem['text']}" in result.stderr.splitlines()
 
 
 def test_duplicate_key(tmp_path: Path) -> None:
@@ -171,7 +229,7 @@ def test_no_arguments_is_a_usage_error() -> None:
     assert result.exit_code == 2
 
 
-def test_guarded_turns_os_errors_into_exit_1() -> None:
+def test_guarded_turns_os_errors_into_exit_3() -> None:
     import typer
 
     from uavmission.cli._common import guarded
@@ -186,8 +244,8 @@ def test_guarded_turns_os_errors_into_exit_1() -> None:
         guarded(boom)
 
     result = CliRunner().invoke(demo, [])
-    assert result.exit_code == 1
-    assert result.stderr == "error: cannot access /out/run.mcap: Permission denied\n"
+    assert result.exit_code == 3
+    assert result.stderr == "error: cannot write /out/run.mcap: Permission denied\n"
 
 
 def test_summary_describes_a_target_section() -> None:

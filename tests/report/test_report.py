@@ -70,7 +70,7 @@ def test_one_run_writes_every_figure_and_the_html(one_report) -> None:
         assert np.std(img[..., :3]) > 0.05  # not a blank canvas
     # summary row: mission, planner and settings are shown
     assert "synthetic" in page and "mpc" in page and "horizon = 10" in page
-    # reproducible from the page: the mission file as run and the solver fallbacks
+    # reproducible from the page: the mission file as run and the solver failures
     assert html.escape(MISSION_TEXT) in page
     assert "solver failed at step 5; shifted plan used" in page
     assert not list(result.outdir.glob("*.tmp"))  # atomic writes left no temp files
@@ -131,8 +131,10 @@ def test_summary_figures_match_independent_computation(runs) -> None:
     assert s.solve_ms_median == pytest.approx(np.median(run.solve_ms))
     assert s.solve_ms_p95 == pytest.approx(np.percentile(run.solve_ms, 95))
     assert s.solve_ms_max == pytest.approx(run.solve_ms.max())
-    assert s.solver_fallbacks == sum(1 for k in range(len(run.t)) if k % 17 == 5)
+    assert s.solver_failures == sum(1 for k in range(len(run.t)) if k % 17 == 5)
+    assert s.limit_fallbacks is None  # the synthetic log does not record the guard
     assert s.status == "completed" and s.steps == len(run.t) and s.wall_s > 0
+    assert s.planned_steps == round(T / run.problem.sample_time)
 
 
 def test_short_run_has_no_coverage_at_t(tmp_path: Path) -> None:
