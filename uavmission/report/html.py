@@ -85,7 +85,7 @@ def summary_table(rows: Sequence[RunSummary]) -> str:
         "<tr><th>mission</th><th>planner</th><th>settings</th><th>status</th><th>steps</th>"
         "<th>H(T/4)</th><th>H(T/2)</th><th>H(T)</th>"
         "<th>solve median (ms)</th><th>solve p95 (ms)</th><th>solve max (ms)</th>"
-        "<th>solver failures</th><th>limit fallbacks</th><th>run time (s)</th></tr>"
+        "<th>solver failures</th><th>limit fallbacks</th><th>wall time (s)</th></tr>"
     )
     body = []
     for r in rows:
