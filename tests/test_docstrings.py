@@ -39,6 +39,9 @@ MODULES = [
     "uavmission.estimators.*",
     "uavmission.exporters.base",
     "uavmission.plants.base",
+    "uavmission.api.*",
+    "uavmission.runner.*",
+    "uavmission.vehicles.*",
 ]
 
 PARAMETER_SECTIONS = ("Parameters", "Other Parameters")

@@ -89,7 +89,15 @@ def braking_control(velocity: np.ndarray, max_accel: float, Ts: float) -> np.nda
 @dataclass
 class StartAdjustments:
     """How often a start handed to a planner had to be moved (see
-    :meth:`FlightEnvelope.feasible_start`)."""
+    :meth:`FlightEnvelope.feasible_start`).
+
+    Parameters
+    ----------
+    speed_clips : int
+        Starts whose speed was above v_max.
+    area_clips : int
+        Starts outside the area (or unable to stop inside it), or in a no-fly circle.
+    """
 
     speed_clips: int = 0
     area_clips: int = 0

@@ -34,7 +34,25 @@ Emit = Callable[[float, str, str], None]
 
 @dataclass
 class LoopCounts:
-    """What went wrong or was changed during a run, for the summary."""
+    """What went wrong or was changed during a run, for the summary.
+
+    Parameters
+    ----------
+    solver_failures : int
+        Solves that failed (the planner used its own fallback).
+    limit_fallbacks : int
+        Controls that broke a limit and were replaced by braking.
+    unsafe_steps : int
+        Steps where even braking left the limits.
+    hold_steps : int
+        Steps a flown vehicle held position for want of a plan.
+    area_violations : int
+        Flown (true) positions outside the area or inside a no-fly zone.
+    start : StartAdjustments
+        Starts moved before they were handed to the planner.
+    solve_ms : list of float
+        Solve time of every solve (ms).
+    """
 
     solver_failures: int = 0
     limit_fallbacks: int = 0
@@ -242,7 +260,25 @@ class _FlightPilot(_Checked):
 
 class SetpointPilot(_FlightPilot):
     """``setpoint``: solve every sample from the estimate; the reference is the planned
-    path from the estimate (position, velocity and acceleration feed-forward)."""
+    path from the estimate (position, velocity and acceleration feed-forward).
+
+    Parameters
+    ----------
+    planner : CoveragePlanner
+        Reset for the mission already.
+    envelope : FlightEnvelope
+        The limits.
+    counts : LoopCounts
+        Counters.
+    emit : callable
+        ``emit(t, level, message)``.
+    reference : Reference
+        The reference the vehicle's controller follows.
+    ideal : bool
+        The vehicle applies the planned acceleration itself.
+    a_hard : float
+        The strongest braking the vehicle can give (2.27).
+    """
 
     def decide(self, k: int, t: float, state: np.ndarray, estimate: np.ndarray,
                target: TargetStep | None) -> Decision:

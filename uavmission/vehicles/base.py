@@ -66,7 +66,25 @@ class VehicleSnapshot:
 
 @dataclass
 class TrackingStats:
-    """Running tracking errors against the reference (true and estimated position)."""
+    """Running tracking errors against the reference (true and estimated position).
+
+    Parameters
+    ----------
+    err_sq, err_max : float
+        Sum of squares and maximum of the true horizontal error (m², m).
+    n : int
+        Samples accumulated.
+    z_err_sq, z_err_max : float
+        The same for the altitude error.
+    est_err_sq, est_err_max : float
+        The same for the estimate's horizontal error (the controller's own view).
+    ticks, sat_ticks : int
+        Controller updates, and those with a saturated allocation.
+    max_tilt : float
+        Largest tilt seen (rad).
+    extra : dict
+        Vehicle-specific figures.
+    """
 
     err_sq: float = 0.0
     err_max: float = 0.0

@@ -48,7 +48,7 @@ class DoubleIntegratorVehicle:
 
     @classmethod
     def from_settings(cls, sim: Any, start: np.ndarray, sample_time: float, altitude: float,
-                      *, navigation: Disturbance, **_: Any
+                      *, navigation: Disturbance, **unused: Any
                       ) -> DoubleIntegratorVehicle:
         """The registry's factory (the ``simulation`` settings are not needed).
 
@@ -64,6 +64,8 @@ class DoubleIntegratorVehicle:
             Flight altitude (m).
         navigation : Disturbance
             The navigation error.
+        **unused
+            The registry's other arguments, which this vehicle does not need.
 
         Returns
         -------

@@ -130,7 +130,7 @@ class QuadrotorVehicle:
     @classmethod
     def from_settings(cls, sim: Any, start: np.ndarray, sample_time: float, altitude: float,
                       *, navigation: Disturbance, mission_path: Path,
-                      max_accel: float, **_: Any) -> QuadrotorVehicle:
+                      max_accel: float, **unused: Any) -> QuadrotorVehicle:
         """The registry's factory: load the airframe, check (2.27), build the controller.
 
         Parameters
@@ -149,6 +149,8 @@ class QuadrotorVehicle:
             The mission file (airframe paths are relative to it).
         max_accel : float
             The planner's a_max, checked against the airframe (2.27).
+        **unused
+            The registry's other arguments, which this vehicle does not need.
 
         Returns
         -------
