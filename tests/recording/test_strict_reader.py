@@ -135,7 +135,7 @@ def test_the_good_log_and_its_plain_rewrite_are_read(good: Path, tmp_path: Path)
     for path in (good, rewrite(good, tmp_path / "same.mcap")):
         result = report(path, tmp_path / f"report-{path.stem}")
         assert result.exit_code == 0, result.stderr
-        assert "completed, 101 steps" in result.stdout
+        assert "completed, 101 of 300 steps" in result.stdout
         assert export(path).exit_code == 0
 
 
