@@ -31,10 +31,11 @@ Durability: the file is written to ``<name>.partial`` and renamed to its final n
 ``close()``, which always runs (context manager, ``finally`` in the caller, and an ``atexit``
 hook as a last resort).  Chunks are flushed to disk every ``flush_period`` seconds of
 simulation time (and whenever a chunk exceeds ``chunk_size`` bytes), so little is held in
-memory.  An exception, Ctrl-C (KeyboardInterrupt) or SIGTERM turned into an exception (see
-:func:`sigterm_as_exception`) leaves a finalised, valid file whose last ``/log`` entry says
-why it stopped.  SIGINT/SIGTERM arriving while a record is being written are held back
-until it is complete (:class:`_SignalShield`), so the file holds whole steps and
+memory.  An exception, Ctrl-C (KeyboardInterrupt) or SIGTERM/SIGHUP turned into an exception (see
+:func:`uavmission.util.signals.stop_on_signals`) leaves a finalised, valid file whose last
+``/log`` entry says why it stopped.  SIGINT/SIGTERM/SIGHUP arriving while a record is being
+written are held back until it is complete (:func:`uavmission.util.signals.shield`), so
+the file holds whole steps and
 ``RunRecorder.steps`` is the number of ``/metrics`` rows in it.  Only a hard kill
 (SIGKILL, power loss) leaves ``<name>.partial``; ``read_run(..., salvage=True)`` (and
 ``uavmission report --salvage``) still read its flushed chunks.
@@ -49,8 +50,6 @@ import json
 import math
 import os
 import platform
-import signal
-import threading
 import time
 from collections.abc import Callable, Iterator
 from importlib import metadata as importlib_metadata
@@ -71,6 +70,10 @@ from uavmission.recording.schemas import (
     schema_bytes,
     schema_for,
 )
+from uavmission.util.signals import Terminated as Terminated  # re-exported (moved there)
+from uavmission.util.signals import run_status as run_status
+from uavmission.util.signals import shield, stop_on_signals
+from uavmission.util.signals import stop_reason as stop_reason
 
 FORMAT_VERSION = "1"
 PROFILE = ""  # no ROS profile: plain JSON channels
@@ -136,66 +139,13 @@ def problem_to_json(
     )
 
 
-class _SignalShield:
-    """Hold SIGINT/SIGTERM back while the MCAP writer is mid-record, then re-deliver them.
-
-    A KeyboardInterrupt raised inside the writer (say between encoding a chunk and writing
-    it) would lose or duplicate a chunk, or leave the writer unable to finish.  Within the
-    shield the two signals only set a note; on leaving the outermost shield the previous
-    handlers are back and each noted signal is raised again, so the caller's handler runs
-    (and its exception propagates) right after the record is complete.  Blocking the
-    signals with pthread_sigmask would not do: another thread (BLAS, IPOPT) could take
-    them and CPython would still run the Python handler in the main thread.
-    Only the main thread can change handlers; elsewhere the shield does nothing.
-    """
-
-    _SIGNALS = (signal.SIGINT, signal.SIGTERM)
-
-    def __init__(self) -> None:
-        self._depth = 0
-        self._saved: dict[int, Any] = {}
-        self._pending: list[int] = []
-
-    def _note(self, signum: int, frame: Any) -> None:
-        if signum not in self._pending:
-            self._pending.append(signum)
-
-    def __enter__(self) -> None:
-        if threading.current_thread() is not threading.main_thread():
-            return
-        self._depth += 1
-        if self._depth > 1:
-            return
-        self._saved = {}
-        for sig in self._SIGNALS:
-            previous = signal.getsignal(sig)
-            if previous is signal.SIG_IGN or previous is None:
-                continue  # ignored (or set outside Python): leave it alone
-            self._saved[sig] = previous
-            signal.signal(sig, self._note)
-
-    def __exit__(self, *exc: object) -> None:
-        if threading.current_thread() is not threading.main_thread():
-            return
-        self._depth -= 1
-        if self._depth > 0:
-            return
-        for sig, previous in self._saved.items():
-            signal.signal(sig, previous)
-        pending, self._pending = self._pending, []
-        for sig in pending:
-            signal.raise_signal(sig)  # the restored handler runs now
-
-
-_SHIELD = _SignalShield()
-
-
 def _shielded(method: Callable[..., Any]) -> Callable[..., Any]:
-    """Run a recorder method inside the signal shield (see :class:`_SignalShield`)."""
+    """Run a recorder method inside :func:`uavmission.util.signals.shield`: a stop signal
+    arriving mid-record is delivered once the record is whole."""
 
     @functools.wraps(method)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
-        with _SHIELD:
+        with shield():
             return method(*args, **kwargs)
 
     return wrapper
@@ -690,47 +640,11 @@ def block_sum(mass: np.ndarray, max_side: int) -> tuple[np.ndarray, int]:
 
 
 # ---------------------------------------------------------------------- stop reasons
-class Terminated(Exception):  # noqa: N818 - names the signal, like KeyboardInterrupt
-    """Raised in the main thread by :func:`sigterm_as_exception` when SIGTERM arrives."""
-
-
-def stop_reason(exc: BaseException) -> str:
-    """One-line reason for the ``/log`` stop entry from the exception that ended a run."""
-    if isinstance(exc, KeyboardInterrupt):
-        return "interrupted by SIGINT (Ctrl-C)"
-    if isinstance(exc, Terminated):
-        return "terminated by SIGTERM"
-    if isinstance(exc, SystemExit):
-        return f"interrupted: process exit (code {exc.code})"
-    text = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
-    return f"failed: {type(exc).__name__}: {text}" if text else f"failed: {type(exc).__name__}"
-
-
-def run_status(reason: str) -> str:
-    """``completed``, ``interrupted`` or ``failed`` from a stop reason."""
-    if reason == "completed":
-        return "completed"
-    if reason.startswith(("interrupted", "terminated")):
-        return "interrupted"
-    return "failed"
-
-
 @contextlib.contextmanager
 def sigterm_as_exception() -> Iterator[None]:
-    """Within the block, SIGTERM raises :class:`Terminated` in the main thread, so the
-    recorder's ``__exit__``/``finally`` runs and finalises the file.  No-op off the main
-    thread (signal handlers can only be set there)."""
-    try:
-        previous = signal.getsignal(signal.SIGTERM)
-
-        def handler(signum: int, frame: Any) -> None:
-            raise Terminated("SIGTERM")
-
-        signal.signal(signal.SIGTERM, handler)
-    except ValueError:  # not the main thread
+    """Within the block SIGTERM and SIGHUP raise :class:`Terminated` and SIGINT
+    KeyboardInterrupt in the main thread, so the recorder's ``__exit__``/``finally`` runs
+    and finalises the file.  Kept for compatibility: it is
+    :func:`uavmission.util.signals.stop_on_signals`."""
+    with stop_on_signals():
         yield
-        return
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
