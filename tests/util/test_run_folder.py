@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from uavmission.errors import InputError, OutputError, RunError
+from uavmission.recording import read_run
 from uavmission.util.run_folder import (
     RunFolder,
     is_run_folder,
@@ -160,6 +161,36 @@ def test_a_killed_run_leaves_the_previous_run_and_its_temporary_folder(tmp_path)
     with RunFolder(outdir) as run:  # the kernel released the dead writer's lock
         _write_run(run, "after")
     assert json.loads((outdir / "summary.json").read_text())["mission"] == "after"
+
+
+def test_a_killed_recording_run_can_be_salvaged_from_its_temporary_folder(tmp_path):
+    outdir = tmp_path / "ex1"
+    child = _child(f"""
+        import sys, time
+        import numpy as np
+        sys.path.insert(0, {str(REPO / "tests")!r})
+        from recording.synthetic import small_problem
+        from uavmission.recording import RunRecorder
+        from uavmission.util.run_folder import RunFolder
+        problem = small_problem()
+        run = RunFolder({str(outdir)!r})
+        run.open()
+        rec = RunRecorder(run.path / "run.mcap", mission_text="name: x\\n",
+                          mission_name="killed", metadata={{}}, problem=problem,
+                          origin=None, flush_period=0.5)
+        for k in range(40):
+            rec.log_step(0.1 * k, problem.start, np.zeros(2), None, {{"k": k}})
+        print(run.path, flush=True)
+        time.sleep(600)
+    """)
+    temp = Path(child.stdout.readline().strip())
+    child.send_signal(signal.SIGKILL)
+    child.wait(timeout=60)
+    assert not outdir.exists() and leftover_runs(outdir) == [temp]
+    log = read_run(temp, salvage=True)  # what `uavmission report --salvage` does
+    assert log.status == "salvaged"
+    ks = [row["k"] for row in log.metrics]
+    assert ks == list(range(len(ks))) and len(ks) >= 35  # flushed every 0.5 s of run time
 
 
 def test_a_folder_that_is_not_a_run_is_refused_without_force(tmp_path):
