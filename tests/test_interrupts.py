@@ -290,7 +290,8 @@ def stop_problems(ref: Reference, sig: int, out: Path, outcome: Outcome) -> list
 def stop_once(ref: Reference, sig: int, fraction: float, out: Path,
               attempts: int = 4) -> tuple[list[str], float, Outcome]:
     """Stop ``ref.command`` with ``sig`` at ``fraction`` of its reference run time; a stop
-    that came too late (the run completed) is repeated at half the delay.  Returns the
+    that came too late (the run completed) is repeated at half the delay; a run that still
+completes after ``attempts`` such halvings is a failure (the stop was ignored).  Returns the
     problems, the delay used and the outcome."""
     delay = fraction * ref.seconds
     for attempt in range(attempts):
@@ -299,7 +300,11 @@ def stop_once(ref: Reference, sig: int, fraction: float, out: Path,
         if outcome.signalled and not _ended_first(ref.command, sig, folder, outcome):
             return stop_problems(ref, sig, folder, outcome), delay, outcome
         delay /= 2  # the run ended before the signal: stop it earlier
-    return [f"the run always ended before the stop (last delay {delay:.2f} s)"], delay, outcome
+    # Stopped ever earlier and still completing: the signal did not stop the run.
+    delay *= 2
+    return [f"the run completed although stopped {delay:.2f} s after its first output, of "
+            f"the {ref.seconds:.1f} s a completed run takes (the signal was ignored or "
+            "swallowed)"], delay, outcome
 
 
 def _ended_first(command: Command, sig: int, out: Path, outcome: Outcome) -> bool:
