@@ -222,6 +222,18 @@ def test_an_empty_folder_is_used_and_a_file_is_refused(tmp_path):
     assert a_file.read_text() == "mine"
 
 
+def test_the_current_folder_is_refused(tmp_path, monkeypatch):
+    outdir = tmp_path / "ex1"
+    before = _previous_run(outdir)
+    (outdir / "sub").mkdir()
+    for cwd in (outdir, outdir / "sub"):
+        monkeypatch.chdir(cwd)
+        with pytest.raises(InputError, match="current folder"):
+            RunFolder(".", force=True).open()
+    monkeypatch.chdir(tmp_path)
+    assert _tree(outdir) == before
+
+
 def test_run_folder_is_recognised_by_its_files(tmp_path):
     only_log = tmp_path / "log"
     only_log.mkdir()

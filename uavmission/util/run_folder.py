@@ -381,6 +381,11 @@ class RunFolder:
             return
         if not target.is_dir():
             raise _problem(self.requested, "exists and is not a folder")
+        cwd = Path.cwd().resolve()
+        if cwd == target or target in cwd.parents:
+            # The folder is replaced whole: the current folder would vanish under the user.
+            raise _problem(self.requested, "is (or contains) the current folder; give "
+                           "another folder")
         try:
             empty = next(target.iterdir(), None) is None
         except OSError as exc:

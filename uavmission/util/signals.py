@@ -127,7 +127,10 @@ class StopRequest:
     def check(self) -> None:
         """Raise the pending request, once; do nothing if there is none.
 
-        Call it after any library call that may swallow the exception (a solver).
+        Call it after any library call that may swallow the exception (a solver).  The
+        exception a signal raises is pending until it is checked or cleared, whether or
+        not a library swallowed it: a caller that catches it and goes on to save the run
+        calls :meth:`clear` first, so that a ``check()`` while saving does not stop again.
         """
         exc, self.exc = self.exc, None
         if exc is not None:
