@@ -17,14 +17,16 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import numpy as np
 from pydantic import (
+    AfterValidator,
     BaseModel,
     ConfigDict,
     Field,
-    PositiveFloat,
+    ValidationInfo,
     field_validator,
     model_validator,
 )
 
+from uavmission.config import limits as lim
 from uavmission.config.planner import PlannerSettings
 from uavmission.config.simulation import Simulation
 from uavmission.config.target import Target
@@ -57,12 +59,41 @@ class _Strict(BaseModel):
     )
 
 
-Vec2 = tuple[float, float]
-PositiveVec2 = tuple[PositiveFloat, PositiveFloat]
-
-
 def _fmt(x: float) -> str:
     return f"{x:.6g}"
+
+
+def bounded(lo: float | None, hi: float, unit: str, what: str, *, lo_open: bool = True) -> Any:
+    """An AfterValidator refusing values outside (lo, hi] (or [lo, hi] with
+    ``lo_open=False``; ``lo=None``: |x| ≤ hi), naming the value and the limit."""
+
+    def check(x: float) -> float:
+        u = f" {unit}" if unit else ""
+        if lo is None:
+            if abs(x) > hi:
+                raise ValueError(f"{_fmt(x)}{u} is outside the {what} limit ±{_fmt(hi)}{u}")
+            return x
+        if x > hi:
+            raise ValueError(f"{_fmt(x)}{u} exceeds the {what} limit of {_fmt(hi)}{u}")
+        if (x <= lo) if lo_open else (x < lo):
+            sign = ">" if lo_open else "≥"
+            if lo == 0.0:  # plain positivity, worded as pydantic's own bound
+                raise ValueError(f"must be {sign} 0, got {_fmt(x)}")
+            raise ValueError(f"must be {sign} {_fmt(lo)}{u} ({what} limit), got {_fmt(x)}{u}")
+        return x
+
+    return AfterValidator(check)
+
+
+# Range-limited numbers (uavmission.config.limits gives each limit's reason).
+Coord = Annotated[float, bounded(None, lim.MAX_COORDINATE, "m", "coordinate")]
+Length = Annotated[float, bounded(0.0, lim.MAX_COORDINATE, "m", "length")]
+Velocity = Annotated[float, bounded(None, lim.MAX_SPEED, "m/s", "speed")]
+Vec2 = tuple[Coord, Coord]
+PositiveVec2 = tuple[Length, Length]
+CovEntry = Annotated[float, bounded(None, lim.MAX_COORDINATE**2, "m²", "covariance entry")]
+normalise_weights = lim.normalise_weights
+scaled_sum = lim.scaled_sum
 
 
 # ----------------------------------------------------------------------------- geometry checks
@@ -134,22 +165,34 @@ def _polygon_problems(vertices: list[Vec2], field: str, *, convex: bool) -> list
 class Vehicle(_Strict):
     """Limits of the planning model, a double integrator (2.26)–(2.27), (2.28)."""
 
-    max_speed: PositiveFloat = Field(description="Horizontal speed limit v_max (m/s).")
-    max_accel: PositiveFloat = Field(description="Horizontal acceleration limit a_max (m/s²).")
-    altitude: PositiveFloat = Field(10.0, description="Flight altitude above home (m).")
+    max_speed: Annotated[float, bounded(0.0, lim.MAX_SPEED, "m/s", "speed")] = Field(
+        description="Horizontal speed limit v_max (m/s)."
+    )
+    max_accel: Annotated[float, bounded(0.0, lim.MAX_ACCEL, "m/s²", "acceleration")] = Field(
+        description="Horizontal acceleration limit a_max (m/s²)."
+    )
+    altitude: Annotated[float, bounded(0.0, lim.MAX_ALTITUDE, "m", "altitude")] = Field(
+        10.0, description="Flight altitude above home (m)."
+    )
 
 
 class Sensor(_Strict):
     """The downward sensor: it sees a disc of radius r around the UAV (2.3)."""
 
-    footprint_radius: PositiveFloat = Field(description="Radius r of the sensor disc (m). (2.3)")
+    footprint_radius: Annotated[
+        float,
+        bounded(lim.MIN_FOOTPRINT_RADIUS, lim.MAX_COORDINATE, "m", "footprint radius",
+                lo_open=False),
+    ] = Field(description="Radius r of the sensor disc (m). (2.3)")
 
 
 class Start(_Strict):
     """Initial state x_0 = [x, y, vx, vy]; inside the area, outside every no-fly zone."""
 
     position: Vec2 = Field(description="Initial horizontal position [x, y] (m, local ENU).")
-    velocity: Vec2 = Field((0.0, 0.0), description="Initial velocity [vx, vy] (m/s).")
+    velocity: tuple[Velocity, Velocity] = Field(
+        (0.0, 0.0), description="Initial velocity [vx, vy] (m/s)."
+    )
 
 
 class Box(_Strict):
@@ -211,7 +254,7 @@ class NoFlyZone(_Strict):
 
     name: str | None = Field(None, description="Label shown in messages and exports.")
     center: Vec2 | None = Field(None, description="Circle centre [x, y] (m).")
-    radius: PositiveFloat | None = Field(None, description="Circle radius (m).")
+    radius: Length | None = Field(None, description="Circle radius (m).")
     polygon: list[Vec2] | None = Field(
         None, description="Vertices [[x, y], ...] (m), ≥ 3, not self-intersecting."
     )
@@ -261,19 +304,24 @@ class NoFlyZone(_Strict):
 class MapComponent(_Strict):
     """One Gaussian component of the uncertainty map (2.1)."""
 
-    weight: PositiveFloat = Field(description="Weight w_i (> 0; normalised to sum 1).")
+    weight: Annotated[float, bounded(0.0, lim.MAX_WEIGHT, "", "weight")] = Field(
+        description="Weight w_i (> 0; normalised to sum 1)."
+    )
     mean: Vec2 = Field(description="Mean μ_i [x, y] (m).")
-    covariance: tuple[Vec2, Vec2] | None = Field(
+    covariance: tuple[tuple[CovEntry, CovEntry], tuple[CovEntry, CovEntry]] | None = Field(
         None, description="Covariance Σ_i [[sxx, sxy], [sxy, syy]] (m²), symmetric PD."
     )
     sigma: PositiveVec2 | None = Field(
         None, description="Standard deviations [sx, sy] along the rotated axes (m), > 0."
     )
-    angle_deg: float = Field(0.0, description="Rotation of the sigma axes from +x (degrees).")
+    angle_deg: Annotated[float, bounded(None, 360.0, "°", "angle")] = Field(
+        0.0, description="Rotation of the sigma axes from +x (degrees, −360 … 360)."
+    )
 
     @field_validator("covariance")
     @classmethod
-    def _spd(cls, cov: tuple[Vec2, Vec2] | None) -> tuple[Vec2, Vec2] | None:
+    def _spd(cls, cov: tuple[tuple[float, float], tuple[float, float]] | None
+             ) -> tuple[tuple[float, float], tuple[float, float]] | None:
         if cov is None:
             return cov
         c = np.asarray(cov, dtype=float)
@@ -322,7 +370,7 @@ class UncertaintyMap(_Strict):
     components: list[MapComponent] = Field(
         min_length=1, description="Gaussian components of h (2.1), at least one."
     )
-    cell_size: PositiveFloat | None = Field(
+    cell_size: Length | None = Field(
         None,
         description="Grid cell of the coverage metric H_k (2.20) (m); default r/10.",
     )
@@ -330,12 +378,11 @@ class UncertaintyMap(_Strict):
     @property
     def weight_sum(self) -> float:
         """Sum of the weights as written in the file (normalised to 1 by :meth:`to_mixture`)."""
-        return math.fsum(c.weight for c in self.components)
+        return scaled_sum([c.weight for c in self.components])
 
     def normalised_weights(self) -> np.ndarray:
         """Weights divided by their sum (the thesis assumes they sum to 1), shape (M,)."""
-        w = np.array([c.weight for c in self.components], dtype=float)
-        return w / w.sum()
+        return normalise_weights([c.weight for c in self.components])
 
     def to_mixture(self) -> GaussianMixture:
         """The map as a 2-D :class:`GaussianMixture` with weights summing to 1."""
@@ -357,7 +404,9 @@ class Origin(_Strict):
     lon: Annotated[float, Field(ge=-180.0, le=180.0)] = Field(
         description="Longitude of the local frame's origin (deg, WGS84, −180 … 180)."
     )
-    alt: float = Field(0.0, description="Altitude of home above mean sea level (m).")
+    alt: Annotated[float, bounded(None, lim.MAX_HOME_ALTITUDE, "m", "home altitude")] = Field(
+        0.0, description="Altitude of home above mean sea level (m)."
+    )
 
 
 def _nonfinite_paths(value: Any, path: str) -> list[str]:
@@ -399,7 +448,7 @@ class Mission(_Strict):
     )
 
     @model_validator(mode="after")
-    def _cross_checks(self) -> Mission:
+    def _cross_checks(self, info: ValidationInfo) -> Mission:
         items: list[tuple[str, str]] = []
         # The planner models live in planner.py without allow_inf_nan=False: check here.
         items += [
@@ -439,6 +488,11 @@ class Mission(_Strict):
                         f"inside no-fly zone {zone.label(i)!r}",
                     )
                 )
+        if not items:
+            # The limits table (uavmission.config.limits): sizes, ranges that need more
+            # than one field, and the set-up cost estimate.
+            context = info.context if isinstance(info.context, dict) else {}
+            items += lim.mission_limit_items(self, context.get("limits"))
         _raise_if(items)
         return self
 
