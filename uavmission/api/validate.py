@@ -6,9 +6,11 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from uavmission.config.limits import Limits
 from uavmission.config.loader import load_mission
 from uavmission.config.summary import MissionSummary, summarise
 from uavmission.errors import InputError, Problem
+from uavmission.plants.airframe import load_mission_airframe
 
 
 @dataclass(frozen=True)
@@ -22,10 +24,32 @@ class ValidationResult:
     notes: list[str] = field(default_factory=list)
 
 
-def validate_mission(path: str | Path) -> ValidationResult:
-    """Validate one mission file; never raises for bad input."""
+def validate_mission(
+    path: str | Path, *, allow_any_airframe: bool = False, limits: Limits | None = None
+) -> ValidationResult:
+    """Validate one mission file and the airframe file it names; never raises for bad input.
+
+    Parameters
+    ----------
+    path
+        The mission file.
+    allow_any_airframe
+        Accept an airframe file outside the mission's folder and the bundled airframes
+        (the command line's ``--allow-any-airframe``; ``simulation.allow_any_airframe:
+        true`` in the mission does the same).
+    limits
+        The size limits (default: the defaults with ``UAVMISSION_LIMIT_*`` overrides).
+
+    Returns
+    -------
+    ValidationResult
+    """
     try:
-        loaded = load_mission(path)
+        loaded = load_mission(path, limits=limits)
+        # The airframe is part of the mission: a missing or foreign file fails here, not
+        # when ``simulate`` reaches it.
+        load_mission_airframe(loaded.mission.simulation, loaded.path,
+                              allow_any=allow_any_airframe)
     except InputError as exc:
         return ValidationResult(path=Path(path), ok=False, problems=list(exc.problems))
     return ValidationResult(
@@ -33,6 +57,10 @@ def validate_mission(path: str | Path) -> ValidationResult:
     )
 
 
-def validate_missions(paths: Iterable[str | Path]) -> list[ValidationResult]:
+def validate_missions(
+    paths: Iterable[str | Path], *, allow_any_airframe: bool = False,
+    limits: Limits | None = None,
+) -> list[ValidationResult]:
     """Validate each file independently, in order; one result per path."""
-    return [validate_mission(p) for p in paths]
+    return [validate_mission(p, allow_any_airframe=allow_any_airframe, limits=limits)
+            for p in paths]

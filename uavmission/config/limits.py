@@ -27,6 +27,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields, replace
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 from uavmission.errors import InputError, Problem
 
 if TYPE_CHECKING:
@@ -111,8 +113,6 @@ ENV_PREFIX = "UAVMISSION_LIMIT_"
 def scaled_sum(values: Any) -> float:
     """Σ values computed as max · Σ (values / max): no intermediate overflow (fsum of two
     1e308 raises OverflowError); inf only if the sum itself exceeds the float range."""
-    import numpy as np
-
     v = np.asarray(values, dtype=float).reshape(-1)
     top = float(np.max(np.abs(v))) if v.size else 0.0
     if top == 0.0 or not math.isfinite(top):
@@ -124,8 +124,6 @@ def scaled_sum(values: Any) -> float:
 def normalise_weights(values: Any) -> Any:
     """Weights divided by their sum, shape (M,): divided by the largest first, so any
     positive finite scale normalises without overflow."""
-    import numpy as np
-
     w = np.asarray(values, dtype=float).reshape(-1)
     w = w / np.max(w)
     return w / w.sum()
@@ -264,7 +262,7 @@ LIMITS: tuple[LimitInfo, ...] = (
               "a narrower component is a point to the grid (cell r/10) while h_max ∝ 1/σ² "
               "normalises the NLP: 1e-300 made every solve fail"),
     LimitInfo("target covariance", f"eigenvalues {MIN_TARGET_VARIANCE:g} … "
-              f"{MAX_COORDINATE:g}², condition ≤ {MAX_TARGET_CONDITION:g}", "m², m²/s²",
+              f"{MAX_COORDINATE**2:g}, condition ≤ {MAX_TARGET_CONDITION:g}", "m², m²/s²",
               "`target.prior`, `target.motion.noise` (upper bound only), "
               "`target.measurement_noise`",
               "Cholesky and Kalman updates keep 2 digits of the smallest eigenvalue"),
@@ -343,6 +341,7 @@ def check_cli_limits(
     rate_hz: float | None = None,
     every: float | None = None,
     tolerance: float | None = None,
+    start: tuple[float, float] | None = None,
     limits: Limits | None = None,
 ) -> None:
     """Check command-line option values against the same limits as the mission file.
@@ -357,6 +356,8 @@ def check_cli_limits(
         and ``--every`` against Ts.
     rate_hz
         The plant rate of ``simulate`` (Hz): with it ``--duration`` is checked as plant steps.
+    start
+        ``--start X,Y`` (m): each coordinate within ±MAX_COORDINATE.
     limits
         The size limits (default: :func:`current_limits`).
 
@@ -414,6 +415,10 @@ def check_cli_limits(
     ):
         bad("--tolerance", f"must be {_g(MIN_TOLERANCE)} … {_g(MAX_COORDINATE)} m, "
             f"got {_g(tolerance)}")
+    if start is not None and not all(math.isfinite(v) and abs(v) <= MAX_COORDINATE
+                                     for v in start):
+        bad("--start", f"each coordinate must be finite and within ±{_g(MAX_COORDINATE)} m, "
+            f"got {', '.join(_g(v) for v in start)}")
     if problems:
         raise InputError(problems)
 
@@ -735,8 +740,6 @@ def _weight_ratio(weights: list[float], path: str) -> list[Item]:
 
 
 def _eig(c: Any) -> tuple[float, float]:
-    import numpy as np
-
     e = np.linalg.eigvalsh(0.5 * (np.asarray(c, float) + np.asarray(c, float).T))
     return float(e[0]), float(e[-1])
 

@@ -29,6 +29,7 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, ValidationError
 
+from uavmission.config.limits import Limits, current_limits
 from uavmission.config.model import FieldProblemError, Mission
 from uavmission.errors import InputError, Problem
 
@@ -54,10 +55,13 @@ class LoadedMission:
 
 
 # ----------------------------------------------------------------------------- file checks
-def read_mission_text(path: str | Path) -> str:
-    """Read ``path`` as a mission file's text or raise :class:`InputError` saying why not."""
+def read_yaml_file(path: str | Path, kind: str = "mission") -> str:
+    """Read ``path`` as the text of a ``kind`` file (``"mission"``, ``"airframe"``) or raise
+    :class:`InputError` saying why not: it must be a regular file of at most 1 MiB of
+    UTF-8 text without NUL bytes, not empty. Never quotes the file's content."""
     p = Path(path)
     name = str(path)
+    a = "an" if kind[:1] in "aeiou" else "a"
 
     def fail(message: str) -> InputError:
         return InputError(Problem(file=name, message=message))
@@ -66,12 +70,12 @@ def read_mission_text(path: str | Path) -> str:
         if not p.exists():
             raise fail("no such file")
         if p.is_dir():
-            raise fail("is a directory, not a mission file")
+            raise fail(f"is a directory, not {a} {kind} file")
         if not p.is_file():
             raise fail("not a regular file")
         size = p.stat().st_size
         if size > MAX_BYTES:
-            raise fail(f"file is {size / MAX_BYTES:.1f} MiB; a mission file must be at most 1 MiB")
+            raise fail(f"file is {size / MAX_BYTES:.1f} MiB; {a} {kind} file must be at most 1 MiB")
         # Read at most one byte more than allowed, in case the file grows meanwhile.
         with open(p, "rb") as fh:
             data = fh.read(MAX_BYTES + 1)
@@ -80,7 +84,7 @@ def read_mission_text(path: str | Path) -> str:
     except OSError as exc:
         raise fail(f"cannot read file ({exc.strerror or exc})") from None
     if len(data) > MAX_BYTES:
-        raise fail("file is larger than 1 MiB; a mission file must be at most 1 MiB")
+        raise fail(f"file is larger than 1 MiB; {a} {kind} file must be at most 1 MiB")
     if b"\x00" in data:
         raise fail("binary file (contains NUL bytes), expected YAML text")
     try:
@@ -88,8 +92,13 @@ def read_mission_text(path: str | Path) -> str:
     except UnicodeDecodeError as exc:
         raise fail(f"not UTF-8 text (invalid byte at offset {exc.start}), expected YAML") from None
     if not text.strip():
-        raise fail("empty file, expected a mission (a YAML mapping)")
+        raise fail(f"empty file, expected {a} {kind} (a YAML mapping)")
     return text
+
+
+def read_mission_text(path: str | Path) -> str:
+    """Read ``path`` as a mission file's text or raise :class:`InputError` saying why not."""
+    return read_yaml_file(path, "mission")
 
 
 # ----------------------------------------------------------------------------- YAML
@@ -156,14 +165,17 @@ def _fmt_loc(loc: Loc) -> str:
     return out
 
 
-def _build(loader: _MissionYamlLoader, node: yaml.Node, loc: Loc, tree: _Tree, file: str) -> Any:
+def _build(
+    loader: _MissionYamlLoader, node: yaml.Node, loc: Loc, tree: _Tree, file: str,
+    kind: str = "mission",
+) -> Any:
     """Turn ``node`` into plain data, recording lines and problems along the way."""
     tree.lines.setdefault(loc, _line(node))
     if not isinstance(node, yaml.ScalarNode) and node.tag not in _PLAIN_TAGS:
         tree.problems.append(
             Problem(
                 file,
-                f"YAML tag '{node.tag}' is not allowed in mission files",
+                f"YAML tag '{node.tag}' is not allowed in {kind} files",
                 _fmt_loc(loc),
                 _line(node),
             )
@@ -196,10 +208,12 @@ def _build(loader: _MissionYamlLoader, node: yaml.Node, loc: Loc, tree: _Tree, f
                 )
                 continue
             tree.lines[(*loc, key)] = _line(key_node)
-            out[key] = _build(loader, value_node, (*loc, key), tree, file)
+            out[key] = _build(loader, value_node, (*loc, key), tree, file, kind)
         return out
     if isinstance(node, yaml.SequenceNode):
-        return [_build(loader, item, (*loc, i), tree, file) for i, item in enumerate(node.value)]
+        return [
+            _build(loader, item, (*loc, i), tree, file, kind) for i, item in enumerate(node.value)
+        ]
     try:
         value = loader.construct_object(node, deep=True)
     except yaml.constructor.ConstructorError as exc:
@@ -223,8 +237,10 @@ def _yaml_message(exc: yaml.MarkedYAMLError) -> str:
     return f"invalid YAML: {text}"
 
 
-def parse_yaml(text: str, file: str) -> _Tree:
-    """Compose ``text`` (one YAML document) into a :class:`_Tree` or raise InputError."""
+def parse_yaml(text: str, file: str, kind: str = "mission") -> _Tree:
+    """Compose ``text`` (one YAML document) into a :class:`_Tree` or raise InputError.
+
+    ``kind`` ("mission", "airframe") names the kind of file in the messages."""
     try:
         # The reader scans the whole text for control characters when it is created.
         loader = _MissionYamlLoader(text)
@@ -239,7 +255,7 @@ def parse_yaml(text: str, file: str) -> _Tree:
         raise InputError(
             Problem(
                 file,
-                "YAML aliases (*name) are not allowed in mission files; write the values out",
+                f"YAML aliases (*name) are not allowed in {kind} files; write the values out",
                 line=exc.line,
             )
         ) from None
@@ -255,20 +271,21 @@ def parse_yaml(text: str, file: str) -> _Tree:
         raise InputError(Problem(file, f"invalid YAML: {exc}")) from None
     finally:
         loader.dispose()
+    a = "an" if kind[:1] in "aeiou" else "a"
     if root is None:
-        raise InputError(Problem(file, "empty document, expected a mission (a YAML mapping)"))
+        raise InputError(Problem(file, f"empty document, expected {a} {kind} (a YAML mapping)"))
     if not isinstance(root, yaml.MappingNode):
-        kind = "a list" if isinstance(root, yaml.SequenceNode) else "a single value"
+        shape = "a list" if isinstance(root, yaml.SequenceNode) else "a single value"
+        sections = " of sections (name:, vehicle:, map:, ...)" if kind == "mission" else ""
         raise InputError(
             Problem(
                 file,
-                f"the document is {kind}; a mission file must be a "
-                "mapping of sections (name:, vehicle:, map:, ...)",
+                f"the document is {shape}; {a} {kind} file must be a mapping{sections}",
                 line=_line(root),
             )
         )
     tree = _Tree(data=None, lines={}, problems=[])
-    tree.data = _build(loader, root, (), tree, file)
+    tree.data = _build(loader, root, (), tree, file, kind)
     return tree
 
 
@@ -443,14 +460,22 @@ def _notes(mission: Mission) -> list[str]:
     return notes
 
 
-def load_mission_text(text: str, file: str = "<string>", path: Path | None = None) -> LoadedMission:
-    """Validate mission YAML ``text``; ``file`` names it in problems. Raises InputError."""
+def load_mission_text(
+    text: str, file: str = "<string>", path: Path | None = None, *, limits: Limits | None = None
+) -> LoadedMission:
+    """Validate mission YAML ``text``; ``file`` names it in problems. Raises InputError.
+
+    ``limits``: the size limits to check against (default: :func:`current_limits`, the
+    defaults with this process's ``UAVMISSION_LIMIT_*`` overrides)."""
+    limits = limits or current_limits()
     tree = parse_yaml(text, file)
     problems = list(tree.problems)
     mission: Mission | None = None
     try:
         # JSON mode + strict: "4" is not a number, but [x, y] lists are fine for tuples.
-        mission = Mission.model_validate_json(json.dumps(tree.data), strict=True)
+        mission = Mission.model_validate_json(
+            json.dumps(tree.data), strict=True, context={"limits": limits}
+        )
     except ValidationError as exc:
         # A value the YAML layer already rejected reaches the model as null: do not
         # report it twice.
@@ -464,7 +489,9 @@ def load_mission_text(text: str, file: str = "<string>", path: Path | None = Non
     return LoadedMission(mission=mission, path=path or Path(file), text=text, notes=_notes(mission))
 
 
-def load_mission(path: str | Path) -> LoadedMission:
-    """Read and validate a mission file. Raises :class:`InputError` listing every problem."""
+def load_mission(path: str | Path, *, limits: Limits | None = None) -> LoadedMission:
+    """Read and validate a mission file. Raises :class:`InputError` listing every problem.
+
+    ``limits``: as for :func:`load_mission_text`."""
     text = read_mission_text(path)
-    return load_mission_text(text, file=str(path), path=Path(path))
+    return load_mission_text(text, file=str(path), path=Path(path), limits=limits)

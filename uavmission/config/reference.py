@@ -13,7 +13,7 @@ from typing import Any
 from pydantic import BaseModel
 from pydantic.fields import FieldInfo
 
-from uavmission.config import model
+from uavmission.config import limits, model
 
 
 def _models_in(annotation: Any) -> tuple[list[type[BaseModel]], str]:
@@ -95,7 +95,27 @@ def markdown() -> str:
             key = info.alias or name
             lines.append(f"| `{key}` | {_default(info)} | {_describe(key, info)} |")
         lines.append("")
+    lines += limits_section()
     return "\n".join(lines)
+
+
+LIMITS_HEADING = "#### Limits"
+
+
+def limits_section() -> list[str]:
+    """The limits table (uavmission.config.limits) with how to raise the size limits."""
+    return [
+        LIMITS_HEADING,
+        "",
+        "`validate` and every command check these before any work starts; a value outside "
+        "them is refused (exit 2) naming the field or option, the value and the limit. "
+        "Range limits are fixed. Size limits can be raised for a bigger machine with the "
+        f"environment variable shown (`{limits.ENV_PREFIX}<NAME>=<whole number>`), never "
+        "from the mission file, so a mission handed over by someone else cannot lift them.",
+        "",
+        limits.limits_markdown(),
+        "",
+    ]
 
 
 START = "<!-- mission-reference:start -->"

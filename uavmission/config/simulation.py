@@ -21,6 +21,7 @@ from pydantic import (
     model_validator,
 )
 
+from uavmission.config import limits as lim
 from uavmission.controllers.px4 import LoopRates, Px4Gains
 
 
@@ -34,7 +35,7 @@ _GainOverrides = create_model(
     "GainOverrides",
     __base__=_Strict,
     **{f.name: (NonNegativeFloat | None,
-                Field(None, description=f"PX4 {f.name.upper()} override"))
+                Field(None, le=lim.MAX_GAIN, description=f"PX4 {f.name.upper()} override"))
        for f in fields(Px4Gains)},
 )
 
@@ -59,10 +60,14 @@ class GainOverrides(_GainOverrides):  # type: ignore[misc, valid-type]
 
 
 class Rates(_Strict):
-    position_hz: PositiveFloat = Field(50.0, description="Position/velocity loop (Hz).")
-    attitude_hz: PositiveFloat = Field(250.0, description="Attitude loop (Hz).")
+    position_hz: PositiveFloat = Field(
+        50.0, le=lim.MAX_RATE_HZ, description="Position/velocity loop (Hz)."
+    )
+    attitude_hz: PositiveFloat = Field(
+        250.0, le=lim.MAX_RATE_HZ, description="Attitude loop (Hz)."
+    )
     rate_hz: PositiveFloat = Field(
-        250.0, ge=250.0,
+        250.0, ge=250.0, le=lim.MAX_RATE_HZ,
         description="Body-rate loop and plant integration step (Hz; ≥ 250, i.e. a step of "
         "at most 4 ms).",
     )
@@ -90,7 +95,7 @@ class FeedForwardSettings(_Strict):
         "rotor drag the vehicle will meet at the planned velocity."
     )
     rotor_drag_per_speed: NonNegativeFloat | None = Field(
-        None, description="Override of k (1/s); None: from the airframe."
+        None, le=lim.MAX_GAIN, description="Override of k (1/s); None: from the airframe."
     )
     d_term: bool = Field(
         True, description="Scale the acceleration by 1 + MPC_XY_VEL_D_ACC: PX4's velocity "
@@ -103,16 +108,23 @@ class FeedForwardSettings(_Strict):
     )
 
 
+_WIND = lim.MAX_WIND_SPEED
+DEFAULT_MAX_STEPS = lim.DEFAULT_LIMITS.max_steps
+
+
 class GustSettings(_Strict):
-    start: NonNegativeFloat = Field(description="Time the gust begins (s).")
-    duration: PositiveFloat = Field(description="Rise and fall time of the 1−cos gust (s).")
-    amplitude: NonNegativeFloat = Field(description="Peak horizontal speed (m/s).")
+    start: NonNegativeFloat = Field(le=lim.MAX_DURATION, description="Time the gust begins (s).")
+    duration: PositiveFloat = Field(
+        le=lim.MAX_DURATION, description="Rise and fall time of the 1−cos gust (s)."
+    )
+    amplitude: NonNegativeFloat = Field(le=_WIND, description="Peak horizontal speed (m/s).")
     direction_deg: float = Field(0.0, description="Blowing from, clockwise from north (deg).")
-    vertical: float = Field(0.0, description="Peak vertical speed, + up (m/s).")
+    vertical: float = Field(0.0, ge=-_WIND, le=_WIND,
+                            description="Peak vertical speed, + up (m/s).")
 
 
 class WindSettings(_Strict):
-    speed: NonNegativeFloat = Field(0.0, description="Mean wind speed (m/s).")
+    speed: NonNegativeFloat = Field(0.0, le=_WIND, description="Mean wind speed (m/s).")
     direction_deg: float = Field(
         0.0, description="Where the mean wind blows from, clockwise from north (deg)."
     )
@@ -120,7 +132,7 @@ class WindSettings(_Strict):
         "none", description="Dryden turbulence (MIL-F-8785C low altitude) severity."
     )
     w20: PositiveFloat | None = Field(
-        None, description="Wind speed at 20 ft setting the turbulence intensity (m/s); "
+        None, le=_WIND, description="Wind speed at 20 ft setting the turbulence intensity (m/s); "
         "default from the severity (15/30/45 kt)."
     )
     gusts: list[GustSettings] = Field(default_factory=list, description="1−cos gusts.")
@@ -128,10 +140,18 @@ class WindSettings(_Strict):
 
 class GpsSettings(_Strict):
     profile: Literal["none", "gps", "rtk"] = Field("none", description="Error profile.")
-    bias_sigma: NonNegativeFloat | None = Field(None, description="Bias σ override (m).")
-    bias_tau: PositiveFloat | None = Field(None, description="Bias correlation time (s).")
-    noise_sigma: NonNegativeFloat | None = Field(None, description="White noise σ (m).")
-    velocity_sigma: NonNegativeFloat | None = Field(None, description="Velocity σ (m/s).")
+    bias_sigma: NonNegativeFloat | None = Field(
+        None, le=lim.MAX_COORDINATE, description="Bias σ override (m)."
+    )
+    bias_tau: PositiveFloat | None = Field(
+        None, le=lim.MAX_DURATION, description="Bias correlation time (s)."
+    )
+    noise_sigma: NonNegativeFloat | None = Field(
+        None, le=lim.MAX_COORDINATE, description="White noise σ (m)."
+    )
+    velocity_sigma: NonNegativeFloat | None = Field(
+        None, le=lim.MAX_SPEED, description="Velocity σ (m/s)."
+    )
 
 
 class Simulation(_Strict):
@@ -146,7 +166,9 @@ class Simulation(_Strict):
         "step; `waypoint-slice`: solve every `slice_steps` steps and fly the predicted "
         "positions (thesis 2.6.6); `trajectory`: track the plan computed beforehand.",
     )
-    slice_steps: PositiveInt = Field(5, description="Planner steps per slice (count).")
+    slice_steps: PositiveInt = Field(
+        5, le=DEFAULT_MAX_STEPS, description="Planner steps per slice (count)."
+    )
     waypoint_feed_forward: bool = Field(
         True,
         description="`waypoint-slice`: send each predicted position with its predicted "
@@ -154,14 +176,23 @@ class Simulation(_Strict):
         "position loop follows about v / MPC_XY_P behind.",
     )
     airframe: str = Field(
-        "iris", description="Built-in airframe name or path of an airframe YAML file."
+        "iris", max_length=4096,
+        description="Built-in airframe name or path of an airframe YAML file, relative "
+        "to the mission file's folder; it must lie inside that folder (or be a bundled "
+        "airframe) unless `allow_any_airframe` is true.",
+    )
+    allow_any_airframe: bool = Field(
+        False,
+        description="Load an airframe file from anywhere (outside the mission's folder); "
+        "the command-line equivalent is `--allow-any-airframe`.",
     )
     airframe_overrides: dict = Field(
         default_factory=dict,
         description="Partial airframe mapping merged over the file, e.g. {mass: 1.7}.",
     )
     max_vertical_accel: PositiveFloat = Field(
-        4.0, description="a_z^max reserved for altitude control in (2.27) (m/s²; PX4's "
+        4.0, le=lim.MAX_ACCEL,
+        description="a_z^max reserved for altitude control in (2.27) (m/s²; PX4's "
         "MPC_ACC_UP_MAX default)."
     )
     controller: GainOverrides = Field(default_factory=GainOverrides)
@@ -169,4 +200,7 @@ class Simulation(_Strict):
     rates: Rates = Field(default_factory=Rates)
     wind: WindSettings = Field(default_factory=WindSettings)
     gps: GpsSettings = Field(default_factory=GpsSettings)
-    seed: int = Field(0, description="Seed of every random disturbance.")
+    seed: int = Field(
+        0, ge=0, le=lim.MAX_SEED,
+        description="Seed of every random disturbance (0 … 2⁶⁴ − 1).",
+    )

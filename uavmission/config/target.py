@@ -24,6 +24,8 @@ from pydantic import (
     model_validator,
 )
 
+from uavmission.config.limits import MAX_WEIGHT, normalise_weights
+
 
 class _Strict(BaseModel):
     model_config = ConfigDict(
@@ -65,7 +67,9 @@ Mat2 = tuple[Vec2, Vec2]
 class StateComponent(_Strict):
     """One Gaussian component over the state [x, y, vx, vy]."""
 
-    weight: PositiveFloat = Field(1.0, description="Weight (> 0; normalised to sum 1).")
+    weight: PositiveFloat = Field(
+        1.0, le=MAX_WEIGHT, description="Weight (> 0, ≤ 1e12; normalised to sum 1)."
+    )
     mean: Vec4 = Field(description="Mean [x, y, vx, vy] (m, m/s).")
     covariance: Mat4 | None = Field(None, description="4×4 covariance (m², m²/s², ...), SPD.")
     diag: Vec4 | None = Field(None, description="Diagonal of the covariance instead (each > 0).")
@@ -246,8 +250,8 @@ class Target(_Strict):
     def prior_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(weights normalised (M,), means (M, 4), covs (M, 4, 4))."""
         comps = self.prior.components
-        w = np.array([c.weight for c in comps], float)
-        return (w / w.sum(), np.array([c.mean for c in comps], float),
+        w = normalise_weights([c.weight for c in comps])
+        return (w, np.array([c.mean for c in comps], float),
                 np.stack([c.cov() for c in comps]))
 
     def noise_arrays(self, sample_time: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -255,11 +259,11 @@ class Target(_Strict):
         t = float(sample_time)
         B = np.vstack([0.5 * t * t * np.eye(2), t * np.eye(2)])
         comps = self.motion.noise
-        w = np.array([c.weight for c in comps], float)
+        w = normalise_weights([c.weight for c in comps])
         means = np.array([np.asarray(c.mean, float)
                           + (B @ np.asarray(c.input, float) if c.input is not None else 0.0)
                           for c in comps])
-        return w / w.sum(), means, np.stack([c.cov() for c in comps])
+        return w, means, np.stack([c.cov() for c in comps])
 
     def measurement_cov(self) -> np.ndarray:
         c = np.asarray(self.measurement_noise, float)

@@ -13,13 +13,14 @@ body clockwise, about -z).
 from __future__ import annotations
 
 import math
+import re
+import typing
 from functools import cached_property
 from importlib import resources
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, ValidationError, model_validator
 
 from uavmission.errors import InputError, Problem
@@ -164,44 +165,127 @@ def builtin_airframes() -> list[str]:
     return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".yaml"))
 
 
-def _yaml_line(text: str, path: tuple[str | int, ...]) -> int | None:
-    """1-based line of the YAML node at ``path`` (best effort: deepest node found)."""
-    try:
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
-    except yaml.YAMLError:
-        return None
-    line = None
-    for key in path:
-        if node is None:
+def bundled_airframes_dir() -> Path:
+    """The folder of the bundled airframe files (inside the installed package)."""
+    return Path(str(resources.files("uavmission") / "data" / "airframes"))
+
+
+def _is_path(name: str) -> bool:
+    """An airframe given as a file (``*.yaml``, ``*.yml`` or containing a folder) rather
+    than a built-in name."""
+    return name.endswith((".yaml", ".yml")) or "/" in name or "\\" in name
+
+
+def resolve_airframe(name: str, mission_path: str | Path, *, allow_any: bool = False,
+                     field: str = "simulation.airframe") -> str | Path:
+    """Where the mission's ``simulation.airframe`` comes from: a built-in name as is, or a
+    file path resolved relative to the mission file's folder.
+
+    Parameters
+    ----------
+    name
+        The ``simulation.airframe`` value.
+    mission_path
+        The mission file (its folder anchors a relative path and bounds where an airframe
+        file may be).
+    allow_any
+        Accept a file outside the mission's folder and the bundled airframes
+        (``simulation.allow_any_airframe: true`` or ``--allow-any-airframe``).
+    field
+        Names the setting in problems.
+
+    Returns
+    -------
+    str or Path
+        The built-in name, or the resolved path (symbolic links followed) of the file.
+
+    Raises
+    ------
+    InputError
+        An unknown built-in name, or a file outside the allowed folders.
+    """
+    file = str(mission_path)
+    if not _is_path(name):
+        if name not in builtin_airframes():
+            raise InputError(Problem(file, f"unknown airframe {name!r}; built-in: "
+                                     + ", ".join(builtin_airframes())
+                                     + " (or give the path of a .yaml airframe file)", field))
+        return name
+    folder = Path(mission_path).resolve().parent
+    given = Path(name).expanduser()
+    path = (given if given.is_absolute() else folder / given).resolve()
+    if allow_any:
+        return path
+    roots = (folder, bundled_airframes_dir().resolve())
+    if not any(path.is_relative_to(root) for root in roots):
+        raise InputError(Problem(
+            file, f"{name!r} lies outside the mission's folder and the bundled airframes; "
+            "copy it next to the mission, or allow it with `simulation.allow_any_airframe: "
+            "true` (command line: --allow-any-airframe)", field))
+    return path
+
+
+def _redact(message: str) -> str:
+    """A YAML message without the quoted text it may carry from the file."""
+    return re.sub(r"'[^']*'|\"[^\"]*\"", "…", message)
+
+
+def _field_path(loc: tuple) -> tuple[str, str | None]:
+    """(dotted path of the known fields in ``loc``, the first unknown key or None). Only
+    model field names and list indices are ever printed, never a key from the file."""
+    model: type[BaseModel] | None = Airframe
+    parts: list[str] = []
+    for part in loc:
+        if isinstance(part, int):
+            parts[-1:] = [f"{parts[-1]}[{part}]"] if parts else [f"[{part}]"]
+            continue
+        fields_ = model.model_fields if model is not None else {}
+        if model is Airframe and part == "mass_parts":
+            parts.append(part)
+            model = None
             break
-        line = node.start_mark.line + 1
-        if isinstance(node, yaml.MappingNode):
-            node = next((v for k, v in node.value if k.value == str(key)), None)
-        elif isinstance(node, yaml.SequenceNode) and isinstance(key, int) and key < len(
-            node.value
-        ):
-            node = node.value[key]
-        else:
-            node = None
-    if node is not None:
-        line = node.start_mark.line + 1
-    return line
+        if part not in fields_:
+            return ".".join(parts), "unknown"
+        parts.append(part)
+        ann = fields_[part].annotation
+        inner = [a for a in (ann, *typing.get_args(ann)) if isinstance(a, type)
+                 and issubclass(a, BaseModel)]
+        model = inner[0] if inner else None
+    return ".".join(parts), None
+
+
+def _expected_keys(path: str) -> str:
+    model: type[BaseModel] = Airframe
+    for part in [p.split("[")[0] for p in path.split(".") if p]:
+        ann = model.model_fields[part].annotation
+        inner = [a for a in (ann, *typing.get_args(ann)) if isinstance(a, type)
+                 and issubclass(a, BaseModel)]
+        if not inner:
+            return ""
+        model = inner[0]
+    return ", ".join(model.model_fields)
 
 
 def parse_airframe(text: str, file: str, overrides: dict | None = None) -> Airframe:
     """Validate airframe YAML ``text`` (named ``file`` in messages), then apply ``overrides``.
 
-    ``overrides`` is a partial mapping of the same shape (e.g. ``{"mass": 1.7}`` or
-    ``{"motor": {"time_constant_up": 0.02}}``), merged key by key.
+    Read with the mission loader's safe YAML layer (no aliases, no tags, ≤ 32 levels,
+    duplicate keys refused). ``overrides`` is a partial mapping of the same shape (e.g.
+    ``{"mass": 1.7}`` or ``{"motor": {"time_constant_up": 0.02}}``), merged key by key.
+    Problems name the file, the line and the field, never the file's own text (it may
+    not be an airframe at all).
     """
+    from uavmission.config.loader import _line_for, parse_yaml
+
     try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        raise InputError(Problem(file, f"not valid YAML: {exc}",
-                                 line=None if mark is None else mark.line + 1)) from None
-    if not isinstance(data, dict):
-        raise InputError(Problem(file, "an airframe file must be a mapping"))
+        tree = parse_yaml(text, file, kind="airframe")
+    except InputError as exc:
+        raise InputError([Problem(p.file, _redact(p.message), "", p.line)
+                          for p in exc.problems]) from None
+    if tree.problems:
+        raise InputError([Problem(p.file, _redact(p.message), _field_path(
+            _split(p.path))[0], p.line) for p in tree.problems])
+    data = tree.data
     if overrides:
         data = _merge(data, overrides)
         if "mass" in overrides and "mass_parts" not in overrides:
@@ -212,25 +296,86 @@ def parse_airframe(text: str, file: str, overrides: dict | None = None) -> Airfr
         problems = []
         for e in exc.errors():
             loc = tuple(e["loc"])
-            problems.append(Problem(file, e["msg"], ".".join(str(p) for p in loc),
-                                    _yaml_line(text, loc)))
+            path, unknown = _field_path(loc)
+            line = _line_for(loc, tree.lines)
+            if unknown or e["type"] == "extra_forbidden":
+                keys = _expected_keys(path)
+                message = "unknown key" + (f" (expected one of: {keys})" if keys else "")
+            else:
+                message = ("missing required field" if e["type"] == "missing"
+                           else str(e["msg"]).removeprefix("Value error, "))
+            problems.append(Problem(file, message, path, line))
         raise InputError(problems) from None
 
 
+def _split(path: str) -> tuple:
+    parts: list[str | int] = []
+    for token in re.findall(r"[^.\[\]]+|\[\d+\]", path):
+        parts.append(int(token[1:-1]) if token.startswith("[") else token)
+    return tuple(parts)
+
+
+def read_airframe_file(path: str | Path) -> str:
+    """The text of an airframe file, read like a mission file: a regular file, ≤ 1 MiB,
+    UTF-8 without NUL bytes. Raises InputError naming the file (never its content)."""
+    from uavmission.config.loader import read_yaml_file
+
+    return read_yaml_file(path, "airframe")
+
+
 def load_airframe(name_or_path: str | Path, overrides: dict | None = None) -> Airframe:
-    """Load a built-in airframe by name (``"iris"``) or a user's airframe YAML by path."""
-    candidate = Path(name_or_path)
-    if candidate.suffix in (".yaml", ".yml") or candidate.exists():
-        if not candidate.is_file():
-            raise InputError(Problem(str(candidate), "airframe file not found"))
-        return parse_airframe(candidate.read_text(encoding="utf-8"), str(candidate), overrides)
+    """Load a built-in airframe by name (``"iris"``) or an airframe YAML file by path.
+
+    No folder restriction here: a mission's airframe goes through
+    :func:`load_mission_airframe`, which resolves and bounds the path first.
+    """
     name = str(name_or_path)
+    if isinstance(name_or_path, Path) or _is_path(name):
+        return parse_airframe(read_airframe_file(name_or_path), name, overrides)
     if name not in builtin_airframes():
         raise InputError(Problem(name, "unknown airframe; built-in: "
                                  + ", ".join(builtin_airframes())
                                  + " (or give the path of a .yaml airframe file)"))
     res = resources.files("uavmission") / "data" / "airframes" / f"{name}.yaml"
     return parse_airframe(res.read_text(encoding="utf-8"), f"airframe:{name}", overrides)
+
+
+def load_mission_airframe(simulation: Any, mission_path: str | Path, *,
+                          allow_any: bool = False) -> Airframe:
+    """The airframe a mission flies: ``simulation.airframe`` resolved against the mission
+    file (:func:`resolve_airframe`), read safely, with ``simulation.airframe_overrides``.
+
+    Parameters
+    ----------
+    simulation
+        The mission's ``simulation`` section (``uavmission.config.simulation.Simulation``).
+    mission_path
+        The mission file.
+    allow_any
+        The command line's ``--allow-any-airframe``; ``simulation.allow_any_airframe``
+        allows it as well.
+
+    Returns
+    -------
+    Airframe
+
+    Raises
+    ------
+    InputError
+        Unknown name, a file outside the allowed folders, unreadable, or not an airframe.
+    """
+    allow = allow_any or bool(getattr(simulation, "allow_any_airframe", False))
+    source = resolve_airframe(simulation.airframe, mission_path, allow_any=allow)
+    if isinstance(source, Path):
+        try:
+            text = read_airframe_file(source)
+        except InputError as exc:
+            # Say which setting named the file that cannot be read.
+            raise InputError([Problem(str(mission_path), f"airframe file {str(source)!r}: "
+                                      f"{p.message}", "simulation.airframe")
+                              for p in exc.problems]) from None
+        return parse_airframe(text, str(source), simulation.airframe_overrides or None)
+    return load_airframe(source, simulation.airframe_overrides or None)
 
 
 def _merge(base: dict, extra: dict) -> dict:
