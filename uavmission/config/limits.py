@@ -94,6 +94,16 @@ MAX_ITERATIONS = 10_000
 # Slot counts of the NLP's past positions and field bumps (count); the NLP size budget
 # below usually binds first.
 MAX_SLOTS = 10_000
+# Polygon vertices (area, no-fly zones) and no-fly zones: the simplicity check compares
+# every pair of edges (V² / 2) and each zone is a constraint row in every NLP stage.
+MAX_POLYGON_VERTICES = 1000
+MAX_NO_FLY_ZONES = 100
+# YAML nodes in one mission or airframe file: PyYAML composes ~20,000 nodes a second; a
+# mission with 200 components needs ~3,000. Longer files are refused at the first node
+# too many, before the rest is parsed.
+MAX_YAML_NODES = 30_000
+# Rotors of an airframe: 16 is a coaxial octocopter.
+MAX_ROTORS = 16
 # Export: a waypoint at least every sample (Ts) of the trajectory (finer only repeats
 # the plan's own points); `--tolerance` > 0 and ≤ MAX_COORDINATE.
 MIN_TOLERANCE = 1e-6
@@ -302,7 +312,16 @@ LIMITS: tuple[LimitInfo, ...] = (
               "`export-waypoints --every`, `--tolerance`",
               "finer than Ts repeats the plan's own points; PX4 stores at most 2,000 "
               "mission items", _env("max_waypoints")),
-    LimitInfo("airframe file", "≤ 1 MiB, ≤ 32 levels, no aliases or tags, regular file",
+    LimitInfo("polygons, no-fly zones", f"≤ {MAX_POLYGON_VERTICES} vertices; ≤ "
+              f"{MAX_NO_FLY_ZONES} zones", "count", "`area.polygon`, `no_fly`, "
+              "`no_fly[i].polygon`", "the simplicity check compares every pair of edges; "
+              "each zone is a constraint row in every NLP stage"),
+    LimitInfo("YAML nodes", f"≤ {MAX_YAML_NODES} per file", "count", "mission and airframe "
+              "files", "PyYAML composes ~20,000 nodes a second; a mission with 200 "
+              "components has ~3,000; a longer list or file is refused at its first node "
+              "too many, before the rest is read"),
+    LimitInfo("airframe file", f"≤ 1 MiB, ≤ 32 levels, no aliases or tags, regular file, "
+              f"≤ {MAX_ROTORS} rotors",
               "—", "`simulation.airframe`",
               "read like a mission file; inside the mission's folder or the bundled "
               "airframes unless `simulation.allow_any_airframe: true` / "
@@ -325,6 +344,33 @@ def limits_markdown() -> str:
 
 def _g(x: float) -> str:
     return f"{x:.6g}"
+
+
+def yaml_list_limits(limits: Limits) -> dict[tuple[str | int, ...], tuple[int, str]]:
+    """The longest lists of a mission file by location, enforced while the YAML is read
+    ("*" = any list index), each with the message naming the limit."""
+
+    def rule(limit: int, what: str, env: str = "") -> tuple[int, str]:
+        via = f" ({_env(env)})" if env else ""
+        return limit, (f"more than the limit of {limit} {what}{via}; the rest of the file "
+                       "was not read")
+
+    return {
+        ("map", "components"): rule(limits.max_map_components, "components",
+                                    "max_map_components"),
+        ("target", "prior", "components"): rule(limits.max_target_components, "components",
+                                                "max_target_components"),
+        ("target", "motion", "noise"): rule(limits.max_noise_components, "components",
+                                            "max_noise_components"),
+        ("area", "polygon"): rule(MAX_POLYGON_VERTICES, "vertices"),
+        ("no_fly",): rule(MAX_NO_FLY_ZONES, "zones"),
+        ("no_fly", "*", "polygon"): rule(MAX_POLYGON_VERTICES, "vertices"),
+    }
+
+
+AIRFRAME_LIST_LIMITS: dict[tuple[str | int, ...], tuple[int, str]] = {
+    ("rotors",): (MAX_ROTORS, f"more than the limit of {MAX_ROTORS} rotors"),
+}
 
 
 # ----------------------------------------------------------------------------- CLI options
@@ -896,6 +942,14 @@ def _simulation_items(mission: Mission, limits: Limits) -> list[Item]:
     return []
 
 
+def _geometry_items(mission: Mission) -> list[Item]:
+    items: list[Item] = []
+    if len(mission.no_fly) > MAX_NO_FLY_ZONES:
+        items.append(("no_fly", f"{len(mission.no_fly)} zones, more than the limit of "
+                      f"{MAX_NO_FLY_ZONES}"))
+    return items
+
+
 def mission_limit_items(mission: Mission, limits: Limits | None = None) -> list[Item]:
     """Every limit ``mission`` exceeds, as (field path, message); [] if none.
 
@@ -914,7 +968,7 @@ def mission_limit_items(mission: Mission, limits: Limits | None = None) -> list[
         and the limit, ready for ``FieldProblemError``.
     """
     lim = limits or current_limits()
-    items = (_planner_items(mission, lim) + _map_items(mission, lim)
+    items = (_geometry_items(mission) + _planner_items(mission, lim) + _map_items(mission, lim)
              + _target_items(mission, lim) + _simulation_items(mission, lim))
     if items:
         return items  # the estimate needs values within the ranges above

@@ -29,12 +29,13 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, ValidationError
 
-from uavmission.config.limits import Limits, current_limits
+from uavmission.config.limits import MAX_YAML_NODES, Limits, current_limits, yaml_list_limits
 from uavmission.config.model import FieldProblemError, Mission
 from uavmission.errors import InputError, Problem
 
 MAX_BYTES = 1024 * 1024  # 1 MiB: a mission file is a few kB; anything larger is a mistake.
 MAX_DEPTH = 32  # nesting levels; a mission needs about 6
+MAX_NODES = MAX_YAML_NODES  # YAML nodes of one file (see uavmission.config.limits)
 
 Loc = tuple[str | int, ...]
 
@@ -112,23 +113,79 @@ class _TooDeep(yaml.YAMLError):
         self.line = line
 
 
+class _TooMany(yaml.YAMLError):
+    """A list longer than its limit, or a file with too many YAML nodes: found while
+    composing, so the rest of the file is never parsed (PyYAML needs ~50 µs a node)."""
+
+    def __init__(self, line: int, loc: Loc, message: str):
+        self.line = line
+        self.loc = loc
+        self.message = message
+
+
+ListLimits = dict[tuple[str | int, ...], tuple[int, str]]
+
+
+def _list_rule(rules: ListLimits, loc: Loc) -> tuple[int, str] | None:
+    """The (limit, message) whose pattern matches ``loc`` ("*" matches any list index)."""
+    for pattern, rule in rules.items():
+        if len(pattern) == len(loc) and all(
+            p == part or (p == "*" and isinstance(part, int))
+            for p, part in zip(pattern, loc, strict=True)
+        ):
+            return rule
+    return None
+
+
 class _MissionYamlLoader(yaml.SafeLoader):
-    """SafeLoader that refuses aliases and reads YAML 1.2 style floats such as ``1e-4``."""
+    """SafeLoader that refuses aliases and reads YAML 1.2 style floats such as ``1e-4``.
+
+    It also keeps each node's location while composing, so a list longer than its limit
+    (``list_limits``: ``("map", "components") -> (200, message)``) and a file of more than
+    ``max_nodes`` nodes are refused at the first node too many.
+    """
 
     depth = 0
+    nodes = 0
+
+    def __init__(self, stream: str, list_limits: ListLimits | None = None,
+                 max_nodes: int = MAX_NODES) -> None:
+        super().__init__(stream)
+        self.list_limits = list_limits or {}
+        self.max_nodes = max_nodes
+        self._locs: list[Loc] = [()]
 
     def compose_node(self, parent: Any, index: Any) -> Any:  # PyYAML hook
         if self.check_event(yaml.AliasEvent):
             event = self.peek_event()
             raise _AliasRefused(event.start_mark.line + 1)
+        outer = self._locs[-1]
+        if parent is None:
+            here: Loc = ()
+        elif isinstance(index, yaml.ScalarNode):  # a mapping value: index is its key
+            here = (*outer, str(index.value))
+        elif isinstance(index, int):  # a list item
+            here = (*outer, index)
+            rule = _list_rule(self.list_limits, outer)
+            if rule is not None and index >= rule[0]:
+                raise _TooMany(self.peek_event().start_mark.line + 1, outer, rule[1])
+        else:  # a mapping key
+            here = (*outer, "<key>")
+        self.nodes += 1
+        if self.nodes > self.max_nodes:
+            raise _TooMany(self.peek_event().start_mark.line + 1, (),
+                           f"more than {self.max_nodes} YAML nodes (keys, values and lists);"
+                           " a mission needs a few thousand at most")
         # Deep nesting ("[[[[...") would otherwise end in a RecursionError.
         self.depth += 1
+        self._locs.append(here)
         try:
             if self.depth > MAX_DEPTH:
                 raise _TooDeep(self.peek_event().start_mark.line + 1)
             return super().compose_node(parent, index)
         finally:
             self.depth -= 1
+            self._locs.pop()
 
 
 # PyYAML follows YAML 1.1, where "1e-4" (no dot) is a string; users write it for λ.
@@ -237,13 +294,16 @@ def _yaml_message(exc: yaml.MarkedYAMLError) -> str:
     return f"invalid YAML: {text}"
 
 
-def parse_yaml(text: str, file: str, kind: str = "mission") -> _Tree:
+def parse_yaml(text: str, file: str, kind: str = "mission",
+               list_limits: ListLimits | None = None) -> _Tree:
     """Compose ``text`` (one YAML document) into a :class:`_Tree` or raise InputError.
 
-    ``kind`` ("mission", "airframe") names the kind of file in the messages."""
+    ``kind`` ("mission", "airframe") names the kind of file in the messages;
+    ``list_limits`` bounds the length of lists by location (see :class:`_MissionYamlLoader`).
+    """
     try:
         # The reader scans the whole text for control characters when it is created.
-        loader = _MissionYamlLoader(text)
+        loader = _MissionYamlLoader(text, list_limits)
     except yaml.reader.ReaderError as exc:
         line = text.count("\n", 0, max(exc.position, 0)) + 1
         raise InputError(
@@ -263,6 +323,8 @@ def parse_yaml(text: str, file: str, kind: str = "mission") -> _Tree:
         raise InputError(
             Problem(file, f"YAML nested deeper than {MAX_DEPTH} levels", line=exc.line)
         ) from None
+    except _TooMany as exc:
+        raise InputError(Problem(file, exc.message, _fmt_loc(exc.loc), exc.line)) from None
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         line = mark.line + 1 if mark is not None else None
@@ -468,7 +530,7 @@ def load_mission_text(
     ``limits``: the size limits to check against (default: :func:`current_limits`, the
     defaults with this process's ``UAVMISSION_LIMIT_*`` overrides)."""
     limits = limits or current_limits()
-    tree = parse_yaml(text, file)
+    tree = parse_yaml(text, file, list_limits=yaml_list_limits(limits))
     problems = list(tree.problems)
     mission: Mission | None = None
     try:

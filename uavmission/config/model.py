@@ -142,6 +142,9 @@ def _polygon_problems(vertices: list[Vec2], field: str, *, convex: bool) -> list
 
     if len(vertices) < 3:
         return [(field, f"a polygon needs at least 3 vertices, got {len(vertices)}")]
+    if len(vertices) > lim.MAX_POLYGON_VERTICES:
+        return [(field, f"{len(vertices)} vertices, more than the limit of "
+                        f"{lim.MAX_POLYGON_VERTICES}")]
     v = np.asarray(vertices, dtype=float)
     repeated = np.hypot(*(np.roll(v, -1, axis=0) - v).T) <= 1e-12 * max(float(np.ptp(v)), 1.0)
     if np.any(repeated):

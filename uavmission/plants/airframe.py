@@ -275,13 +275,14 @@ def parse_airframe(text: str, file: str, overrides: dict | None = None) -> Airfr
     Problems name the file, the line and the field, never the file's own text (it may
     not be an airframe at all).
     """
+    from uavmission.config.limits import AIRFRAME_LIST_LIMITS
     from uavmission.config.loader import _line_for, parse_yaml
 
     try:
-        tree = parse_yaml(text, file, kind="airframe")
+        tree = parse_yaml(text, file, kind="airframe", list_limits=AIRFRAME_LIST_LIMITS)
     except InputError as exc:
-        raise InputError([Problem(p.file, _redact(p.message), "", p.line)
-                          for p in exc.problems]) from None
+        raise InputError([Problem(p.file, _redact(p.message), _field_path(_split(p.path))[0],
+                                  p.line) for p in exc.problems]) from None
     if tree.problems:
         raise InputError([Problem(p.file, _redact(p.message), _field_path(
             _split(p.path))[0], p.line) for p in tree.problems])
