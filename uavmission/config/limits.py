@@ -587,10 +587,12 @@ def _quadrature_nodes(cov: Any, cell: float) -> int:
     """Nodes per cell of uavmission.core.coverage's cell-mass integral of one component."""
     if cov[0, 1] == 0.0:
         return 1
-    sx = math.sqrt(cov[0, 0])
-    slope = cov[0, 1] / cov[0, 0]
-    s_cond = math.sqrt(max(cov[1, 1] - cov[0, 1] * slope, 0.0))
-    scale = min(sx, s_cond / abs(slope))
+    sxx, sxy, syy = float(cov[0, 0]), float(cov[0, 1]), float(cov[1, 1])
+    sx = math.sqrt(sxx)
+    slope = sxy / sxx
+    s_cond = math.sqrt(max(syy - sxy * slope, 0.0))
+    # min(σx, σ_{y|x} / |slope|) without dividing by a (possibly subnormal) slope.
+    scale = sx if sx * abs(slope) <= s_cond else s_cond / abs(slope)
     if not scale > 0:
         return 4 * 64
     return 4 * min(64, max(1, math.ceil(2.0 * cell / scale)))
