@@ -301,3 +301,21 @@ def test_environment_override_raises_a_size_limit(tmp_path: Path) -> None:
     bad = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=60)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
     assert "UAVMISSION_LIMIT_MAX_MAP_COMPONENTS: must be a positive whole number" in bad.stderr
+
+
+def test_validate_notes_an_acceleration_the_airframe_cannot_give(tmp_path: Path) -> None:
+    import yaml
+
+    iris = yaml.safe_load((ROOT / "uavmission/data/airframes/iris.yaml").read_text())
+    motor = iris["motor"]
+    thrust = len(iris["rotors"]) * motor["motor_constant"] * motor["max_speed"] ** 2
+    # (2.27) with PX4's default a_z^max = 4 m/s² and standard gravity.
+    available = ((thrust / iris["mass"]) ** 2 - (9.80665 + 4.0) ** 2) ** 0.5
+    for a_max, noted in ((0.9 * available, False), (1.1 * available, True)):
+        mission = tmp_path / "m.yaml"
+        mission.write_text(mutate("max_accel: 4.0", f"max_accel: {a_max}"), "utf-8")
+        code, output, _ = invoke(["validate", str(mission)])
+        assert code == 0, output
+        assert ("the airframe 'iris' gives horizontally" in output) == noted, output
+        if noted:
+            assert f"{available:.3g} m/s²" in output

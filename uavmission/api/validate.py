@@ -10,7 +10,7 @@ from uavmission.config.limits import Limits
 from uavmission.config.loader import load_mission
 from uavmission.config.summary import MissionSummary, summarise
 from uavmission.errors import InputError, Problem
-from uavmission.plants.airframe import load_mission_airframe
+from uavmission.plants.airframe import load_mission_airframe, max_horizontal_accel
 
 
 @dataclass(frozen=True)
@@ -48,12 +48,21 @@ def validate_mission(
         loaded = load_mission(path, limits=limits)
         # The airframe is part of the mission: a missing or foreign file fails here, not
         # when ``simulate`` reaches it.
-        load_mission_airframe(loaded.mission.simulation, loaded.path,
-                              allow_any=allow_any_airframe)
+        airframe = load_mission_airframe(loaded.mission.simulation, loaded.path,
+                                         allow_any=allow_any_airframe)
     except InputError as exc:
         return ValidationResult(path=Path(path), ok=False, problems=list(exc.problems))
+    notes = list(loaded.notes)
+    sim = loaded.mission.simulation
+    a_max = float(loaded.mission.vehicle.max_accel)
+    available = max_horizontal_accel(airframe, sim.max_vertical_accel)
+    if sim.plant == "quadrotor" and a_max > available:
+        # Planning is fine; flying it on this airframe is not (2.27): `simulate` refuses.
+        notes.append(f"vehicle.max_accel {a_max:g} m/s² exceeds the {available:.3g} m/s² "
+                     f"the airframe {airframe.name!r} gives horizontally (2.27); simulate "
+                     "with the quadrotor plant will refuse it")
     return ValidationResult(
-        path=Path(path), ok=True, summary=summarise(loaded.mission), notes=list(loaded.notes)
+        path=Path(path), ok=True, summary=summarise(loaded.mission), notes=notes
     )
 
 
