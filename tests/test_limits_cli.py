@@ -85,8 +85,8 @@ MISSION_CASES = [
      "sensor.footprint_radius", "0.001"),
     ("duration 1e300", mutate("duration: 3.0", "duration: 1e300"), "planner.duration",
      "86400"),
-    ("duration 1e5", mutate("duration: 3.0", "duration: 86000"), "planner.duration",
-     "100000"),
+    ("steps 8.6e6", mutate("duration: 3.0", "duration: 86000, sample_time: 0.01"),
+     "planner.duration", "1000000"),
     ("max_speed 1e300", mutate("max_speed: 4.0", "max_speed: 1e300"), "vehicle.max_speed",
      "100 m/s"),
     ("max_accel 1e300", mutate("max_accel: 4.0", "max_accel: 1e300"), "vehicle.max_accel",
@@ -107,9 +107,6 @@ MISSION_CASES = [
                                "past: {mode: reference}}"), "planner.horizon", "terms"),
     ("target max_components 100000", BASE + TARGET, "target.reduction.max_components",
      "1000"),
-    ("rate 1e4 Hz × 1 day", mutate("planner: {duration: 3.0}", "planner: {duration: 80000, "
-                                   "sample_time: 1.0}") + "simulation: {rates: {position_hz: "
-     "50, attitude_hz: 250, rate_hz: 10000}}\n", "simulation.rates.rate_hz", "plant steps"),
 ]
 
 

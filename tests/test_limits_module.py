@@ -37,7 +37,8 @@ def problems(call, **kwargs) -> list:
         ({"seed": 2**64}, "--seed", [str(2**64)]),
         ({"duration": 1e300}, "--duration", ["1e+300", "86400"]),
         ({"duration": float("nan")}, "--duration", ["nan"]),
-        ({"duration": 20_000.0, "sample_time": 0.1}, "--duration", ["200000 steps", "100000"]),
+        ({"duration": 20_000.0, "sample_time": 0.01}, "--duration",
+         ["2000000 steps", "1000000"]),
         ({"duration": 10_000.0, "rate_hz": 250.0}, "--duration", ["2500000", "2000000"]),
         ({"horizon": 1000}, "--horizon", ["1000", "500"]),
         ({"horizon": 0}, "--horizon", ["0"]),
@@ -194,7 +195,8 @@ def test_setup_cost_refuses_overrides_naming_the_option() -> None:
     assert 0 < est.nlp_terms <= lim.DEFAULT_LIMITS.max_nlp_terms
     [p] = problems(lim.check_setup_cost, mission=mission, horizon=200, duration=30.0)
     assert p.path == "--horizon" and "terms" in p.message and "lower --horizon" in p.message
-    [p] = problems(lim.check_setup_cost, mission=mission, duration=20_000.0)
+    [p] = problems(lim.check_setup_cost, mission=mission, duration=20_000.0,
+                   limits=lim.Limits(max_steps=100_000))
     assert p.path == "--duration" and "200000 planner steps" in p.message
     # Offline: the whole mission is one NLP.
     [p] = problems(lim.check_setup_cost, mission=mission, duration=3000.0, mode="offline")
@@ -215,6 +217,16 @@ def test_nlp_terms_grow_with_horizon_squared_and_components() -> None:
     data["map"]["components"] += copy.deepcopy(data["map"]["components"])
     more = lim.estimate_setup(load_mission_text(yaml.safe_dump(data)).mission, horizon=100)
     assert more.nlp_terms - base.nlp_terms == 100 * 2 * 4  # N × 2 × 4 more components
+
+
+def test_simulate_cost_counts_plant_steps() -> None:
+    mission = load_mission(MISSIONS[3]).mission  # 250 Hz plant
+    assert lim.check_simulate_cost(mission) == 30 * 250
+    [p] = problems(lim.check_simulate_cost, mission=mission, duration=10_000.0)
+    assert p.path == "--duration" and "2500000 plant steps" in p.message
+    assert "2000000" in p.message
+    lim.check_simulate_cost(mission, duration=10_000.0,
+                            limits=lim.Limits(max_plant_steps=3_000_000))
 
 
 # ----------------------------------------------------------------------------- model

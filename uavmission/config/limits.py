@@ -144,7 +144,7 @@ def normalise_weights(values: Any) -> Any:
 class Limits:
     """The size limits (overridable). Defaults fit a 2-core laptop with a few GB free."""
 
-    max_steps: int = 100_000
+    max_steps: int = 1_000_000
     max_plant_steps: int = 2_000_000
     max_horizon: int = 500
     max_map_components: int = 200
@@ -237,10 +237,12 @@ LIMITS: tuple[LimitInfo, ...] = (
               "one day, beyond any battery (the step limits bind first)"),
     LimitInfo("planner steps", f"duration / Ts ≤ {_D.max_steps}", "count",
               "`planner.duration`, `planner.sample_time`, `--duration`",
-              "one NLP solve (10–100 ms) per step: hours of solving; per-step arrays",
+              "the run's arrays and log keep every step (~200 B: 1e6 steps ≈ 200 MB); the "
+              "MPC solves an NLP (10–100 ms) per step",
               _env("max_steps")),
     LimitInfo("plant steps", f"duration × rate_hz ≤ {_D.max_plant_steps}", "count",
-              "`simulation.rates.rate_hz`, `--duration` (simulate)",
+              "`simulation.rates.rate_hz` with the duration, checked by `simulate` only "
+              "(a plan-only mission may be longer)",
               "the wind and GPS error series are precomputed at the plant rate "
               "(~100 B per step)", _env("max_plant_steps")),
     LimitInfo("horizon", f"N ≤ {_D.max_horizon}", "steps", "`planner.horizon`, `--horizon`",
@@ -934,14 +936,43 @@ def _target_items(mission: Mission, limits: Limits) -> list[Item]:
     return items
 
 
-def _simulation_items(mission: Mission, limits: Limits) -> list[Item]:
-    sim = mission.simulation
-    plant = mission.planner.duration * sim.rates.rate_hz
-    if plant > limits.max_plant_steps:
-        return [("simulation.rates.rate_hz", f"{_g(mission.planner.duration)} s at "
-                 f"{_g(sim.rates.rate_hz)} Hz is {plant:.0f} plant steps, more than the limit "
-                 f"of {limits.max_plant_steps} ({_env('max_plant_steps')})")]
-    return []
+def check_simulate_cost(mission: Mission, *, duration: float | None = None,
+                        limits: Limits | None = None, file: str = CLI_FILE) -> int:
+    """Refuse a ``simulate`` run whose plant steps (duration × ``simulation.rates.rate_hz``)
+    exceed the limit: the wind and GPS error series are precomputed at the plant rate.
+
+    Parameters
+    ----------
+    mission
+        A validated mission.
+    duration
+        ``--duration`` (s); None: ``planner.duration``.
+    limits
+        The size limits (default: :func:`current_limits`).
+    file
+        Names the source in the problem.
+
+    Returns
+    -------
+    int
+        The number of plant steps, when within the limit.
+
+    Raises
+    ------
+    InputError
+        Naming ``--duration`` (or ``simulation.rates.rate_hz``), the count and the limit.
+    """
+    lim = limits or current_limits()
+    T = float(mission.planner.duration if duration is None else duration)
+    rate = float(mission.simulation.rates.rate_hz)
+    plant = T * rate
+    if plant > lim.max_plant_steps:
+        field = "--duration" if duration is not None else "simulation.rates.rate_hz"
+        raise InputError(Problem(file, f"{_g(T)} s at the plant rate {_g(rate)} Hz is "
+                                 f"{plant:.0f} plant steps, more than the limit of "
+                                 f"{lim.max_plant_steps} ({_env('max_plant_steps')}); shorten "
+                                 "the duration or lower simulation.rates.rate_hz", field))
+    return int(math.ceil(plant))
 
 
 def _geometry_items(mission: Mission) -> list[Item]:
@@ -971,7 +1002,7 @@ def mission_limit_items(mission: Mission, limits: Limits | None = None) -> list[
     """
     lim = limits or current_limits()
     items = (_geometry_items(mission) + _planner_items(mission, lim) + _map_items(mission, lim)
-             + _target_items(mission, lim) + _simulation_items(mission, lim))
+             + _target_items(mission, lim))
     if items:
         return items  # the estimate needs values within the ranges above
     est = estimate_setup(mission)
