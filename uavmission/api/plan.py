@@ -50,6 +50,7 @@ from uavmission.runner.loop import ClosedLoop, Progress
 from uavmission.runner.pilots import DirectPilot, LoopCounts
 from uavmission.runner.record import StepRecord
 from uavmission.runner.sinks import BASE_COLUMNS, EventList, McapSink, RecordList
+from uavmission.util.signals import active_request
 from uavmission.vehicles import DoubleIntegratorVehicle
 
 MODES = ("receding", "offline")
@@ -188,7 +189,7 @@ def _validate_choice(value: str, allowed: tuple[str, ...], name: str) -> str:
 
 
 def nominal_loop(problem: CoverageProblem, planner: CoveragePlanner, sinks: list[Any], *,
-                 counts: LoopCounts, grid: CoverageGrid | None = None, stop: Any = None,
+                 counts: LoopCounts, grid: CoverageGrid | None = None,
                  progress: Progress | None = None) -> ClosedLoop:
     """The closed loop of ``plan``: the planner on the nominal double integrator (2.29).
 
@@ -204,8 +205,6 @@ def nominal_loop(problem: CoverageProblem, planner: CoveragePlanner, sinks: list
         Counters (shared with the pilot).
     grid : CoverageGrid, optional
         The metric's grid (fresh); made from ``problem`` when not given.
-    stop : object, optional
-        The stop mechanism.
     progress : callable, optional
         ``progress(done, total)``.
 
@@ -213,19 +212,16 @@ def nominal_loop(problem: CoverageProblem, planner: CoveragePlanner, sinks: list
     -------
     ClosedLoop
     """
-    from uavmission.api.run import STOP
-
-    stop = stop or STOP
     env = problem.envelope
     if grid is None:
         grid = CoverageGrid(problem.mixture, problem.bounds, problem.cell_size,
                             problem.radius)
     sinks = list(sinks)
     loop = ClosedLoop(
-        pilot=DirectPilot(planner, env, counts, lambda *e: loop.emit(*e), stop),
+        pilot=DirectPilot(planner, env, counts, lambda *e: loop.emit(*e)),
         vehicle=DoubleIntegratorVehicle(problem.start, problem.sample_time, 0.0, None),
         grid=grid, envelope=env, steps=problem.steps, counts=counts, sinks=sinks,
-        stop=stop, progress=progress)
+        progress=progress)
     return loop
 
 
@@ -243,6 +239,7 @@ def run_plan(
     record: bool = True,
     remaining_period: float = 1.0,
     planner: CoveragePlanner | None = None,
+    force: bool = False,
 ) -> PlanRun:
     """Plan ``loaded``'s mission in closed loop and write the run folder ``outdir``.
 
@@ -270,6 +267,8 @@ def run_plan(
         Simulation time between remaining-map snapshots in run.mcap (s).
     planner : CoveragePlanner, optional
         A ready planner object in place of the one ``make_planner`` would build.
+    force : bool
+        Replace ``outdir`` even if it is a non-empty folder that is not a run folder.
 
     Returns
     -------
@@ -289,7 +288,7 @@ def run_plan(
     T, N = check_overrides(mission, duration=duration, horizon=horizon)
     settings = mission.planner.model_copy(update={"kind": kind, "duration": T, "horizon": N})
     problem = coverage_problem(mission, duration=T, horizon=N, start=start)
-    writer = RunWriter(loaded, outdir, problem=problem, record=record,
+    writer = RunWriter(loaded, outdir, problem=problem, record=record, force=force,
                        remaining_period=remaining_period, metadata={
                            "planner": label, "mode": mode,
                            "settings": json.dumps(_settings_dump(settings, problem))})
@@ -394,7 +393,6 @@ def _offline(problem: CoverageProblem, settings: PlannerSettings, warm: Trajecto
     ``progress(done, total)`` continues the receding loop's count: K steps done of 2K, the
     optimiser's fraction f of its work then shown as K + f K.
     """
-    from uavmission.api.run import STOP
     from uavmission.planners.offline import optimise_offline
 
     K = problem.steps
@@ -412,7 +410,9 @@ def _offline(problem: CoverageProblem, settings: PlannerSettings, warm: Trajecto
         res = None
         error = f"{type(exc).__name__}: {exc}"
     wall = time.perf_counter() - t0
-    STOP.check()  # interrupted inside the solver: the receding result stands
+    req = active_request()
+    if req is not None:
+        req.check()  # interrupted inside the solver: the receding result stands
     t_end = float(warm.t[-1])
     if res is None:
         info: dict[str, Any] = {"status": f"failed: {error}", "solve_time_s": wall,

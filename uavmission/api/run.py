@@ -1,25 +1,26 @@
 """What every run shares: the run folder, the log, the stop mechanism, the summary.
 
-:class:`RunWriter` opens the run folder and the MCAP log, hands the loop its sinks, and at
-the end closes the log with the reason the run stopped and writes trajectory.csv and
-summary.json — for ``plan``, ``simulate`` and search-and-track alike.
+:class:`RunWriter` opens the run folder (:class:`~uavmission.util.run_folder.RunFolder`:
+a temporary folder beside OUTDIR, moved into place when the run closes, so a folder holds
+exactly one run), copies the mission, opens the MCAP log, runs the loop under
+:func:`~uavmission.util.signals.stop_on_signals` (SIGINT, SIGTERM and SIGHUP stop it
+cleanly) and, whatever happened, closes the log with the reason the run stopped and writes
+trajectory.csv and summary.json — for ``plan``, ``simulate`` and search-and-track alike.
 """
 
 from __future__ import annotations
 
-import contextlib
 import json
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from uavmission.api.mission import copy_mission
 from uavmission.config.loader import LoadedMission
-from uavmission.errors import InputError, Problem, RunError
+from uavmission.errors import InputError, RunError
 from uavmission.planners.base import CoverageProblem
-from uavmission.recording import RunRecorder, Terminated, stop_reason
-from uavmission.recording.recorder import _SHIELD
+from uavmission.recording import RunRecorder
 from uavmission.runner.summary import (  # noqa: F401 - the use cases' names for them
     MCAP_NAME,
     SUMMARY_NAME,
@@ -29,103 +30,8 @@ from uavmission.runner.summary import (  # noqa: F401 - the use cases' names for
     coverage_figures,
     quantiles,
 )
-from uavmission.util.atomic import atomic_write_text
-
-
-# ----------------------------------------------------------------------------- stopping
-class StopRequest:
-    """The last stop signal, kept so that a library swallowing the exception cannot hide it.
-
-    CasADi's IPOPT interface catches a KeyboardInterrupt raised during a solve, prints a
-    warning and returns; the loop calls :meth:`check` after every step to re-raise it.
-    """
-
-    def __init__(self) -> None:
-        self.exc: BaseException | None = None
-
-    def check(self) -> None:
-        """Re-raise a stop request that a library swallowed."""
-        if self.exc is not None:
-            exc, self.exc = self.exc, None
-            raise exc
-
-    def clear(self) -> None:
-        """Forget a pending request."""
-        self.exc = None
-
-    def shield(self) -> contextlib.AbstractContextManager[Any]:
-        """Defer stop signals while a step is committed.
-
-        Returns
-        -------
-        contextlib.AbstractContextManager
-        """
-        return _SHIELD
-
-
-STOP = StopRequest()
-
-
-@contextlib.contextmanager
-def stop_on_signals() -> Iterator[StopRequest]:
-    """Within the block SIGTERM and SIGHUP raise :class:`~uavmission.recording.Terminated`
-    and SIGINT KeyboardInterrupt (main thread only; a SIGINT the process ignores stays
-    ignored); each is also noted in ``STOP``.  The previous handlers are restored after.
-
-    Yields
-    ------
-    StopRequest
-    """
-    import signal
-
-    from uavmission.recording import Terminated
-
-    def on_signal(signum: int, frame: Any) -> None:
-        exc: BaseException = (KeyboardInterrupt() if signum == signal.SIGINT
-                              else Terminated(signal.Signals(signum).name))
-        STOP.exc = exc
-        raise exc
-
-    sigs = [signal.SIGINT, signal.SIGTERM, signal.SIGHUP]
-    try:
-        previous = {s: signal.getsignal(s) for s in sigs}
-        for s in sigs:
-            if previous[s] is not signal.SIG_IGN:
-                signal.signal(s, on_signal)
-    except ValueError:  # not in the main thread: signals cannot be handled here
-        yield STOP
-        return
-    STOP.clear()
-    try:
-        yield STOP
-    finally:
-        for s in sigs:
-            if previous[s] is not signal.SIG_IGN:
-                signal.signal(s, previous[s])
-        STOP.clear()
-
-
-# ----------------------------------------------------------------------------- run folder
-def prepare_outdir(outdir: Path) -> None:
-    """Create the output folder (and its parents) or say why it cannot be.
-
-    Parameters
-    ----------
-    outdir : pathlib.Path
-        The run folder.
-
-    Raises
-    ------
-    InputError
-        When the path is a file or cannot be created.
-    """
-    if outdir.exists() and not outdir.is_dir():
-        raise InputError(Problem(str(outdir), "exists and is not a directory", "output"))
-    try:
-        outdir.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(Problem(str(outdir), f"cannot create the output folder: "
-                                 f"{exc.strerror or exc}", "output")) from None
+from uavmission.util.run_folder import RunFolder
+from uavmission.util.signals import Terminated, shield, stop_on_signals, stop_reason
 
 
 class RunWriter:
@@ -147,13 +53,17 @@ class RunWriter:
         Record wall-clock times in the log.
     remaining_period : float
         Simulation time between remaining-map snapshots (s).
+    force : bool
+        Replace ``outdir`` even when it is a non-empty folder that is not a run folder.
     """
 
     def __init__(self, loaded: LoadedMission, outdir: str | Path, *,
                  problem: CoverageProblem, metadata: dict[str, str], record: bool = True,
-                 timing: bool = True, remaining_period: float = 1.0) -> None:
+                 timing: bool = True, remaining_period: float = 1.0,
+                 force: bool = False) -> None:
         self.loaded = loaded
         self.out = Path(outdir)
+        self.folder = RunFolder(self.out, force=force)
         self.problem = problem
         self.metadata = metadata
         self.record = record and RunRecorder is not None
@@ -166,13 +76,22 @@ class RunWriter:
 
     @property
     def mcap_path(self) -> Path | None:
-        """Where the log is written (None when recording is off)."""
+        """Where the log ends up (None when recording is off)."""
         return self.out / MCAP_NAME if self.record else None
 
     def open(self) -> None:
-        """Create the folder, copy the mission; the log is opened by :meth:`open_log`."""
-        prepare_outdir(self.out)
-        copy_mission(self.loaded, self.out)
+        """Lock OUTDIR, make the temporary folder, copy the mission into it.
+
+        Raises
+        ------
+        InputError
+            Another run is writing OUTDIR, or OUTDIR is a non-empty folder that is not a
+            run folder (without ``force``).
+        OutputError
+            The folder cannot be created.
+        """
+        self.folder.open()
+        copy_mission(self.loaded, self.folder.path)
         self.wall0 = time.perf_counter()
 
     def open_log(self) -> Any:
@@ -187,7 +106,7 @@ class RunWriter:
         m = self.loaded.mission
         origin = None if m.origin is None else (m.origin.lat, m.origin.lon, m.origin.alt)
         self.recorder = RunRecorder(
-            self.mcap_path, mission_text=self.loaded.text, mission_name=m.name,
+            self.folder.path / MCAP_NAME, mission_text=self.loaded.text, mission_name=m.name,
             metadata=self.metadata, problem=self.problem, origin=origin,
             altitude=float(m.vehicle.altitude), remaining_period=self.remaining_period,
             record_wall_time=self.timing)
@@ -229,9 +148,9 @@ class RunWriter:
         """
         if self.record_error is not None:
             summary["recording_error"] = self.record_error
-        atomic_write_text(self.out / TRAJECTORY_NAME, csv_text)
-        atomic_write_text(self.out / SUMMARY_NAME,
-                          json.dumps(summary, indent=2, allow_nan=False) + "\n")
+        self.folder.write_text(TRAJECTORY_NAME, csv_text)
+        self.folder.write_text(SUMMARY_NAME, json.dumps(summary, indent=2, allow_nan=False)
+                               + "\n")
 
     def execute(self, loop: Any, summarise: Callable[[str], tuple[str, dict[str, Any]]], *,
                 setup: Callable[[], None] | None = None,
@@ -279,12 +198,14 @@ class RunWriter:
                     after()
             except (KeyboardInterrupt, Terminated) as exc:  # during setup or after
                 reason = stop_reason(exc)
+                stop.clear()
             except InputError:
                 self.close_log("bad input")
+                self.folder.discard()
                 raise
             except Exception as exc:  # setup failed: close the run, then report
                 reason, failure = stop_reason(exc), exc
-            with stop.shield():  # a second signal waits until the folder is complete
+            with shield():  # a second signal waits until the folder is complete
                 loop.finish()  # the closing row, also when setup was interrupted
                 if closing is not None:
                     try:
@@ -294,6 +215,7 @@ class RunWriter:
                 self.close_log(reason)
                 csv_text, self.summary = summarise(reason)
                 self.write(csv_text, self.summary)
+                self.folder.close()  # OUTDIR is now this run
         return reason, failure
 
     def raise_failure(self, what: str, steps: int, planned: int,

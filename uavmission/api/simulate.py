@@ -46,7 +46,6 @@ from uavmission.disturbances.wind import Gust, make_wind
 from uavmission.errors import InputError, Problem, RunError
 from uavmission.planners import make_planner
 from uavmission.planners.base import CoveragePlanner, CoverageProblem
-from uavmission.recording import Terminated
 from uavmission.runner.loop import ClosedLoop, Navigation, Progress
 from uavmission.runner.pilots import COMMANDS as PILOTS
 from uavmission.runner.pilots import LoopCounts
@@ -88,6 +87,8 @@ class SimulateOptions:
         Write run.mcap.
     simulation : Simulation, optional
         Replaces the mission's section (API callers).
+    force : bool
+        Replace the output folder even if it is a non-empty folder that is not a run.
     """
 
     plant: str | None = None
@@ -101,6 +102,7 @@ class SimulateOptions:
     timing: bool = True
     record: bool = True
     simulation: Simulation | None = None
+    force: bool = False
 
 
 @dataclass(frozen=True)
@@ -197,8 +199,8 @@ def _nominal_plan(problem: CoverageProblem, planner: CoveragePlanner, counts: Lo
     outcome = nominal_loop(problem, planner, [rows], counts=counts).run()
     if outcome.failure is not None:
         raise outcome.failure
-    if outcome.reason != "completed":
-        raise KeyboardInterrupt if "SIGINT" in outcome.reason else Terminated(outcome.reason)
+    if outcome.stopped is not None:
+        raise outcome.stopped
     traj = rows.trajectory()
     if len(traj) < problem.steps + 1:
         raise RunError("the nominal plan stopped early")
@@ -293,7 +295,7 @@ def run_simulate(
     altitude = float(mission.vehicle.altitude)
     vehicle, nav_error, wind = _vehicle(sim, problem, loaded, altitude)
     writer = RunWriter(loaded, outdir, problem=problem, record=options.record,
-                       timing=options.timing, metadata={
+                       timing=options.timing, force=options.force, metadata={
                            "planner": settings.kind, "mode": "simulate",
                            "settings": json.dumps(sim.model_dump(mode="json"))})
     writer.open()

@@ -135,7 +135,8 @@ class TrackRun:
 
 def run_track(loaded: LoadedMission, outdir: str | Path, *, seed: int | None = None,
               duration: float | None = None, timing: bool = True, record: bool = True,
-              snapshot_period: float = 0.5, progress: Progress | None = None) -> TrackRun:
+              snapshot_period: float = 0.5, progress: Progress | None = None,
+              force: bool = False) -> TrackRun:
     """Simulate the search and track of ``loaded``'s target; write the run folder.
 
     The UAV flies the planning model (3.40) exactly (no wind or GPS error on this path).
@@ -158,6 +159,8 @@ def run_track(loaded: LoadedMission, outdir: str | Path, *, seed: int | None = N
         Simulation time between belief snapshots in the log (s).
     progress : callable, optional
         ``progress(done, total)``.
+    force : bool
+        Replace ``outdir`` even if it is a non-empty folder that is not a run folder.
 
     Returns
     -------
@@ -177,7 +180,7 @@ def run_track(loaded: LoadedMission, outdir: str | Path, *, seed: int | None = N
     parts = track_parts(mission, target, duration=duration)
     problem = parts.problem
     writer = RunWriter(loaded, outdir, problem=problem, record=record, timing=timing,
-                       metadata={"planner": "track_mpc", "mode": "simulate",
+                       force=force, metadata={"planner": "track_mpc", "mode": "simulate",
                                  "settings": json.dumps({"seed": seed, "target": target.model_dump(
                                      mode="json")})})
     writer.open()
@@ -226,6 +229,8 @@ def run_track_for_simulate(loaded: LoadedMission, outdir: str | Path, options: A
         seed, duration, timing and record are used.
     progress : callable, optional
         ``progress(done, total)``.
+    force : bool
+        Replace ``outdir`` even if it is a non-empty folder that is not a run folder.
 
     Returns
     -------
@@ -251,7 +256,8 @@ def run_track_for_simulate(loaded: LoadedMission, outdir: str | Path, options: A
     return run_track(loaded, outdir, seed=getattr(options, "seed", None),
                      duration=getattr(options, "duration", None),
                      timing=bool(getattr(options, "timing", True)),
-                     record=bool(getattr(options, "record", True)), progress=progress)
+                     record=bool(getattr(options, "record", True)), progress=progress,
+                     force=bool(getattr(options, "force", False)))
 
 
 __all__ = ["TrackParts", "TrackRun", "initial_truth", "run_track",

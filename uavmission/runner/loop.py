@@ -18,19 +18,18 @@ returns why it stopped.
 
 from __future__ import annotations
 
-import contextlib
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Protocol
 
 import numpy as np
 
 from uavmission.core.coverage import CoverageGrid
 from uavmission.core.envelope import FlightEnvelope
-from uavmission.recording import Terminated, stop_reason
 from uavmission.runner.pilots import LoopCounts, Pilot
 from uavmission.runner.record import StepRecord
 from uavmission.runner.target import TargetScenario
+from uavmission.util.signals import Terminated, active_request, shield, stop_reason
 from uavmission.vehicles.base import Disturbance, Vehicle
 
 Progress = Callable[[int, int], None]
@@ -61,18 +60,13 @@ class Sink(Protocol):
 
 
 class Stop(Protocol):
-    """The stop mechanism as the loop sees it."""
+    """The stop mechanism as the loop sees it (:class:`uavmission.util.signals.StopRequest`)."""
 
     def check(self) -> None:
         """Re-raise a stop request that a library swallowed."""
 
-    def shield(self) -> contextlib.AbstractContextManager[Any]:
-        """Defer stop signals while a step is committed.
-
-        Returns
-        -------
-        contextlib.AbstractContextManager
-        """
+    def clear(self) -> None:
+        """Forget the request once it has been acted on."""
 
 
 class Navigation:
@@ -116,23 +110,17 @@ class LoopOutcome:
     steps : int
         Committed steps (the closing row is at t = steps · Ts).
     reason : str
-        ``completed``, or why it stopped (see :func:`uavmission.recording.stop_reason`).
+        ``completed``, or why it stopped (see :func:`uavmission.util.signals.stop_reason`).
     failure : BaseException or None
         The exception that ended it, when it failed.
+    stopped : BaseException or None
+        The stop request that ended it (KeyboardInterrupt or Terminated).
     """
 
     steps: int
     reason: str
     failure: BaseException | None = None
-
-
-class _NoStop:
-    def check(self) -> None:
-        return None
-
-    @contextlib.contextmanager
-    def shield(self) -> Iterator[None]:
-        yield
+    stopped: BaseException | None = None
 
 
 class ClosedLoop:
@@ -161,7 +149,8 @@ class ClosedLoop:
     target : TargetScenario, optional
         Search and track.
     stop : Stop, optional
-        The stop mechanism (check and shield).
+        The stop mechanism; default: the one :func:`uavmission.util.signals.stop_on_signals`
+        has active, if any.
     progress : callable, optional
         ``progress(done, total)`` after every committed step.
     """
@@ -177,7 +166,7 @@ class ClosedLoop:
         self.counts = counts
         self.sinks = sinks
         self.navigation, self.wind, self.target = navigation, wind, target
-        self.stop = stop or _NoStop()
+        self.stop = stop
         self.progress = progress
         self.state = vehicle.state4()
         grid.add(self.state[:2])
@@ -206,16 +195,22 @@ class ClosedLoop:
         -------
         LoopOutcome
         """
-        reason, failure = "completed", None
+        reason, failure, stopped = "completed", None, None
         try:
             for k in range(self.K):
                 self._step(k)
         except (KeyboardInterrupt, Terminated) as exc:
-            reason = stop_reason(exc)
+            reason, stopped = stop_reason(exc), exc
+            req = self._stop()
+            if req is not None:
+                req.clear()  # acted on: a later check must not raise it again
         except Exception as exc:  # a planner or solver failure: close the run, then report
             reason, failure = stop_reason(exc), exc
         self.finish()
-        return LoopOutcome(self.n, reason, failure)
+        return LoopOutcome(self.n, reason, failure, stopped)
+
+    def _stop(self) -> Stop | None:
+        return self.stop if self.stop is not None else active_request()
 
     def finish(self) -> None:
         """Hand the sinks the closing row (once): the state reached by the last committed
@@ -223,7 +218,7 @@ class ClosedLoop:
         interrupted before :meth:`run` calls it so the outputs still hold the start."""
         if self.finished:
             return
-        with self.stop.shield():
+        with shield():
             self._commit(self._closing_row())
             self.finished = True
 
@@ -238,11 +233,13 @@ class ClosedLoop:
             nav.horizontal_errors.append(float(np.hypot(e[0], e[1])))
         tgt = self.target.observe(x, est) if self.target is not None else None
         d = self.pilot.decide(k, t, x, est, tgt)
-        self.stop.check()  # a request a solver swallowed stops the run here
+        req = self._stop()
+        if req is not None:
+            req.check()  # a request a solver swallowed stops the run here
         snap = self.vehicle.snapshot() if nav is not None else None
         self.vehicle.advance(t, self.pilot.reference, d.control)
         x_new = self.vehicle.state4()
-        with self.stop.shield():
+        with shield():
             flown = nav is not None
             if flown:
                 why = self.envelope.position_ok(x_new[:2])

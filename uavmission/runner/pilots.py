@@ -142,17 +142,14 @@ class DirectPilot(_Checked):
         Where failures and fallbacks are counted.
     emit : callable
         ``emit(t, level, message)`` for the log.
-    stop : object
-        Its ``check()`` re-raises a stop request a solver swallowed.
     """
 
     reference = None
 
     def __init__(self, planner: CoveragePlanner, envelope: FlightEnvelope, counts: LoopCounts,
-                 emit: Emit, stop: Any) -> None:
+                 emit: Emit) -> None:
         super().__init__(envelope, counts, emit)
         self.planner = planner
-        self.stop = stop
 
     def decide(self, k: int, t: float, state: np.ndarray, estimate: np.ndarray,
                target: TargetStep | None) -> Decision:
@@ -176,7 +173,6 @@ class DirectPilot(_Checked):
         Decision
         """
         res = self.planner.step(state.copy())
-        self.stop.check()  # a Ctrl-C the planner's solver swallowed still stops the run
         u = self._solved(t, res, "; planner used its fallback")
         why = self.envelope.check(state, u)
         if why is not None:
