@@ -173,14 +173,26 @@ def test_other_usage_errors_are_one_line_and_exit_2(args, message) -> None:
 
 
 # ------------------------------------------------------------------ completion
-def test_show_completion_prints_a_bash_script() -> None:
+@pytest.fixture
+def bash_shell(monkeypatch: pytest.MonkeyPatch) -> None:
+    """typer detects the user's shell from the parent processes (shellingham) and ignores a
+    shell named after the flag; a test cannot rely on what runs it, so the shell is bash."""
+    import typer._completion_shared
+    import typer.completion
+
+    monkeypatch.setattr(typer.completion, "_get_shell_name", lambda: "bash")
+    monkeypatch.setattr(typer._completion_shared, "_get_shell_name", lambda: "bash")
+
+
+def test_show_completion_prints_a_bash_script(bash_shell: None) -> None:
     result = CliRunner().invoke(app, ["--show-completion", "bash"], prog_name="uavmission")
     assert result.exit_code == 0, result.output
     assert "_UAVMISSION_COMPLETE=complete_bash" in result.stdout
     assert "complete -o default -F _uavmission_completion uavmission" in result.stdout
 
 
-def test_install_completion_writes_the_script_and_sources_it(tmp_path: Path) -> None:
+def test_install_completion_writes_the_script_and_sources_it(tmp_path: Path,
+                                                           bash_shell: None) -> None:
     result = CliRunner().invoke(app, ["--install-completion", "bash"], prog_name="uavmission",
                                 env={"HOME": str(tmp_path)})
     assert result.exit_code == 0, result.output

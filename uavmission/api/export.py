@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from uavmission.config.limits import check_cli_limits, check_waypoint_count
 from uavmission.config.loader import LoadedMission, load_mission, load_mission_text
 from uavmission.config.model import Mission
 from uavmission.core.trajectory import Trajectory
@@ -35,6 +36,8 @@ from uavmission.exporters.safety import (
 )
 from uavmission.exporters.selection import max_deviation, refine, select_every, select_rdp
 from uavmission.util.atomic import atomic_write_text
+from uavmission.util.run_folder import refuse_run_files
+from uavmission.util.signals import Terminated
 
 DEFAULT_EVERY_S = 0.5  # the thesis' field trials: a waypoint every five 0.1 s steps (2.6.6)
 DEFAULT_BASE_NAME = "mission"
@@ -159,8 +162,9 @@ def _plan_first(loaded: LoadedMission, progress: Progress | None) -> Trajectory:
 
     with tempfile.TemporaryDirectory(prefix="uavmission-export-") as tmp:
         result = run_plan(loaded, Path(tmp), progress=steps, record=False)
-    if getattr(result, "interrupted", False):
-        raise RunError("planning was interrupted; nothing was exported")
+    if getattr(result, "interrupted", False):  # nothing is exported: stop as asked
+        name = next((n for n in ("SIGINT", "SIGHUP") if n in result.stop_reason), "SIGTERM")
+        raise KeyboardInterrupt if name == "SIGINT" else Terminated(name)
     return result.trajectory
 
 
@@ -269,6 +273,8 @@ def build_export(
     safety problem; the export is only returned when everything passed.
     """
     _check_selection(every, tolerance)
+    check_cli_limits(every=every, tolerance=tolerance,
+                     sample_time=float(mission.planner.sample_time))
     origin = _require_origin(mission, file)
     if len(trajectory) < 2:
         raise InputError(Problem(file, "the trajectory has fewer than 2 samples"))
@@ -293,6 +299,7 @@ def build_export(
         return plan_crosses or segment_clear(pos[i], pos[j], area, no_fly)
 
     selected = len(kept)
+    check_waypoint_count(selected, "--tolerance" if tolerance is not None else "--every")
     kept = refine(kept, segment_ok)
     xy = pos[kept]
     t = trajectory.t[kept]
@@ -360,6 +367,8 @@ def export_waypoints(
         firmware=options.firmware,
     )
     paths = output_paths(Path(options.base) if options.base else source.default_base, formats)
+    for path in paths:  # an export never overwrites a run's own files
+        refuse_run_files(path, "--output")
     # Render everything first: a failure here leaves no file half-way.
     texts = [EXPORTERS[f]().render(export) for f in formats]
     for path, text in zip(paths, texts, strict=True):

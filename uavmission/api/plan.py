@@ -37,6 +37,7 @@ from uavmission.api.run import (
     base_summary,
     clean_json,
 )
+from uavmission.config.limits import check_cli_limits, check_setup_cost
 from uavmission.config.loader import LoadedMission
 from uavmission.config.planner import PlannerSettings
 from uavmission.core.coverage import CoverageGrid
@@ -285,7 +286,10 @@ def run_plan(
     _validate_choice(mode, MODES, "mode")
     kind = _validate_choice(planner_kind or mission.planner.kind, PLANNER_KINDS, "planner")
     label = kind if planner is None else str(getattr(planner, "name", kind))
+    check_cli_limits(duration=duration, horizon=horizon, sample_time=mission.planner.sample_time,
+                     start=None if start is None else tuple(np.ravel(start)[:2]))
     T, N = check_overrides(mission, duration=duration, horizon=horizon)
+    check_setup_cost(mission, horizon=horizon, duration=duration, planner_kind=kind, mode=mode)
     settings = mission.planner.model_copy(update={"kind": kind, "duration": T, "horizon": N})
     problem = coverage_problem(mission, duration=T, horizon=N, start=start)
     writer = RunWriter(loaded, outdir, problem=problem, record=record, force=force,

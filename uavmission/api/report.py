@@ -17,6 +17,7 @@ from uavmission.report.figures import BuiltFigure, build_figures
 from uavmission.report.html import EmbeddedFigure, RunDetails, png_markup, render, svg_markup
 from uavmission.report.summary import RunSummary, summarise
 from uavmission.util.atomic import atomic_path, atomic_write_text
+from uavmission.util.run_folder import refuse_run_files
 
 FORMATS = ("png", "svg", "pdf")
 HTML_NAME = "report.html"
@@ -89,6 +90,7 @@ def build_report(
         logs.append(read_run(path, salvage=salvage))
     disambiguate_labels(logs)
     out = Path(outdir)
+    refuse_run_files(out, "--output")  # a report never replaces a run's own files
     out.mkdir(parents=True, exist_ok=True)
 
     summaries = [summarise(log) for log in logs]

@@ -36,6 +36,7 @@ import numpy as np
 from uavmission.api.plan import nominal_loop
 from uavmission.api.problem import coverage_problem
 from uavmission.api.run import RunWriter, base_summary, clean_json
+from uavmission.config.limits import check_cli_limits, check_setup_cost, check_simulate_cost
 from uavmission.config.loader import LoadedMission
 from uavmission.config.simulation import Simulation
 from uavmission.controllers.px4 import FeedForward, rotor_drag_per_speed
@@ -290,6 +291,10 @@ def run_simulate(
 
         return run_track_for_simulate(loaded, outdir, options, progress=progress)  # type: ignore[return-value]
     sim = simulation_settings(loaded, options)
+    check_cli_limits(seed=options.seed, duration=options.duration, wind=options.wind_speed,
+                     sample_time=mission.planner.sample_time, rate_hz=sim.rates.rate_hz)
+    check_setup_cost(mission, duration=options.duration)
+    check_simulate_cost(mission, duration=options.duration)
     problem = coverage_problem(mission, duration=options.duration)
     settings = mission.planner.model_copy(update={"duration": problem.duration})
     altitude = float(mission.vehicle.altitude)

@@ -25,6 +25,7 @@ from uavmission.api.run import (
     clean_json,
     quantiles,
 )
+from uavmission.config.limits import check_cli_limits, check_setup_cost
 from uavmission.config.loader import LoadedMission
 from uavmission.config.target import Target
 from uavmission.errors import InputError, Problem
@@ -176,6 +177,8 @@ def run_track(loaded: LoadedMission, outdir: str | Path, *, seed: int | None = N
     mission = loaded.mission
     target = target_settings(mission, str(loaded.path))
     sim = getattr(mission, "simulation", None)
+    check_cli_limits(seed=seed, duration=duration, sample_time=mission.planner.sample_time)
+    check_setup_cost(mission, duration=duration)
     seed = int(seed if seed is not None else getattr(sim, "seed", 0) or 0)
     parts = track_parts(mission, target, duration=duration)
     problem = parts.problem

@@ -37,8 +37,12 @@ def guarded(call: Callable[[], T]) -> T:
     Never lets a traceback reach the user for bad input (exit 2), a runtime
     failure we anticipated (exit 1) or an output that could not be written (exit 3).
     """
+    from uavmission.util.signals import Terminated, stop_on_signals
+
     try:
-        return call()
+        # SIGTERM and SIGHUP (a closed terminal) stop a command as Ctrl-C does
+        with stop_on_signals():
+            return call()
     except InputError as exc:
         for problem in exc.problems:
             err(f"error: {problem}")
@@ -49,7 +53,7 @@ def guarded(call: Callable[[], T]) -> T:
     except RunError as exc:
         err(f"error: {exc}")
         raise typer.Exit(EXIT_RUNTIME) from None
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, Terminated):
         err("interrupted")
         raise typer.Exit(EXIT_INTERRUPTED) from None
     except MemoryError:

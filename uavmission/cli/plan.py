@@ -83,6 +83,10 @@ def _num(v: Any, fmt: str = ".4f") -> str:
     return "—" if v is None else format(float(v), fmt)
 
 
+FORCE_HELP = ("Replace OUTDIR even if it is a non-empty folder that is not a uavmission run "
+              "folder (a run folder is always replaced whole, with what was derived from it).")
+
+
 def planner_label(planner: str, mode: str) -> str:
     """``mpc (receding)`` / ``mpc (offline)``; the other planners have no receding mode,
     so only the offline optimisation they warm-start is named."""
@@ -158,6 +162,9 @@ def register(app: typer.Typer) -> None:
         quiet: Annotated[bool, typer.Option(
             "--quiet", "-q", help="No progress bar and no summary table.",
         )] = False,
+        force: Annotated[bool, typer.Option(
+            "--force", help=FORCE_HELP,
+        )] = False,
     ) -> None:
         """Plan a coverage trajectory (receding horizon or offline) and write OUTDIR."""
 
@@ -173,7 +180,8 @@ def register(app: typer.Typer) -> None:
                 with ProgressBar("planning", quiet or as_json) as progress:
                     result = run_plan(loaded, output, mode=value(mode),
                                       planner_kind=value(planner), duration=duration,
-                                      horizon=horizon, start=xy, progress=progress)
+                                      horizon=horizon, start=xy, progress=progress,
+                                      force=force)
             except InputError as exc:
                 raise _as_option_problems(exc) from None
             if as_json:

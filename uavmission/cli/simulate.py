@@ -16,6 +16,7 @@ import typer
 
 from uavmission.cli._common import EXIT_INTERRUPTED, ProgressBar, err, guarded, print_json, value
 from uavmission.cli.choices import Command, Gps, Plant, Turbulence
+from uavmission.cli.plan import FORCE_HELP
 from uavmission.errors import InputError, Problem
 
 
@@ -147,6 +148,7 @@ def register(app: typer.Typer) -> None:
             "nothing else there; no progress bar.")] = False,
         quiet: Annotated[bool, typer.Option(
             "--quiet", "-q", help="No progress bar and no summary table.")] = False,
+        force: Annotated[bool, typer.Option("--force", help=FORCE_HELP)] = False,
     ) -> None:
         """Fly a mission in closed loop (double integrator or quadrotor) in wind and GPS error."""
         from uavmission.api.mission import open_mission
@@ -159,7 +161,7 @@ def register(app: typer.Typer) -> None:
             opts = SimulateOptions(plant=value(plant), command=value(command),
                                    wind_speed=speed, wind_direction=direction,
                                    turbulence=value(turbulence), gps=value(gps), seed=seed,
-                                   duration=duration, timing=not no_timing)
+                                   duration=duration, timing=not no_timing, force=force)
             try:
                 with ProgressBar("simulating", quiet or as_json) as progress:
                     return run_simulate(loaded, output, opts, progress=progress)

@@ -16,30 +16,10 @@ import numpy as np
 
 from uavmission.controllers.px4 import Px4Controller
 from uavmission.errors import InputError, Problem
-from uavmission.plants.airframe import Airframe, load_airframe, max_horizontal_accel
+from uavmission.plants.airframe import Airframe, load_mission_airframe, max_horizontal_accel
 from uavmission.plants.quadrotor import Quadrotor
 from uavmission.vehicles.base import Disturbance, TrackingStats, VehicleSnapshot
 from uavmission.vehicles.reference import Reference
-
-
-def airframe_source(name: str, mission_path: Path) -> str | Path:
-    """A built-in airframe name as is; a file path relative to the mission file's folder.
-
-    Parameters
-    ----------
-    name : str
-        ``simulation.airframe``.
-    mission_path : pathlib.Path
-        The mission file.
-
-    Returns
-    -------
-    str or pathlib.Path
-    """
-    if name.endswith((".yaml", ".yml")) or "/" in name:
-        path = Path(name)
-        return path if path.is_absolute() else Path(mission_path).parent / path
-    return name
 
 
 def check_acceleration_limit(mission_file: str, a_max: float, airframe: Airframe,
@@ -130,7 +110,8 @@ class QuadrotorVehicle:
     @classmethod
     def from_settings(cls, sim: Any, start: np.ndarray, sample_time: float, altitude: float,
                       *, navigation: Disturbance, mission_path: Path,
-                      max_accel: float, **unused: Any) -> QuadrotorVehicle:
+                      max_accel: float, allow_any_airframe: bool = False, **unused: Any
+                      ) -> QuadrotorVehicle:
         """The registry's factory: load the airframe, check (2.27), build the controller.
 
         Parameters
@@ -149,6 +130,8 @@ class QuadrotorVehicle:
             The mission file (airframe paths are relative to it).
         max_accel : float
             The planner's a_max, checked against the airframe (2.27).
+        allow_any_airframe : bool
+            Accept an airframe file outside the mission's folder and the bundled ones.
         **unused
             The registry's other arguments, which this vehicle does not need.
 
@@ -156,8 +139,7 @@ class QuadrotorVehicle:
         -------
         QuadrotorVehicle
         """
-        airframe = load_airframe(airframe_source(sim.airframe, mission_path),
-                                 sim.airframe_overrides or None)
+        airframe = load_mission_airframe(sim, mission_path, allow_any=allow_any_airframe)
         available = check_acceleration_limit(str(mission_path), max_accel, airframe,
                                              sim.max_vertical_accel)
         controller = Px4Controller(airframe, sim.controller.to_gains(),
