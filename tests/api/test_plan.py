@@ -366,3 +366,48 @@ def test_ctrl_c_swallowed_by_the_solver_still_stops_the_run(tmp_path):
     assert result.interrupted and "SIGINT" in result.stop_reason
     assert result.summary["steps"] == 4
     assert signal.getsignal(signal.SIGINT) is before
+
+
+class _Failing(_Hover):
+    """A planner whose every solve fails (it still brakes, as a fallback would)."""
+
+    def step(self, state) -> StepResult:
+        res = super().step(state)
+        res.success, res.status = False, "Infeasible_Problem_Detected"
+        return res
+
+
+def test_a_run_whose_every_solve_failed_is_failed_not_completed(tmp_path):
+    result = run_plan(_loaded(), tmp_path / "r", planner=_Failing(), record=False)
+    s = result.summary
+    assert s["status"] == "failed" and not result.interrupted
+    assert s["failure"] == f"every solve failed ({s['steps']} of {s['steps']})"
+    assert s["solver_failures"] == s["steps"] == s["planned_steps"]
+
+
+def test_a_run_with_some_failed_solves_still_completes(tmp_path):
+    class _SomeFail(_Hover):
+        def step(self, state) -> StepResult:
+            res = super().step(state)
+            res.success = self.k % 2 == 0
+            return res
+
+    s = run_plan(_loaded(), tmp_path / "r", planner=_SomeFail(), record=False).summary
+    assert s["status"] == "completed" and s["failure"] is None
+    assert 0 < s["solver_failures"] < s["steps"]
+
+
+def test_cli_exits_1_and_says_so_when_every_solve_failed(tmp_path, monkeypatch):
+    from typer.testing import CliRunner
+
+    import uavmission.api.plan as plan_api
+    from uavmission.cli import app
+
+    monkeypatch.setattr(plan_api, "make_planner", lambda settings: _Failing())
+    mission = tmp_path / "m.yaml"
+    mission.write_text(_loaded().text)
+    res = CliRunner().invoke(app, ["plan", str(mission), "-o", str(tmp_path / "r")])
+    assert res.exit_code == 1, res.output
+    assert "failed: every solve failed" in res.stdout
+    assert res.stderr.strip().splitlines()[-1].startswith("error: the run failed: every solve")
+    assert json.loads((tmp_path / "r" / "summary.json").read_text())["status"] == "failed"

@@ -18,6 +18,7 @@ import typer
 from uavmission.cli._common import (
     EXIT_BAD_INPUT,
     EXIT_INTERRUPTED,
+    EXIT_RUNTIME,
     ProgressBar,
     err,
     guarded,
@@ -114,6 +115,11 @@ def format_summary(summary: dict[str, Any], outdir: Path | None = None) -> str:
     rows.append(("solver failures", str(summary["solver_failures"])))
     rows.append(("limit fallbacks", str(summary["limit_fallbacks"])))
     rows.append(("steps", f"{summary['steps']} of {summary['planned_steps']}"))
+    if summary.get("unsafe_steps"):
+        rows.append(("steps even braking left the limits",
+                     f"{summary['unsafe_steps']}  <- VIOLATION"))
+    if summary.get("status") == "failed":
+        rows.append(("status", f"failed: {summary.get('failure')}"))
     if "offline" in summary:
         off = summary["offline"]
         gain = (f"H(T) {_num(off.get('coverage_warm'))} -> {_num(off.get('coverage_optimised'))}"
@@ -191,6 +197,10 @@ def register(app: typer.Typer) -> None:
             if result.interrupted:
                 err(f"{result.stop_reason}: the run so far is saved in {output}")
                 return EXIT_INTERRUPTED
+            if result.summary.get("status") == "failed":
+                err(f"error: the run failed: {result.summary.get('failure')} (saved in "
+                    f"{output})")
+                return EXIT_RUNTIME
             return 0
 
         code = guarded(run)

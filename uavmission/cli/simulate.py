@@ -14,7 +14,15 @@ from typing import Annotated, Any
 
 import typer
 
-from uavmission.cli._common import EXIT_INTERRUPTED, ProgressBar, err, guarded, print_json, value
+from uavmission.cli._common import (
+    EXIT_INTERRUPTED,
+    EXIT_RUNTIME,
+    ProgressBar,
+    err,
+    guarded,
+    print_json,
+    value,
+)
 from uavmission.cli.choices import Command, Gps, Plant, Turbulence
 from uavmission.cli.plan import FORCE_HELP
 from uavmission.errors import InputError, Problem
@@ -105,7 +113,13 @@ def format_summary(s: dict[str, Any], outdir: Path | None = None) -> str:
         rows.append(("planner starts adjusted", f"{s.get('planner_speed_clips', 0)} speed > "
                      f"v_max, {s.get('planner_area_clips', 0)} outside / unable to stop in "
                      "the area"))
+    if "area_violations" in s:  # the true (flown) path, not the estimate the planner saw
+        n = s["area_violations"]
+        rows.append(("flown outside area / in no-fly", f"{n} of {s['steps']} samples"
+                     + ("  <- VIOLATION" if n else "")))
     rows.append(("steps", f"{s['steps']} of {s['planned_steps']}"))
+    if s.get("status") == "failed":
+        rows.append(("status", f"failed: {s.get('failure')}"))
     rows.append(("wall time", "—" if s["wall_s"] is None else
                  f"{s['wall_s']:.2f} s ({_num(s['real_time_factor'], '.1f')}x real time)"))
     for label in ("trajectory", "summary", "mcap"):
@@ -176,3 +190,7 @@ def register(app: typer.Typer) -> None:
         if result.interrupted:
             err(f"{result.stop_reason}: the run so far is saved in {result.outdir}")
             raise typer.Exit(EXIT_INTERRUPTED)
+        if result.summary.get("status") == "failed":
+            err(f"error: the run failed: {result.summary.get('failure')} (saved in "
+                f"{result.outdir})")
+            raise typer.Exit(EXIT_RUNTIME)

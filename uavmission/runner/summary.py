@@ -11,8 +11,8 @@ import numpy as np
 
 from uavmission.config.loader import LoadedMission
 from uavmission.core.trajectory import Trajectory
-from uavmission.recording.recorder import run_status
 from uavmission.runner.pilots import LoopCounts
+from uavmission.util.signals import run_status
 from uavmission.util.versions import package_versions
 
 TRAJECTORY_NAME = "trajectory.csv"
@@ -94,6 +94,41 @@ def json_default(value: Any) -> Any:
     return str(value)
 
 
+def run_verdict(reason: str, traj: Trajectory, counts: LoopCounts) -> tuple[str, str | None]:
+    """The run's status, and why a run that went to its end did not succeed.
+
+    A run that completed its steps but in which every solve failed, every control was
+    replaced by braking, or whose coverage is not a number has not planned anything: its
+    status is ``failed`` (the CLI exits 1), not ``completed``.
+
+    Parameters
+    ----------
+    reason : str
+        Why the loop stopped.
+    traj : Trajectory
+        The rows.
+    counts : LoopCounts
+        The loop's counters.
+
+    Returns
+    -------
+    tuple
+        (``completed``, ``interrupted`` or ``failed``; the reason it failed or None).
+    """
+    status = run_status(reason)
+    if status != "completed":
+        return status, None if status == "interrupted" else reason
+    steps = len(traj) - 1
+    solves = len(counts.solve_ms)
+    if not np.all(np.isfinite(traj.coverage)):
+        return "failed", "the coverage is not a number"
+    if solves and counts.solver_failures == solves:
+        return "failed", f"every solve failed ({solves} of {solves})"
+    if steps and counts.limit_fallbacks >= steps:
+        return "failed", f"every step fell back to braking ({steps} of {steps})"
+    return "completed", None
+
+
 def base_summary(loaded: LoadedMission, *, mode: str, planner: str, reason: str,
                  traj: Trajectory, duration: float, counts: LoopCounts, planned_steps: int,
                  wall_s: float | None, timing: bool, recorded: bool) -> dict[str, Any]:
@@ -131,13 +166,15 @@ def base_summary(loaded: LoadedMission, *, mode: str, planner: str, reason: str,
     speeds = np.hypot(*traj.states[:, 2:].T)
     accels = np.hypot(*traj.controls.T)
     flown = float(traj.t[-1])
+    status, failure = run_verdict(reason, traj, counts)
     return {
         "mission": loaded.mission.name,
         "mission_file": str(loaded.path),
         "mode": mode,
         "planner": planner,
-        "status": run_status(reason),
-        "interrupted": run_status(reason) == "interrupted",
+        "status": status,
+        "failure": failure,
+        "interrupted": status == "interrupted",
         "stop_reason": reason,
         "coverage_final": float(traj.coverage[-1]),
         **coverage_figures(traj, duration),
