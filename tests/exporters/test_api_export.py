@@ -17,7 +17,12 @@ from exporters.fixtures import (
     mission_yaml,
     write_run,
 )
-from uavmission.api.export import ExportOptions, export_waypoints, read_trajectory_csv
+from uavmission.api.export import (
+    ExportOptions,
+    build_export,
+    export_waypoints,
+    read_trajectory_csv,
+)
 from uavmission.api.problem import coverage_problem
 from uavmission.errors import InputError
 from uavmission.recording import RunRecorder
@@ -78,6 +83,10 @@ def test_every_and_tolerance_are_exclusive(tmp_path: Path) -> None:
     ("t,x,y\n0,0,0\n", 1, "missing column(s) vx, vy, ax, ay"),
     ("t,x,y,vx,vy,ax,ay,coverage\n0,80,40,0,0,0,0,0\n0,80,40,0,0,0,0,0\n", 3, "must increase"),
     ("t,x,y,vx,vy,ax,ay,coverage\n0,80,40,0,0,0,0,0\n1,abc,40,0,0,0,0,0\n", 3, "numbers"),
+    ("t,x,y,vx,vy,ax,ay,coverage\n0,80,40,0,0,0,0,0\n1,80,40,nan,0,0,0,0\n", 3, "finite"),
+    ("t,x,y,vx,vy,ax,ay\n0,80,40,0,0,0,0\n1,80,40,0,0,0,-inf\n", 3, "finite"),
+    ("t,x,y,vx,vy,ax,ay,coverage\n0,80,40,0,0,0,0,0\n", None, "at least 2"),
+    ("t,x,y,vx,vy,ax,ay,coverage\n0,80,40,0,0,0,0,0\n1,80\n", 3, "numbers"),
 ])
 def test_bad_trajectory_csv(tmp_path: Path, content: str, line: int, text: str) -> None:
     path = tmp_path / "trajectory.csv"
@@ -86,6 +95,26 @@ def test_bad_trajectory_csv(tmp_path: Path, content: str, line: int, text: str) 
         read_trajectory_csv(path)
     (problem,) = exc.value.problems
     assert problem.file == str(path) and problem.line == line and text in problem.message
+
+
+def test_nan_coverage_is_read_as_nan(tmp_path: Path) -> None:
+    # What a run whose coverage metric failed writes; the export does not use it.
+    path = tmp_path / "trajectory.csv"
+    path.write_text("t,x,y,vx,vy,ax,ay,coverage\n0,80,40,1,2,3,4,nan\n0.1,81,40,1,2,3,4,0.5\n")
+    traj = read_trajectory_csv(path)
+    assert np.isnan(traj.coverage[0]) and traj.coverage[1] == 0.5
+    assert traj.states.tolist() == [[80, 40, 1, 2], [81, 40, 1, 2]]
+    assert traj.controls.tolist() == [[3, 4], [3, 4]]
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_a_trajectory_with_a_non_finite_velocity_is_not_exported(bad: float) -> None:
+    # A trajectory read from run.mcap does not pass the CSV reader: build_export checks it.
+    traj = ellipse_trajectory()
+    traj.states[5, 2] = bad
+    with pytest.raises(InputError, match="non-finite positions, velocities") as exc:
+        build_export(mission(), traj, file="run.mcap (mission)")
+    assert exc.value.problems[0].file == "run.mcap (mission)"
 
 
 def test_not_a_run(tmp_path: Path) -> None:

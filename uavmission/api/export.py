@@ -89,45 +89,108 @@ class RunInput:
 
 
 # ----------------------------------------------------------------------------- reading RUN
-def read_trajectory_csv(path: Path) -> Trajectory:
-    """A run folder's ``trajectory.csv`` (header ``t,x,y,vx,vy,ax,ay,coverage``, maybe more)."""
-    name = str(path)
+# Columns the export uses: times, positions (the waypoints), velocities (their speeds) and
+# accelerations (the trajectory's controls). Each must be a finite number on every row.
+USED_COLUMNS = ("t", "x", "y", "vx", "vy", "ax", "ay")
+# Read when present, not used by an export: H_k (2.20). NaN is what a run whose coverage
+# metric failed writes (its summary says "failed"), so NaN is kept; ±inf is refused.
+COVERAGE_COLUMN = "coverage"
+_SHOWN_CHARS = 20  # of a bad cell in a message
+
+
+def _cell(text: str) -> str:
+    text = text.strip()
+    return repr(text if len(text) <= _SHOWN_CHARS else text[:_SHOWN_CHARS] + "…")
+
+
+def _csv_rows(path: Path) -> list[list[str]]:
+    """The rows of ``path``; a missing, unreadable or empty file is an ``InputError``."""
     try:
         with open(path, newline="", encoding="utf-8") as fh:
             rows = list(csv.reader(fh))
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(Problem(name, f"cannot read the trajectory ({exc})")) from None
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        raise InputError(Problem(str(path), f"cannot read the trajectory ({exc})")) from None
     if not rows:
-        raise InputError(Problem(name, "empty file, expected a trajectory with a header row"))
-    header = [h.strip() for h in rows[0]]
-    need = ("t", "x", "y", "vx", "vy", "ax", "ay")
-    missing = [c for c in need if c not in header]
+        raise InputError(Problem(str(path), "empty file, expected a trajectory with a header "
+                                            "row"))
+    return rows
+
+
+def _column_indices(header: list[str], file: str) -> dict[str, int]:
+    """Column name -> index for the used columns and, when present, coverage."""
+    header = [h.strip() for h in header]
+    missing = [c for c in USED_COLUMNS if c not in header]
     if missing:
-        raise InputError(Problem(name, f"missing column(s) {', '.join(missing)} "
+        raise InputError(Problem(file, f"missing column(s) {', '.join(missing)} "
                                        f"(header must start t,x,y,vx,vy,ax,ay,coverage)", line=1))
-    cols = {c: header.index(c) for c in (*need, "coverage") if c in header}
-    data = np.full((len(rows) - 1, len(cols)), np.nan)
-    for r, row in enumerate(rows[1:]):
+    return {c: header.index(c) for c in (*USED_COLUMNS, COVERAGE_COLUMN) if c in header}
+
+
+def _parse_row(row: list[str], cols: dict[str, int], file: str, line: int) -> list[float]:
+    """The values of ``cols`` in ``row``, each checked (finite; coverage may be NaN)."""
+    if len(row) <= max(cols.values()):
+        raise InputError(Problem(file, f"not a row of numbers: {len(row)} field(s), the "
+                                       f"header has at least {max(cols.values()) + 1}",
+                                 line=line))
+    values = []
+    for name, i in cols.items():
         try:
-            data[r] = [float(row[i]) for i in cols.values()]
-        except (ValueError, IndexError):
-            raise InputError(Problem(name, "not a row of numbers", line=r + 2)) from None
-    named = dict(zip(cols, data.T, strict=True))
-    bad = ~np.all(np.isfinite(data[:, :3]), axis=1)
-    if bad.any():
-        raise InputError(Problem(name, "t, x and y must be finite numbers",
-                                 line=int(np.argmax(bad)) + 2))
+            value = float(row[i])
+        except ValueError:
+            raise InputError(Problem(file, f"not a row of numbers: {_cell(row[i])} is not a "
+                                           "number", name, line=line)) from None
+        if not math.isfinite(value) and not (name == COVERAGE_COLUMN and math.isnan(value)):
+            raise InputError(Problem(file, f"must be a finite number, got {_cell(row[i])}",
+                                     name, line=line))
+        values.append(value)
+    return values
+
+
+def read_trajectory_csv(path: Path) -> Trajectory:
+    """Read and check a run folder's ``trajectory.csv``.
+
+    The header names the columns (``t,x,y,vx,vy,ax,ay,coverage``; ``simulate`` and
+    search-and-track add more, which are not read). Every row is checked as a mission
+    file is: each used column a finite number, the times strictly increasing.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The CSV file.
+
+    Returns
+    -------
+    Trajectory
+        Times, states ``[x, y, vx, vy]``, controls ``[ax, ay]`` and, when the file has the
+        column, the coverage H_k (2.20) of each row.
+
+    Raises
+    ------
+    InputError
+        Naming the file (and the line and column where there is one) for an unreadable or
+        empty file, a missing column, a cell that is not a number, a NaN or infinite value
+        in a used column (an infinite coverage too), fewer than two rows, or a time that
+        does not increase.
+    """
+    name = str(path)
+    rows = _csv_rows(path)
+    cols = _column_indices(rows[0], name)
+    data = np.array([_parse_row(row, cols, name, line)
+                     for line, row in enumerate(rows[1:], start=2)], dtype=float)
     if len(data) < 2:
         raise InputError(Problem(name, f"need at least 2 trajectory rows, got {len(data)}"))
+    named = dict(zip(cols, data.T, strict=True))
     steps = np.diff(named["t"])
     if np.any(steps <= 0):
-        raise InputError(Problem(name, "time t must increase from row to row",
-                                 line=int(np.argmax(steps <= 0)) + 3))
+        k = int(np.argmax(steps <= 0))  # data row k + 1 (line k + 3) does not follow row k
+        raise InputError(Problem(name, f"must increase from row to row, got "
+                                       f"{named['t'][k + 1]:g} after {named['t'][k]:g}", "t",
+                                 line=k + 3))
     return Trajectory(
         t=named["t"],
         states=np.stack([named[c] for c in ("x", "y", "vx", "vy")], axis=1),
         controls=np.stack([named["ax"], named["ay"]], axis=1),
-        coverage=named.get("coverage", np.zeros(0)),
+        coverage=named.get(COVERAGE_COLUMN, np.zeros(0)),
     )
 
 
@@ -279,10 +342,12 @@ def build_export(
     if len(trajectory) < 2:
         raise InputError(Problem(file, "the trajectory has fewer than 2 samples"))
     pos = trajectory.positions
-    if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(trajectory.t))
+    # Velocities too: they are the waypoints' speeds (a run.mcap is not read through the
+    # CSV reader's checks).
+    if not (np.all(np.isfinite(trajectory.states)) and np.all(np.isfinite(trajectory.t))
             and np.all(np.diff(trajectory.t) > 0)):
-        raise InputError(Problem(file, "the trajectory has non-finite positions or times, or "
-                                       "times that do not increase"))
+        raise InputError(Problem(file, "the trajectory has non-finite positions, velocities "
+                                       "or times, or times that do not increase"))
     if tolerance is not None:
         kept = select_rdp(pos, tolerance)
     else:
