@@ -475,6 +475,28 @@ class NotSeenInfo:
     children: int  # components after the update, before any reduction
 
 
+def _normalised_children(lw: np.ndarray, lw_far: np.ndarray, prune_weight: float
+                         ) -> tuple[np.ndarray, float]:
+    """Children's weights normalised over all children, near and far (3.18), in the log
+    domain; those below ``prune_weight`` set to zero.  Returns (weights, log normaliser)."""
+    top = max(float(np.max(lw)), float(np.max(lw_far, initial=-np.inf)))
+    wc = np.exp(lw - top)
+    log_norm = top + float(np.log(wc.sum() + np.exp(lw_far - top).sum()))
+    wc *= np.exp(top - log_norm)
+    wc[wc < prune_weight] = 0.0
+    return wc, log_norm
+
+
+def _quadrant_bands(centres: np.ndarray, sensor: np.ndarray, band_radius: float
+                    ) -> tuple[np.ndarray, int]:
+    """The group of each cell: 4 quadrants around the sensor × 2 bands (within
+    ``band_radius`` = r + s, beyond).  Returns (group index per cell, number of groups)."""
+    rel = centres - sensor
+    band = (np.linalg.norm(rel, axis=1) >= band_radius).astype(int)
+    sector = np.floor((np.arctan2(rel[:, 1], rel[:, 0]) + np.pi) / (np.pi / 2)).astype(int) % 4
+    return 2 * sector + band, 8
+
+
 def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenModel,
                     C: np.ndarray | None = None, *, collapse_threshold: float = 1e-3,
                     prune_weight: float = 1e-9, max_components: int | None = None
@@ -490,22 +512,16 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
     to avoid the grid's pixelation (a wide parent would otherwise become a lattice of
     narrow children that no reduction threshold merges back):
 
-    - the children are first merged into 8 groups: the 4 quadrants around the sensor,
-      each split into the band within r + s of the sensor and the rest. Away from the
-      footprint the likelihood is flat, so this only removes pixelation; the ring of
-      quadrants keeps the hole's shape;
-    - a parent whose 99.9 % ellipse stays clear of the left-out cells by 3σ (a) sees a
-      flat likelihood, the lattice level 1/s²: it is kept unchanged with its weight times
-      1/s², without grid or gains (the grid covers only the other parents' rectangle);
-    - a parent keeps one component, the merge of all its children, when (c) its largest
-      position variance is at most s² (no wider than a cell: the likelihood cannot split
-      it), or (b) Runnalls' group bound (3.23)
-      ½ (W log|Σ_merged| − Σ_G W_G log|Σ_G|) of merging its groups is below
-      ``collapse_threshold`` (the threshold of the reduction, normalised weights);
-      otherwise its non-empty groups are kept.
-    Children of normalised weight < ``prune_weight`` are dropped. Reduce afterwards; with
-    ``max_components`` (the reduction's limit), when the children exceed it by more than
-    ``LIMIT_HEADROOM``, the merges down to that headroom are done among siblings first
+    - the children are merged into 8 groups, 4 quadrants around the sensor × the band
+      within r + s and the rest (the likelihood is flat away from the footprint);
+    - (a) a parent whose 99.9 % ellipse clears the left-out cells by 3σ sees the flat
+      lattice level 1/s²: kept unchanged, weight × 1/s², without grid or gains;
+    - a parent keeps one component, the merge of its children, when (c) its largest
+      position variance is ≤ s², or (b) Runnalls' bound (3.23) of merging its groups,
+      ½ (W log|Σ_merged| − Σ_G W_G log|Σ_G|), is below ``collapse_threshold``; otherwise
+      its non-empty groups are kept.
+    Children of normalised weight < ``prune_weight`` are dropped; with ``max_components``
+    the merges down to ``LIMIT_HEADROOM`` × that limit are done among siblings first
     (:func:`reduce_groups`).
 
     Parameters
@@ -558,18 +574,8 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
     lw = child_log_weights(w0, g, centres, np.zeros(len(centres)))  # (M_near, N)
     with np.errstate(divide="ignore"):
         lw_far = np.log(w_all[far]) - 2.0 * np.log(s)
-    top = max(float(np.max(lw)), float(np.max(lw_far, initial=-np.inf)))
-    wc = np.exp(lw - top)
-    log_norm = top + float(np.log(wc.sum() + np.exp(lw_far - top).sum()))
-    wc *= np.exp(top - log_norm)  # normalised over all children (3.18)
-    wc[wc < prune_weight] = 0.0
-
-    # Groups: 4 quadrants around the sensor × 2 bands (within r + s, beyond).
-    rel = centres - sensor
-    band = (np.linalg.norm(rel, axis=1) >= model.radius + s).astype(int)
-    sector = np.floor((np.arctan2(rel[:, 1], rel[:, 0]) + np.pi) / (np.pi / 2)).astype(int) % 4
-    group = 2 * sector + band
-    n_groups = 8
+    wc, log_norm = _normalised_children(lw, lw_far, prune_weight)
+    group, n_groups = _quadrant_bands(centres, sensor, model.radius + s)
 
     W = wc.sum(axis=1)
     smooth = lam_max <= s * s  # (c)
@@ -595,11 +601,9 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
     out_P = [P_in[far], P_all[collapse]]
     if len(expand):
         # Algorithm 1's threshold rule inside each parent first (its ≤ 8 groups, batched
-        # over parents): most merges the global reduction would do are of siblings, and
-        # here they cost one vectorised pass instead of one O(M) update each.
+        # over parents), and the limit's merges among siblings down to LIMIT_HEADROOM × the
+        # limit: one vectorised pass instead of one O(M) update each.
         n_out = len(w_far) + int(np.count_nonzero(collapse)) + int(np.count_nonzero(gw[split]))
-        # The limit's merges among siblings (one vectorised pass per parent), down to
-        # LIMIT_HEADROOM × the limit.
         excess = (0 if max_components is None
                   else max(n_out - int(np.ceil(LIMIT_HEADROOM * max_components)), 0))
         gw_e, mu_e, P_e = reduce_groups(gw[split], mu_g[split], P_g[split],
