@@ -54,36 +54,102 @@ Progress = Callable[[str], None]
 
 @dataclass(frozen=True)
 class ExportOptions:
-    """What to write and how to pick the waypoints (``every`` and ``tolerance`` exclusive)."""
+    """What to write and how to pick the waypoints (``every`` and ``tolerance`` exclusive).
+
+    Parameters
+    ----------
+    formats : sequence of str
+        Keys of :data:`uavmission.exporters.EXPORTERS` (``"qgc-plan"``, ``"qgc-wpl"``,
+        ``"csv"``, ``"geojson"``, ...); each is written once, in order.
+    base : pathlib.Path or None
+        BASE of ``BASE.csv``, ``BASE.plan``, ...; default ``RUN/mission`` (for a mission
+        file, its stem in the working directory).
+    every : float or None
+        A waypoint every ``every`` seconds of the plan (s); default
+        :data:`DEFAULT_EVERY_S` when ``tolerance`` is not given.
+    tolerance : float or None
+        Ramer–Douglas–Peucker: keep the fewest planned positions whose polyline stays
+        within ``tolerance`` metres of the plan (m).
+    end : {"rtl", "land", "hold"}
+        What the vehicle does after the last waypoint.
+    firmware : {"px4", "ardupilot"}
+        The autopilot the mission items are written for.
+    """
 
     formats: Sequence[str] = ("qgc-plan",)
-    base: Path | None = None  # BASE of BASE.csv, BASE.plan, ...; default RUN/mission
-    every: float | None = None  # s; default DEFAULT_EVERY_S when tolerance is not given
-    tolerance: float | None = None  # m, Ramer–Douglas–Peucker
+    base: Path | None = None
+    every: float | None = None
+    tolerance: float | None = None
     end: EndAction = "rtl"
     firmware: Firmware = "px4"
 
 
 @dataclass(frozen=True)
 class ExportResult:
-    """What was written and what the waypoints look like."""
+    r"""What was written and what the waypoints look like.
+
+    Parameters
+    ----------
+    files : list of pathlib.Path
+        Every file written, in the order of the requested formats.
+    count : int
+        Waypoints, the takeoff point included.
+    items : int
+        Mission items in the ``.plan`` / ``.waypoints`` (takeoff, waypoints, end action).
+    max_deviation : float
+        Largest distance of a planned position from the waypoint segment that covers it
+        in time (m).
+    selection : str
+        How the waypoints were picked, e.g. ``"every 0.5 s"`` or
+        ``"Ramer–Douglas–Peucker within 1 m"``.
+    cruise_speed : float
+        The mission's one speed (m/s): the waypoint polyline's length over the plan's
+        duration, capped at the vehicle's ``max_speed``,
+
+        .. math::
+
+            v_c = \min\Big(\frac{1}{t_{k_n} - t_{k_0}} \sum_{i=1}^{n}
+            \lVert \varphi_{k_i} - \varphi_{k_{i-1}} \rVert, \; v_{\max}\Big)
+    mission_name : str
+        The mission's ``name``.
+    source : str
+        What RUN was: ``"run folder"``, ``"run log"`` or ``"mission file (planned)"``.
+    notes : list of str
+        The mission loader's notes and what the safety refinement added.
+    """
 
     files: list[Path]
-    count: int  # waypoints (the takeoff point included)
-    items: int  # mission items in the .plan / .waypoints
-    max_deviation: float  # m, largest distance of the planned path from the waypoint segments
-    selection: str  # e.g. "every 0.5 s" or "within 1 m (Ramer–Douglas–Peucker)"
-    cruise_speed: float  # m/s
+    count: int
+    items: int
+    max_deviation: float
+    selection: str
+    cruise_speed: float
     mission_name: str
-    source: str  # what RUN was: "run folder", "run log" or "mission file (planned)"
+    source: str
     notes: list[str] = field(default_factory=list)
 
 
 @dataclass(frozen=True)
 class RunInput:
+    """The mission and planned trajectory of RUN, as :func:`read_run_input` found them.
+
+    Parameters
+    ----------
+    loaded : LoadedMission
+        The run's mission (its ``mission.yaml``, the log's copy, or the mission file).
+    trajectory : Trajectory
+        The planned (or flown) trajectory.
+    mission_file : str
+        The mission's name in messages (a file, or ``"RUN.mcap (mission)"``).
+    default_base : pathlib.Path
+        BASE of the exported files when ``--output`` is not given.
+    source : str
+        What RUN was: ``"run folder"``, ``"run log"`` or ``"mission file (planned)"``.
+    """
+
     loaded: LoadedMission
     trajectory: Trajectory
-    mission_file: str  # for messages
+    mission_file: str
     default_base: Path
     source: str
 
@@ -232,7 +298,33 @@ def _plan_first(loaded: LoadedMission, progress: Progress | None) -> Trajectory:
 
 
 def read_run_input(run: Path, progress: Progress | None = None) -> RunInput:
-    """Mission and trajectory of RUN: a run folder, its run.mcap, or a mission file."""
+    """Mission and trajectory of RUN: a run folder, its run.mcap, or a mission file.
+
+    A run folder's trajectory is its ``trajectory.csv`` (read by
+    :func:`read_trajectory_csv`) or, without one, its ``run.mcap``; a mission file is
+    planned first, with its own settings, into a temporary folder.
+
+    Parameters
+    ----------
+    run : pathlib.Path
+        A run folder, a ``.mcap`` run log, or a mission file (``.yaml`` / ``.yml``).
+    progress : callable or None
+        Called with a line of text while a mission file is planned.
+
+    Returns
+    -------
+    RunInput
+
+    Raises
+    ------
+    InputError
+        For a path that does not exist or is none of the three, an invalid mission, a bad
+        trajectory.csv or run log, or (for a mission file) a missing ``origin``.
+    RunError
+        When reading a log or planning needs a part of the package that is not available.
+    KeyboardInterrupt, Terminated
+        When planning a mission file was stopped by SIGINT, or by SIGTERM / SIGHUP.
+    """
     run = Path(run)
     if run.is_dir():
         mission_path = run / MISSION_COPY
@@ -320,39 +412,27 @@ def _fence(area: Zone | None, no_fly: list[Zone], origin: GeoOrigin, up: float) 
     return out
 
 
-def build_export(
-    mission: Mission,
-    trajectory: Trajectory,
-    *,
-    file: str,
-    every: float | None = None,
-    tolerance: float | None = None,
-    end: EndAction = "rtl",
-    firmware: Firmware = "px4",
-) -> WaypointExport:
-    """Select, geolocate and safety-check the waypoints (no I/O).
-
-    Raises :class:`InputError` (naming ``file``) for a missing origin, bad options, or any
-    safety problem; the export is only returned when everything passed.
-    """
-    _check_selection(every, tolerance)
-    check_cli_limits(every=every, tolerance=tolerance,
-                     sample_time=float(mission.planner.sample_time))
-    origin = _require_origin(mission, file)
+def _check_trajectory(trajectory: Trajectory, file: str) -> None:
+    """At least two samples; finite times, positions and velocities; increasing times."""
     if len(trajectory) < 2:
         raise InputError(Problem(file, "the trajectory has fewer than 2 samples"))
-    pos = trajectory.positions
     # Velocities too: they are the waypoints' speeds (a run.mcap is not read through the
     # CSV reader's checks).
     if not (np.all(np.isfinite(trajectory.states)) and np.all(np.isfinite(trajectory.t))
             and np.all(np.diff(trajectory.t) > 0)):
         raise InputError(Problem(file, "the trajectory has non-finite positions, velocities "
                                        "or times, or times that do not increase"))
+
+
+def _pick(trajectory: Trajectory, every: float | None, tolerance: float | None,
+          area: Zone | None, no_fly: list[Zone]) -> tuple[np.ndarray, int]:
+    """Indices of the waypoints in ``trajectory`` and how many the selection itself chose
+    (the rest were added so that no segment cuts a zone)."""
+    pos = trajectory.positions
     if tolerance is not None:
         kept = select_rdp(pos, tolerance)
     else:
         kept = select_every(trajectory.t, every if every is not None else DEFAULT_EVERY_S)
-    area, no_fly = _zones(mission)
     # Where the path curves round a no-fly zone (or along the area's edge) the straight
     # segment between two waypoints can cut inside although every planned position is
     # clear: add the planned positions in between there. Where the plan itself is in a
@@ -365,7 +445,77 @@ def build_export(
 
     selected = len(kept)
     check_waypoint_count(selected, "--tolerance" if tolerance is not None else "--every")
-    kept = refine(kept, segment_ok)
+    return refine(kept, segment_ok), selected
+
+
+def _cruise_speed(xy: np.ndarray, t: np.ndarray, max_speed: float) -> float:
+    r"""The mission's one speed: flown at it, the waypoint polyline
+    :math:`\varphi_{k_0}, \dots, \varphi_{k_n}` takes as long as the plan.
+
+    .. math::
+
+        v_c = \min\Big(\frac{1}{t_{k_n} - t_{k_0}} \sum_{i=1}^{n}
+        \lVert \varphi_{k_i} - \varphi_{k_{i-1}} \rVert, \; v_{\max}\Big)
+
+    (the mean is at most :math:`v_{\max}` once the waypoints passed the safety check; a
+    polyline of zero length is flown at :math:`v_{\max}`).
+    """
+    length = float(np.sum(np.linalg.norm(np.diff(xy, axis=0), axis=1)))
+    duration = float(t[-1] - t[0])
+    cruise = length / duration if length > 0 else max_speed
+    return min(cruise, max_speed)
+
+
+def build_export(
+    mission: Mission,
+    trajectory: Trajectory,
+    *,
+    file: str,
+    every: float | None = None,
+    tolerance: float | None = None,
+    end: EndAction = "rtl",
+    firmware: Firmware = "px4",
+) -> WaypointExport:
+    """Select, geolocate and safety-check the waypoints (no I/O).
+
+    The mission is flown at one speed, the mean planned speed along the waypoints
+    (:func:`_cruise_speed`).
+
+    Parameters
+    ----------
+    mission : Mission
+        The run's mission: origin, area, no-fly zones, altitude, speed limit.
+    trajectory : Trajectory
+        The planned (or flown) trajectory.
+    file : str
+        The mission's name in messages.
+    every, tolerance : float or None
+        The selection, as in :class:`ExportOptions` (exclusive).
+    end : {"rtl", "land", "hold"}
+        What the vehicle does after the last waypoint.
+    firmware : {"px4", "ardupilot"}
+        The autopilot the mission items are written for.
+
+    Returns
+    -------
+    WaypointExport
+        Only when every check passed.
+
+    Raises
+    ------
+    InputError
+        Naming ``file`` for a missing origin, bad or out-of-limit options, too many
+        waypoints, a trajectory that is too short, not finite or not increasing in time,
+        or any safety problem of the waypoints (area, no-fly zones, speed).
+    """
+    _check_selection(every, tolerance)
+    check_cli_limits(every=every, tolerance=tolerance,
+                     sample_time=float(mission.planner.sample_time))
+    origin = _require_origin(mission, file)
+    _check_trajectory(trajectory, file)
+    pos = trajectory.positions
+    area, no_fly = _zones(mission)
+    kept, selected = _pick(trajectory, every, tolerance, area, no_fly)
     xy = pos[kept]
     t = trajectory.t[kept]
     up = float(mission.vehicle.altitude)
@@ -377,11 +527,6 @@ def build_export(
         file=file, latlon=np.stack([lat, lon], axis=1), return_home=end == "rtl",
     ))
 
-    # One speed for the whole mission: flown at the mean planned speed, the waypoint
-    # polyline takes as long as the plan (path length / duration <= max_speed, checked above).
-    length = float(np.sum(np.linalg.norm(np.diff(xy, axis=0), axis=1)))
-    duration = float(t[-1] - t[0])
-    cruise = length / duration if length > 0 else float(mission.vehicle.max_speed)
     path_lat, path_lon, _ = enu_to_geodetic(pos, origin, up)
     return WaypointExport(
         mission_name=mission.name,
@@ -393,7 +538,7 @@ def build_export(
         path_lat=path_lat,
         path_lon=path_lon,
         fence=_fence(area, no_fly, origin, up),
-        cruise_speed=min(cruise, float(mission.vehicle.max_speed)),
+        cruise_speed=_cruise_speed(xy, t, float(mission.vehicle.max_speed)),
         end=end,
         firmware=firmware,
         max_deviation=max_deviation(pos, kept),
@@ -403,7 +548,20 @@ def build_export(
 
 # ----------------------------------------------------------------------------- writing
 def output_paths(base: Path, formats: Sequence[str]) -> list[Path]:
-    """``BASE`` + each format's suffix; a suffix already on BASE (``-o x.plan``) is dropped."""
+    """``BASE`` + each format's suffix; a suffix already on BASE (``-o x.plan``) is dropped.
+
+    Parameters
+    ----------
+    base : pathlib.Path
+        BASE of the files, with or without one of the exporters' suffixes.
+    formats : sequence of str
+        Keys of :data:`uavmission.exporters.EXPORTERS`.
+
+    Returns
+    -------
+    list of pathlib.Path
+        One path per format, in order.
+    """
     suffixes = {cls.suffix for cls in EXPORTERS.values()}
     if base.suffix in suffixes:
         base = base.with_suffix("")
@@ -422,7 +580,33 @@ def _formats(formats: Sequence[str]) -> list[str]:
 def export_waypoints(
     run: str | Path, options: ExportOptions, *, progress: Progress | None = None
 ) -> ExportResult:
-    """Read RUN, build and check the waypoints, then write every requested file."""
+    """Read RUN, build and check the waypoints, then write every requested file.
+
+    Every file is rendered before the first is written, and each is written atomically:
+    a refusal or a failure leaves no file half-way.
+
+    Parameters
+    ----------
+    run : str or pathlib.Path
+        A run folder, its ``run.mcap``, or a mission file (planned first).
+    options : ExportOptions
+        The formats, the output BASE and the waypoint selection.
+    progress : callable or None
+        Called with a line of text per phase (reading, planning a mission file).
+
+    Returns
+    -------
+    ExportResult
+
+    Raises
+    ------
+    InputError
+        For an unknown format, bad selection options, bad input (see
+        :func:`read_run_input`), a failed safety check (:func:`build_export`), or an
+        output that would overwrite one of the run's own files.
+    RunError
+        When a file cannot be written, or a needed part of the package is not available.
+    """
     formats = _formats(options.formats)
     _check_selection(options.every, options.tolerance)
     source = read_run_input(Path(run), progress)

@@ -14,6 +14,7 @@ import numpy as np
 
 from uavmission.config.model import Mission
 from uavmission.core.coverage import default_bounds
+from uavmission.core.mixture import GaussianMixture
 from uavmission.errors import InputError, Problem
 from uavmission.planners.base import CoverageProblem
 
@@ -55,7 +56,37 @@ def _check_start(mission: Mission, state: np.ndarray, file: str) -> None:
 def check_overrides(
     mission: Mission, *, duration: float | None, horizon: int | None, file: str = "<options>"
 ) -> tuple[float, int]:
-    """Duration T and horizon N after the overrides, checked like the mission file's."""
+    r"""Duration T and horizon N after the overrides, checked like the mission file's.
+
+    With the sample time :math:`T_s`, the horizon must fit in the mission and the mission
+    must last at least one step:
+
+    .. math::
+
+        N \ge 1, \qquad N T_s \le T, \qquad \operatorname{round}(T / T_s) \ge 1
+
+    Parameters
+    ----------
+    mission : Mission
+        The validated mission (its ``planner`` section gives the defaults and Ts).
+    duration : float or None
+        The duration override (s); None keeps ``planner.duration``.
+    horizon : int or None
+        The horizon override (steps); None keeps ``planner.horizon``.
+    file : str
+        The name in messages (the overrides' source).
+
+    Returns
+    -------
+    tuple of (float, int)
+        T (s) and N (steps).
+
+    Raises
+    ------
+    InputError
+        For a duration that is not a positive finite number or is shorter than one
+        sample, a horizon below 1, or a horizon longer than the mission.
+    """
     T = float(mission.planner.duration if duration is None else duration)
     N = int(mission.planner.horizon if horizon is None else horizon)
     Ts = float(mission.planner.sample_time)
@@ -79,6 +110,28 @@ def check_overrides(
     return T, N
 
 
+def _grid_bounds(mission: Mission, mixture: GaussianMixture, r: float,
+                 state: np.ndarray) -> tuple[float, float, float, float]:
+    """The metric grid's box: the area's bounding box padded by r, or without an area the
+    box of every component's 3σ ellipse and the start padded by r."""
+    if mission.area is not None:
+        xmin, ymin, xmax, ymax = mission.area.bounds()
+        return (xmin - r, ymin - r, xmax + r, ymax + r)
+    return default_bounds(mixture, r, state[None, :2])
+
+
+def _no_fly(mission: Mission) -> tuple[tuple[tuple[float, float, float], ...],
+                                       tuple[np.ndarray, ...]]:
+    """The no-fly zones: circles as (x, y, radius), polygons as their vertices."""
+    circles = tuple(
+        (float(z.center[0]), float(z.center[1]), float(z.radius))
+        for z in mission.no_fly
+        if z.is_circle
+    )
+    polygons = tuple(z.vertices() for z in mission.no_fly if not z.is_circle)
+    return circles, polygons
+
+
 def coverage_problem(
     mission: Mission,
     *,
@@ -86,17 +139,49 @@ def coverage_problem(
     horizon: int | None = None,
     start: Sequence[float] | np.ndarray | None = None,
 ) -> CoverageProblem:
-    """The coverage problem of ``mission``, with optional overrides.
+    r"""The coverage problem of ``mission``, with optional overrides.
 
-    - the map is normalised (weights sum to 1), so H_k ∈ [0, 1];
+    - the map is normalised (2.1) (weights sum to 1), so the metric H_k (2.20) of the
+      footprints :math:`\mathcal{B}_r(\varphi_i)` (2.3) is in [0, 1]:
+
+      .. math::
+
+          h(\mathbf{p}) = \sum_{i=1}^{M} w_i \,
+          \mathcal{N}(\mathbf{p}; \boldsymbol{\mu}_i, \boldsymbol{\Sigma}_i),
+          \quad \sum_{i=1}^{M} w_i = 1, \qquad
+          H_k = \int_{\bigcup_{i=0}^{k} \mathcal{B}_r(\varphi_i)} h(\mathbf{p}) \,
+          d\mathbf{p}
+
     - the metric grid spans the area's bounding box padded by r (a footprint at the edge
       still covers mass up to r outside it), or, without an area, the box of every
       component's 3σ ellipse and the start padded by r (``default_bounds``);
     - cell size: ``map.cell_size`` or r / 10;
     - ``horizon`` is only checked here (N·Ts ≤ T); planners take it from their settings.
 
-    Raises ``InputError`` for a bad override (non-positive duration or horizon, a horizon
-    longer than the mission, a start outside the area or inside a no-fly zone).
+    Parameters
+    ----------
+    mission : Mission
+        The validated mission.
+    duration : float or None
+        Mission duration T override (s); None keeps ``planner.duration``.
+    horizon : int or None
+        Horizon N override (steps), only checked against T; None keeps
+        ``planner.horizon``.
+    start : sequence of float, numpy.ndarray or None
+        Start override: ``[x, y]`` at rest or ``[x, y, vx, vy]`` (m, m/s); None keeps the
+        mission's ``start``.
+
+    Returns
+    -------
+    CoverageProblem
+        Plain numbers in SI units and local ENU metres.
+
+    Raises
+    ------
+    InputError
+        For a bad override: a non-positive duration or horizon, a horizon longer than the
+        mission, a start that is not two (or four) finite numbers, outside the area,
+        inside a no-fly zone or faster than ``max_speed``.
     """
     T, _ = check_overrides(mission, duration=duration, horizon=horizon)
     state = _start_state(mission, start)
@@ -104,20 +189,10 @@ def coverage_problem(
         _check_start(mission, state, "<options>")
     mixture = mission.map.to_mixture()
     r = float(mission.sensor.footprint_radius)
-    area = None
-    if mission.area is not None:
-        area = mission.area.vertices()
-        xmin, ymin, xmax, ymax = mission.area.bounds()
-        bounds = (xmin - r, ymin - r, xmax + r, ymax + r)
-    else:
-        bounds = default_bounds(mixture, r, state[None, :2])
+    area = mission.area.vertices() if mission.area is not None else None
+    bounds = _grid_bounds(mission, mixture, r, state)
     cell = float(mission.map.cell_size) if mission.map.cell_size else r / CELLS_PER_RADIUS
-    circles = tuple(
-        (float(z.center[0]), float(z.center[1]), float(z.radius))
-        for z in mission.no_fly
-        if z.is_circle
-    )
-    polygons = tuple(z.vertices() for z in mission.no_fly if not z.is_circle)
+    circles, polygons = _no_fly(mission)
     return CoverageProblem(
         mixture=mixture,
         radius=r,

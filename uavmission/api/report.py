@@ -32,6 +32,20 @@ _SAVE_METADATA = {
 
 @dataclass(frozen=True)
 class ReportResult:
+    """What :func:`build_report` wrote.
+
+    Parameters
+    ----------
+    outdir : pathlib.Path
+        The report folder.
+    html : pathlib.Path
+        ``outdir/report.html``.
+    figures : list of pathlib.Path
+        Every figure file written, in the page's order.
+    runs : list of RunSummary
+        The summary-table row of each run, in the order given.
+    """
+
     outdir: Path
     html: Path
     figures: list[Path]
@@ -57,7 +71,13 @@ def _render(fig: object, fmt: str) -> bytes:
 
 
 def disambiguate_labels(logs: Sequence[RunLog]) -> None:
-    """Runs sharing a label (same mission and planner) get their run folder's name added."""
+    """Runs sharing a label (same mission and planner) get their run folder's name added.
+
+    Parameters
+    ----------
+    logs : sequence of RunLog
+        The runs of one report; each duplicate's ``label_override`` is set in place.
+    """
     labels = [log.label for log in logs]
     for log, label in zip(logs, labels, strict=True):
         if labels.count(label) > 1:
@@ -65,35 +85,9 @@ def disambiguate_labels(logs: Sequence[RunLog]) -> None:
             log.label_override = f"{label} ({where})"
 
 
-def build_report(
-    runs: Sequence[str | os.PathLike[str]],
-    outdir: str | os.PathLike[str],
-    *,
-    fmt: str = "png",
-    salvage: bool = False,
-    progress: Callable[[str], None] | None = None,
-) -> ReportResult:
-    """Read every run log, write one figure file per figure and ``report.html``.
-
-    RUN is a run folder (its ``run.mcap``) or an ``.mcap`` file.  Raises InputError for an
-    unknown format, no runs, or a missing, corrupt, truncated or foreign log.  ``salvage``
-    reports what a damaged or unfinished log (a killed run's ``run.mcap.partial``) holds.
-    """
-    if fmt not in FORMATS:
-        raise InputError(Problem("--format", f"must be one of {', '.join(FORMATS)}, got {fmt!r}"))
-    if not runs:
-        raise InputError(Problem("RUN", "give at least one run folder or .mcap file"))
-    say = progress or (lambda _msg: None)
-    logs = []
-    for path in runs:
-        say(f"reading {path}")
-        logs.append(read_run(path, salvage=salvage))
-    disambiguate_labels(logs)
-    out = Path(outdir)
-    refuse_run_files(out, "--output")  # a report never replaces a run's own files
-    out.mkdir(parents=True, exist_ok=True)
-
-    summaries = [summarise(log) for log in logs]
+def _write_figures(logs: Sequence[RunLog], out: Path, fmt: str,
+                   say: Callable[[str], None]) -> tuple[list[EmbeddedFigure], list[Path]]:
+    """Write one file per figure into ``out``; the page's figures and the files written."""
     embedded: list[EmbeddedFigure] = []
     written: list[Path] = []
     for built in build_figures(logs):
@@ -112,10 +106,12 @@ def build_report(
             png = data if fmt == "png" else _render(built.figure, "png")
             markup = png_markup(png, caption)
         embedded.append(EmbeddedFigure(caption, markup, name))
+    return embedded, written
 
-    missions = sorted({log.mission_name for log in logs})
-    title = "uavmission report — " + ", ".join(missions)
-    details = [
+
+def _details(logs: Sequence[RunLog]) -> list[RunDetails]:
+    """Each run's mission, versions and warning-or-worse events for the page."""
+    return [
         RunDetails(
             label=log.label,
             source=str(log.path),
@@ -129,7 +125,66 @@ def build_report(
         )
         for log in logs
     ]
-    page = render(title, summaries, embedded, [str(log.path) for log in logs], details)
+
+
+def build_report(
+    runs: Sequence[str | os.PathLike[str]],
+    outdir: str | os.PathLike[str],
+    *,
+    fmt: str = "png",
+    salvage: bool = False,
+    progress: Callable[[str], None] | None = None,
+) -> ReportResult:
+    """Read every run log, write one figure file per figure and ``report.html``.
+
+    Every log is read (and checked) before anything is written; each file is written
+    atomically, and identical logs give identical files.
+
+    Parameters
+    ----------
+    runs : sequence of str or os.PathLike
+        Each a run folder (its ``run.mcap``) or an ``.mcap`` file.
+    outdir : str or os.PathLike
+        The report folder (created if missing).
+    fmt : {"png", "svg", "pdf"}
+        The figure files' format (the page embeds PNG for ``"pdf"``).
+    salvage : bool
+        Report what a damaged or unfinished log (a killed run's ``run.mcap.partial``)
+        holds instead of refusing it.
+    progress : callable or None
+        Called with a line of text per log read and per figure written.
+
+    Returns
+    -------
+    ReportResult
+
+    Raises
+    ------
+    InputError
+        For an unknown format, no runs, a missing, corrupt, truncated or foreign log, or
+        an ``outdir`` that is one of a run's own files.
+    OSError
+        When the folder or a file in it cannot be written.
+    """
+    if fmt not in FORMATS:
+        raise InputError(Problem("--format", f"must be one of {', '.join(FORMATS)}, got {fmt!r}"))
+    if not runs:
+        raise InputError(Problem("RUN", "give at least one run folder or .mcap file"))
+    say = progress or (lambda _msg: None)
+    logs = []
+    for path in runs:
+        say(f"reading {path}")
+        logs.append(read_run(path, salvage=salvage))
+    disambiguate_labels(logs)
+    out = Path(outdir)
+    refuse_run_files(out, "--output")  # a report never replaces a run's own files
+    out.mkdir(parents=True, exist_ok=True)
+
+    summaries = [summarise(log) for log in logs]
+    embedded, written = _write_figures(logs, out, fmt, say)
+    missions = sorted({log.mission_name for log in logs})
+    title = "uavmission report — " + ", ".join(missions)
+    page = render(title, summaries, embedded, [str(log.path) for log in logs], _details(logs))
     html_path = out / HTML_NAME
     atomic_write_text(html_path, page)
     return ReportResult(out, html_path, written, summaries)

@@ -15,7 +15,22 @@ from uavmission.plants.airframe import load_mission_airframe, max_horizontal_acc
 
 @dataclass(frozen=True)
 class ValidationResult:
-    """The outcome for one file: ``ok`` with a ``summary``, or the ``problems`` found."""
+    """The outcome for one file: ``ok`` with a ``summary``, or the ``problems`` found.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The mission file, as given.
+    ok : bool
+        The mission and its airframe file are valid.
+    problems : list of Problem
+        Every problem found (empty when ``ok``), each naming file, line and field.
+    summary : MissionSummary or None
+        What the valid mission describes (None when not ``ok``).
+    notes : list of str
+        Remarks that do not make the file invalid (the loader's, and an acceleration
+        the quadrotor's airframe cannot give).
+    """
 
     path: Path
     ok: bool
@@ -27,17 +42,26 @@ class ValidationResult:
 def validate_mission(
     path: str | Path, *, allow_any_airframe: bool = False, limits: Limits | None = None
 ) -> ValidationResult:
-    """Validate one mission file and the airframe file it names; never raises for bad input.
+    r"""Validate one mission file and the airframe file it names; never raises for bad input.
+
+    With the quadrotor plant, a ``vehicle.max_accel`` above what the airframe's thrust
+    leaves horizontally once its weight and the vertical reserve
+    :math:`a_z^{\max}` (``simulation.max_vertical_accel``) are held (2.27) is noted
+    (``simulate`` refuses it; planning is fine):
+
+    .. math::
+
+        a_{xy}^{\max} = \sqrt{(F_T^{\max}/m)^2 - (g + a_z^{\max})^2}
 
     Parameters
     ----------
-    path
+    path : str or pathlib.Path
         The mission file.
-    allow_any_airframe
+    allow_any_airframe : bool
         Accept an airframe file outside the mission's folder and the bundled airframes
         (the command line's ``--allow-any-airframe``; ``simulation.allow_any_airframe:
         true`` in the mission does the same).
-    limits
+    limits : Limits or None
         The size limits (default: the defaults with ``UAVMISSION_LIMIT_*`` overrides).
 
     Returns
@@ -70,6 +94,21 @@ def validate_missions(
     paths: Iterable[str | Path], *, allow_any_airframe: bool = False,
     limits: Limits | None = None,
 ) -> list[ValidationResult]:
-    """Validate each file independently, in order; one result per path."""
+    """Validate each file independently, in order; one result per path.
+
+    Parameters
+    ----------
+    paths : iterable of str or pathlib.Path
+        The mission files.
+    allow_any_airframe : bool
+        As in :func:`validate_mission`, for every file.
+    limits : Limits or None
+        As in :func:`validate_mission`, for every file.
+
+    Returns
+    -------
+    list of ValidationResult
+        One per path, in order.
+    """
     return [validate_mission(p, allow_any_airframe=allow_any_airframe, limits=limits)
             for p in paths]
