@@ -249,7 +249,7 @@ def test_a_truncated_log_needs_salvage(tmp_path: Path) -> None:
     refused(report(bad, tmp_path / "r"), bad, "corrupt or truncated MCAP file")
     result = report(bad, tmp_path / "s", "--salvage")
     assert result.exit_code == 0, result.stderr
-    steps = int(result.stdout.split("salvaged, ")[1].split(" steps")[0])
+    steps = int(result.stdout.split("salvaged, ")[1].split(" ")[0])  # "N of M steps"
     assert 0 < steps < 30
     # a run folder holding only a killed run's run.mcap.partial: refused, then salvaged
     folder = tmp_path / "killed"

@@ -282,16 +282,8 @@ def run_plan(
     RunError
         The planner failed (after everything up to that point was saved).
     """
-    mission = loaded.mission
-    _validate_choice(mode, MODES, "mode")
-    kind = _validate_choice(planner_kind or mission.planner.kind, PLANNER_KINDS, "planner")
-    label = kind if planner is None else str(getattr(planner, "name", kind))
-    check_cli_limits(duration=duration, horizon=horizon, sample_time=mission.planner.sample_time,
-                     start=None if start is None else tuple(np.ravel(start)[:2]))
-    T, N = check_overrides(mission, duration=duration, horizon=horizon)
-    check_setup_cost(mission, horizon=horizon, duration=duration, planner_kind=kind, mode=mode)
-    settings = mission.planner.model_copy(update={"kind": kind, "duration": T, "horizon": N})
-    problem = coverage_problem(mission, duration=T, horizon=N, start=start)
+    settings, problem = _settings(loaded.mission, mode, planner_kind, duration, horizon, start)
+    label = settings.kind if planner is None else str(getattr(planner, "name", settings.kind))
     writer = RunWriter(loaded, outdir, problem=problem, record=record, force=force,
                        remaining_period=remaining_period, metadata={
                            "planner": label, "mode": mode,
@@ -309,6 +301,19 @@ def run_plan(
     writer.raise_failure(f"planner {label!r}", len(final) - 1, problem.steps, failure)
     return PlanRun(final, summary, paths, interrupted=summary["status"] == "interrupted",
                    stop_reason=reason)
+
+
+def _settings(mission: Any, mode: str, planner_kind: str | None, duration: float | None,
+              horizon: int | None, start: Any) -> tuple[PlannerSettings, CoverageProblem]:
+    """The planner settings and the problem after the overrides, every limit checked."""
+    _validate_choice(mode, MODES, "mode")
+    kind = _validate_choice(planner_kind or mission.planner.kind, PLANNER_KINDS, "planner")
+    check_cli_limits(duration=duration, horizon=horizon, sample_time=mission.planner.sample_time,
+                     start=None if start is None else tuple(np.ravel(start)[:2]))
+    T, N = check_overrides(mission, duration=duration, horizon=horizon)
+    check_setup_cost(mission, horizon=horizon, duration=duration, planner_kind=kind, mode=mode)
+    settings = mission.planner.model_copy(update={"kind": kind, "duration": T, "horizon": N})
+    return settings, coverage_problem(mission, duration=T, horizon=N, start=start)
 
 
 class _PlanState:

@@ -205,18 +205,26 @@ class RunWriter:
                 raise
             except Exception as exc:  # setup failed: close the run, then report
                 reason, failure = stop_reason(exc), exc
-            with shield():  # a second signal waits until the folder is complete
-                loop.finish()  # the closing row, also when setup was interrupted
-                if closing is not None:
-                    try:
-                        closing()
-                    except Exception as exc:  # noqa: BLE001 - kept as the recording error
-                        self.record_error = f"{type(exc).__name__}: {exc}"
-                self.close_log(reason)
-                csv_text, self.summary = summarise(reason)
-                self.write(csv_text, self.summary)
-                self.folder.close()  # OUTDIR is now this run
+            try:
+                with shield():  # a signal now waits until the folder is complete
+                    self._save(loop, reason, summarise, closing)
+            except (KeyboardInterrupt, Terminated):
+                stop.clear()  # it came while the run was being saved: nothing is left to stop
         return reason, failure
+
+    def _save(self, loop: Any, reason: str,
+              summarise: Callable[[str], tuple[str, dict[str, Any]]],
+              closing: Callable[[], None] | None) -> None:
+        loop.finish()  # the closing row, also when setup was interrupted
+        if closing is not None:
+            try:
+                closing()
+            except Exception as exc:  # noqa: BLE001 - kept as the recording error
+                self.record_error = f"{type(exc).__name__}: {exc}"
+        self.close_log(reason)
+        csv_text, self.summary = summarise(reason)
+        self.write(csv_text, self.summary)
+        self.folder.close()  # OUTDIR is now this run
 
     def raise_failure(self, what: str, steps: int, planned: int,
                       failure: BaseException | None) -> None:

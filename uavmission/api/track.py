@@ -229,11 +229,9 @@ def run_track_for_simulate(loaded: LoadedMission, outdir: str | Path, options: A
     outdir : str or pathlib.Path
         The run folder.
     options : SimulateOptions, optional
-        seed, duration, timing and record are used.
+        seed, duration, timing, record and force are used.
     progress : callable, optional
         ``progress(done, total)``.
-    force : bool
-        Replace ``outdir`` even if it is a non-empty folder that is not a run folder.
 
     Returns
     -------
