@@ -157,8 +157,9 @@ def test_overrides_apply(tmp_path):
 def test_bad_options_are_input_errors(tmp_path, kwargs, field):
     with pytest.raises(InputError) as info:
         run_plan(_loaded(), tmp_path / "x", record=False, **kwargs)
-    assert any(p.path == field for p in info.value.problems)
-    assert not (tmp_path / "x" / "trajectory.csv").exists()
+    # named as the option (the option limits) or as the overridden field
+    assert any(p.path in (field, f"--{field}") for p in info.value.problems)
+    assert not (tmp_path / "x").exists()  # refused before anything was written
 
 
 def test_coverage_figures_closed_form():
