@@ -81,7 +81,8 @@ def test_first_command_is_the_plan_of_coverage_example_4() -> None:
 def test_readme_sample_is_what_plan_prints(printed) -> None:
     rows, summary = printed
     files = summary["files"]
-    shown = [(label, value) for label, value in rows if value != str(files.get(label))]
+    shown = [(label, value) for label, value in rows
+             if not (label in files and value.endswith(str(files[label])))]
     expected = readme_sample_rows()
     assert [label for label, _ in expected] == [label for label, _ in shown]
     for (label, want), (_, got) in zip(expected, shown, strict=True):

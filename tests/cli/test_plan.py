@@ -120,7 +120,7 @@ def test_output_that_is_a_file_exits_2(mission, tmp_path):
     target = tmp_path / "file"
     target.write_text("x")
     res = _run(str(mission), "-o", str(target))
-    assert res.exit_code == 2 and "not a directory" in res.output
+    assert res.exit_code == 2 and "exists and is not a folder" in res.output
 
 
 def test_ctrl_c_exits_130_after_saving(mission, tmp_path, monkeypatch):

@@ -41,13 +41,22 @@ def test_interrupted_plan_leaves_a_valid_log(tmp_path: Path, sig: int, reason: s
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
     )
-    partial = out / "run.mcap.partial"
     deadline = time.monotonic() + 60
-    # wait until a few chunks (one per simulated second) are on disk
-    while not (partial.exists() and partial.stat().st_size > 100_000):
-        assert proc.poll() is None, proc.communicate()
-        assert time.monotonic() < deadline, "the run never started logging"
-        time.sleep(0.05)
+    # wait until a few chunks (one per simulated second) are on disk; the run writes into
+    # a temporary folder beside OUTDIR until it closes
+    def partial_size() -> int:
+        return max((p.stat().st_size for p in tmp_path.glob(".run.run-*/run.mcap.partial")),
+                   default=0)
+
+    try:
+        while partial_size() <= 100_000:
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline, "the run never started logging"
+            time.sleep(0.05)
+    except BaseException:
+        proc.kill()  # a 20,000 s mission must not outlive a failed test
+        proc.communicate()
+        raise
     proc.send_signal(sig)
     proc.communicate(timeout=60)
     log = read_run(out)  # finalised: footer, CRCs, our metadata
@@ -55,10 +64,9 @@ def test_interrupted_plan_leaves_a_valid_log(tmp_path: Path, sig: int, reason: s
     assert log.events[-1].message == f"run stopped: {reason}"
     traj = log.trajectory
     assert 10 < len(traj) < 200_000
-    # Nothing missing in between.  (The plan runner may re-log its last row when the
-    # signal lands between its log call and its own row counter — at most one duplicate;
-    # RunRecorder.steps tells it exactly which rows are in the file.)
+    # Nothing missing in between and nothing twice: each step is committed whole.
     steps = np.unique(traj.t)
-    assert len(traj.t) - len(steps) <= 1
+    assert len(traj.t) == len(steps)
     np.testing.assert_allclose(np.diff(steps), 0.1, rtol=1e-9)
-    assert not partial.exists()
+    assert not (out / "run.mcap.partial").exists()
+    assert not list(tmp_path.glob(".run.run-*"))  # the run was moved into place

@@ -153,7 +153,7 @@ def test_bytes_after_the_end_magic_are_refused(good: Path, tmp_path: Path, tail:
     # salvage reads the complete log in front of them, and says it is not clean
     result = report(bad, tmp_path / "s", "--salvage")
     assert result.exit_code == 0, result.stderr
-    assert "salvaged, 101 steps" in result.stdout
+    assert "salvaged, 101 of 300 steps" in result.stdout
     assert read_run(bad, salvage=True).stop_reason == (
         f"salvaged: {extra} stray bytes after the MCAP end magic ignored"
     )
@@ -259,7 +259,7 @@ def test_a_truncated_log_needs_salvage(tmp_path: Path) -> None:
     refused(report(folder, tmp_path / "r"), partial, "never finalised")
     result = report(folder, tmp_path / "s2", "--salvage")
     assert result.exit_code == 0, result.stderr
-    assert f"salvaged, {steps} steps" in result.stdout
+    assert f"salvaged, {steps} of " in result.stdout
 
 
 def test_salvage_of_a_log_cut_before_its_metadata(good: Path, tmp_path: Path) -> None:

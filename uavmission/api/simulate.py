@@ -297,11 +297,12 @@ def run_simulate(
     check_simulate_cost(mission, duration=options.duration)
     problem = coverage_problem(mission, duration=options.duration)
     settings = mission.planner.model_copy(update={"duration": problem.duration})
+    label = settings.kind if planner is None else str(getattr(planner, "name", settings.kind))
     altitude = float(mission.vehicle.altitude)
     vehicle, nav_error, wind = _vehicle(sim, problem, loaded, altitude)
     writer = RunWriter(loaded, outdir, problem=problem, record=options.record,
                        timing=options.timing, force=options.force, metadata={
-                           "planner": settings.kind, "mode": "simulate",
+                           "planner": label, "mode": "simulate",
                            "settings": json.dumps(sim.model_dump(mode="json"))})
     writer.open()
     counts, nav, records = LoopCounts(), Navigation(nav_error), RecordList()
@@ -317,8 +318,8 @@ def run_simulate(
             loop.pilot.plan = _nominal_plan(problem, plan_obj, counts)
 
     def summarise(reason: str) -> tuple[str, dict[str, Any]]:
-        return csv.text(), _summary(loaded, sim, problem, records, vehicle, counts, nav,
-                                    reason, writer, options.timing,
+        return csv.text(), _summary(loaded, label, sim, problem, records, vehicle, counts,
+                                    nav, reason, writer, options.timing,
                                     getattr(loop.pilot, "plan", None))
 
     reason, failure = writer.execute(
@@ -330,12 +331,12 @@ def run_simulate(
                        stop_reason=reason)
 
 
-def _summary(loaded: LoadedMission, sim: Simulation, problem: CoverageProblem,
+def _summary(loaded: LoadedMission, label: str, sim: Simulation, problem: CoverageProblem,
              records: RecordList, vehicle: Any, counts: LoopCounts, nav: Navigation,
              reason: str, writer: RunWriter, timing: bool,
              plan_traj: Trajectory | None) -> dict[str, Any]:
     traj = records.trajectory()
-    summary = base_summary(loaded, mode="simulate", planner=loaded.mission.planner.kind,
+    summary = base_summary(loaded, mode="simulate", planner=label,
                            reason=reason, traj=traj, duration=problem.duration, counts=counts,
                            planned_steps=problem.steps, wall_s=writer.wall_s(), timing=timing,
                            recorded=writer.record)
