@@ -49,7 +49,7 @@ def clip_norm(vec: np.ndarray, limit: float) -> np.ndarray:
     Parameters
     ----------
     vec : numpy.ndarray
-        Any vector.
+        A 2-vector.
     limit : float
         Largest allowed Euclidean norm.
 
@@ -58,8 +58,8 @@ def clip_norm(vec: np.ndarray, limit: float) -> np.ndarray:
     numpy.ndarray
         ``vec`` when ``‖vec‖ ≤ limit``, else ``vec · limit / ‖vec‖``.
     """
-    n = float(np.linalg.norm(vec))
-    return vec * (limit / n) if n > limit else vec
+    n = float(np.hypot(vec[0], vec[1]))
+    return vec if n <= limit else vec * (limit / n)
 
 
 def braking_control(velocity: np.ndarray, max_accel: float, Ts: float) -> np.ndarray:

@@ -17,15 +17,12 @@ import math
 
 import numpy as np
 
-# Controls and speeds are kept this fraction inside the limits, so floating-point rounding
-# in the closed loop's checks can never see a violation.
-LIMIT_SLACK = 1e-9
+# The slack, the norm clip and the braking control live with the flight envelope, so every
+# planner and the closed loop's guard use one definition.
+from uavmission.core.envelope import LIMIT_SLACK, braking_control, clip_norm  # noqa: E402
 
-
-def clip_norm(vec: np.ndarray, limit: float) -> np.ndarray:
-    """``vec`` scaled down to norm ``limit`` when longer (unchanged otherwise)."""
-    n = float(np.hypot(vec[0], vec[1]))
-    return vec if n <= limit else vec * (limit / n)
+__all__ = ["LIMIT_SLACK", "braking_control", "clip_norm", "feasible_control",
+           "project_control"]
 
 
 def feasible_control(
@@ -43,11 +40,6 @@ def feasible_control(
     u = clip_norm(np.asarray(desired, dtype=float), a_lim)
     v_next = clip_norm(v + Ts * u, v_lim)
     return clip_norm((v_next - np.asarray(velocity, dtype=float)) / Ts, a_lim)
-
-
-def braking_control(velocity: np.ndarray, max_accel: float, Ts: float) -> np.ndarray:
-    """Decelerate toward rest at up to a_max (reaches v = 0 exactly when within reach)."""
-    return clip_norm(-np.asarray(velocity, dtype=float) / Ts, max_accel * (1.0 - LIMIT_SLACK))
 
 
 def project_control(u: np.ndarray, v: np.ndarray, a_max: float, v_max: float,
