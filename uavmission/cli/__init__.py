@@ -20,6 +20,7 @@ from uavmission.cli import export as _export  # noqa: E402
 from uavmission.cli import plan as _plan  # noqa: E402
 from uavmission.cli import report as _report  # noqa: E402
 from uavmission.cli import simulate as _simulate  # noqa: E402
+from uavmission.cli import sweep as _sweep  # noqa: E402
 from uavmission.cli import validate as _validate  # noqa: E402
 
 app = typer.Typer(
@@ -46,7 +47,7 @@ def _root(
     """Plan, simulate, export and report UAV surveillance missions."""
 
 
-for _module in (_validate, _plan, _simulate, _export, _report):
+for _module in (_validate, _plan, _simulate, _export, _report, _sweep):
     _module.register(app)
 
 
