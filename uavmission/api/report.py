@@ -82,6 +82,10 @@ def build_report(
         raise InputError(Problem("--format", f"must be one of {', '.join(FORMATS)}, got {fmt!r}"))
     if not runs:
         raise InputError(Problem("RUN", "give at least one run folder or .mcap file"))
+    from uavmission.api.sweep import build_sweep_report, is_sweep_folder
+
+    if len(runs) == 1 and is_sweep_folder(runs[0]):  # a study: its figures, not one run's
+        return build_sweep_report(runs[0], outdir, fmt=fmt, progress=progress)
     say = progress or (lambda _msg: None)
     logs = []
     for path in runs:
