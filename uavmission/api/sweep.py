@@ -71,6 +71,7 @@ THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
 _STEP_S = {"mpc": 0.03, "greedy": 0.003, "lawnmower": 0.001}
 _SETUP_S = {"mpc": 2.0, "greedy": 0.2, "lawnmower": 0.2}
 _SIMULATE_STEP_S = 0.02
+NO_WORKERS_WAIT_S = 10.0  # an interrupted sweep waits this long for a cluster with no workers
 
 DASK_MISSING = ("uavmission sweep needs Dask distributed, which is not installed: "
                 "pip install 'uavmission[sweep]' (or pip install 'dask[distributed]')")
@@ -340,14 +341,13 @@ def plan_sweep(sweep_file: str | Path) -> SweepPlan:
         try:
             _check_use_case(spec, loaded)
         except InputError as exc:
-            lines = dict(spec.lines)
             for p in exc.problems:
                 name = p.path.removeprefix("--").split(".")[0]
-                where = next((k for k in lines if k == name or k.startswith(name + ".")), None)
-                line = lines.get(where) if where else None
-                label = f"{'options' if where is None else where}"
+                where = next(((line, place) for k, line, place in spec.lines
+                              if k == name or k.endswith("." + name)), None)
+                line, place = where if where else (None, p.path or "")
                 problem = Problem(plan.file, f"{Path(spec.mission_file).name}: {p.message}",
-                                  label if where else (p.path or ""), line)
+                                  place, line)
                 if problem not in problems:
                     problems.append(problem)
     if problems:
@@ -486,6 +486,9 @@ def _client(scheduler: str | None, workers: int | None, dashboard: bool = True) 
     try:
         client = distributed.Client(cluster)
         try:
+            # A Ctrl-C in the terminal reaches the worker processes too: they ignore it, so
+            # the driver decides whether the running cells finish.
+            client.register_plugin(_ignore_interrupt_plugin())
             yield client, cluster
         finally:
             with contextlib.suppress(Exception):
@@ -493,6 +496,22 @@ def _client(scheduler: str | None, workers: int | None, dashboard: bool = True) 
     finally:
         with contextlib.suppress(Exception):
             cluster.close()
+
+
+def _ignore_interrupt_plugin() -> Any:
+    from distributed.diagnostics.plugin import WorkerPlugin
+
+    class IgnoreInterrupt(WorkerPlugin):
+        name = "uavmission-ignore-sigint"
+
+        def setup(self, worker: Any) -> None:
+            import signal
+            import threading
+
+            if threading.current_thread() is threading.main_thread():
+                signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    return IgnoreInterrupt()
 
 
 def _dashboard(client: Any, local: bool) -> str | None:
@@ -611,10 +630,10 @@ def _drive(client: Any, todo: Sequence[CellSpec], cells_dir: Path,
     distributed = _distributed()
     pending = iter(todo)
     inflight: dict[str, tuple[Any, CellSpec]] = {}
-    ac = distributed.as_completed()
     t0 = time.perf_counter()
     done = failed = 0
     stopping = False
+    no_workers_since: float | None = None
 
     def top_up() -> None:
         capacity = max(1, sum(client.nthreads().values()))
@@ -625,7 +644,6 @@ def _drive(client: Any, todo: Sequence[CellSpec], cells_dir: Path,
             fut = client.submit(run_cell, spec, str(cells_dir), pure=False,
                                 key=f"cell-{spec.name}-{uuid.uuid4().hex[:6]}")
             inflight[fut.key] = (fut, spec)
-            ac.add(fut)
 
     def state() -> SweepProgress:
         elapsed = time.perf_counter() - t0
@@ -634,38 +652,53 @@ def _drive(client: Any, todo: Sequence[CellSpec], cells_dir: Path,
         eta = elapsed / finished * left if finished and not stopping else None
         return SweepProgress(total, skipped, done, failed, len(inflight), elapsed, eta)
 
+    def cancel(reason: str) -> tuple[bool, int]:
+        futures = [f for f, _ in inflight.values()]
+        client.cancel(futures)
+        notify(SweepEvent("cancelled", f"{reason}: cancelled the {len(futures)} running "
+                          "cell(s); their unfinished folders are discarded", state()))
+        return True, len(futures)
+
     top_up()
     while inflight:
         try:
-            fut = next(ac)
-        except StopIteration:
-            break
+            finished = distributed.wait([f for f, _ in inflight.values()], timeout=1.0,
+                                        return_when="FIRST_COMPLETED").done
+        except TimeoutError:
+            finished = set()
         except KeyboardInterrupt:
-            if not stopping:
-                stopping = True
-                notify(SweepEvent("stopping", f"interrupted: no new cells; waiting for the "
-                                  f"{len(inflight)} running cell(s) to finish (Ctrl-C again "
-                                  "cancels them)", state()))
-                continue
-            futures = [f for f, _ in inflight.values()]
-            client.cancel(futures)
-            notify(SweepEvent("cancelled", f"cancelled the {len(futures)} running cell(s); "
-                              "their folders are discarded", state()))
-            return True, len(futures)
-        _, spec = inflight.pop(fut.key)
-        try:
-            record = fut.result()
-        except Exception as exc:  # noqa: BLE001 — e.g. KilledWorker after repeated losses
-            record = {"cell": spec.name, "hash": spec.hash, "status": "failed",
-                      "error": f"{type(exc).__name__}: {exc}", "wall_s": None,
-                      "settings": spec.settings()}
-            failures[spec.name] = record
-        if record.get("status") == "completed":
-            done += 1
-        else:
-            failed += 1
+            if stopping:
+                return cancel("interrupted again")
+            stopping = True
+            notify(SweepEvent("stopping", f"interrupted: no new cells; waiting for the "
+                              f"{len(inflight)} running cell(s) to finish (Ctrl-C again "
+                              "cancels them)", state()))
+            continue
+        if not finished:
+            # Waiting for cells while the cluster has no workers left (all lost, or the
+            # local ones stopped by the interrupt): after a while, stop waiting.
+            if stopping and not client.nthreads():
+                no_workers_since = no_workers_since or time.perf_counter()
+                if time.perf_counter() - no_workers_since > NO_WORKERS_WAIT_S:
+                    return cancel("no workers left")
+            else:
+                no_workers_since = None
+            continue
+        for fut in finished:
+            _, spec = inflight.pop(fut.key)
+            try:
+                record = fut.result()
+            except Exception as exc:  # noqa: BLE001 — e.g. KilledWorker after repeated losses
+                record = {"cell": spec.name, "hash": spec.hash, "status": "failed",
+                          "error": f"{type(exc).__name__}: {exc}", "wall_s": None,
+                          "settings": spec.settings()}
+                failures[spec.name] = record
+            if record.get("status") == "completed":
+                done += 1
+            else:
+                failed += 1
+            notify(SweepEvent("progress", f"{spec.name}: {record.get('status')}", state()))
         top_up()
-        notify(SweepEvent("progress", f"{spec.name}: {record.get('status')}", state()))
     return stopping, 0
 
 

@@ -70,7 +70,8 @@ class CellSpec:
     ``grid`` holds the cell's grid point as written in the sweep file (key → value);
     ``options`` the command options after the fixed options and the grid are applied;
     ``overrides`` the dotted mission paths set in ``mission_text``.  ``lines`` maps each
-    options/grid key to its line in the sweep file (for errors found before running).
+    options/grid key to its line and place (``grid.planner.horizon``) in the sweep file,
+    for errors found before running.
     """
 
     index: int
@@ -85,7 +86,7 @@ class CellSpec:
     grid: tuple[tuple[str, Value], ...]
     options: tuple[tuple[str, Value], ...]
     overrides: tuple[tuple[str, Value], ...]
-    lines: tuple[tuple[str, int | None], ...] = ()
+    lines: tuple[tuple[str, int | None, str], ...] = ()
 
     @property
     def option_dict(self) -> dict[str, Value]:
@@ -304,18 +305,21 @@ def override_text(loaded: LoadedMission, overrides: Sequence[tuple[str, Value]])
 def _mission_problems(chk: _Checker, loaded: LoadedMission,
                       overrides: Sequence[tuple[str, Value, tuple[str | int, ...]]]) -> str | None:
     """Apply and validate ``overrides`` (path, value, sweep loc); the text or None."""
-    pairs = [(p, v) for p, v, _ in overrides]
-    try:
-        text = override_text(loaded, pairs)
-    except ValueError as exc:
-        # Name the override set_path refused: retry them one by one.
-        for path, value, loc in overrides:
-            reason = set_path(parse_yaml(loaded.text, str(loaded.path)).data, path, value)
-            if reason is not None:
-                chk.add(loc, f"not a mission field: {reason}")
-        if not chk.problems:
-            chk.add(overrides[0][2], str(exc))
+    data = parse_yaml(loaded.text, str(loaded.path)).data
+    applied = []
+    for path, value, loc in overrides:
+        reason = set_path(data, path, value)
+        if reason is None:
+            applied.append((path, value, loc))
+        else:
+            chk.add(loc, f"not a mission field: {reason}")
+    if not applied:
         return None
+    if len(applied) < len(overrides):  # still report what is wrong with the others
+        _mission_problems(chk, loaded, applied)
+        return None
+    overrides = applied
+    text = override_text(loaded, [(p, v) for p, v, _ in overrides])
     try:
         load_mission_text(text, file=str(loaded.path), path=loaded.path)
     except InputError as exc:
@@ -542,7 +546,7 @@ def load_sweep(path: str | Path, version: str) -> SweepPlan:
             if mission_text is None:
                 continue
             grid_point = tuple((k, v) for k, v, _ in point)
-            lines = tuple((k, chk.line(*loc)) for k, _, loc in settings)
+            lines = tuple((k, chk.line(*loc), f"{loc[0]}.{k}") for k, _, loc in settings)
             for planner in planners:
                 for seed in seeds:
                     opts = tuple(run_options)
