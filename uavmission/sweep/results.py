@@ -21,7 +21,7 @@ from uavmission.sweep.stats import LEVEL, MeanCI, mean_ci, paired_ci
 
 FRONT = ("cell", "status", "error", "cell_wall_s", "worker_peak_rss_mb")
 # Keys of summary.json that echo inputs or name files rather than measure the run.
-SKIPPED = ("files", "versions", "mission_file", "settings.planner", "simulation",
+SKIPPED = ("files", "versions", "mission_file", "settings.planner", "simulation", "target",
            "coverage_at_t")
 # Figures summary.md tabulates when the cells have them, in this order.
 HEADLINE = (
