@@ -408,7 +408,8 @@ def _check_outdir(outdir: Path, plan: SweepPlan, resume: bool) -> bool:
     return True
 
 
-def _study(plan: SweepPlan) -> Study:
+def sweep_study(plan: SweepPlan) -> Study:
+    """The settings of ``plan``'s cells and their levels, for summary.md and the report."""
     keys = ["mission", "planner" if plan.command == "plan" else "seed", *plan.grid_keys]
     levels: dict[str, list[Any]] = {}
     for spec in plan.cells:
@@ -420,7 +421,7 @@ def _study(plan: SweepPlan) -> Study:
 
 
 def _sweep_record(plan: SweepPlan) -> dict[str, Any]:
-    study = _study(plan)
+    study = sweep_study(plan)
     return {
         "name": plan.name,
         "description": plan.description,
@@ -611,7 +612,7 @@ def run_sweep(
             folder.mkdir(parents=True, exist_ok=True)
             atomic_write_text(folder / CELL_RECORD, json.dumps(record, indent=2) + "\n")
     rows = collect_rows(plan, out)
-    csv_path, parquet_path, md_path = write_results(out, rows, _study(plan))
+    csv_path, parquet_path, md_path = write_results(out, rows, sweep_study(plan))
     counts = {s: sum(1 for r in rows if r["status"] == s) for s in ("completed", "failed",
                                                                     "pending")}
     return SweepRun(
@@ -831,6 +832,6 @@ def fmt_seconds(s: float | None) -> str:
 
 __all__ = [
     "CELLS_DIR", "DASK_MISSING", "PlannedCell", "SweepEvent", "SweepProgress", "SweepResults",
-    "SweepRun", "build_sweep_report", "cell_complete", "collect_rows", "fmt_seconds",
+    "SweepRun", "build_sweep_report", "sweep_study", "cell_complete", "collect_rows", "fmt_seconds",
     "is_sweep_folder", "plan_sweep", "read_sweep", "run_cell", "run_sweep", "write_results",
 ]
