@@ -71,6 +71,16 @@ THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
 _STEP_S = {"mpc": 0.03, "greedy": 0.003, "lawnmower": 0.001}
 _SETUP_S = {"mpc": 2.0, "greedy": 0.2, "lawnmower": 0.2}
 _SIMULATE_STEP_S = 0.02
+# The workers' own sampling (a stack profiler every 10 ms, system and memory monitors) shares
+# the GIL with the cell's thread: with Dask's defaults a cell ran 1.5-1.9× as long in a
+# worker as in a plain process on this 2-core machine, with these 1.1-1.3× (the memory
+# limit is still enforced, once a second).
+QUIET_WORKERS = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.tick.interval": "1s",
+}
 NO_WORKERS_WAIT_S = 10.0  # an interrupted sweep waits this long for a cluster with no workers
 
 DASK_MISSING = ("uavmission sweep needs Dask distributed, which is not installed: "
@@ -467,6 +477,11 @@ def _client(scheduler: str | None, workers: int | None, dashboard: bool = True) 
         except (OSError, TimeoutError, ValueError) as exc:
             raise RunError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
         try:
+            try:
+                client.register_plugin(_worker_setup_plugin(ignore_interrupt=False))
+            except Exception as exc:  # noqa: BLE001 — whatever the workers raised
+                raise RunError(f"the workers of {scheduler} cannot run uavmission: "
+                               f"{type(exc).__name__}: {exc}") from None
             yield client, None
         finally:
             with contextlib.suppress(Exception):
@@ -474,7 +489,7 @@ def _client(scheduler: str | None, workers: int | None, dashboard: bool = True) 
         return
     n = workers or os.cpu_count() or 1
     env = {var: "1" for var in THREAD_VARS}
-    cfg = {"distributed.nanny.pre-spawn-environ": env}
+    cfg = {"distributed.nanny.pre-spawn-environ": env, **QUIET_WORKERS}
     for var in THREAD_VARS:  # the worker processes inherit the environment too
         os.environ.setdefault(var, "1")
     with dask.config.set(cfg):
@@ -487,9 +502,7 @@ def _client(scheduler: str | None, workers: int | None, dashboard: bool = True) 
     try:
         client = distributed.Client(cluster)
         try:
-            # A Ctrl-C in the terminal reaches the worker processes too: they ignore it, so
-            # the driver decides whether the running cells finish.
-            client.register_plugin(_ignore_interrupt_plugin())
+            client.register_plugin(_worker_setup_plugin(ignore_interrupt=True))
             yield client, cluster
         finally:
             with contextlib.suppress(Exception):
@@ -499,20 +512,28 @@ def _client(scheduler: str | None, workers: int | None, dashboard: bool = True) 
             cluster.close()
 
 
-def _ignore_interrupt_plugin() -> Any:
+def _worker_setup_plugin(ignore_interrupt: bool) -> Any:
+    """A worker plugin run on every worker (also ones that join or restart later): imports
+    the use cases, so their import (seconds: CasADi, SciPy) is paid once per worker at
+    start-up rather than inside its first cell, and for the local cluster ignores SIGINT."""
     from distributed.diagnostics.plugin import WorkerPlugin
 
-    class IgnoreInterrupt(WorkerPlugin):
-        name = "uavmission-ignore-sigint"
+    class UavmissionWorker(WorkerPlugin):
+        name = "uavmission-worker-setup"
 
         def setup(self, worker: Any) -> None:
             import signal
             import threading
 
-            if threading.current_thread() is threading.main_thread():
+            _pin_threads()
+            if ignore_interrupt and threading.current_thread() is threading.main_thread():
+                # A Ctrl-C in the terminal reaches the local workers too: they ignore it,
+                # so the driver decides whether the running cells finish.
                 signal.signal(signal.SIGINT, signal.SIG_IGN)
+            import uavmission.api.plan  # noqa: F401
+            import uavmission.api.simulate  # noqa: F401
 
-    return IgnoreInterrupt()
+    return UavmissionWorker()
 
 
 def _dashboard(client: Any, local: bool) -> str | None:
