@@ -65,6 +65,8 @@ def figures(workers: int) -> None:
         sweep_s = time.perf_counter() - t0
         rows = _rows(work / "sweep")
         cell_sum = sum(r["cell_wall_s"] for r in rows if r["cell_wall_s"] is not None)
+        cpu_sweep = sum(r["cell_cpu_s"] for r in rows if r["cell_cpu_s"] is not None)
+        cpu_serial = sum(c["cpu_s"] for c in serial_cells)
 
         t0 = time.perf_counter()
         tiny = run_sweep(BENCH / "tiny.sweep.yaml", work / "tiny", workers=workers)
@@ -89,7 +91,12 @@ def figures(workers: int) -> None:
         print(f"| 20 cells one after another in one process | {serial_s:.1f} s "
               f"(Σ cell runs {sum(c['wall_s'] for c in serial_cells):.1f} s) | |")
         print(f"| the same 20 cells, sweep on {run.workers} workers | {sweep_s:.1f} s "
-              f"(cluster start {run.startup_s:.1f} s, cells {run.run_s:.1f} s) | |")
+              f"(cluster start {run.startup_s:.1f} s, cells {run.run_s:.1f} s; Σ cell runs "
+              f"{cell_sum:.1f} s) | |")
+        print(f"| CPU time of the cells, serial / sweep | {cpu_serial:.1f} s / {cpu_sweep:.1f} s"
+              f" | |")
+        print(f"| cores the cells got (Σ cell CPU / wall), serial / sweep | "
+              f"{cpu_serial / serial_s:.2f} / {cpu_sweep / run.run_s:.2f} | |")
         print(f"| speed-up, whole sweep | {serial_s / sweep_s:.2f}× | ≥ 1.8× |")
         print(f"| speed-up, once the cluster is up | {serial_s / run.run_s:.2f}× | ≥ 1.8× |")
         print(f"| engine overhead per cell, 20 near-empty cells | {overhead:.3f} s "

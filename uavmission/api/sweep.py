@@ -211,7 +211,7 @@ def run_cell(spec: CellSpec, cells_dir: str) -> dict[str, Any]:
     tmp.mkdir(parents=True)
     worker = {"host": socket.gethostname(), "pid": os.getpid()}
     atomic_write_text(tmp / WORKER_MARK, json.dumps(worker) + "\n")
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.thread_time()
     status, error = "completed", None
     try:
         loaded = load_mission_text(spec.mission_text, file=spec.mission_file,
@@ -226,7 +226,7 @@ def run_cell(spec: CellSpec, cells_dir: str) -> dict[str, Any]:
         status, error = "failed", str(exc)
     except Exception as exc:  # noqa: BLE001 — any failure of one cell is that cell's result
         status, error = "failed", f"{type(exc).__name__}: {exc}"
-    wall_s = time.perf_counter() - t0
+    wall_s, cpu_s = time.perf_counter() - t0, time.thread_time() - cpu0
     if error is not None:
         error = error.replace(str(tmp), str(final))
     summary_path = tmp / SUMMARY
@@ -240,6 +240,7 @@ def run_cell(spec: CellSpec, cells_dir: str) -> dict[str, Any]:
         "status": status,
         "error": error,
         "wall_s": wall_s,
+        "cpu_s": cpu_s,  # this thread's CPU time: the wall time less waiting for a core
         "command": spec.command,
         "mission_file": spec.mission_file,
         "settings": spec.settings(),

@@ -19,7 +19,7 @@ from typing import Any
 
 from uavmission.sweep.stats import LEVEL, MeanCI, mean_ci, paired_ci
 
-FRONT = ("cell", "status", "error", "cell_wall_s", "worker_peak_rss_mb")
+FRONT = ("cell", "status", "error", "cell_wall_s", "cell_cpu_s", "worker_peak_rss_mb")
 # Keys of summary.json that echo inputs or name files rather than measure the run.
 SKIPPED = ("files", "versions", "mission_file", "settings.planner", "simulation", "target",
            "coverage_at_t")
@@ -74,6 +74,7 @@ def cell_row(settings: Mapping[str, Any], cell: Mapping[str, Any],
         "status": cell.get("status"),
         "error": cell.get("error"),
         "cell_wall_s": cell.get("wall_s"),
+        "cell_cpu_s": cell.get("cpu_s"),
         "worker_peak_rss_mb": cell.get("peak_rss_mb"),
     }
     for key, value in settings.items():
