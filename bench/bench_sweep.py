@@ -6,10 +6,14 @@
     python bench/bench_sweep.py --track OUT      # bench_track's seed study as a sweep
 
 Figures (goals from issue 17, measured in the same run):
+0. the cores this session actually gets with 1 and with 2 busy processes (on a shared
+   machine 2 processes may get no more than 1; then no speed-up can show);
 1. speed-up — the 20 cells of bench/speed.sweep.yaml run one after another in this process
    (``run_cell``, the function the workers run; imports done before timing) against
    ``uavmission sweep`` on a 2-worker LocalCluster: goal ≥ 1.8×.  Given both with and
-   without the cluster's start-up (which a long study pays once).
+   without the cluster's start-up (which a long study pays once), with the CPU time of
+   the cells (equal when the engine adds no work) and the fraction of the time the
+   workers spent in cells.
 2. per-cell overhead of the engine — the 20 near-empty cells of bench/tiny.sweep.yaml on
    2 workers: (workers × sweep time − Σ the cells' own run time) / cells, i.e. what each cell
    costs beyond its run (scheduling, transfer, result collection, the cell folder's
@@ -45,8 +49,32 @@ def _rows(out: Path) -> list[dict]:
     return read_csv((out / "results.csv").read_text(encoding="utf-8"))
 
 
+def _burn(seconds: float, out: object) -> None:
+    t, c = time.perf_counter(), time.process_time()
+    while time.perf_counter() - t < seconds:
+        sum(range(1000))
+    out.put(time.process_time() - c)  # type: ignore[attr-defined]
+
+
+def cores_available(n: int, seconds: float = 3.0) -> float:
+    """CPU cores ``n`` busy processes of this session get together (a shared machine, or
+    the kernel's autogroup scheduling, can give several processes no more than one)."""
+    import multiprocessing as mp
+
+    q = mp.get_context("spawn").Queue()
+    procs = [mp.get_context("spawn").Process(target=_burn, args=(seconds, q)) for _ in range(n)]
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join()
+    return sum(q.get() for _ in procs) / seconds
+
+
 def figures(workers: int) -> None:
     import uavmission.api.plan  # noqa: F401 — imported before timing the serial run
+
+    print(f"cores this session gets: 1 busy process {cores_available(1):.2f}, "
+          f"{workers} busy processes {cores_available(workers):.2f} together")
 
     work = Path(tempfile.mkdtemp(prefix="bench-sweep-"))
     try:
@@ -97,6 +125,9 @@ def figures(workers: int) -> None:
               f" | |")
         print(f"| cores the cells got (Σ cell CPU / wall), serial / sweep | "
               f"{cpu_serial / serial_s:.2f} / {cpu_sweep / run.run_s:.2f} | |")
+        busy = cell_sum / (run.workers * run.run_s)
+        print(f"| workers busy with cells (Σ cell runs / (workers × cells' time)) | "
+              f"{busy:.0%} | |")
         print(f"| speed-up, whole sweep | {serial_s / sweep_s:.2f}× | ≥ 1.8× |")
         print(f"| speed-up, once the cluster is up | {serial_s / run.run_s:.2f}× | ≥ 1.8× |")
         print(f"| engine overhead per cell, 20 near-empty cells | {overhead:.3f} s "
