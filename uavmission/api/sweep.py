@@ -31,10 +31,12 @@ import math
 import os
 import resource
 import shutil
+import signal
 import socket
 import time
 import uuid
-from collections.abc import Callable, Sequence
+import warnings
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -493,8 +495,9 @@ def _client(scheduler: str | None, workers: int | None, dashboard: bool = True) 
     cfg = {"distributed.nanny.pre-spawn-environ": env, **QUIET_WORKERS}
     for var in THREAD_VARS:  # the worker processes inherit the environment too
         os.environ.setdefault(var, "1")
-    with dask.config.set(cfg):
-        # Port 8787 as Dask's default; Dask takes a free one when it is in use.
+    with dask.config.set(cfg), warnings.catch_warnings():
+        # Port 8787 as Dask's default; Dask takes a free one when it is in use (and warns).
+        warnings.filterwarnings("ignore", message="Port .* is already in use")
         cluster = distributed.LocalCluster(
             n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
             dashboard_address="127.0.0.1:8787" if dashboard else ":0",
@@ -646,6 +649,22 @@ def run_sweep(
     )
 
 
+@contextlib.contextmanager
+def _interrupts() -> Iterator[list[int]]:
+    """Within the block SIGINT is counted in the yielded list instead of raising (main
+    thread only), so an interrupt never lands in the middle of Dask's bookkeeping."""
+    caught: list[int] = []
+    try:
+        previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+    except ValueError:  # not the main thread: KeyboardInterrupt is counted by the caller
+        yield caught
+        return
+    try:
+        yield caught
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def _drive(client: Any, todo: Sequence[CellSpec], cells_dir: Path,
            failures: dict[str, dict[str, Any]], notify: Notify, total: int,
            skipped: int) -> tuple[bool, int]:
@@ -654,7 +673,7 @@ def _drive(client: Any, todo: Sequence[CellSpec], cells_dir: Path,
     pending = iter(todo)
     inflight: dict[str, tuple[Any, CellSpec]] = {}
     t0 = time.perf_counter()
-    done = failed = 0
+    counts = {"done": 0, "failed": 0}
     stopping = False
     no_workers_since: float | None = None
 
@@ -670,10 +689,11 @@ def _drive(client: Any, todo: Sequence[CellSpec], cells_dir: Path,
 
     def state() -> SweepProgress:
         elapsed = time.perf_counter() - t0
-        finished = done + failed
+        finished = counts["done"] + counts["failed"]
         left = len(todo) - finished
         eta = elapsed / finished * left if finished and not stopping else None
-        return SweepProgress(total, skipped, done, failed, len(inflight), elapsed, eta)
+        return SweepProgress(total, skipped, counts["done"], counts["failed"], len(inflight),
+                             elapsed, eta)
 
     def cancel(reason: str) -> tuple[bool, int]:
         futures = [f for f, _ in inflight.values()]
@@ -682,46 +702,48 @@ def _drive(client: Any, todo: Sequence[CellSpec], cells_dir: Path,
                           "cell(s); their unfinished folders are discarded", state()))
         return True, len(futures)
 
-    top_up()
-    while inflight:
+    def collect(fut: Any) -> None:
+        _, spec = inflight.pop(fut.key)
         try:
-            finished = distributed.wait([f for f, _ in inflight.values()], timeout=1.0,
-                                        return_when="FIRST_COMPLETED").done
-        except TimeoutError:
-            finished = set()
-        except KeyboardInterrupt:
-            if stopping:
+            record = fut.result()
+        except Exception as exc:  # noqa: BLE001 — e.g. KilledWorker after repeated losses
+            record = {"cell": spec.name, "hash": spec.hash, "status": "failed",
+                      "error": f"{type(exc).__name__}: {exc}", "wall_s": None,
+                      "settings": spec.settings()}
+            failures[spec.name] = record
+        counts["done" if record.get("status") == "completed" else "failed"] += 1
+        notify(SweepEvent("progress", f"{spec.name}: {record.get('status')}", state()))
+
+    with _interrupts() as interrupts:
+        top_up()
+        while inflight:
+            try:
+                finished = distributed.wait([f for f, _ in inflight.values()], timeout=0.5,
+                                            return_when="FIRST_COMPLETED").done
+            except TimeoutError:
+                finished = set()
+            except KeyboardInterrupt:  # (not the main thread: no handler of ours)
+                interrupts.append(signal.SIGINT)
+                finished = set()
+            if len(interrupts) >= 2:
                 return cancel("interrupted again")
-            stopping = True
-            notify(SweepEvent("stopping", f"interrupted: no new cells; waiting for the "
-                              f"{len(inflight)} running cell(s) to finish (Ctrl-C again "
-                              "cancels them)", state()))
-            continue
-        if not finished:
-            # Waiting for cells while the cluster has no workers left (all lost, or the
-            # local ones stopped by the interrupt): after a while, stop waiting.
-            if stopping and not client.nthreads():
+            if interrupts and not stopping:
+                stopping = True
+                notify(SweepEvent("stopping", f"interrupted: no new cells; waiting for the "
+                                  f"{len(inflight)} running cell(s) to finish (Ctrl-C again "
+                                  "cancels them)", state()))
+            for fut in finished:
+                collect(fut)
+            if finished:
+                top_up()
+            elif stopping and not client.nthreads():
+                # Waiting for cells on a cluster with no workers left (all lost, or stopped
+                # by the interrupt): after a while, stop waiting.
                 no_workers_since = no_workers_since or time.perf_counter()
                 if time.perf_counter() - no_workers_since > NO_WORKERS_WAIT_S:
                     return cancel("no workers left")
             else:
                 no_workers_since = None
-            continue
-        for fut in finished:
-            _, spec = inflight.pop(fut.key)
-            try:
-                record = fut.result()
-            except Exception as exc:  # noqa: BLE001 — e.g. KilledWorker after repeated losses
-                record = {"cell": spec.name, "hash": spec.hash, "status": "failed",
-                          "error": f"{type(exc).__name__}: {exc}", "wall_s": None,
-                          "settings": spec.settings()}
-                failures[spec.name] = record
-            if record.get("status") == "completed":
-                done += 1
-            else:
-                failed += 1
-            notify(SweepEvent("progress", f"{spec.name}: {record.get('status')}", state()))
-        top_up()
     return stopping, 0
 
 
