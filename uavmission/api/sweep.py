@@ -608,6 +608,7 @@ def run_sweep(
                         workers=0 if scheduler else n_workers, resumed=resumed)
 
     notify = progress or (lambda _event: None)
+    _distributed()  # a clear error before anything is written when Dask is missing
     cells_dir.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / SWEEP_COPY, plan.text)
     atomic_write_text(out / SWEEP_RECORD, json.dumps(_sweep_record(plan), indent=2) + "\n")
