@@ -68,3 +68,17 @@ def test_parquet_matches_csv(plan, tmp_path: Path) -> None:
     table = pq.read_table(io.BytesIO(data)).to_pylist()
     back = read_csv((write_results(tmp_path / "out", rows, sweep_study(plan))[0]).read_text())
     assert table[0]["coverage_final"] == back[0]["coverage_final"]
+
+
+def test_without_dask_a_one_line_error_and_nothing_written(plan, tmp_path: Path,
+                                                           monkeypatch) -> None:
+    import sys
+
+    from uavmission.api.sweep import DASK_MISSING, run_sweep
+    from uavmission.errors import RunError
+
+    monkeypatch.setitem(sys.modules, "distributed", None)  # import fails as if absent
+    with pytest.raises(RunError) as err:
+        run_sweep(plan.file, tmp_path / "out")
+    assert str(err.value) == DASK_MISSING
+    assert not (tmp_path / "out").exists()
