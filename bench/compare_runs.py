@@ -15,7 +15,8 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-SKIP_KEYS = {"wall_s", "real_time_factor", "solve_time_ms", "solve_time_s", "setup_s", "failure", "versions", "mission_file",
+SKIP_KEYS = {"wall_s", "real_time_factor", "solve_time_ms", "solve_time_s", "failure",
+             "versions", "mission_file",
              "files", "setup_s", "offline_s", "filter_time_ms", "outdir", "run_id"}
 VARIANTS = [
     ("quad-setpoint", "gazebo-experiment-1.yaml",
