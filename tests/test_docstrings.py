@@ -38,6 +38,8 @@ MODULES = [
     "uavmission.planners.base",
     "uavmission.estimators.*",
     "uavmission.exporters.base",
+    "uavmission.exporters.build",
+    "uavmission.exporters.readback",
     "uavmission.plants.base",
     "uavmission.api.*",
     "uavmission.runner.*",
