@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import signal
+import time
 from pathlib import Path
 
 import numpy as np
@@ -412,3 +414,30 @@ def test_cli_exits_1_and_says_so_when_every_solve_failed(tmp_path, monkeypatch):
     assert "failed: every solve failed" in res.stdout
     assert res.stderr.strip().splitlines()[-1].startswith("error: the run failed: every solve")
     assert json.loads((tmp_path / "r" / "summary.json").read_text())["status"] == "failed"
+
+
+class _SlowSetup(_Hover):
+    """A planner whose reset is one long call into compiled code (like nlpsol's build)."""
+
+    def reset(self, problem) -> None:
+        time.sleep(30.0)  # one C call: a signal handler cannot run inside it
+        super().reset(problem)
+
+
+def test_ctrl_c_during_setup_stops_within_a_second(tmp_path):
+    import threading
+
+    timer = threading.Timer(0.5, lambda: os.kill(os.getpid(), signal.SIGINT))
+    t0 = time.monotonic()
+    timer.start()
+    try:
+        result = run_plan(_loaded(), tmp_path / "r", planner=_SlowSetup(), record=True)
+    finally:
+        timer.cancel()
+    elapsed = time.monotonic() - t0
+    assert result.interrupted and "SIGINT" in result.stop_reason
+    assert elapsed < 0.5 + 1.0, elapsed  # the 30 s build did not hold the stop back
+    s = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert s["status"] == "interrupted" and s["steps"] == 0
+    rows = (tmp_path / "r" / "trajectory.csv").read_text().splitlines()
+    assert len(rows) == 1 + 1  # header and the start (the closing row)

@@ -31,7 +31,13 @@ from uavmission.runner.summary import (  # noqa: F401 - the use cases' names for
     quantiles,
 )
 from uavmission.util.run_folder import RunFolder
-from uavmission.util.signals import Terminated, shield, stop_on_signals, stop_reason
+from uavmission.util.signals import (
+    Terminated,
+    interruptible,
+    shield,
+    stop_on_signals,
+    stop_reason,
+)
 
 
 class RunWriter:
@@ -191,7 +197,7 @@ class RunWriter:
                 if mcap is not None and self.open_log() is not None:
                     loop.sinks.append(mcap(self.recorder))
                 if setup is not None:
-                    setup()
+                    interruptible(setup)  # a solver build honours Ctrl-C within ~0.1 s
                 outcome = loop.run()
                 reason, failure = outcome.reason, outcome.failure
                 if after is not None and reason == "completed":

@@ -190,29 +190,40 @@ def run_track(loaded: LoadedMission, outdir: str | Path, *, seed: int | None = N
     counts, records = LoopCounts(), RecordList()
     csv = CsvSink(csv_columns(flown=False, target=True))
     loop = tracking_loop(parts, seed, [records, csv], timing=timing, counts=counts,
-                         progress=progress)
+                         progress=progress, build_mpc=False)
 
     def summarise(reason: str) -> tuple[str, dict[str, Any]]:
-        summary = base_summary(loaded, mode="simulate", planner="track_mpc", reason=reason,
-                               traj=records.trajectory(), duration=problem.duration,
-                               counts=counts, planned_steps=problem.steps,
-                               wall_s=writer.wall_s(), timing=timing, recorded=writer.record)
-        summary.update({
-            "plant": "double-integrator", "command": "setpoint", "seed": seed,
-            "target": target.model_dump(mode="json"),
-            **track_figures(records.records[:-1], problem.radius),
-            "solve_time_ms": quantiles(counts.solve_ms),
-            # The UAV flies the planning model exactly on this path: no tracking error.
-            "tracking_error_m": {"rms": 0.0, "max": 0.0},
-            "max_tilt_deg": 0.0, "motor_saturation_fraction": 0.0})
-        return csv.text(), clean_json(summary)
+        return csv.text(), _summary(loaded, target, seed, problem, records, counts, writer,
+                                    timing, reason)
 
-    reason, failure = writer.execute(loop, summarise, mcap=lambda rec: McapSink(
+    def setup() -> None:
+        loop.pilot.mpc = parts.mpc()  # the solver build, where a stop can be honoured
+
+    reason, failure = writer.execute(loop, summarise, setup=setup, mcap=lambda rec: McapSink(
         rec, loop.grid, timing=timing, belief_period=snapshot_period))
     steps = records.records[:-1]
     writer.raise_failure("tracking simulation", len(steps), problem.steps, failure)
     return TrackRun(writer.summary, writer.out, writer.summary["status"] == "interrupted",
                     reason, steps)
+
+
+def _summary(loaded: LoadedMission, target: Target, seed: int, problem: Any,
+             records: RecordList, counts: LoopCounts, writer: RunWriter, timing: bool,
+             reason: str) -> dict[str, Any]:
+    """summary.json of a search-and-track run: the shared fields and the tracking figures."""
+    summary = base_summary(loaded, mode="simulate", planner="track_mpc", reason=reason,
+                           traj=records.trajectory(), duration=problem.duration,
+                           counts=counts, planned_steps=problem.steps,
+                           wall_s=writer.wall_s(), timing=timing, recorded=writer.record)
+    summary.update({
+        "plant": "double-integrator", "command": "setpoint", "seed": seed,
+        "target": target.model_dump(mode="json"),
+        **track_figures(records.records[:-1], problem.radius),
+        "solve_time_ms": quantiles(counts.solve_ms),
+        # The UAV flies the planning model exactly on this path: no tracking error.
+        "tracking_error_m": {"rms": 0.0, "max": 0.0},
+        "max_tilt_deg": 0.0, "motor_saturation_fraction": 0.0})
+    return clean_json(summary)
 
 
 def run_track_for_simulate(loaded: LoadedMission, outdir: str | Path, options: Any = None, *,

@@ -95,7 +95,7 @@ def initial_truth(target: Target, prior: GaussianMixture, rng: np.random.Generat
 
 def tracking_loop(parts: TrackParts, seed: int, sinks: list[Any], *, timing: bool = True,
                   counts: LoopCounts | None = None, stop: Any = None,
-                  progress: Progress | None = None) -> ClosedLoop:
+                  progress: Progress | None = None, build_mpc: bool = True) -> ClosedLoop:
     """The closed loop of a search-and-track run.
 
     Random streams (``seed``): the initial truth (if sampled), the target's disturbance
@@ -118,6 +118,10 @@ def tracking_loop(parts: TrackParts, seed: int, sinks: list[Any], *, timing: boo
         The stop mechanism.
     progress : callable, optional
         ``progress(done, total)``.
+    build_mpc : bool
+        Build the tracking MPC now; False: the caller sets ``loop.pilot.mpc`` before
+        running (so the build can be interrupted, :func:`uavmission.util.signals.
+        interruptible`).
 
     Returns
     -------
@@ -132,7 +136,8 @@ def tracking_loop(parts: TrackParts, seed: int, sinks: list[Any], *, timing: boo
                               np.random.default_rng([seed, 1]), timing)
     counts = counts or LoopCounts()
     loop: ClosedLoop
-    pilot = TrackingPilot(parts.mpc(), p.envelope, counts, lambda *e: loop.emit(*e), timing)
+    pilot = TrackingPilot(parts.mpc() if build_mpc else None, p.envelope, counts,
+                          lambda *e: loop.emit(*e), timing)
     loop = ClosedLoop(
         pilot=pilot, vehicle=DoubleIntegratorVehicle(p.start, p.sample_time, 0.0, None),
         grid=CoverageGrid(p.mixture, p.bounds, p.cell_size, p.radius), envelope=p.envelope,

@@ -35,9 +35,11 @@ import contextlib
 import signal
 import sys
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from types import FrameType
-from typing import Any, TextIO
+from typing import Any, TextIO, TypeVar
+
+T = TypeVar("T")
 
 #: The signals that stop a run.
 STOP_SIGNALS: tuple[signal.Signals, ...] = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
@@ -404,7 +406,52 @@ def is_stop(exc: BaseException) -> bool:
     return isinstance(exc, KeyboardInterrupt | Terminated)
 
 
+def interruptible(call: Callable[[], T]) -> T:
+    """Run ``call`` so that a stop signal is honoured within about 0.1 s.
+
+    Building a solver (CasADi's ``nlpsol``) is one long call into compiled code; a signal
+    handler runs only when the main thread executes Python again, so a Ctrl-C during it
+    waited for the whole build (10–40 s for a long horizon).  Here ``call`` runs in a
+    daemon thread while the main thread waits in short joins, so the handler runs at once
+    and its exception propagates from here; the abandoned build ends with the process.
+    Off the main thread ``call`` simply runs.
+
+    Parameters
+    ----------
+    call : callable
+        The work, without arguments.
+
+    Returns
+    -------
+    object
+        What ``call`` returned.
+
+    Raises
+    ------
+    BaseException
+        What ``call`` raised, or the stop request.
+    """
+    if not _in_main_thread():
+        return call()
+    box: dict[str, Any] = {}
+
+    def target() -> None:
+        try:
+            box["result"] = call()
+        except BaseException as exc:  # noqa: BLE001 - handed to the main thread
+            box["error"] = exc
+
+    worker = threading.Thread(target=target, name="uavmission-setup", daemon=True)
+    worker.start()
+    while worker.is_alive():
+        worker.join(0.05)
+    if "error" in box:
+        raise box["error"]
+    return box.get("result")  # type: ignore[return-value]
+
+
 __all__ = [
+    "interruptible",
     "STOP_SIGNALS",
     "StopRequest",
     "Terminated",
