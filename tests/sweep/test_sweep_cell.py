@@ -52,7 +52,8 @@ def test_failed_cell_is_recorded_then_replaced(plan, tmp_path: Path) -> None:
     assert record["status"] == "completed"
     summary = json.loads((folder / "summary.json").read_text())
     assert summary["status"] == "completed" and summary["steps"] == 5
-    assert summary["files"]["trajectory"] == str(folder / "trajectory.csv")
+    # The summary names the files in the cell folder (relative, or absolute there).
+    assert folder / summary["files"]["trajectory"] == folder / "trajectory.csv"
     assert sorted(p.name for p in cells.iterdir()) == [good.name]  # no temporary left
 
     again = run_cell(good, str(cells))  # complete: returned, not run again

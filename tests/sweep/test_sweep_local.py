@@ -70,7 +70,8 @@ def test_results_csv_holds_every_cells_summary(swept) -> None:
         folder = out / "cells" / row["cell"]
         mission = load_mission(folder / "mission.yaml").mission
         assert mission.planner.lambda_ == row["planner.lambda"]
-        assert summary["files"]["summary"] == str(folder / "summary.json")
+        # The summary names the files in the cell folder (relative, or absolute there).
+        assert folder / summary["files"]["summary"] == folder / "summary.json"
     assert len(workers) == 2  # both worker processes ran cells
     assert not list((out / "cells").glob(".tmp-*"))
 

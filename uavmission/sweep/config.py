@@ -384,10 +384,24 @@ def cell_name(label: str, planner: str | None, grid: Sequence[tuple[str, Value]]
 
 
 # ----------------------------------------------------------------------------- entry point
+Setting = tuple[str, Value, tuple[str | int, ...]]  # key, value, where in the sweep file
+
+
 def load_sweep(path: str | Path, version: str) -> SweepPlan:
     """Read, check and expand the sweep file ``path``; raises InputError listing problems.
 
-    ``version`` (the package version) goes into every cell's hash.
+    Parameters
+    ----------
+    path : str or Path
+        The sweep file (mission paths in it are relative to its folder).
+    version : str
+        The package version; it goes into every cell's hash.
+
+    Returns
+    -------
+    SweepPlan
+        The sweep and its cells in a fixed order (missions × grid points × planners ×
+        seeds).
     """
     file = str(path)
     text = read_sweep_text(path)
@@ -398,7 +412,34 @@ def load_sweep(path: str | Path, version: str) -> SweepPlan:
     for key in data:
         if key not in TOP_KEYS:
             chk.add((key,), f"unknown key '{key}' (expected one of: {', '.join(TOP_KEYS)})")
+    name, description, command = _head(chk, data)
+    loaded = _missions(chk, data, Path(path).parent)
+    planners = _planners(chk, data, command)
+    seeds = _seeds(chk, data, command)
+    option_keys = OPTION_KEYS.get(command or "", ())
+    fixed, options = _fixed_options(chk, data, command, option_keys)
+    grid_axes = _grid_axes(chk, data, command, option_keys, options)
+    chk.raise_if_any()
+    if not isinstance(command, str):  # (reported above)
+        raise InputError(chk.problems)
+    points = list(itertools.product(*grid_axes)) if grid_axes else [()]
+    n_cells = len(loaded) * len(planners) * len(points) * len(seeds)
+    if n_cells > MAX_CELLS:
+        raise InputError(Problem(file, f"the sweep has {n_cells} cells; at most {MAX_CELLS}",
+                                 line=1))
+    cells = _expand(chk, command, loaded, planners, seeds, fixed, points,
+                    version or __version__)
+    chk.raise_if_any()
+    return SweepPlan(
+        name=str(name), description=str(description or ""), command=command, file=file,
+        text=text, missions=[str(lm.path) for lm in loaded],
+        planners=planners, grid_keys=[axis[0][0] for axis in grid_axes], seeds=seeds,
+        cells=cells,
+    )
 
+
+def _head(chk: _Checker, data: dict[str, Value]) -> tuple[str, Value, str | None]:
+    """The sweep's name, description and command (None when missing or wrong)."""
     name = data.get("name")
     if not isinstance(name, str) or not name.strip():
         chk.add(("name",), "missing required field" if "name" not in data
@@ -413,8 +454,11 @@ def load_sweep(path: str | Path, version: str) -> SweepPlan:
                 else f"must be one of {', '.join(COMMANDS)}, got {_describe(command)}",
                 chk.line("command") or 1)
         command = None
+    return name, description, command
 
-    # missions
+
+def _missions(chk: _Checker, data: dict[str, Value], base: Path) -> list[LoadedMission]:
+    """The missions, each loaded and checked (paths relative to the sweep file's folder)."""
     raw_missions = data.get("missions")
     if isinstance(raw_missions, str):
         raw_missions = [raw_missions]
@@ -424,7 +468,6 @@ def load_sweep(path: str | Path, version: str) -> SweepPlan:
                 if raw_missions is None else "expected a non-empty list of mission files",
                 chk.line("missions") or 1)
         raw_missions = []
-    base = Path(path).parent
     for i, m in enumerate(raw_missions):
         loc = ("missions", i)
         if not isinstance(m, str) or not m:
@@ -442,38 +485,49 @@ def load_sweep(path: str | Path, version: str) -> SweepPlan:
     stems = [lm.path.stem for lm in loaded]
     if len(set(stems)) != len(stems):
         chk.add(("missions",), "lists a mission twice (or two with the same file name)")
+    return loaded
 
-    # planners (plan) and seeds (simulate)
-    planners: list[str | None] = [None]
-    if "planners" in data:
-        raw = data["planners"]
-        raw = [raw] if isinstance(raw, str) else raw
-        if command == "simulate":
-            chk.add(("planners",), "is for command: plan; a simulation flies the mission's "
-                                   "planner (sweep it with grid: planner.kind: [...])")
-        elif not isinstance(raw, list) or not raw:
-            chk.add(("planners",), f"expected a non-empty list of {', '.join(PLANNERS)}")
-        else:
-            planners = []
-            for i, p in enumerate(raw):
-                if p not in PLANNERS:
-                    chk.add(("planners", i), f"must be one of {', '.join(PLANNERS)}, "
-                                             f"got {_describe(p)}")
-                elif p in planners:
-                    chk.add(("planners", i), f"lists {p} twice")
-                else:
-                    planners.append(p)
-    seeds: list[int | None] = [None]
-    if "seeds" in data:
-        if command == "plan":
-            chk.add(("seeds",), "is for command: simulate (planning on the nominal model has "
-                                "no random inputs)")
-        else:
-            seeds = list(_parse_seeds(chk, data["seeds"])) or [None]
 
-    # options and grid
-    option_keys = OPTION_KEYS.get(command or "", ())
-    fixed: list[tuple[str, Value, tuple[str | int, ...]]] = []
+def _planners(chk: _Checker, data: dict[str, Value], command: str | None) -> list[str | None]:
+    """``planners:`` (plan only); ``[None]`` — the mission's own planner — without it."""
+    if "planners" not in data:
+        return [None]
+    raw = data["planners"]
+    raw = [raw] if isinstance(raw, str) else raw
+    if command == "simulate":
+        chk.add(("planners",), "is for command: plan; a simulation flies the mission's "
+                               "planner (sweep it with grid: planner.kind: [...])")
+        return [None]
+    if not isinstance(raw, list) or not raw:
+        chk.add(("planners",), f"expected a non-empty list of {', '.join(PLANNERS)}")
+        return [None]
+    planners: list[str | None] = []
+    for i, p in enumerate(raw):
+        if p not in PLANNERS:
+            chk.add(("planners", i), f"must be one of {', '.join(PLANNERS)}, "
+                                     f"got {_describe(p)}")
+        elif p in planners:
+            chk.add(("planners", i), f"lists {p} twice")
+        else:
+            planners.append(p)
+    return planners
+
+
+def _seeds(chk: _Checker, data: dict[str, Value], command: str | None) -> list[int | None]:
+    """``seeds:`` (simulate only); ``[None]`` without it."""
+    if "seeds" not in data:
+        return [None]
+    if command == "plan":
+        chk.add(("seeds",), "is for command: simulate (planning on the nominal model has "
+                            "no random inputs)")
+        return [None]
+    return list(_parse_seeds(chk, data["seeds"])) or [None]
+
+
+def _fixed_options(chk: _Checker, data: dict[str, Value], command: str | None,
+                   option_keys: Sequence[str]) -> tuple[list[Setting], dict[str, Value]]:
+    """``options:``: the settings fixed for every cell, and the mapping as written."""
+    fixed: list[Setting] = []
     options = data.get("options", {})
     if options is None or not isinstance(options, dict):
         chk.add(("options",), f"expected a mapping (option: value), got {_describe(options)}")
@@ -487,7 +541,13 @@ def load_sweep(path: str | Path, version: str) -> SweepPlan:
                          f"{', '.join(option_keys)}; or a dotted mission path)")
             continue
         fixed.append((key, value, loc))
-    grid_axes: list[list[tuple[str, Value, tuple[str | int, ...]]]] = []
+    return fixed, options
+
+
+def _grid_axes(chk: _Checker, data: dict[str, Value], command: str | None,
+               option_keys: Sequence[str], options: dict[str, Value]) -> list[list[Setting]]:
+    """``grid:``: one axis (the settings of each value) per key, in the file's order."""
+    grid_axes: list[list[Setting]] = []
     grid = data.get("grid", {})
     if "grid" in data and (not isinstance(grid, dict) or not grid):
         chk.add(("grid",), "empty grid: give at least one setting with a list of values, "
@@ -508,7 +568,7 @@ def load_sweep(path: str | Path, version: str) -> SweepPlan:
             chk.add(loc, "needs a non-empty list of values" if values in (None, []) else
                     f"expected a list of values, got {_describe(values)} (write [value])")
             continue
-        axis = []
+        axis: list[Setting] = []
         for i, v in enumerate(values):
             if key in option_keys:
                 _check_option(chk, (*loc, i), key, v)
@@ -516,29 +576,35 @@ def load_sweep(path: str | Path, version: str) -> SweepPlan:
                 chk.add((*loc, i), f"lists {_describe(v)} twice")
             axis.append((key, v, (*loc, i)))
         grid_axes.append(axis)
-    chk.raise_if_any()
-    if not isinstance(command, str):  # (reported above)
-        raise InputError(chk.problems)
+    return grid_axes
 
-    version = version or __version__
+
+def _split_settings(command: str, settings: Sequence[Setting]
+                    ) -> tuple[list[tuple[str, Value]], list[Setting]]:
+    """A grid point's settings as (command options, mission overrides)."""
+    option_keys = OPTION_KEYS[command]
+    run_options = [(k, v) for k, v, _ in settings if k in option_keys]
+    overrides = [(k, v, loc) for k, v, loc in settings if k not in option_keys]
+    if command == "simulate":  # simulate has no --start: set the mission's start
+        for k, v, loc in settings:
+            if k == "start":
+                overrides += [("start.position", v, loc), ("start.velocity", [0, 0], loc)]
+        run_options = [(k, v) for k, v in run_options if k != "start"]
+    return run_options, overrides
+
+
+def _expand(chk: _Checker, command: str, loaded: Sequence[LoadedMission],
+            planners: Sequence[str | None], seeds: Sequence[int | None],
+            fixed: Sequence[Setting], points: Sequence[Sequence[Setting]],
+            version: str) -> list[CellSpec]:
+    """The cells: missions × grid points × planners × seeds (overrides checked once)."""
     cells: list[CellSpec] = []
-    points = list(itertools.product(*grid_axes)) if grid_axes else [()]
-    n_cells = len(loaded) * len(planners) * len(points) * len(seeds)
-    if n_cells > MAX_CELLS:
-        raise InputError(Problem(file, f"the sweep has {n_cells} cells; at most {MAX_CELLS}",
-                                 line=1))
     texts: dict[tuple[int, str], str | None] = {}
     for mi, lm in enumerate(loaded):
         mission_bytes = lm.text.encode("utf-8")
         for point in points:
-            settings = [(k, v, loc) for k, v, loc in (*fixed, *point)]
-            run_options = [(k, v) for k, v, _ in settings if k in option_keys]
-            overrides = [(k, v, loc) for k, v, loc in settings if k not in option_keys]
-            if command == "simulate":  # simulate has no --start: set the mission's start
-                for k, v, loc in settings:
-                    if k == "start":
-                        overrides += [("start.position", v, loc), ("start.velocity", [0, 0], loc)]
-                run_options = [(k, v) for k, v in run_options if k != "start"]
+            settings = [*fixed, *point]
+            run_options, overrides = _split_settings(command, settings)
             key = (mi, json.dumps([[k, v] for k, v, _ in overrides]))
             if key not in texts:
                 texts[key] = _mission_problems(chk, lm, overrides) if overrides else lm.text
@@ -547,25 +613,20 @@ def load_sweep(path: str | Path, version: str) -> SweepPlan:
                 continue
             grid_point = tuple((k, v) for k, v, _ in point)
             lines = tuple((k, chk.line(*loc), f"{loc[0]}.{k}") for k, _, loc in settings)
+            plain_overrides = tuple((k, v) for k, v, _ in overrides)
             for planner in planners:
                 for seed in seeds:
                     opts = tuple(run_options)
                     digest = cell_hash(mission_bytes, command, planner, seed,
-                                       [(k, v) for k, v, _ in overrides], opts, version)
+                                       list(plain_overrides), opts, version)
                     cells.append(CellSpec(
                         index=len(cells),
                         name=cell_name(lm.path.stem, planner, grid_point, seed, digest),
                         hash=digest, command=command, mission_file=str(lm.path),
                         mission_label=lm.path.stem, mission_text=mission_text,
                         planner=planner, seed=seed, grid=grid_point, options=opts,
-                        overrides=tuple((k, v) for k, v, _ in overrides), lines=lines,
+                        overrides=plain_overrides, lines=lines,
                     ))
             if len(chk.problems) >= MAX_PROBLEMS:
                 break
-    chk.raise_if_any()
-    return SweepPlan(
-        name=str(name), description=str(description or ""), command=command, file=file,
-        text=text, missions=[str(lm.path) for lm in loaded],
-        planners=planners, grid_keys=[axis[0][0] for axis in grid_axes], seeds=seeds,
-        cells=cells,
-    )
+    return cells
