@@ -28,7 +28,13 @@ from uavmission.exporters.build import (
     require_origin,
 )
 from uavmission.exporters.items import mission_items
-from uavmission.exporters.readback import read_run_log, read_trajectory_csv
+from uavmission.exporters.readback import (
+    MISSION_COPY,
+    RUN_MCAP,
+    read_run_folder,
+    read_run_log,
+    read_trajectory_csv,
+)
 from uavmission.util.atomic import atomic_write_text
 from uavmission.util.run_folder import refuse_run_files
 from uavmission.util.signals import Terminated
@@ -38,9 +44,6 @@ __all__ = ["DEFAULT_EVERY_S", "ExportOptions", "ExportResult", "RunInput", "buil
            "export_waypoints", "output_paths", "read_run_input", "read_trajectory_csv"]
 
 DEFAULT_BASE_NAME = "mission"
-TRAJECTORY_CSV = "trajectory.csv"
-MISSION_COPY = "mission.yaml"
-RUN_MCAP = "run.mcap"
 MISSION_SUFFIXES = (".yaml", ".yml")
 
 Progress = Callable[[str], None]
@@ -174,34 +177,12 @@ def _plan_first(loaded: LoadedMission, progress: Progress | None) -> Trajectory:
     return result.trajectory
 
 
-def _read_run_folder(run: Path, progress: Progress | None) -> RunInput:
-    mission_path = run / MISSION_COPY
-    if not mission_path.is_file():
-        if (run / RUN_MCAP).is_file():  # the log holds the mission text too
-            return read_run_input(run / RUN_MCAP, progress)
-        raise InputError(Problem(str(run), f"not a run folder: no {MISSION_COPY} or "
-                                           f"{RUN_MCAP} in it (give a folder written by "
-                                           "`uavmission plan` or `simulate`, its run.mcap, "
-                                           "or a mission file)"))
-    loaded = load_mission(mission_path)
-    if (run / TRAJECTORY_CSV).is_file():
-        trajectory = read_trajectory_csv(run / TRAJECTORY_CSV)
-    elif (run / RUN_MCAP).is_file():
-        trajectory = read_run_log(run / RUN_MCAP)[1]
-    else:
-        raise InputError(Problem(str(run), f"not a run folder: neither {TRAJECTORY_CSV} "
-                                           f"nor {RUN_MCAP} in it"))
-    return RunInput(loaded, trajectory, str(mission_path), run / DEFAULT_BASE_NAME,
-                    "run folder")
-
-
 def read_run_input(run: Path, progress: Progress | None = None) -> RunInput:
     """Mission and trajectory of RUN: a run folder, its run.mcap, or a mission file.
 
-    A run folder's trajectory is its ``trajectory.csv`` (read by
-    :func:`~uavmission.exporters.readback.read_trajectory_csv`) or, without one, its
-    ``run.mcap``; a mission file is planned first, with its own settings, into a
-    temporary folder.
+    A run folder is read by :func:`~uavmission.exporters.readback.read_run_folder` (its
+    ``trajectory.csv`` or, without one, its ``run.mcap``); a mission file is planned
+    first, with its own settings, into a temporary folder.
 
     Parameters
     ----------
@@ -226,7 +207,11 @@ def read_run_input(run: Path, progress: Progress | None = None) -> RunInput:
     """
     run = Path(run)
     if run.is_dir():
-        return _read_run_folder(run, progress)
+        if not (run / MISSION_COPY).is_file() and (run / RUN_MCAP).is_file():
+            return read_run_input(run / RUN_MCAP, progress)  # the log holds the mission
+        loaded, trajectory = read_run_folder(run)
+        return RunInput(loaded, trajectory, str(run / MISSION_COPY), run / DEFAULT_BASE_NAME,
+                        "run folder")
     if not run.exists():
         raise InputError(Problem(str(run), "no such file or folder"))
     if run.suffix == ".mcap":

@@ -1,4 +1,4 @@
-"""Reading a run back: a run folder's ``trajectory.csv`` and a ``run.mcap`` run log.
+"""Reading a run back: a run folder, its ``trajectory.csv`` and a ``run.mcap`` run log.
 
 A trajectory read back is checked as strictly as a mission file: every bad cell is an
 ``InputError`` naming the file, the line and the column.
@@ -12,10 +12,13 @@ from pathlib import Path
 
 import numpy as np
 
-from uavmission.config.loader import LoadedMission, load_mission_text
+from uavmission.config.loader import LoadedMission, load_mission, load_mission_text
 from uavmission.core.trajectory import Trajectory
 from uavmission.errors import InputError, Problem, RunError
 
+MISSION_COPY = "mission.yaml"  # a run folder's byte-for-byte copy of its mission
+TRAJECTORY_CSV = "trajectory.csv"
+RUN_MCAP = "run.mcap"
 # Columns the export uses: times, positions (the waypoints), velocities (their speeds) and
 # accelerations (the trajectory's controls). Each must be a finite number on every row.
 USED_COLUMNS = ("t", "x", "y", "vx", "vy", "ax", "ay")
@@ -150,3 +153,45 @@ def read_run_log(path: Path) -> tuple[LoadedMission, Trajectory]:
     log = read_run(path)
     loaded = load_mission_text(log.mission_text, file=f"{path} (mission)", path=path)
     return loaded, log.trajectory
+
+
+def read_run_folder(run: Path) -> tuple[LoadedMission, Trajectory]:
+    """The mission and trajectory of a run folder written by ``plan`` or ``simulate``.
+
+    The mission is the folder's ``mission.yaml``, the trajectory its ``trajectory.csv``
+    (:func:`read_trajectory_csv`) or, without one, its ``run.mcap``'s; a folder with a
+    ``run.mcap`` and no ``mission.yaml`` is read from the log alone
+    (:func:`read_run_log`).
+
+    Parameters
+    ----------
+    run : pathlib.Path
+        The run folder.
+
+    Returns
+    -------
+    tuple of (LoadedMission, Trajectory)
+
+    Raises
+    ------
+    InputError
+        Naming the folder when it holds neither a mission nor a trajectory; naming the
+        file for an invalid mission or a bad trajectory.csv or run log.
+    RunError
+        When the trajectory is the log's and ``uavmission.recording`` is not available.
+    """
+    mission_path = run / MISSION_COPY
+    if not mission_path.is_file():
+        if (run / RUN_MCAP).is_file():  # the log holds the mission text too
+            return read_run_log(run / RUN_MCAP)
+        raise InputError(Problem(str(run), f"not a run folder: no {MISSION_COPY} or "
+                                           f"{RUN_MCAP} in it (give a folder written by "
+                                           "`uavmission plan` or `simulate`, its run.mcap, "
+                                           "or a mission file)"))
+    loaded = load_mission(mission_path)
+    if (run / TRAJECTORY_CSV).is_file():
+        return loaded, read_trajectory_csv(run / TRAJECTORY_CSV)
+    if (run / RUN_MCAP).is_file():
+        return loaded, read_run_log(run / RUN_MCAP)[1]
+    raise InputError(Problem(str(run), f"not a run folder: neither {TRAJECTORY_CSV} nor "
+                                       f"{RUN_MCAP} in it"))
