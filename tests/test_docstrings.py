@@ -42,6 +42,7 @@ MODULES = [
     "uavmission.exporters.readback",
     "uavmission.plants.base",
     "uavmission.api.*",
+    "uavmission.sweep.*",
     "uavmission.runner.*",
     "uavmission.vehicles.*",
 ]

@@ -67,11 +67,35 @@ Value = Any  # plain YAML data: None, bool, int, float, str, list, dict
 class CellSpec:
     """One cell of a sweep: everything a worker needs to run it (picklable).
 
-    ``grid`` holds the cell's grid point as written in the sweep file (key → value);
-    ``options`` the command options after the fixed options and the grid are applied;
-    ``overrides`` the dotted mission paths set in ``mission_text``.  ``lines`` maps each
-    options/grid key to its line and place (``grid.planner.horizon``) in the sweep file,
-    for errors found before running.
+    Parameters
+    ----------
+    index : int
+        Place in the sweep's order.
+    name : str
+        The cell folder's name, ``<readable name>-<hash>``.
+    hash : str
+        :func:`cell_hash` of its inputs.
+    command : str
+        ``plan`` or ``simulate``.
+    mission_file : str
+        The mission file's absolute path.
+    mission_label : str
+        Its stem, as results.csv shows it.
+    mission_text : str
+        The mission with the overrides applied (what the cell runs).
+    planner : str or None
+        ``planners:`` entry (plan), None for the mission's own.
+    seed : int or None
+        ``seeds:`` entry (simulate), None for the mission's own.
+    grid : tuple of (str, value)
+        The cell's grid point as written in the sweep file (key → value).
+    options : tuple of (str, value)
+        The command options after the fixed options and the grid are applied.
+    overrides : tuple of (str, value)
+        The dotted mission paths set in ``mission_text``.
+    lines : tuple of (str, int or None, str)
+        Each options/grid key with its line and place (``grid.planner.horizon``) in the
+        sweep file, for errors found before running.
     """
 
     index: int
@@ -90,10 +114,17 @@ class CellSpec:
 
     @property
     def option_dict(self) -> dict[str, Value]:
+        """The command options as a dict."""
         return dict(self.options)
 
     def settings(self) -> dict[str, Value]:
-        """The cell's settings as they appear in results.csv (before the figures)."""
+        """The cell's settings as they appear in results.csv (before the figures).
+
+        Returns
+        -------
+        dict
+            mission, planner (plan) or seed (simulate), then each grid key.
+        """
         out: dict[str, Value] = {"mission": self.mission_label}
         if self.command == "plan":
             out["planner"] = self.planner
@@ -106,7 +137,29 @@ class CellSpec:
 
 @dataclass(frozen=True)
 class SweepPlan:
-    """A checked sweep file and its cells, in a fixed order."""
+    """A checked sweep file and its cells, in a fixed order.
+
+    Parameters
+    ----------
+    name, description : str
+        The sweep's ``name:`` and ``description:``.
+    command : str
+        ``plan`` or ``simulate``.
+    file : str
+        The sweep file's path.
+    text : str
+        Its text (copied into the sweep folder).
+    missions : list of str
+        The mission files' absolute paths.
+    planners : list of str or None
+        ``planners:`` (``[None]`` without it).
+    grid_keys : list of str
+        The grid's keys in the file's order.
+    seeds : list of int or None
+        ``seeds:`` (``[None]`` without it).
+    cells : list of CellSpec
+        The cells.
+    """
 
     name: str
     description: str
@@ -128,7 +181,18 @@ class SweepPlan:
 
 # ----------------------------------------------------------------------------- reading
 def read_sweep_text(path: str | Path) -> str:
-    """The sweep file's text, or :class:`InputError` saying why it cannot be read."""
+    """The sweep file's text, or :class:`InputError` saying why it cannot be read.
+
+    Parameters
+    ----------
+    path : str or Path
+        The sweep file.
+
+    Returns
+    -------
+    str
+        Its text (UTF-8, at most 1 MiB, not empty).
+    """
     p, name = Path(path), str(path)
 
     def fail(message: str) -> InputError:
@@ -250,10 +314,24 @@ def _resolve(base: Path, text: str) -> Path:
 
 # ----------------------------------------------------------------------------- overrides
 def set_path(data: dict[str, Value], path: str, value: Value) -> str | None:
-    """Set the dotted ``path`` of the mission data to ``value``; the reason if impossible.
+    """Set the dotted ``path`` of the mission data to ``value``.
 
     Missing sections are created (the model then says whether such a key exists);
     a numeric segment indexes a list (``map.components.0.weight``).
+
+    Parameters
+    ----------
+    data : dict
+        The mission's data (changed in place).
+    path : str
+        The dotted path.
+    value : object
+        The value to set.
+
+    Returns
+    -------
+    str or None
+        Why the path cannot be set, or None when it was.
     """
     parts = path.split(".")
     if any(not p for p in parts):
@@ -287,6 +365,18 @@ def override_text(loaded: LoadedMission, overrides: Sequence[tuple[str, Value]])
 
     The result is what the cell runs and what its run folder's ``mission.yaml`` holds,
     so ``uavmission plan cells/<cell>/mission.yaml`` reruns the cell.
+
+    Parameters
+    ----------
+    loaded : LoadedMission
+        The mission file.
+    overrides : sequence of (str, value)
+        Dotted paths and their values (ValueError when one cannot be set).
+
+    Returns
+    -------
+    str
+        The mission's YAML text, headed by a comment listing the overrides.
     """
     if not overrides:
         return loaded.text
@@ -357,7 +447,30 @@ def _value_tag(value: Value) -> str:
 def cell_hash(mission_bytes: bytes, command: str, planner: str | None, seed: int | None,
               overrides: Iterable[tuple[str, Value]], options: Iterable[tuple[str, Value]],
               version: str) -> str:
-    """Ten hex digits over everything that decides the cell's result."""
+    """Ten hex digits over everything that decides the cell's result.
+
+    Parameters
+    ----------
+    mission_bytes : bytes
+        The mission file's bytes.
+    command : str
+        ``plan`` or ``simulate``.
+    planner : str or None
+        The cell's planner.
+    seed : int or None
+        The cell's seed.
+    overrides : iterable of (str, value)
+        The mission overrides.
+    options : iterable of (str, value)
+        The command options.
+    version : str
+        The package version.
+
+    Returns
+    -------
+    str
+        The hash.
+    """
     key = {
         "version": version,
         "command": command,
@@ -372,7 +485,26 @@ def cell_hash(mission_bytes: bytes, command: str, planner: str | None, seed: int
 
 def cell_name(label: str, planner: str | None, grid: Sequence[tuple[str, Value]],
               seed: int | None, digest: str) -> str:
-    """``coverage-example-1-mpc-lambda0.003-start1-1-s4-<hash>`` (≤ 80 characters)."""
+    """The cell folder's name: ``coverage-example-1-mpc-lambda0.003-start1-1-s4-<hash>``.
+
+    Parameters
+    ----------
+    label : str
+        The mission's label (its file's stem).
+    planner : str or None
+        The cell's planner.
+    grid : sequence of (str, value)
+        The cell's grid point (the last part of each key is shown).
+    seed : int or None
+        The cell's seed.
+    digest : str
+        :func:`cell_hash`.
+
+    Returns
+    -------
+    str
+        At most 80 characters.
+    """
     parts = [label]
     if planner:
         parts.append(planner)

@@ -35,7 +35,20 @@ Row = dict[str, Any]
 
 
 def flatten(summary: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    """``{"a": {"b": 1}}`` → ``{"a.b": 1}``; lists become JSON text; skipped keys dropped."""
+    """A summary as flat columns: ``{"a": {"b": 1}}`` → ``{"a.b": 1}``.
+
+    Parameters
+    ----------
+    summary : Mapping
+        A run's summary (nested).
+    prefix : str
+        The column prefix of this level (empty at the top).
+
+    Returns
+    -------
+    dict
+        Dotted column → value; lists become JSON text, skipped keys are dropped.
+    """
     out: dict[str, Any] = {}
     for key, value in summary.items():
         name = f"{prefix}{key}"
@@ -85,7 +98,18 @@ def cell_row(settings: Mapping[str, Any], cell: Mapping[str, Any],
 
 
 def columns(rows: Iterable[Row]) -> list[str]:
-    """Every column in first-seen order."""
+    """Every column of ``rows`` in first-seen order.
+
+    Parameters
+    ----------
+    rows : iterable of dict
+        Results rows.
+
+    Returns
+    -------
+    list of str
+        The column names.
+    """
     seen: dict[str, None] = {}
     for row in rows:
         for key in row:
@@ -104,7 +128,18 @@ def _cell_text(value: Any) -> str:
 
 
 def csv_text(rows: Sequence[Row]) -> str:
-    """results.csv's text (None and nan as empty fields, booleans as true/false)."""
+    """results.csv's text (None and nan as empty fields, booleans as true/false).
+
+    Parameters
+    ----------
+    rows : sequence of dict
+        Results rows.
+
+    Returns
+    -------
+    str
+        The CSV text with a header of every column.
+    """
     cols = columns(rows)
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
@@ -115,7 +150,18 @@ def csv_text(rows: Sequence[Row]) -> str:
 
 
 def parse_field(text: str) -> Any:
-    """A results.csv field back as a value: "" → None, numbers → float, true/false → bool."""
+    """A results.csv field back as a value.
+
+    Parameters
+    ----------
+    text : str
+        The field.
+
+    Returns
+    -------
+    object
+        None for "", float for a number, bool for true/false, else the text.
+    """
     if text == "":
         return None
     if text in ("true", "false"):
@@ -127,13 +173,35 @@ def parse_field(text: str) -> Any:
 
 
 def read_csv(text: str) -> list[Row]:
-    """Rows of a results.csv text, fields parsed with :func:`parse_field`."""
+    """Rows of a results.csv text, fields parsed with :func:`parse_field`.
+
+    Parameters
+    ----------
+    text : str
+        The CSV text.
+
+    Returns
+    -------
+    list of dict
+        One row per line after the header.
+    """
     reader = csv.DictReader(io.StringIO(text))
     return [{k: parse_field(v) for k, v in row.items()} for row in reader]
 
 
 def parquet_bytes(rows: Sequence[Row]) -> bytes | None:
-    """results.parquet's bytes, or None when pyarrow is not installed."""
+    """results.parquet's bytes.
+
+    Parameters
+    ----------
+    rows : sequence of dict
+        Results rows.
+
+    Returns
+    -------
+    bytes or None
+        The Parquet file; None when pyarrow is not installed.
+    """
     try:
         import pyarrow as pa
         import pyarrow.parquet as pq
@@ -159,7 +227,19 @@ def parquet_bytes(rows: Sequence[Row]) -> bytes | None:
 # ----------------------------------------------------------------------------- summary.md
 @dataclass(frozen=True)
 class Study:
-    """What summary.md needs to know about the sweep besides the rows."""
+    """What summary.md needs to know about the sweep besides the rows.
+
+    Parameters
+    ----------
+    name : str
+        The sweep's name.
+    command : str
+        ``plan`` or ``simulate``.
+    setting_keys : list of str
+        Mission, planner or seed, the grid keys — in column order.
+    levels : dict
+        Setting → its values in the sweep file's order.
+    """
 
     name: str
     command: str
@@ -168,7 +248,18 @@ class Study:
 
 
 def headline(rows: Sequence[Row]) -> list[str]:
-    """The HEADLINE figures some completed cell has."""
+    """The headline figures some completed cell has.
+
+    Parameters
+    ----------
+    rows : sequence of dict
+        Results rows.
+
+    Returns
+    -------
+    list of str
+        Columns of ``HEADLINE``, in its order.
+    """
     done = [r for r in rows if r.get("status") == "completed"]
     return [m for m in HEADLINE if any(_finite(r.get(m)) for r in done)]
 
@@ -192,12 +283,36 @@ def _fmt(ci: MeanCI) -> str:
 
 
 def group_keys(study: Study) -> list[str]:
-    """Settings that define a group: all but the replications (seed, start)."""
+    """Settings that define a group: all but the replications (seed, start).
+
+    Parameters
+    ----------
+    study : Study
+        The sweep's settings.
+
+    Returns
+    -------
+    list of str
+        The group's setting keys.
+    """
     return [k for k in study.setting_keys if k not in REPLICATION]
 
 
 def groups(rows: Sequence[Row], keys: Sequence[str]) -> dict[tuple[Any, ...], list[Row]]:
-    """Completed rows by their values of ``keys`` (first-seen order)."""
+    """Completed rows by their values of ``keys`` (first-seen order).
+
+    Parameters
+    ----------
+    rows : sequence of dict
+        Results rows.
+    keys : sequence of str
+        The settings that define a group.
+
+    Returns
+    -------
+    dict
+        Tuple of the ``keys`` values → the group's completed rows.
+    """
     out: dict[tuple[Any, ...], list[Row]] = {}
     for row in rows:
         if row.get("status") == "completed":
@@ -206,8 +321,18 @@ def groups(rows: Sequence[Row], keys: Sequence[str]) -> dict[tuple[Any, ...], li
 
 
 def comparisons(study: Study) -> list[tuple[str, Any, Any]]:
-    """(setting, level, reference level) for every setting with ≥ 2 levels (not a
-    replication): each level against the first one listed."""
+    """Each level of every setting with ≥ 2 levels (not a replication) against the first.
+
+    Parameters
+    ----------
+    study : Study
+        The sweep's settings.
+
+    Returns
+    -------
+    list of tuple
+        (setting, level, reference level).
+    """
     out = []
     for key in group_keys(study):
         levels = study.levels.get(key, [])
@@ -219,7 +344,26 @@ def comparisons(study: Study) -> list[tuple[str, Any, Any]]:
 def paired(rows: Sequence[Row], study: Study, key: str, level: Any, reference: Any,
            metric: str) -> dict[tuple[Any, ...], MeanCI]:
     """Per group (without ``key``), the paired t interval of ``metric`` at ``level``
-    minus at ``reference``, pairs matched on every other setting (start and seed too)."""
+    minus at ``reference``, pairs matched on every other setting (start and seed too).
+
+    Parameters
+    ----------
+    rows : sequence of dict
+        Results rows.
+    study : Study
+        The sweep's settings.
+    key : str
+        The setting compared.
+    level, reference : object
+        Its two levels (``level`` − ``reference``).
+    metric : str
+        The results column.
+
+    Returns
+    -------
+    dict
+        Group (the values of the other group keys) → :class:`MeanCI` of the differences.
+    """
     others = [k for k in study.setting_keys if k != key]
     gkeys = [k for k in group_keys(study) if k != key]
     by_match: dict[tuple[Any, ...], dict[Any, Row]] = {}
@@ -247,7 +391,20 @@ def _show(v: Any) -> str:
 
 
 def summary_markdown(rows: Sequence[Row], study: Study) -> str:
-    """summary.md: counts, per-group means with 95 % t intervals, paired differences."""
+    """summary.md: counts, per-group means with 95 % t intervals, paired differences.
+
+    Parameters
+    ----------
+    rows : sequence of dict
+        Results rows.
+    study : Study
+        The sweep's settings.
+
+    Returns
+    -------
+    str
+        The Markdown text.
+    """
     status = {s: sum(1 for r in rows if r.get("status") == s)
               for s in ("completed", "failed", "pending")}
     metrics = headline(rows)

@@ -21,7 +21,17 @@ LEVEL = 0.95
 
 @dataclass(frozen=True)
 class MeanCI:
-    """Mean of ``n`` finite values and its 95 % t interval (``lo = hi = mean`` for n = 1)."""
+    """Mean of ``n`` finite values and its 95 % t interval (``lo = hi = mean`` for n = 1).
+
+    Parameters
+    ----------
+    n : int
+        Number of finite values.
+    mean : float
+        Their mean (nan for n = 0).
+    lo, hi : float
+        The interval's ends.
+    """
 
     n: int
     mean: float
@@ -30,6 +40,7 @@ class MeanCI:
 
     @property
     def half_width(self) -> float:
+        """Half the interval's width (the ± of mean ± half_width)."""
         return (self.hi - self.lo) / 2
 
 
@@ -62,7 +73,20 @@ def mean_ci(values: Sequence[float | None], level: float = LEVEL) -> MeanCI:
 
 def paired_ci(a: Sequence[float | None], b: Sequence[float | None],
               level: float = LEVEL) -> MeanCI:
-    """Mean of ``a[i] − b[i]`` over the pairs where both are finite, with its t interval."""
+    """Mean of ``a[i] − b[i]`` over the pairs where both are finite, with its t interval.
+
+    Parameters
+    ----------
+    a, b : sequence of float or None
+        The paired values (same length); a pair with None or nan is left out.
+    level : float
+        Confidence level of the two-sided interval.
+
+    Returns
+    -------
+    MeanCI
+        The paired t interval of the differences.
+    """
     diffs = []
     for x, y in zip(a, b, strict=True):
         if x is None or y is None:
