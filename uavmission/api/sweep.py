@@ -199,13 +199,7 @@ def run_sweep(
 def _finish(plan: SweepPlan, out: Path, ran: engine.EngineRun, skipped: int, resumed: bool,
             estimate: float) -> SweepRun:
     """Record the lost cells, write results.csv and summary.md; the run's counts."""
-    cells_dir = out / CELLS_DIR
-    folder.clean_tmp(cells_dir)
-    folder.record_lost_cells(cells_dir, ran.failures)
-    rows = collect_rows(plan, out)
-    csv_path, parquet_path, md_path = write_results(out, rows, sweep_study(plan))
-    counts = {s: sum(1 for r in rows if r["status"] == s)
-              for s in ("completed", "failed", "pending")}
+    counts, (csv_path, parquet_path, md_path) = folder.finish_results(plan, out, ran.failures)
     return SweepRun(
         out, plan.name, len(plan.cells), counts["completed"], counts["failed"],
         counts["pending"], skipped, interrupted=ran.interrupted, cancelled=ran.cancelled,

@@ -314,6 +314,35 @@ def write_results(outdir: Path, rows: list[dict[str, Any]], study: Study
     return csv_path, parquet_path, md_path
 
 
+def finish_results(plan: SweepPlan, outdir: Path, failures: dict[str, dict[str, Any]]
+                   ) -> tuple[dict[str, int], tuple[Path, Path | None, Path]]:
+    """After the cells ran: clean up, record the lost cells, write the results files.
+
+    Parameters
+    ----------
+    plan : SweepPlan
+        The sweep.
+    outdir : Path
+        The sweep folder.
+    failures : dict
+        Cell name → the driver's record of each cell whose worker never wrote one.
+
+    Returns
+    -------
+    tuple
+        The counts of ``completed``, ``failed`` and ``pending`` cells, and the paths of
+        :func:`write_results`.
+    """
+    cells_dir = outdir / CELLS_DIR
+    clean_tmp(cells_dir)
+    record_lost_cells(cells_dir, failures)
+    rows = collect_rows(plan, outdir)
+    paths = write_results(outdir, rows, sweep_study(plan))
+    counts = {s: sum(1 for r in rows if r["status"] == s)
+              for s in ("completed", "failed", "pending")}
+    return counts, paths
+
+
 def is_sweep_folder(path: str | os.PathLike[str]) -> bool:
     """Whether ``path`` is a folder written by ``uavmission sweep``.
 
