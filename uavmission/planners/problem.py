@@ -1,4 +1,5 @@
-"""Build the planners' :class:`CoverageProblem` from a validated mission.
+"""Build the planners' :class:`CoverageProblem` from a validated mission (the one
+conversion from the mission model to this component).
 
 The problem is plain numbers in SI units and local ENU metres: the normalised map (2.1),
 the footprint (2.3), the limits, the timing, the start, the metric grid of H_k (2.20), and
