@@ -25,6 +25,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Polygon
 from scipy.spatial import cKDTree
 
+from uavmission.core.bound import coverage_bound
 from uavmission.recording.reader import RunLog
 from uavmission.recording.recorder import TOPIC_METRICS
 
@@ -265,7 +266,17 @@ def position_accel_figure(runs: Sequence[RunLog]) -> Figure:
     return fig
 
 
-@figure("coverage", "Coverage H_k against time", scope="overlay", order=40)
+def _coverage_bound(run: RunLog) -> tuple[np.ndarray, np.ndarray] | None:
+    """(t, H_bound) of the run's problem (rebuilt from the log), or None if the log has no
+    problem or it cannot be rebuilt (an older log)."""
+    try:
+        return coverage_bound(run.problem)
+    except (KeyError, TypeError, ValueError):
+        return None
+
+
+@figure("coverage", "Coverage H_k against time, with the physical upper bound (dashed)",
+        scope="overlay", order=40)
 def coverage_figure(runs: Sequence[RunLog]) -> Figure | None:
     fig, axes = new_figure(figsize=(7.0, 4.5))
     ax = axes[0, 0]
@@ -273,8 +284,12 @@ def coverage_figure(runs: Sequence[RunLog]) -> Figure | None:
     for run in runs:
         traj = run.trajectory
         if np.isfinite(traj.coverage).any():
-            ax.plot(traj.t, traj.coverage, lw=1.6, label=run.label)
+            line, = ax.plot(traj.t, traj.coverage, lw=1.6, label=run.label)
             drawn = True
+            bound = _coverage_bound(run)
+            if bound is not None:
+                ax.plot(*bound, color=line.get_color(), ls="--", lw=1.0,
+                        label=f"{run.label}: upper bound")
     if not drawn:
         return None
     totals = {round(float(np.sum(r.mixture.weights)), 12) for r in runs}

@@ -1,0 +1,150 @@
+"""A physical upper bound on the coverage H(t) (2.20) any planner can reach.
+
+After flying a path of length L the union of the footprints (discs of radius r along the
+path) has area at most π r² + 2 r L: the Minkowski sum of a curve of length L with a disc.
+From the start speed s₀ the path length after time t is at most d(t), the distance of
+accelerating at a_max until v_max and then cruising:
+
+    d(t) = s₀ t + a t²/2                          while s₀ + a t ≤ v_max,
+    d(t) = d(t₁) + v_max (t − t₁),  t₁ = (v_max − s₀)/a,   after.
+
+(From rest: a t²/2, then v_max (t − v_max/(2a)).) No set of area A holds more map mass
+than the top level set of the density with area A, so
+
+    H(t) ≤ M(π r² + 2 r d(t)),   M(A) = mass of the densest region of area A.
+
+M is computed on the coverage grid (cell masses sorted in decreasing order, cumulated,
+and interpolated linearly inside the last cell), i.e. for the density averaged over each
+cell, which is what the grid metric H measures. The bound ignores the travel between
+separated components and the footprints' overlap, so it is not reachable on a map with
+several components; it is still a true upper bound.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from uavmission.core.coverage import CoverageGrid
+
+
+def reach_distance(t: np.ndarray, max_speed: float, max_accel: float,
+                   start_speed: float = 0.0) -> np.ndarray:
+    """Longest path length d(t) flown in time ``t`` within v_max and a_max.
+
+    Parameters
+    ----------
+    t : array
+        Times (s), ≥ 0.
+    max_speed, max_accel : float
+        v_max (m/s) and a_max (m/s²), both > 0.
+    start_speed : float
+        Speed at t = 0 (m/s), clipped to [0, v_max].
+
+    Returns
+    -------
+    array
+        d(t) (m), the same shape as ``t``.
+    """
+    tt = np.maximum(np.asarray(t, float), 0.0)
+    v, a = float(max_speed), float(max_accel)
+    s0 = min(max(float(start_speed), 0.0), v)
+    t1 = (v - s0) / a  # time to reach v_max
+    d1 = s0 * t1 + 0.5 * a * t1 * t1
+    return np.where(tt <= t1, s0 * tt + 0.5 * a * tt * tt, d1 + v * (tt - t1))
+
+
+def top_mass(cell_mass: np.ndarray, cell_area: float, areas: np.ndarray) -> np.ndarray:
+    """Mass of the densest region of each area: the top level set of a piecewise-constant
+    density (cells of equal area), interpolated linearly inside the last cell.
+
+    Parameters
+    ----------
+    cell_mass : array
+        Mass of each cell (any shape), ≥ 0.
+    cell_area : float
+        Area of one cell (m²).
+    areas : array
+        Region areas A (m²).
+
+    Returns
+    -------
+    array
+        M(A), the same shape as ``areas``, non-decreasing in A and at most the total mass.
+    """
+    m = np.sort(np.asarray(cell_mass, float).ravel())[::-1]
+    cum = np.concatenate([[0.0], np.cumsum(m)])
+    n = np.asarray(areas, float) / float(cell_area)  # cells' worth of area
+    n = np.clip(n, 0.0, float(len(m)))
+    return np.interp(n, np.arange(len(cum), dtype=float), cum)
+
+
+def coverage_bound_curve(grid: CoverageGrid, t: np.ndarray, max_speed: float,
+                         max_accel: float, start_speed: float = 0.0) -> np.ndarray:
+    """H_bound(t) = M(π r² + 2 r d(t)) on ``grid`` (its cell masses and footprint radius).
+
+    Parameters
+    ----------
+    grid : CoverageGrid
+        The metric grid (its ``mass``, ``cell_size`` and ``radius`` are used; its covered
+        cells are ignored).
+    t : array
+        Times (s).
+    max_speed, max_accel, start_speed : float
+        As for :func:`reach_distance`.
+
+    Returns
+    -------
+    array
+        Upper bound on H (map mass units) at each time.
+    """
+    r = grid.radius
+    area = math.pi * r * r + 2.0 * r * reach_distance(t, max_speed, max_accel, start_speed)
+    return top_mass(grid.mass, grid.cell_size**2, area)
+
+
+def coverage_bound(problem) -> tuple[np.ndarray, np.ndarray]:
+    """The bound on H at every sample of a coverage problem.
+
+    Parameters
+    ----------
+    problem : CoverageProblem
+        Map, footprint, limits, start, duration and metric grid
+        (:class:`uavmission.planners.base.CoverageProblem`).
+
+    Returns
+    -------
+    t : array
+        Sample times k Ts, k = 0 .. K (s).
+    H_bound : array
+        Upper bound on H(t_k) (map mass on the metric grid, the units of H).
+    """
+    grid = CoverageGrid(problem.mixture, problem.bounds, problem.cell_size, problem.radius)
+    t = problem.sample_time * np.arange(problem.steps + 1)
+    s0 = float(np.hypot(problem.start[2], problem.start[3]))
+    return t, coverage_bound_curve(grid, t, problem.max_speed, problem.max_accel, s0)
+
+
+def coverage_bound_mean(problem) -> float:
+    """Mean of the bound over [0, T] (trapezoid rule over the samples, divided by T), the
+    same average as the run's mean coverage.
+
+    Parameters
+    ----------
+    problem : CoverageProblem
+        As for :func:`coverage_bound`.
+
+    Returns
+    -------
+    float
+        (1/T) ∫₀ᵀ H_bound(t) dt in map mass units.
+    """
+    t, h = coverage_bound(problem)
+    if len(t) < 2:
+        return float(h[0]) if len(h) else 0.0
+    return float(np.trapezoid(h, t)) / float(problem.duration)
+
+
+__all__ = ["coverage_bound", "coverage_bound_curve", "coverage_bound_mean",
+           "reach_distance", "top_mass"]
