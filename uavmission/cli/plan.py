@@ -18,7 +18,7 @@ from uavmission.errors import InputError, Problem
 
 EXIT_INTERRUPTED = 130
 MODES = ("receding", "offline")
-PLANNERS = ("mpc", "lawnmower", "greedy")
+PLANNERS = ("mpc", "mpc-local", "lawnmower", "greedy")
 OPTIONS_FILE = "command line"  # the "file" of a bad option in error lines
 
 
@@ -119,7 +119,7 @@ def register(app: typer.Typer) -> None:
             "whole mission, warm-started from the receding result).",
         )] = "receding",
         planner: Annotated[str | None, typer.Option(
-            "--planner", help="mpc, lawnmower or greedy (default: the mission's planner.kind).",
+            "--planner", help="mpc, mpc-local, lawnmower or greedy (default: the mission's planner.kind).",
         )] = None,
         duration: Annotated[float | None, typer.Option(
             "--duration", metavar="S", help="Mission duration T (s); overrides the file.",

@@ -194,11 +194,54 @@ class OfflineSettings(_Strict):
     )
 
 
+class RouteSettings(_Strict):
+    """The whole-map route the default MPC (``kind: mpc``) follows
+    (uavmission/planners/route.py, route_mpc.py); ``kind: mpc-local`` ignores it."""
+
+    sweep_efficiency: PositiveFloat = Field(
+        0.6, le=1.0,
+        description="Fresh area a sweep covers per second, as a fraction of 2 r v_max: the "
+        "route's model of how fast a region is covered (dimensionless).",
+    )
+    exact_regions: PositiveInt = Field(
+        7, le=8,
+        description="Up to this many regions every visiting order is evaluated; beyond, "
+        "a constructed order is improved by insertion and swap moves (count).",
+    )
+    next_weight: NonNegativeFloat = Field(
+        0.3, le=1.0,
+        description="Weight of the next region's uncovered mass in the field reward, "
+        "relative to the current region's (dimensionless; 0 = the current region only).",
+    )
+    done_fraction: NonNegativeFloat = Field(
+        0.1, lt=1.0,
+        description="The current region is left when its cells denser than the route's "
+        "level hold less than this fraction of their mass uncovered (dimensionless).",
+    )
+    pull: NonNegativeFloat = Field(
+        5.0,
+        description="Attractor weight toward the current region when the plan would cover "
+        "little of it, relative to N c / max h (c the route's density level): enough to "
+        "beat the local gain of the mass left behind, which is below c (dimensionless).",
+    )
+    replan_period: PositiveFloat = Field(
+        2.0, description="Re-plan the route at least this often (s)."
+    )
+    switch_gain: NonNegativeFloat = Field(
+        0.03,
+        description="A re-planned route that leaves the current region unfinished must be "
+        "worth this much more than the best one that finishes it (relative; hysteresis).",
+    )
+
+
 class PlannerSettings(_Strict):
     """The ``planner`` section."""
 
-    kind: Literal["mpc", "lawnmower", "greedy"] = Field(
-        "mpc", description="Which planner: coverage MPC, lawnmower sweep, or greedy."
+    kind: Literal["mpc", "mpc-local", "lawnmower", "greedy"] = Field(
+        "mpc",
+        description="Which planner: `mpc` the coverage MPC following a whole-map route "
+        "(`route`), `mpc-local` the coverage MPC without it (its field and attractor see "
+        "the whole map), the lawnmower sweep, or greedy.",
     )
     sample_time: PositiveFloat = Field(0.1, description="Sample time Ts (s). Thesis 2.5.1.")
     horizon: PositiveInt = Field(15, description="Prediction horizon N (steps). Thesis 2.5.1.")
@@ -231,6 +274,7 @@ class PlannerSettings(_Strict):
     terminal: TerminalSettings = Field(default_factory=TerminalSettings)
     attractor: AttractorSettings = Field(default_factory=AttractorSettings)
     offline: OfflineSettings = Field(default_factory=OfflineSettings)
+    route: RouteSettings = Field(default_factory=RouteSettings)
 
     @property
     def effective_lambda(self) -> float:

@@ -1,7 +1,10 @@
 """Coverage planners behind one protocol (:mod:`uavmission.planners.base`).
 
 ``make_planner(settings)`` builds the planner ``settings.kind`` names: ``mpc`` (the
-coverage MPC, imported lazily because it loads CasADi), ``lawnmower`` or ``greedy``.
+coverage MPC following a whole-map route; imported lazily because it loads CasADi),
+``mpc-local`` (the coverage MPC without the route), ``lawnmower`` or ``greedy``. The
+thesis' form is ``formulation: thesis`` of either MPC kind (it has no beyond-horizon
+terms for a route to steer, so both build the same planner).
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ from uavmission.planners.base import CoveragePlanner, CoverageProblem, StepResul
 from uavmission.planners.greedy import GreedyPlanner, GreedySettings
 from uavmission.planners.lawnmower import LawnmowerPlanner, LawnmowerSettings
 
-PLANNER_KINDS = ("mpc", "lawnmower", "greedy")
+PLANNER_KINDS = ("mpc", "mpc-local", "lawnmower", "greedy")
 
 __all__ = [
     "PLANNER_KINDS",
@@ -42,10 +45,16 @@ def _section(settings: PlannerSettings, name: str, cls: type) -> Any:
 def make_planner(settings: PlannerSettings, kind: str | None = None) -> CoveragePlanner:
     """The planner for ``kind`` (default ``settings.kind``), configured by ``settings``."""
     which = settings.kind if kind is None else kind
-    if which == "mpc":
+    if which == "mpc" and settings.formulation == "extended":
+        from uavmission.planners.route_mpc import RouteMPC
+
+        return RouteMPC(settings)
+    if which in ("mpc", "mpc-local"):
         from uavmission.planners.coverage_mpc import CoverageMPC
 
-        return CoverageMPC(settings)
+        mpc = CoverageMPC(settings)
+        mpc.name = which
+        return mpc
     if which == "lawnmower":
         return LawnmowerPlanner(settings.horizon, _section(settings, "lawnmower",
                                                            LawnmowerSettings))
