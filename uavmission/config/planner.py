@@ -199,9 +199,11 @@ class RouteSettings(_Strict):
     (uavmission/planners/route.py, route_mpc.py); ``kind: mpc-local`` ignores it."""
 
     sweep_efficiency: PositiveFloat = Field(
-        0.6, le=1.0,
+        0.25, le=1.0,
         description="Fresh area a sweep covers per second, as a fraction of 2 r v_max: the "
-        "route's model of how fast a region is covered (dimensionless).",
+        "route's model of how fast a region is covered (dimensionless; the MPC's passes "
+        "overshoot and turn at a_max, so 0.25 — measured on coverage-example-3/4 and "
+        "coverage-nofly, 0.6 and 1.0 chose levels too low and left regions too late).",
     )
     exact_regions: PositiveInt = Field(
         7, le=8,
@@ -214,9 +216,10 @@ class RouteSettings(_Strict):
         "relative to the current region's (dimensionless; 0 = the current region only).",
     )
     done_fraction: NonNegativeFloat = Field(
-        0.1, lt=1.0,
+        0.4, lt=1.0,
         description="The current region is left when its cells denser than the route's "
-        "level hold less than this fraction of their mass uncovered (dimensionless).",
+        "level hold less than this fraction of their mass uncovered (dimensionless; "
+        "0.1 chased the last holes of a region while others waited: lower H(T/2)).",
     )
     pull: NonNegativeFloat = Field(
         5.0,
