@@ -16,6 +16,8 @@ MISSIONS = Path(__file__).resolve().parent.parent / "missions"
 CHAPTER2 = [f"coverage-example-{i}.yaml" for i in range(1, 5)]
 GAZEBO = [f"gazebo-experiment-{i}.yaml" for i in range(1, 4)]
 ALL = [*CHAPTER2, *GAZEBO, "coverage-nofly.yaml"]
+# Missions of our own where the route across the map matters (not from the thesis).
+ROUTE = ["coverage-scattered.yaml", "coverage-river.yaml", "coverage-ring.yaml"]
 
 
 def load(name: str):
@@ -25,13 +27,14 @@ def load(name: str):
 def test_bundled_coverage_files_are_exactly_these() -> None:
     # Search-and-track missions (track-*.yaml) have their own tests.
     coverage = [p.name for p in MISSIONS.glob("*.yaml") if not p.name.startswith("track-")]
-    assert sorted(coverage) == sorted(ALL)
+    assert sorted(coverage) == sorted(ALL + ROUTE)
 
 
 def test_cli_validates_every_bundled_mission() -> None:
-    result = CliRunner().invoke(app, ["validate", *(str(MISSIONS / n) for n in ALL)])
+    names = ALL + ROUTE
+    result = CliRunner().invoke(app, ["validate", *(str(MISSIONS / n) for n in names)])
     assert result.exit_code == 0, result.stderr
-    assert result.stdout.count(": ok — ") == len(ALL)
+    assert result.stdout.count(": ok — ") == len(names)
 
 
 @pytest.mark.parametrize("name", ALL)
@@ -104,7 +107,7 @@ def box_mass(mean: np.ndarray, cov: np.ndarray, lo: tuple, hi: tuple) -> float:
     return float(dist.cdf([x1, y1]) - dist.cdf([x0, y1]) - dist.cdf([x1, y0]) + dist.cdf([x0, y0]))
 
 
-@pytest.mark.parametrize("name", ALL)
+@pytest.mark.parametrize("name", ALL + ROUTE)
 def test_area_holds_most_of_the_map(name: str) -> None:
     m = load(name).mission
     w = m.map.normalised_weights()
@@ -130,3 +133,15 @@ def test_nofly_mission_has_polygon_area_and_circle() -> None:
     m = load("coverage-nofly.yaml").mission
     assert m.area.polygon is not None
     assert len(m.no_fly) == 1 and m.no_fly[0].is_circle
+
+
+@pytest.mark.parametrize("name", ROUTE)
+def test_route_missions_are_too_long_for_a_lawnmower(name: str) -> None:
+    # A boustrophedon over the area's box with lanes 2r apart flies at least
+    # (lanes × lane length) at v_max: more than the mission's duration.
+    m = load(name).mission
+    (x0, y0), (x1, y1) = m.area.box.min, m.area.box.max
+    r = m.sensor.footprint_radius
+    lanes = np.ceil((y1 - y0) / (2 * r))
+    assert lanes * (x1 - x0) / m.vehicle.max_speed > 2 * m.planner.duration
+    assert m.planner.duration >= 60.0 and m.map.to_mixture().n_components >= 8
