@@ -19,7 +19,13 @@ Tables:
 2. one Gaussian — H(10 s), H(30 s);
 3. solver — IPOPT vs RTI (fast mode), N = 15 vs N = 40;
 4. bounded vs reference past-penalty modes on 30 / 300 / 600 s missions;
-5. the thesis' formulation as written against the extended default.
+5. the thesis' formulation as written against the extended default;
+6. route (issue 15) — every multi-component mission from three starts through the
+   ``uavmission plan`` closed loop (``api.plan.run_plan``, summary.json's figures): the new
+   default ``mpc`` (route-following), ``mpc-local`` (the previous MPC), greedy, lawnmower
+   and ``--mode offline`` — mean coverage, H(T/2), H(T), efficiency against the physical
+   bound (``core.bound``), per-step solve time median / p95 / max — and whether each
+   figure of the issue is met.
 """
 
 from __future__ import annotations
@@ -45,6 +51,7 @@ sys.path.insert(0, str(ROOT))
 from uavmission.api.problem import coverage_problem  # noqa: E402
 from uavmission.config.loader import load_mission  # noqa: E402
 from uavmission.config.planner import PlannerSettings  # noqa: E402
+from uavmission.core.bound import coverage_bound_mean  # noqa: E402
 from uavmission.core.coverage import CoverageGrid, coverage_metric  # noqa: E402
 from uavmission.core.discretise import double_integrator  # noqa: E402
 from uavmission.core.geometry import points_in_polygon  # noqa: E402
@@ -330,11 +337,109 @@ def machine() -> str:
             f"load average {load[0]:.2f}")
 
 
+ROUTE_MISSIONS = [
+    "coverage-example-3", "coverage-example-4", "coverage-nofly", "gazebo-experiment-2",
+    "gazebo-experiment-3", "coverage-scattered", "coverage-river", "coverage-ring",
+]
+CHAPTER2 = {f"coverage-example-{i}" for i in range(1, 5)}
+OFFLINE_FIGURE = {"coverage-example-3", "coverage-example-4"}
+
+
+def plan_run(name: str, kind: str, start: np.ndarray, mode: str = "receding") -> dict:
+    """summary.json of ``uavmission plan MISSION --planner KIND --start X,Y [--mode]``."""
+    import tempfile
+
+    from uavmission.api.plan import run_plan
+
+    loaded = load_mission(ROOT / "missions" / f"{name}.yaml")
+    with tempfile.TemporaryDirectory() as out:
+        run = run_plan(loaded, Path(out) / "run", mode=mode, planner_kind=kind,
+                       start=(float(start[0]), float(start[1])), record=False)
+    return run.summary
+
+
+def route_table(names: list[str], n_starts: int, offline: str) -> None:
+    """Table 6 (see the module docstring); ``offline``: all | figure | none."""
+    print("\n### 6. Route: new default MPC vs previous MPC, greedy, lawnmower, offline\n")
+    print("Mean = area under H(t) / T; eff. = mean / mean of the physical bound; ms = "
+          "per-step solve time median / p95 / max (wall clock, this run). Figures: "
+          "mean ≥ greedy + 0.02 and H(T/2) ≥ greedy; eff. ≥ 0.80; offline ≥ mpc + 0.02 on "
+          "examples 3 and 4; chapter-2 maps median ≤ 5, p95 ≤ 15, max ≤ 100 ms; 0 "
+          "violations.\n")
+    kinds = ["mpc", "mpc-local", "greedy", "lawnmower"]
+    print("| mission | start | planner | mean | H(T/2) | H(T) | eff. | ms med / p95 / max | "
+          "fails | viol. |")
+    print("|" + "---|" * 10)
+    verdicts: list[str] = []
+    for name in names:
+        _, base = load(name)
+        bound = coverage_bound_mean(base)
+        starts = [base.start] + other_starts(base)[: max(n_starts - 1, 0)]
+        for si, st in enumerate(starts):
+            bound_s = bound if si == 0 else coverage_bound_mean(replace(base, start=st))
+            rows: dict[str, dict] = {}
+            todo = list(kinds)
+            if offline == "all" or (offline == "figure" and name in OFFLINE_FIGURE
+                                    and si == 0):
+                todo.append("offline")
+            for kind in todo:
+                if kind == "offline":
+                    sm = plan_run(name, "mpc", st, mode="offline")
+                else:
+                    sm = plan_run(name, kind, st)
+                rows[kind] = sm
+                ms = sm["solve_time_ms"]
+                viol = int(sm["limit_fallbacks"]) + int(sm["unsafe_steps"])
+                tm = ("—" if kind == "offline" else
+                      f"{fmt(ms['median'], 1)} / {fmt(ms['p95'], 1)} / {fmt(ms['max'], 0)}")
+                print(f"| {name} | ({st[0]:.1f}, {st[1]:.1f}) | {kind} | "
+                      f"{fmt(sm['coverage_mean'])} | {fmt(sm['coverage_at']['T/2'])} | "
+                      f"{fmt(sm['coverage_at']['T'])} | "
+                      f"{fmt(sm['coverage_mean'] / bound_s, 2)} | {tm} | "
+                      f"{sm['solver_failures']} | {viol} |", flush=True)
+            new, gr = rows["mpc"], rows["greedy"]
+            where = f"{name} ({st[0]:.1f}, {st[1]:.1f})"
+            ok = new["coverage_mean"] >= gr["coverage_mean"] + 0.02
+            verdicts.append(f"{'pass' if ok else 'FAIL'} mean ≥ greedy + 0.02: {where} "
+                            f"{new['coverage_mean']:.3f} vs {gr['coverage_mean']:.3f}")
+            ok = new["coverage_at"]["T/2"] >= gr["coverage_at"]["T/2"]
+            verdicts.append(f"{'pass' if ok else 'FAIL'} H(T/2) ≥ greedy: {where} "
+                            f"{new['coverage_at']['T/2']:.3f} vs {gr['coverage_at']['T/2']:.3f}")
+            eff = new["coverage_mean"] / bound_s
+            verdicts.append(f"{'pass' if eff >= 0.80 else 'FAIL'} efficiency ≥ 0.80: {where} "
+                            f"{eff:.2f}")
+            if "offline" in rows:
+                off = rows["offline"]["coverage_mean"]
+                ok = off >= new["coverage_mean"] + 0.02
+                verdicts.append(f"{'pass' if ok else 'FAIL'} offline ≥ receding + 0.02: "
+                                f"{where} {off:.3f} vs {new['coverage_mean']:.3f}")
+            if name in CHAPTER2:
+                ms = new["solve_time_ms"]
+                ok = ms["median"] <= 5 and ms["p95"] <= 15 and ms["max"] <= 100
+                verdicts.append(f"{'pass' if ok else 'FAIL'} timing (≤ 5 / 15 / 100 ms): "
+                                f"{where} {ms['median']:.1f} / {ms['p95']:.1f} / "
+                                f"{ms['max']:.0f}")
+            viol = sum(int(r["limit_fallbacks"]) + int(r["unsafe_steps"])
+                       for r in rows.values())
+            fails = int(new["solver_failures"])
+            verdicts.append(f"{'pass' if viol == 0 else 'FAIL'} zero violations: {where} "
+                            f"{viol} (solver failures handled by fallback: {fails})")
+    print("\n#### Figures\n")
+    for v in verdicts:
+        print(f"- {v}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="a subset (two missions, one start)")
-    ap.add_argument("--only", choices=["quality", "gaussian", "solver", "bounded", "thesis"],
+    ap.add_argument("--only", choices=["quality", "gaussian", "solver", "bounded", "thesis",
+                                       "route"],
                     help="run one table")
+    ap.add_argument("--missions", help="route table: comma-separated mission names")
+    ap.add_argument("--starts", type=int, default=3, help="route table: starts per mission")
+    ap.add_argument("--offline", choices=["all", "figure", "none"], default="figure",
+                    help="route table: offline on every row, on examples 3/4 from their "
+                    "start (default), or not at all")
     args = ap.parse_args()
     t0 = time.perf_counter()
     print(f"## bench_plan ({'quick' if args.quick else 'full'}) — {machine()}")
@@ -351,6 +456,9 @@ def main() -> None:
         bounded_table(args.quick)
     if args.only in (None, "thesis"):
         thesis_table(args.quick)
+    if args.only in (None, "route"):
+        route_names = args.missions.split(",") if args.missions else ROUTE_MISSIONS
+        route_table(route_names, args.starts, args.offline)
     print(f"\n_wall {time.perf_counter() - t0:.0f} s; at the end: {machine()}_")
 
 

@@ -119,7 +119,8 @@ def register(app: typer.Typer) -> None:
             "whole mission, warm-started from the receding result).",
         )] = "receding",
         planner: Annotated[str | None, typer.Option(
-            "--planner", help="mpc, mpc-local, lawnmower or greedy (default: the mission's planner.kind).",
+            "--planner", help="mpc, mpc-local, lawnmower or greedy (default: the mission's "
+            "planner.kind).",
         )] = None,
         duration: Annotated[float | None, typer.Option(
             "--duration", metavar="S", help="Mission duration T (s); overrides the file.",

@@ -187,6 +187,16 @@ class OfflineSettings(_Strict):
         1.0, description="... and every pair closer than 2r + near·r in the warm start; "
         "positions then move at most near·r/2 from the warm start (dimensionless)."
     )
+    routes: NonNegativeInt = Field(
+        3,
+        description="Search: fly the route-following MPC along this many of the route "
+        "model's best visiting orders (count; 0 = only the NLP from the receding result).",
+    )
+    leave_fractions: tuple[float, ...] = Field(
+        (0.4, 0.25),
+        description="Search: for each order, one flight per value of `route.done_fraction` "
+        "(when a region is left) listed here (dimensionless).",
+    )
     discount: NonNegativeFloat = Field(
         1.0,
         description="Weight of covering sooner: stage k counts 1 + discount (K − k)/K "

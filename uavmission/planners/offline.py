@@ -106,7 +106,7 @@ def _feasible(problem: CoverageProblem, states: np.ndarray, controls: np.ndarray
     return bad
 
 
-def optimise_offline(
+def polish(
     problem: CoverageProblem,
     warm: Trajectory,
     settings: PlannerSettings,
@@ -115,7 +115,8 @@ def optimise_offline(
     """One trajectory optimisation over the whole mission, warm-started from ``warm``.
 
     ``warm`` has rows x_0..x_{M−1} (x_0 = the start); the optimised trajectory has the
-    same times, x_0 fixed, u_0..u_{M−2} free (the last control row is zero).
+    same times, x_0 fixed, u_0..u_{M−2} free (the last control row is zero). It is kept
+    only if its mean coverage is higher and its H(T) no lower than the warm start's.
     ``progress(fraction)`` is called as the work advances (0 … 1).
     """
     t0 = time.perf_counter()
@@ -262,7 +263,7 @@ def optimise_offline(
     H_opt = _coverage(problem, states[:, :2])
     if bad:
         return keep_warm(f"{status}; rejected: {', '.join(bad)}", len(ii), it, float(H_opt[-1]))
-    if not H_opt[-1] > H_warm[-1]:
+    if not (np.mean(H_opt) > np.mean(H_warm) and H_opt[-1] >= H_warm[-1]):
         return keep_warm(f"{status}; no improvement", len(ii), it, float(H_opt[-1]))
     report(1.0)
     traj = Trajectory(np.asarray(warm.t, float), states, controls, H_opt)
@@ -270,7 +271,124 @@ def optimise_offline(
                          time.perf_counter() - t0, status, "optimised", len(ii), it)
 
 
-__all__ = ["OfflineResult", "culled_pairs", "optimise_offline"]
+def _fly(problem: CoverageProblem, planner, t: np.ndarray, progress: Progress
+         ) -> Trajectory | None:
+    """The closed loop of ``uavmission plan`` on the nominal model (2.29) with
+    ``planner``; None if the planner raised."""
+    A, B = double_integrator(problem.sample_time)
+    K = len(t) - 1
+    states = np.zeros((K + 1, 4))
+    controls = np.zeros((K + 1, 2))
+    states[0] = problem.start
+    try:
+        planner.reset(problem)
+        for k in range(K):
+            u = np.asarray(planner.step(states[k]).control, float)
+            u = project_control(u, states[k, 2:], problem.max_accel, problem.max_speed,
+                                problem.sample_time)
+            controls[k] = u
+            states[k + 1] = A @ states[k] + B @ u
+            if k % 10 == 0:
+                progress((k + 1) / K)
+    except Exception:  # a failed candidate is skipped; the others (and the warm) stand
+        return None
+    return Trajectory(t.copy(), states, controls, _coverage(problem, states[:, :2]))
+
+
+def optimise_offline(
+    problem: CoverageProblem,
+    warm: Trajectory,
+    settings: PlannerSettings,
+    progress: Progress | None = None,
+) -> OfflineResult:
+    """Optimise the whole mission: search over routes, then the whole-trajectory NLP.
+
+    1. Candidates: the receding-horizon trajectory ``warm``, and the route-following MPC
+       flown in closed loop along each of the ``offline.routes`` best visiting orders of
+       the route model (uavmission/planners/route.py), once for each of
+       ``offline.leave_fractions`` (when a region is left).
+    2. The candidate with the highest mean coverage whose H(T) is no lower than the warm
+       start's is the warm start of the whole-mission NLP (:func:`polish`).
+    3. The better of the two is kept, so the result is never worse than ``warm`` in mean
+       coverage nor in H(T) (both by the grid metric (2.20)).
+
+    ``progress(fraction)`` is called through the whole search (0 … 1).
+
+    Parameters
+    ----------
+    problem : CoverageProblem
+        The mission.
+    warm : Trajectory
+        The receding-horizon result, rows x_0..x_{M−1}.
+    settings : PlannerSettings
+        Planner settings (``offline`` and ``route`` sections).
+    progress : callable, optional
+        Called with the fraction of the work done.
+
+    Returns
+    -------
+    OfflineResult
+        ``kept`` is "optimised" when anything better than ``warm`` was found.
+    """
+    t_start = time.perf_counter()
+    report = progress or (lambda _f: None)
+    report(0.0)
+    X0 = np.asarray(warm.states, float)
+    t = np.asarray(warm.t, float)
+    H_warm = _coverage(problem, X0[:, :2])
+    warm_traj = Trajectory(t, X0.copy(), np.asarray(warm.controls, float).copy(), H_warm)
+    best, best_label = warm_traj, "receding"
+    candidates: list[tuple[list[int], float]] = []
+    off = settings.offline
+    if settings.formulation == "extended" and len(X0) > 2 and off.routes > 0:
+        from uavmission.planners.route import RoutePlanner
+
+        grid = CoverageGrid(problem.mixture, problem.bounds, problem.cell_size,
+                            problem.radius)
+        router = RoutePlanner(grid, problem.mixture, problem.max_speed, problem.max_accel,
+                              efficiency=settings.route.sweep_efficiency,
+                              exact_regions=settings.route.exact_regions)
+        orders = router.best_orders(problem.start, problem.duration, int(off.routes))
+        candidates = [(o, f) for o in orders for f in off.leave_fractions]
+    search_share = 0.6 if candidates else 0.0
+    tried = 0
+    for i, (order, leave) in enumerate(candidates):
+        from uavmission.planners.route_mpc import RouteMPC
+
+        def sub(f: float, i: int = i) -> None:
+            report(search_share * (i + min(max(f, 0.0), 1.0)) / len(candidates))
+
+        s_i = settings.model_copy(update={"route": settings.route.model_copy(
+            update={"done_fraction": float(leave)})})
+        traj = _fly(problem, RouteMPC(s_i, forced_order=order), t, sub)
+        tried += 1
+        if traj is None:
+            continue
+        if _feasible(problem, traj.states, traj.controls,
+                     *constraint_geometry(problem, settings), settings.no_fly_margin):
+            continue
+        if (np.mean(traj.coverage) > np.mean(best.coverage)
+                and traj.coverage[-1] >= H_warm[-1]):
+            best, best_label = traj, f"route {order} leave {leave:g}"
+    report(search_share)
+
+    def stage(f: float) -> None:
+        report(search_share + (1.0 - search_share) * min(max(f, 0.0), 1.0))
+
+    res = polish(problem, best, settings, progress=stage)
+    final = res.trajectory if res.improved else best
+    improved = final is not warm_traj and (
+        np.mean(final.coverage) > np.mean(H_warm) and final.coverage[-1] >= H_warm[-1])
+    if not improved:
+        final = warm_traj
+    status = f"search: {tried} routes, best {best_label}; nlp: {res.status}"
+    report(1.0)
+    return OfflineResult(final, bool(improved), float(H_warm[-1]),
+                         float(final.coverage[-1]), time.perf_counter() - t_start, status,
+                         "optimised" if improved else "warm", res.pairs, res.iterations)
+
+
+__all__ = ["OfflineResult", "culled_pairs", "optimise_offline", "polish"]
 
 
 class _IterationCallback(ca.Callback):

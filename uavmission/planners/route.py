@@ -253,6 +253,49 @@ class RoutePlanner:
             prev = k
         return Route([active[k] for k in order], float(levels[li]), value, sweep, starts, gain)
 
+    def best_orders(self, position: np.ndarray, time_left: float, count: int
+                    ) -> list[list[int]]:
+        """Up to ``count`` distinct visiting orders, best modelled value first (every
+        order for up to ``exact_regions`` regions, else the heuristic's one).
+
+        Parameters
+        ----------
+        position : array
+            Start position (2,) or state (4,).
+        time_left : float
+            Remaining mission time (s).
+        count : int
+            How many orders.
+
+        Returns
+        -------
+        list of list of int
+            Region indices in visiting order.
+        """
+        T = max(float(time_left), self.dt)
+        t_grid = np.arange(0.0, T + self.dt, self.dt)
+        levels = self.density_max * np.geomspace(0.5, 1e-3, self.n_levels)
+        active, G, IG, tau, centre, size = self._curves(t_grid, levels)
+        n = len(active)
+        if n == 0:
+            return []
+        if n > self.exact_regions:
+            route = self.plan(position, time_left)
+            return [] if route is None else [route.order]
+        C, R = np.array(centre), np.array(size)
+        pos = np.asarray(position, float)[:2]
+        t0 = travel_time(np.maximum(np.linalg.norm(C - pos, axis=1) - 0.5 * R, 0.0),
+                         self.max_speed, self.max_accel)
+        dij = np.maximum(np.linalg.norm(C[:, None] - C[None, :], axis=-1)
+                         - 0.5 * (R[:, None] + R[None, :]), 0.0)
+        tij = travel_time(dij, self.max_speed, self.max_accel)
+        orders = np.array(list(itertools.permutations(range(n))), dtype=np.int64)
+        G, IG, tau = np.array(G), np.array(IG), np.array(tau)
+        vals = np.max([self._values(orders, tau[:, li], t0, tij, G, IG, T)
+                       for li in range(len(levels))], axis=0)
+        top = np.argsort(-vals, kind="stable")[: int(count)]
+        return [[active[k] for k in orders[i]] for i in top]
+
     def _values(self, orders: np.ndarray, tl: np.ndarray, t0: np.ndarray, tij: np.ndarray,
                 G: np.ndarray, IG: np.ndarray, T: float) -> np.ndarray:
         """Modelled area under H(t) of each order (P, n), vectorised over the orders."""
