@@ -215,6 +215,13 @@ class RouteSettings(_Strict):
         "overshoot and turn at a_max, so 0.25 — measured on coverage-example-3/4 and "
         "coverage-nofly, 0.6 and 1.0 chose levels too low and left regions too late).",
     )
+    region_extent: PositiveFloat = Field(
+        3.0,
+        description="Components that touch form one region, but a region whose component "
+        "means span more than this many horizon lengths (v_max N Ts) is split into compact "
+        "clusters, so the route orders the arcs of a ring or the segments of a line "
+        "(dimensionless).",
+    )
     exact_regions: PositiveInt = Field(
         7, le=8,
         description="Up to this many regions every visiting order is evaluated; beyond, "
@@ -225,10 +232,27 @@ class RouteSettings(_Strict):
         description="Weight of the next region's uncovered mass in the field reward, "
         "relative to the current region's (dimensionless; 0 = the current region only).",
     )
+    leave: Literal["level", "rate"] = Field(
+        "level",
+        description="When the current region is left: `rate` when the mass gained over "
+        "the last `rate_window` seconds, per second, is below `leave_ratio` times the best "
+        "rate of going to another region and sweeping it (the marginal value rule, on "
+        "measured rates); `level` when its cells denser than the route's level hold less "
+        "than `done_fraction` of what they held when the route turned to it (measured on "
+        "examples 3/4 and coverage-nofly, 8 runs: `rate` 2-4 points lower mean).",
+    )
+    rate_window: PositiveFloat = Field(
+        1.5, description="`rate`: window of the measured rate of gain (s)."
+    )
+    leave_ratio: PositiveFloat = Field(
+        1.0, description="`rate`: leave below this fraction of the best other rate "
+        "(dimensionless)."
+    )
     done_fraction: NonNegativeFloat = Field(
         0.4, lt=1.0,
-        description="The current region is left when its cells denser than the route's "
-        "level hold less than this fraction of their mass uncovered (dimensionless; "
+        description="`level`: the current region is left when its cells denser than the "
+        "route's level hold less than this fraction of what they held uncovered when the "
+        "route turned to it (dimensionless; "
         "0.1 chased the last holes of a region while others waited: lower H(T/2)).",
     )
     pull: NonNegativeFloat = Field(

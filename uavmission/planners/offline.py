@@ -342,12 +342,14 @@ def optimise_offline(
     off = settings.offline
     if settings.formulation == "extended" and len(X0) > 2 and off.routes > 0:
         from uavmission.planners.route import RoutePlanner
+        from uavmission.planners.route_mpc import region_extent
 
         grid = CoverageGrid(problem.mixture, problem.bounds, problem.cell_size,
                             problem.radius)
         router = RoutePlanner(grid, problem.mixture, problem.max_speed, problem.max_accel,
                               efficiency=settings.route.sweep_efficiency,
-                              exact_regions=settings.route.exact_regions)
+                              exact_regions=settings.route.exact_regions,
+                              max_extent=region_extent(settings, problem))
         orders = router.best_orders(problem.start, problem.duration, int(off.routes))
         candidates = [(o, f) for o in orders for f in off.leave_fractions]
     search_share = 0.6 if candidates else 0.0

@@ -30,6 +30,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.cluster.hierarchy import fcluster, linkage
+from scipy.spatial.distance import pdist
 
 from uavmission.core.coverage import CoverageGrid
 from uavmission.core.mixture import GaussianMixture
@@ -42,10 +44,31 @@ def travel_time(distance: np.ndarray, max_speed: float, max_accel: float) -> np.
     return np.where(d < reach, 2.0 * np.sqrt(d / max_accel), d / max_speed + max_speed / max_accel)
 
 
-def component_regions(mixture: GaussianMixture, radius: float, n_sigma: float = 2.0
-                      ) -> np.ndarray:
+def component_regions(mixture: GaussianMixture, radius: float, n_sigma: float = 2.0,
+                      max_extent: float = math.inf) -> np.ndarray:
     """Region label of each component: connected groups of components whose n_sigma
-    ellipses (their largest axis, as a circle) widened by r overlap."""
+    ellipses (their largest axis, as a circle) widened by r overlap; a group whose means
+    span more than ``max_extent`` (m) is split by complete-linkage clustering of its means
+    at that distance (a ring or a line becomes arcs or segments, whose order matters)."""
+    label = _connected_groups(mixture, radius, n_sigma)
+    if math.isfinite(max_extent) and max_extent > 0:
+        out = np.empty_like(label)
+        nxt = 0
+        for g in np.unique(label):
+            idx = np.flatnonzero(label == g)
+            pts = mixture.means[idx]
+            if len(idx) > 1 and float(np.max(pdist(pts))) > max_extent:
+                sub = fcluster(linkage(pts, "complete"), t=max_extent, criterion="distance")
+                _, sub = np.unique(sub, return_inverse=True)
+            else:
+                sub = np.zeros(len(idx), dtype=np.int64)
+            out[idx] = nxt + sub
+            nxt += int(sub.max()) + 1
+        label = out
+    return label
+
+
+def _connected_groups(mixture: GaussianMixture, radius: float, n_sigma: float) -> np.ndarray:
     m = mixture.n_components
     spread = n_sigma * np.sqrt(np.max(np.linalg.eigvalsh(mixture.covs), axis=1)) + radius
     d = np.linalg.norm(mixture.means[:, None, :] - mixture.means[None, :, :], axis=-1)
@@ -69,6 +92,7 @@ class Route:
     sweep: dict[int, float]  # modelled sweep time of each region in the order (s)
     start: dict[int, float]  # modelled start time of each region's sweep (s from now)
     gain: dict[int, float]  # modelled mass gained in each region
+    level_index: int = 0  # index of ``level`` in ``RoutePlanner.levels``
 
 
 class RoutePlanner:
@@ -76,7 +100,8 @@ class RoutePlanner:
 
     def __init__(self, grid: CoverageGrid, mixture: GaussianMixture, max_speed: float,
                  max_accel: float, efficiency: float = 0.6, exact_regions: int = 7,
-                 levels: int = 8, min_share: float = 0.005, dt: float = 0.25) -> None:
+                 levels: int = 8, min_share: float = 0.005, dt: float = 0.25,
+                 max_extent: float = math.inf) -> None:
         self.grid = grid
         self.max_speed = float(max_speed)
         self.max_accel = float(max_accel)
@@ -85,7 +110,8 @@ class RoutePlanner:
         self.n_levels = int(levels)
         self.min_share = float(min_share)
         self.dt = float(dt)
-        comp_region = component_regions(mixture, grid.radius)
+        comp_region = component_regions(mixture, grid.radius, max_extent=max_extent)
+        self.comp_region = comp_region
         self.n_regions = int(comp_region.max()) + 1
         # Cell labels: the region of the component with the largest weighted density at
         # the cell centre (chunks of rows keep the temporary array small).
@@ -115,6 +141,8 @@ class RoutePlanner:
         self.labels = labels
         self.total = float(np.sum(flat_mass))
         self.density_max = float(flat_mass.max()) / cell_area if flat_mass.size else 0.0
+        # Candidate levels: geometric between half the densest cell and 1e-3 of it.
+        self.levels = self.density_max * np.geomspace(0.5, 1e-3, self.n_levels)
 
     # ------------------------------------------------------------------ state of regions
     def uncovered(self, region: int) -> np.ndarray:
@@ -175,7 +203,7 @@ class RoutePlanner:
         return float(np.sum(m[:n]))
 
     def plan(self, position: np.ndarray, time_left: float, first: int | None = None,
-             fixed: list[int] | None = None) -> Route | None:
+             fixed: list[int] | None = None, not_first: int | None = None) -> Route | None:
         """Best order and level for the remaining ``time_left`` seconds from
         ``position``; None when no region has mass left worth a visit.
 
@@ -190,6 +218,9 @@ class RoutePlanner:
         fixed : list of int, optional
             Visit the regions in this order (those with mass left, the others after it in
             the best order); only the level is chosen.
+        not_first : int, optional
+            Only orders that do not start with this region (the one just finished),
+            unless it is the only one left.
 
         Returns
         -------
@@ -198,7 +229,7 @@ class RoutePlanner:
         T = max(float(time_left), self.dt)
         t_grid = np.arange(0.0, T + self.dt, self.dt)
         # Candidate levels: geometric between the densest cell and 1e-3 of it.
-        levels = self.density_max * np.geomspace(0.5, 1e-3, self.n_levels)
+        levels = self.levels
         active, G, IG, tau, centre, size = self._curves(t_grid, levels)
         n = len(active)
         if n == 0:
@@ -230,17 +261,30 @@ class RoutePlanner:
                 orders = np.array(list(itertools.permutations(range(n))), dtype=np.int64)
                 if first is not None and first in active:
                     orders = orders[orders[:, 0] == active.index(first)]
+                elif not_first is not None and not_first in active and n > 1:
+                    orders = orders[orders[:, 0] != active.index(not_first)]
                 vals = self._values(orders, tl, t0, tij, G, IG, T)
                 k = int(np.argmax(vals))
                 cand = (float(vals[k]), orders[k].tolist(), li)
-            else:
+            elif li % 2 == 0:  # the heuristic on every other level: it costs more
                 head = active.index(first) if first is not None and first in active else None
                 cand = self._heuristic(tl, t0, tij, G, IG, T, li, head)
+                if not_first is not None and not_first in active and n > 1 \
+                        and cand[1][0] == active.index(not_first):
+                    o = cand[1][1:2] + cand[1][:1] + cand[1][2:]
+                    cand = (float(self._values(np.array([o]), tl, t0, tij, G, IG, T)[0]),
+                            o, li)
+            else:
+                continue
             if best is None or cand[0] > best[0]:
                 best = cand
         assert best is not None
         value, order, li = best
         tl = tau[:, li]
+        # Regions with nothing above the level are not visited at it.
+        order = [k for k in order if tl[k] > 0.0]
+        if not order:
+            return None
         starts, s = {}, 0.0
         prev = -1
         sweep, gain = {}, {}
@@ -251,7 +295,37 @@ class RoutePlanner:
             gain[active[k]] = float(np.interp(min(tl[k], max(T - s, 0.0)), t_grid, G[k]))
             s += tl[k]
             prev = k
-        return Route([active[k] for k in order], float(levels[li]), value, sweep, starts, gain)
+        return Route([active[k] for k in order], float(levels[li]), value, sweep, starts, gain,
+                     li)
+
+    def best_rates(self, position: np.ndarray, time_left: float) -> dict[int, float]:
+        """Best average rate of gain (mass / s) of going to each region from
+        ``position`` and sweeping it: max over τ of G_i(τ) / (t_travel,i + τ).
+
+        Parameters
+        ----------
+        position : array
+            Position (2,) or state (4,).
+        time_left : float
+            Remaining mission time (s); τ + travel is kept within it.
+
+        Returns
+        -------
+        dict
+            Region index → rate, for every region with mass left.
+        """
+        T = max(float(time_left), self.dt)
+        t_grid = np.arange(self.dt, T + self.dt, self.dt)
+        active, G, _, _, centre, size = self._curves(t_grid, self.levels[:1])
+        if not active:
+            return {}
+        C, R = np.array(centre), np.array(size)
+        pos = np.asarray(position, float)[:2]
+        t0 = travel_time(np.maximum(np.linalg.norm(C - pos, axis=1) - 0.5 * R, 0.0),
+                         self.max_speed, self.max_accel)
+        total = t0[:, None] + t_grid[None, :]
+        rate = np.where(total <= T, np.array(G) / total, 0.0)
+        return {r: float(v) for r, v in zip(active, rate.max(axis=1), strict=True)}
 
     def best_orders(self, position: np.ndarray, time_left: float, count: int
                     ) -> list[list[int]]:
@@ -342,7 +416,7 @@ class RoutePlanner:
             return float(self._values(np.array([o]), tl, t0, tij, G, IG, T)[0])
 
         best = value(order)
-        for _ in range(20):
+        for _ in range(8):
             moves = []
             lo = 0 if head is None else 1
             for i in range(lo, n):

@@ -33,6 +33,13 @@ from uavmission.planners.coverage_mpc import CoverageMPC
 from uavmission.planners.route import Route, RoutePlanner
 
 
+def region_extent(settings: PlannerSettings, problem: CoverageProblem) -> float:
+    """Largest span of a region's component means (m): ``route.region_extent`` horizon
+    lengths v_max N Ts."""
+    return float(settings.route.region_extent * problem.max_speed * settings.horizon
+                 * problem.sample_time)
+
+
 class RouteField(UncoveredField):
     """The uncovered-mass field with a weight per region (applied before smoothing)."""
 
@@ -81,6 +88,7 @@ class RouteMPC(CoverageMPC):
         self.forced_order = forced_order
 
     def reset(self, problem: CoverageProblem) -> None:
+        self._hist: list[float] = []
         super().reset(problem)
         self.router: RoutePlanner | None = None
         self.route: Route | None = None
@@ -92,10 +100,9 @@ class RouteMPC(CoverageMPC):
         rs = self.settings.route
         self.router = RoutePlanner(self.grid, problem.mixture, problem.max_speed,
                                    problem.max_accel, efficiency=rs.sweep_efficiency,
-                                   exact_regions=rs.exact_regions)
-        from uavmission.planners.route import component_regions
-
-        comp_region = component_regions(problem.mixture, problem.radius)
+                                   exact_regions=rs.exact_regions,
+                                   max_extent=region_extent(self.settings, problem))
+        comp_region = self.router.comp_region
         old = self.field
         self.field = RouteField(self.grid, problem.mixture, old.sigma, old.n_bumps,
                                 comp_region[old.labels], self.router.n_regions)
@@ -104,6 +111,9 @@ class RouteMPC(CoverageMPC):
         self._region_mask = self.router.labels
         self._next_plan_k = 0
         self._entered_k = 0
+        self._region_since_k = 0
+        self._entry_left: list[float] = []
+        self._arrive_k = 0
         self._forced_left = list(self.forced_order) if self.forced_order is not None else None
 
     # ------------------------------------------------------------------ route
@@ -116,14 +126,24 @@ class RouteMPC(CoverageMPC):
         if self._forced_left is not None:
             route = self.router.plan(x[:2], left, fixed=self._forced_left)
         elif free:
-            route = self.router.plan(x[:2], left)
+            # Re-planned because the current region is done (or late): the route goes on
+            # to another region first, the finished one may come back later in the order.
+            route = self.router.plan(x[:2], left, not_first=self.current)
         else:
             # A periodic re-plan keeps the current region first (it is left when done, or
             # when its sweep runs late): it re-orders the rest and re-chooses the level.
             route = self.router.plan(x[:2], left, first=self.current)
         self.route = route
         self._entered_k = self.k
-        self._set_current(None if route is None else route.order[0])
+        new = None if route is None else route.order[0]
+        if new != self.current and new is not None:
+            self._region_since_k = self.k
+            # What the region had left at each level when the route turned to it: it is
+            # done when most of that is covered.
+            self._entry_left = [self.router.remaining_mass(new, c) for c in self.router.levels]
+            # When the route expects to be there (the rate rule waits for it).
+            self._arrive_k = self.k + int(round(route.start.get(new, 0.0) / self.Ts))
+        self._set_current(new)
 
     def _set_current(self, region: int | None) -> None:
         assert self.field is not None and isinstance(self.field, RouteField)
@@ -163,8 +183,14 @@ class RouteMPC(CoverageMPC):
         cur = self.current
         assert cur is not None
         level = self.route.level
-        done = self.router.remaining_mass(cur, level) <= rs.done_fraction * \
-            self.router.level_mass(cur, level)
+        # At least a second in a region before it counts as done: a re-chosen level can
+        # make a region look finished at once, and the route must not flicker.
+        dwell = (self.k - self._region_since_k) * self.Ts >= 1.0
+        if rs.leave == "level":
+            done = dwell and self.router.remaining_mass(cur, level) <= rs.done_fraction * \
+                self._entry_left[self.route.level_index]
+        else:
+            done = dwell and self._rate_says_leave(x)
         late = (self.k - self._entered_k) * self.Ts > 1.5 * (
             self.route.start.get(cur, 0.0) + self.route.sweep.get(cur, 0.0)) + 1.0
         self._aim()
@@ -174,6 +200,28 @@ class RouteMPC(CoverageMPC):
             self._plan_route(x)
         elif self.k >= self._next_plan_k:
             self._plan_route(x, free=False)
+
+    def _rate_says_leave(self, x: np.ndarray) -> bool:
+        """Marginal value rule on measured rates: leave when the mass gained over the
+        last ``route.rate_window`` seconds, per second, falls below the best rate of
+        going to another region and sweeping it (the model's G / (travel + τ)); checked
+        every 5 samples."""
+        rs = self.settings.route
+        assert self.router is not None and self.problem is not None and self.grid is not None
+        w = max(1, int(round(rs.rate_window / self.Ts)))
+        if self.k - max(self._region_since_k, self._arrive_k) < w or self.k % 5:
+            return False
+        hist = self._hist
+        now = (hist[-1] - hist[-1 - w]) / (w * self.Ts) if len(hist) > w else np.inf
+        left = self.problem.duration - self.k * self.Ts
+        rates = self.router.best_rates(x[:2], left)
+        other = max((v for r, v in rates.items() if r != self.current), default=0.0)
+        return bool(now < rs.leave_ratio * other)
+
+    def observe(self, state: np.ndarray) -> None:
+        super().observe(state)
+        if self.grid is not None:
+            self._hist.append(self.grid.covered_mass)
 
     # ------------------------------------------------------------------ per sample
     def step(self, state: np.ndarray) -> StepResult:
