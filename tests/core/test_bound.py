@@ -11,6 +11,7 @@ from uavmission.core.bound import (
     coverage_bound,
     coverage_bound_curve,
     coverage_bound_mean,
+    coverage_bound_reach,
     reach_distance,
     top_mass,
 )
@@ -104,6 +105,11 @@ def test_flown_paths_never_exceed_the_bound() -> None:
             x = A @ x + B @ u
             H.append(H[-1] + grid.add(x[:2]))
         assert np.all(np.array(H) <= hb + 1e-9)
+        _, hr = coverage_bound_reach(prob)
+        assert np.all(np.array(H) <= hr + 1e-9)
+        assert np.all(hr <= hb + 1e-12)
+        # Starting 3 m from the nearer peak, the reach bound is lower early on.
+        assert hr[5] < 0.5 * hb[5]
 
 
 def test_a_straight_line_on_a_uniform_map_reaches_the_bound() -> None:
@@ -132,3 +138,13 @@ def test_bound_curve_uses_the_start_speed() -> None:
     moving = coverage_bound_curve(grid, t, 2.0, 2.0, 2.0)
     assert np.all(moving[1:] > rest[1:])
     np.testing.assert_allclose(moving[0], rest[0])
+
+
+def test_reach_bound_equals_the_plain_one_from_the_peak_of_a_single_gaussian() -> None:
+    # From the peak the densest region of area A is the disc of that area around the
+    # start, which lies within d + r of it (π r² + 2 r d ≤ π (d + r)²).
+    mix = GaussianMixture([1.0], [[0.0, 0.0]], [np.eye(2) * 2.0])
+    prob = _problem(mix, T=3.0)
+    _, hb = coverage_bound(prob)
+    _, hr = coverage_bound_reach(prob)
+    np.testing.assert_allclose(hr, hb, atol=1e-3)

@@ -104,6 +104,52 @@ def coverage_bound_curve(grid: CoverageGrid, t: np.ndarray, max_speed: float,
     return top_mass(grid.mass, grid.cell_size**2, area)
 
 
+def coverage_bound_reach(problem) -> tuple[np.ndarray, np.ndarray]:
+    """A tighter bound that also counts the travel from the start: after time t every
+    footprint lies within d(t) + r of the start, so H(t) is at most the mass of the
+    densest region of area π r² + 2 r d(t) *inside that disc*.
+
+    Still a true upper bound (it ignores the travel between components and the overlap
+    of footprints), and never above :func:`coverage_bound`.
+
+    Parameters
+    ----------
+    problem : CoverageProblem
+        As for :func:`coverage_bound`.
+
+    Returns
+    -------
+    t : array
+        Sample times (s).
+    H_bound : array
+        Upper bound on H(t_k).
+    """
+    grid = CoverageGrid(problem.mixture, problem.bounds, problem.cell_size, problem.radius)
+    t = problem.sample_time * np.arange(problem.steps + 1)
+    s0 = float(np.hypot(problem.start[2], problem.start[3]))
+    d = reach_distance(t, problem.max_speed, problem.max_accel, s0)
+    r = grid.radius
+    area = math.pi * r * r + 2.0 * r * d
+    mass = grid.mass.ravel()
+    gx, gy = np.meshgrid(grid.xs, grid.ys)
+    # A cell counts as reachable if any of it lies within d + r of the start.
+    dist = np.hypot(gx.ravel() - problem.start[0], gy.ravel() - problem.start[1])
+    dist = dist - grid.cell_size / math.sqrt(2.0)
+    order = np.argsort(dist, kind="stable")
+    dist, mass = dist[order], mass[order]
+    out = np.empty(len(t))
+    cell_area = grid.cell_size**2
+    last_n, cum = -1, np.zeros(1)
+    for k, (dk, ak) in enumerate(zip(d, area, strict=True)):
+        n = int(np.searchsorted(dist, dk + r, side="right"))
+        if n != last_n:  # the reachable cells changed: re-sort their masses
+            cum = np.concatenate([[0.0], np.cumsum(np.sort(mass[:n])[::-1])])
+            last_n = n
+        out[k] = float(np.interp(min(ak / cell_area, n), np.arange(n + 1.0), cum))
+    return t, np.minimum(out, coverage_bound_curve(grid, t, problem.max_speed,
+                                                   problem.max_accel, s0))
+
+
 def coverage_bound(problem) -> tuple[np.ndarray, np.ndarray]:
     """The bound on H at every sample of a coverage problem.
 
@@ -147,4 +193,5 @@ def coverage_bound_mean(problem) -> float:
 
 
 __all__ = ["coverage_bound", "coverage_bound_curve", "coverage_bound_mean",
+           "coverage_bound_reach",
            "reach_distance", "top_mass"]
