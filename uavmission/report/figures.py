@@ -281,6 +281,7 @@ def coverage_figure(runs: Sequence[RunLog]) -> Figure | None:
     fig, axes = new_figure(figsize=(7.0, 4.5))
     ax = axes[0, 0]
     drawn = False
+    bounds = []
     for run in runs:
         traj = run.trajectory
         if np.isfinite(traj.coverage).any():
@@ -288,10 +289,17 @@ def coverage_figure(runs: Sequence[RunLog]) -> Figure | None:
             drawn = True
             bound = _coverage_bound(run)
             if bound is not None:
-                ax.plot(*bound, color=line.get_color(), ls="--", lw=1.0,
-                        label=f"{run.label}: upper bound")
+                bounds.append((bound, line.get_color(), run.label))
     if not drawn:
         return None
+    same = len(bounds) > 1 and all(
+        len(b[0][1]) == len(bounds[0][0][1]) and np.allclose(b[0][1], bounds[0][0][1])
+        for b in bounds)
+    if same:  # the runs share the problem: one bound for all
+        ax.plot(*bounds[0][0], color="gray", ls="--", lw=1.0, label="physical upper bound")
+    else:
+        for bound, color, label in bounds:
+            ax.plot(*bound, color=color, ls="--", lw=1.0, label=f"{label}: upper bound")
     totals = {round(float(np.sum(r.mixture.weights)), 12) for r in runs}
     if len(totals) == 1:  # one line only when every run shares the map's total mass
         ax.axhline(totals.pop(), color="gray", ls=":", lw=0.8, label="total map mass")
