@@ -215,12 +215,14 @@ class RouteSettings(_Strict):
         "overshoot and turn at a_max, so 0.25 — measured on coverage-example-3/4 and "
         "coverage-nofly, 0.6 and 1.0 chose levels too low and left regions too late).",
     )
-    region_extent: PositiveFloat = Field(
-        3.0,
-        description="Components that touch form one region, but a region whose component "
-        "means span more than this many horizon lengths (v_max N Ts) is split into compact "
+    region_extent: NonNegativeFloat = Field(
+        0.0,
+        description="Components that touch form one region; a region whose component means "
+        "span more than this many horizon lengths (v_max N Ts) is split into compact "
         "clusters, so the route orders the arcs of a ring or the segments of a line "
-        "(dimensionless).",
+        "(dimensionless; 0 = never split, the default: measured on coverage-ring and "
+        "coverage-river, splitting at 3 lowered the mean coverage by up to 0.08 — the MPC "
+        "already follows a connected line or ring, and arcs invite back-and-forth).",
     )
     exact_regions: PositiveInt = Field(
         7, le=8,

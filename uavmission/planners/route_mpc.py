@@ -21,6 +21,7 @@ modelled area under H(t) over the remaining mission. Then:
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -35,7 +36,9 @@ from uavmission.planners.route import Route, RoutePlanner
 
 def region_extent(settings: PlannerSettings, problem: CoverageProblem) -> float:
     """Largest span of a region's component means (m): ``route.region_extent`` horizon
-    lengths v_max N Ts."""
+    lengths v_max N Ts (infinite when 0: never split)."""
+    if settings.route.region_extent <= 0.0:
+        return math.inf
     return float(settings.route.region_extent * problem.max_speed * settings.horizon
                  * problem.sample_time)
 
