@@ -15,7 +15,7 @@ from uavmission.cli._common import choice
 # uavmission.api.plan.MODES
 MODES = ("receding", "offline")
 # uavmission.planners.PLANNER_KINDS
-PLANNER_KINDS = ("mpc", "lawnmower", "greedy")
+PLANNER_KINDS = ("mpc", "mpc-local", "lawnmower", "greedy")
 # uavmission.api.simulate.PLANTS, COMMANDS, GPS, TURBULENCE
 PLANTS = ("double-integrator", "quadrotor")
 COMMANDS = ("setpoint", "waypoint-slice", "trajectory")

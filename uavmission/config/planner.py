@@ -187,6 +187,16 @@ class OfflineSettings(_Strict):
         1.0, description="... and every pair closer than 2r + near·r in the warm start; "
         "positions then move at most near·r/2 from the warm start (dimensionless)."
     )
+    routes: NonNegativeInt = Field(
+        3,
+        description="Search: fly the route-following MPC along this many of the route "
+        "model's best visiting orders (count; 0 = only the NLP from the receding result).",
+    )
+    leave_fractions: tuple[float, ...] = Field(
+        (0.4, 0.25),
+        description="Search: for each order, one flight per value of `route.done_fraction` "
+        "(when a region is left) listed here (dimensionless).",
+    )
     discount: NonNegativeFloat = Field(
         1.0,
         description="Weight of covering sooner: stage k counts 1 + discount (K − k)/K "
@@ -194,11 +204,84 @@ class OfflineSettings(_Strict):
     )
 
 
+class RouteSettings(_Strict):
+    """The whole-map route the default MPC (``kind: mpc``) follows
+    (uavmission/planners/route.py, route_mpc.py); ``kind: mpc-local`` ignores it."""
+
+    sweep_efficiency: PositiveFloat = Field(
+        0.25, le=1.0,
+        description="Fresh area a sweep covers per second, as a fraction of 2 r v_max: the "
+        "route's model of how fast a region is covered (dimensionless; the MPC's passes "
+        "overshoot and turn at a_max, so 0.25 — measured on coverage-example-3/4 and "
+        "coverage-nofly, 0.6 and 1.0 chose levels too low and left regions too late).",
+    )
+    region_extent: NonNegativeFloat = Field(
+        0.0,
+        description="Components that touch form one region; a region whose component means "
+        "span more than this many horizon lengths (v_max N Ts) is split into compact "
+        "clusters, so the route orders the arcs of a ring or the segments of a line "
+        "(dimensionless; 0 = never split, the default: measured on coverage-ring and "
+        "coverage-river, splitting at 3 lowered the mean coverage by up to 0.08 — the MPC "
+        "already follows a connected line or ring, and arcs invite back-and-forth).",
+    )
+    exact_regions: PositiveInt = Field(
+        7, le=8,
+        description="Up to this many regions every visiting order is evaluated; beyond, "
+        "a constructed order is improved by insertion and swap moves (count).",
+    )
+    next_weight: NonNegativeFloat = Field(
+        0.3, le=1.0,
+        description="Weight of the next region's uncovered mass in the field reward, "
+        "relative to the current region's (dimensionless; 0 = the current region only).",
+    )
+    leave: Literal["level", "rate"] = Field(
+        "level",
+        description="When the current region is left: `rate` when the mass gained over "
+        "the last `rate_window` seconds, per second, is below `leave_ratio` times the best "
+        "rate of going to another region and sweeping it (the marginal value rule, on "
+        "measured rates); `level` when its cells denser than the route's level hold less "
+        "than `done_fraction` of what they held when the route turned to it (measured on "
+        "examples 3/4 and coverage-nofly, 8 runs: `rate` 2-4 points lower mean).",
+    )
+    rate_window: PositiveFloat = Field(
+        1.5, description="`rate`: window of the measured rate of gain (s)."
+    )
+    leave_ratio: PositiveFloat = Field(
+        1.0, description="`rate`: leave below this fraction of the best other rate "
+        "(dimensionless)."
+    )
+    done_fraction: NonNegativeFloat = Field(
+        0.25, lt=1.0,
+        description="`level`: the current region is left when its cells denser than the "
+        "route's level hold less than this fraction of what they held uncovered when the "
+        "route turned to it (dimensionless; "
+        "measured on examples 3 and 4 from four starts: 0.25 covered more than 0.4 and "
+        "0.55 on each; 0.1 chased the last holes of a region while others waited).",
+    )
+    pull: NonNegativeFloat = Field(
+        5.0,
+        description="Attractor weight toward the current region when the plan would cover "
+        "little of it, relative to N c / max h (c the route's density level): enough to "
+        "beat the local gain of the mass left behind, which is below c (dimensionless).",
+    )
+    replan_period: PositiveFloat = Field(
+        2.0, description="Re-plan the route at least this often (s)."
+    )
+    switch_gain: NonNegativeFloat = Field(
+        0.03,
+        description="A re-planned route that leaves the current region unfinished must be "
+        "worth this much more than the best one that finishes it (relative; hysteresis).",
+    )
+
+
 class PlannerSettings(_Strict):
     """The ``planner`` section."""
 
-    kind: Literal["mpc", "lawnmower", "greedy"] = Field(
-        "mpc", description="Which planner: coverage MPC, lawnmower sweep, or greedy."
+    kind: Literal["mpc", "mpc-local", "lawnmower", "greedy"] = Field(
+        "mpc",
+        description="Which planner: `mpc` the coverage MPC following a whole-map route "
+        "(`route`), `mpc-local` the coverage MPC without it (its field and attractor see "
+        "the whole map), the lawnmower sweep, or greedy.",
     )
     sample_time: PositiveFloat = Field(0.1, description="Sample time Ts (s). Thesis 2.5.1.")
     horizon: PositiveInt = Field(15, description="Prediction horizon N (steps). Thesis 2.5.1.")
@@ -231,6 +314,7 @@ class PlannerSettings(_Strict):
     terminal: TerminalSettings = Field(default_factory=TerminalSettings)
     attractor: AttractorSettings = Field(default_factory=AttractorSettings)
     offline: OfflineSettings = Field(default_factory=OfflineSettings)
+    route: RouteSettings = Field(default_factory=RouteSettings)
 
     @property
     def effective_lambda(self) -> float:
