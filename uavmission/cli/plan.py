@@ -91,8 +91,8 @@ FORCE_HELP = ("Replace OUTDIR even if it is a non-empty folder that is not a uav
 def planner_label(planner: str, mode: str) -> str:
     """``mpc (receding)`` / ``mpc (offline)``; the other planners have no receding mode,
     so only the offline optimisation they warm-start is named."""
-    if planner == "mpc":
-        return f"mpc ({mode})"
+    if planner.startswith("mpc"):
+        return f"{planner} ({mode})"
     return f"{planner}, then optimised offline" if mode == "offline" else planner
 
 
