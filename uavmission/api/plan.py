@@ -40,6 +40,7 @@ from uavmission.api.run import (
 from uavmission.config.limits import check_cli_limits, check_setup_cost
 from uavmission.config.loader import LoadedMission
 from uavmission.config.planner import PlannerSettings
+from uavmission.core.bound import coverage_bound_mean
 from uavmission.core.trajectory import Trajectory
 from uavmission.errors import InputError, Problem
 from uavmission.planners import PLANNER_KINDS, make_planner
@@ -271,6 +272,10 @@ class _PlanState:
                                timing=True, recorded=writer.record)
         summary["settings"] = _settings_dump(self.settings, self.problem)
         summary["setup_s"] = self.setup_s
+        # how close to the physical limit: no planner can beat the bound (core.bound)
+        bound = coverage_bound_mean(self.problem)
+        summary["coverage_bound_mean"] = bound
+        summary["coverage_efficiency"] = summary["coverage_mean"] / bound if bound > 0 else None
         if self.offline_info is not None:
             summary["offline"] = {k: v for k, v in self.offline_info.items() if k != "message"}
         return trajectory_csv(final), clean_json(summary)

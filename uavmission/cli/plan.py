@@ -109,6 +109,9 @@ def format_summary(summary: dict[str, Any], outdir: Path | None = None) -> str:
     for key in ("T/4", "T/2", "3T/4", "T"):
         rows.append((f"coverage H({key} = {at_t[key]:g} s)", _num(at[key])))
     rows.append(("coverage mean over T", _num(summary["coverage_mean"])))
+    if summary.get("coverage_efficiency") is not None:
+        rows.append(("mean / physical bound", f"{_num(summary['coverage_efficiency'], '.3f')} "
+                     f"(bound mean {_num(summary['coverage_bound_mean'])})"))
     rows.append(("solve time median / p95 / max",
                  f"{_num(st['median'], '.3f')} / {_num(st['p95'], '.3f')} / "
                  f"{_num(st['max'], '.3f')} ms"))
