@@ -217,8 +217,6 @@ def build_nlp(spec: NLPSpec) -> tuple[dict, Layout, np.ndarray, np.ndarray]:
     U = ca.reshape(w[: 2 * n], 2, n)  # column j = u_j
     X = ca.reshape(w[2 * n :], 4, n)  # column j-1 = x_j
     x0 = p[lay.p_x0]
-    A = ca.DM(spec.A)
-    B = ca.DM(spec.B)
     r = spec.radius
 
     pos = [X[0:2, j] for j in range(n)]  # φ_1 .. φ_N
@@ -264,27 +262,43 @@ def build_nlp(spec: NLPSpec) -> tuple[dict, Layout, np.ndarray, np.ndarray]:
         J = J + spec.lam * p[lay.p_past_wsum][0]  # the −1 of (2.18) in P^B: a constant
 
     if spec.extended:
-        # Field reward and attractor on the stages weighted by ``field_weights`` (sum 1):
-        # on every stage (default) arriving sooner pays, so the plan does not park its
-        # last point on a reachable peak and creep (a terminal-only reward does that).
-        bab = p[lay.p_bump_ab]
-        bc = p[lay.p_bump_c]
-        axy = p[lay.p_att_xy]
-        inv2s2 = 1.0 / (2.0 * spec.bump_sigma**2)
-        field_val = 0
-        rho = 0
-        for j, wj in enumerate(spec.field_weights):
-            if wj == 0.0:
-                continue
-            q = pos[j]
-            fj = ca.sum1(ca.exp(bc + bab[0::2] * dlt[j][0] + bab[1::2] * dlt[j][1]
-                                - inv2s2 * d2[j]))
-            field_val = field_val + wj * fj
-            dd = (q[0] - axy[0]) ** 2 + (q[1] - axy[1]) ** 2
-            rho = rho + wj * (ca.sqrt(1.0 + dd / spec.attractor_scale**2) - 1.0)  # arg ≥ 1
-        J = J + p[lay.p_term_w][0] * field_val
-        J = J - p[lay.p_att_w][0] * rho
+        J = J + _field_and_attractor(spec, lay, p, pos, dlt, d2)
+    g, lbg, ubg = _constraints(spec, lay, X, U, x0)
+    nlp = {"x": w, "p": p, "f": -J, "g": ca.vertcat(*g) if g else ca.SX(0, 1)}
+    return nlp, lay, lbg, ubg
 
+
+def _field_and_attractor(spec: NLPSpec, lay: Layout, p: ca.SX, pos: list, dlt: list,
+                         d2: list) -> ca.SX:
+    """The extended objective's field reward minus its attractor, on the stages weighted
+    by ``field_weights`` (sum 1): on every stage (default) arriving sooner pays, so the plan
+    does not park its last point on a reachable peak and creep (a terminal-only reward
+    does that)."""
+    bab = p[lay.p_bump_ab]
+    bc = p[lay.p_bump_c]
+    axy = p[lay.p_att_xy]
+    inv2s2 = 1.0 / (2.0 * spec.bump_sigma**2)
+    field_val = 0
+    rho = 0
+    for j, wj in enumerate(spec.field_weights):
+        if wj == 0.0:
+            continue
+        q = pos[j]
+        fj = ca.sum1(ca.exp(bc + bab[0::2] * dlt[j][0] + bab[1::2] * dlt[j][1]
+                            - inv2s2 * d2[j]))
+        field_val = field_val + wj * fj
+        dd = (q[0] - axy[0]) ** 2 + (q[1] - axy[1]) ** 2
+        rho = rho + wj * (ca.sqrt(1.0 + dd / spec.attractor_scale**2) - 1.0)  # arg ≥ 1
+    return p[lay.p_term_w][0] * field_val - p[lay.p_att_w][0] * rho
+
+
+def _constraints(spec: NLPSpec, lay: Layout, X: ca.SX, U: ca.SX, x0: ca.SX
+                 ) -> tuple[list, np.ndarray, np.ndarray]:
+    """g and its bounds: the dynamics (2.29), ‖v‖² ≤ v_max², ‖u‖² ≤ a_max², the area's
+    half-planes, the no-fly circles and the terminal braking room."""
+    n = spec.horizon
+    A = ca.DM(spec.A)
+    B = ca.DM(spec.B)
     g = [None] * lay.n_g
     inf = np.inf
     lbg = np.zeros(lay.n_g)
@@ -335,8 +349,7 @@ def build_nlp(spec: NLPSpec) -> tuple[dict, Layout, np.ndarray, np.ndarray]:
             g[idx] = Ah[k, 0] * xn[0] + Ah[k, 1] * xn[1] + room
             lbg[idx] = -inf
             ubg[idx] = bh[k] - AREA_MARGIN
-    nlp = {"x": w, "p": p, "f": -J, "g": ca.vertcat(*g) if g else ca.SX(0, 1)}
-    return nlp, lay, lbg, ubg
+    return g, lbg, ubg
 
 
 def variable_bounds(spec: NLPSpec, lay: Layout) -> tuple[np.ndarray, np.ndarray]:
