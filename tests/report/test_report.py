@@ -212,3 +212,22 @@ def test_run_stopped_before_its_first_step(tmp_path: Path) -> None:
     assert result.figures == [] and result.html.is_file()
     s = result.runs[0]
     assert s.steps == 0 and np.isnan(s.coverage_at["T"]) and np.isnan(s.solve_ms_median)
+
+
+def test_the_summary_table_counts_the_flown_violations_the_run_counted(tmp_path: Path) -> None:
+    """The report rebuilds the flight envelope from the log and checks every logged (true)
+    position; the closed loop counted the same positions while flying."""
+    import json
+
+    from uavmission.api.mission import open_mission
+    from uavmission.api.simulate import SimulateOptions, run_simulate
+    from uavmission.recording.reader import read_run
+    from uavmission.report.summary import summarise
+
+    mission = Path(__file__).resolve().parents[2] / "missions" / "coverage-nofly.yaml"
+    run = tmp_path / "run"
+    run_simulate(open_mission(mission), run, SimulateOptions(
+        plant="double-integrator", gps="gps", seed=3, duration=12.0, timing=False))
+    counted = json.loads((run / "summary.json").read_text())["area_violations"]
+    assert counted > 0  # GPS error takes the flown path out of the area on this seed
+    assert summarise(read_run(run / "run.mcap")).violations == counted

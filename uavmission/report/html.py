@@ -85,7 +85,8 @@ def summary_table(rows: Sequence[RunSummary]) -> str:
         "<tr><th>mission</th><th>planner</th><th>settings</th><th>status</th><th>steps</th>"
         "<th>H(T/4)</th><th>H(T/2)</th><th>H(T)</th>"
         "<th>solve median (ms)</th><th>solve p95 (ms)</th><th>solve max (ms)</th>"
-        "<th>solver failures</th><th>limit fallbacks</th><th>wall time (s)</th></tr>"
+        "<th>solver failures</th><th>limit fallbacks</th>"
+        "<th>flown outside area / in no-fly</th><th>wall time (s)</th></tr>"
     )
     body = []
     for r in rows:
@@ -109,6 +110,7 @@ def summary_table(rows: Sequence[RunSummary]) -> str:
             f"<td{' class=bad' if r.solver_failures else ''}>{r.solver_failures}</td>",
             f"<td{' class=bad' if r.limit_fallbacks else ''}>"
             f"{'—' if r.limit_fallbacks is None else r.limit_fallbacks}</td>",
+            f"<td{' class=bad' if r.violations else ''}>{r.violations}</td>",
             f"<td>{_fmt(r.wall_s)}</td>",
         ]
         body.append("<tr>" + "".join(cells) + "</tr>")

@@ -36,6 +36,7 @@ class RunSummary:
     solver_failures: int
     limit_fallbacks: int | None  # None: the log does not say
     wall_s: float
+    violations: int = 0  # logged positions outside the area or inside a no-fly zone
 
 
 def coverage_at(t: np.ndarray, h: np.ndarray, when: float, sample_time: float) -> float:
@@ -121,4 +122,12 @@ def summarise(run: RunLog) -> RunSummary:
         solver_failures=_count_solver_failures(steps),
         limit_fallbacks=_count_limit_fallbacks(steps),
         wall_s=run.wall_s,
+        violations=_count_violations(run),
     )
+
+
+def _count_violations(run: RunLog) -> int:
+    """Logged (true, flown) positions outside the area or inside a no-fly zone, checked
+    against the flight envelope rebuilt from the log's own problem record."""
+    env = run.problem.envelope
+    return int(sum(env.position_ok(pos) is not None for pos in run.trajectory.positions))
