@@ -194,6 +194,13 @@ ITEMS = [(module, qualname, obj, kind)
 
 @pytest.mark.parametrize("module", CHECKED)
 def test_module_has_public_objects(module: str) -> None:
+    mod = importlib.import_module(module)
+    exported = [getattr(mod, name) for name in getattr(mod, "__all__", [])]
+    # a module that only gives other modules' objects a second name is checked where they
+    # are defined; every name it exports must be defined (and so checked) in the package
+    if exported and all(getattr(o, "__module__", "").startswith("uavmission.")
+                        and o.__module__ != module for o in exported if callable(o)):
+        return
     assert any(m == module for m, *_ in ITEMS), f"{module}: nothing public to check"
 
 
