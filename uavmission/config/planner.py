@@ -251,12 +251,13 @@ class RouteSettings(_Strict):
         "(dimensionless)."
     )
     done_fraction: NonNegativeFloat = Field(
-        0.25, lt=1.0,
+        0.4, lt=1.0,
         description="`level`: the current region is left when its cells denser than the "
         "route's level hold less than this fraction of what they held uncovered when the "
         "route turned to it (dimensionless; "
-        "measured on examples 3 and 4 from four starts: 0.25 covered more than 0.4 and "
-        "0.55 on each; 0.1 chased the last holes of a region while others waited).",
+        "bench_plan route table, 8 missions x 3 starts: 0.25 won on example 4 and lost "
+        "more on coverage-scattered and coverage-nofly; 0.1 chased the last holes of a "
+        "region while others waited).",
     )
     pull: NonNegativeFloat = Field(
         5.0,
