@@ -189,12 +189,20 @@ class RoutePlanner:
         return active, G, IG, tau, centre, size
 
     # ------------------------------------------------------------------ planning
-    def densest_uncovered(self, region: int) -> np.ndarray | None:
-        """Centre of the region's densest uncovered cell (None when all are covered)."""
+    def densest_uncovered(self, region: int, position: np.ndarray | None = None,
+                          distance_scale: float = math.inf) -> np.ndarray | None:
+        """Centre of the region's uncovered cell of highest density discounted by its
+        distance from ``position``, density / (1 + d / distance_scale) (the densest one
+        without a position); None when all are covered."""
         unc = self.uncovered(region)
         if not unc.any():
             return None
-        return self.cell_xy[region][int(np.argmax(unc))].copy()
+        if position is None or not math.isfinite(distance_scale):
+            return self.cell_xy[region][int(np.argmax(unc))].copy()
+        xy = self.cell_xy[region]
+        d = np.hypot(xy[:, 0] - position[0], xy[:, 1] - position[1])
+        score = np.where(unc, self.cell_mass[region] / (1.0 + d / distance_scale), -1.0)
+        return xy[int(np.argmax(score))].copy()
 
     def level_mass(self, region: int, level: float) -> float:
         """Map mass (covered or not) of the region's cells of density ≥ ``level``."""

@@ -92,6 +92,7 @@ class RouteMPC(CoverageMPC):
 
     def reset(self, problem: CoverageProblem) -> None:
         self._hist: list[float] = []
+        self._pos = np.asarray(problem.start, float)[:2]
         super().reset(problem)
         self.router: RoutePlanner | None = None
         self.route: Route | None = None
@@ -170,7 +171,8 @@ class RouteMPC(CoverageMPC):
         uncovered cell: on a narrow peak a coarse bin's centre can be a metre off, and
         in a partly covered region it lies on the inner edge of what is left."""
         assert self.router is not None and isinstance(self.field, RouteField)
-        tgt = None if self.current is None else self.router.densest_uncovered(self.current)
+        tgt = None if self.current is None else self.router.densest_uncovered(
+            self.current, self._pos, self._dist_scale)
         self.field.aim = tgt
         if tgt is not None:
             self._h_argmax = tgt
@@ -230,6 +232,7 @@ class RouteMPC(CoverageMPC):
     def step(self, state: np.ndarray) -> StepResult:
         x = np.asarray(state, float).reshape(4)
         self.observe(x)
+        self._pos = x[:2]
         t0 = time.perf_counter()
         self._update_route(x)
         guess = self._guess(x)
