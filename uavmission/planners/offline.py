@@ -23,6 +23,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -106,6 +107,73 @@ def _feasible(problem: CoverageProblem, states: np.ndarray, controls: np.ndarray
     return bad
 
 
+def _objective(problem: CoverageProblem, settings: PlannerSettings, Xs: ca.SX, x0: ca.DM,
+               M: int, ii: np.ndarray, kk: np.ndarray, h_max: float, lam: float,
+               g_over: float, extended: bool) -> ca.SX:
+    """The whole-mission objective: h(φ_k)/h_max on every free position, discounted toward
+    the end, with the pair overlaps (2.18) of the culled pairs (i, k) summed onto k."""
+    off = settings.offline
+    r = float(problem.radius)
+    n_u = M - 1
+    P = ca.horzcat(x0[0:2], Xs[0:2, :])  # φ_0 .. φ_{M-1}
+    # h(φ_k)/h_max on every free position, vectorised over k.
+    mix = problem.mixture
+    prec = np.linalg.inv(mix.covs)
+    norm = mix.weights / (2.0 * np.pi * np.sqrt(np.linalg.det(mix.covs))) / h_max
+    px, py = Xs[0, :].T, Xs[1, :].T
+    dens = 0
+    for c in range(mix.n_components):
+        dx, dy = px - mix.means[c, 0], py - mix.means[c, 1]
+        q = prec[c, 0, 0] * dx * dx + 2.0 * prec[c, 0, 1] * dx * dy + prec[c, 1, 1] * dy * dy
+        dens = dens + norm[c] * ca.exp(-0.5 * q)
+    k_idx = np.arange(1, M)
+    omega = 1.0 + off.discount * (M - 1 - k_idx) / (M - 1)
+    # Pair overlaps o = exp(γ/r² (4r² − d²)), summed onto the later position k.
+    Pi = P[:, ii.tolist()] if len(ii) else ca.SX(2, 0)
+    Pk = P[:, kk.tolist()] if len(kk) else ca.SX(2, 0)
+    d2 = ca.sum1((Pi - Pk) ** 2).T if len(ii) else ca.SX(0, 1)
+    over_pairs = ca.exp(g_over * (4.0 * r * r - d2))
+    scatter = ca.DM(ca.Sparsity.triplet(n_u, len(kk), (kk - 1).tolist(),
+                                        list(range(len(kk)))), 1.0)
+    over = ca.mtimes(scatter, over_pairs) if len(kk) else ca.DM.zeros(n_u, 1)
+    if extended:
+        z = 1.0 - lam * over
+        J = ca.dot(ca.DM(omega), dens * 0.5 * (z + ca.sqrt(z * z + SOFT_FLOOR_EPS**2)))
+    else:
+        J = ca.dot(ca.DM(omega), dens) - lam * (ca.sum1(over_pairs) - len(kk))
+
+    return J
+
+
+def _constraints(problem: CoverageProblem, U: ca.SX, Xs: ca.SX, x0: ca.DM, A: np.ndarray,
+                 B: np.ndarray, halfplanes: Any, circles: Any) -> tuple[list, list, list]:
+    """g and its bounds: the dynamics (2.29), ‖v‖² and ‖u‖² within the (tightened) limits,
+    the area's half-planes and the no-fly circles."""
+    n_u = int(U.shape[1])
+    g, lbg, ubg = [], [], []
+    Xprev = ca.horzcat(x0, Xs[:, :-1])
+    dyn = Xs - (ca.mtimes(ca.DM(A), Xprev) + ca.mtimes(ca.DM(B), U))
+    g.append(ca.vec(dyn))
+    lbg.append(np.zeros(4 * n_u))
+    ubg.append(np.zeros(4 * n_u))
+    g.append(ca.sum1(Xs[2:4, :] ** 2).T)
+    lbg.append(np.full(n_u, -np.inf))
+    ubg.append(np.full(n_u, (problem.max_speed * (1 - _TIGHT)) ** 2))
+    g.append(ca.sum1(U**2).T)
+    lbg.append(np.full(n_u, -np.inf))
+    ubg.append(np.full(n_u, (problem.max_accel * (1 - _TIGHT)) ** 2))
+    if halfplanes is not None:
+        Ah, bh = halfplanes
+        g.append(ca.vec(ca.mtimes(ca.DM(Ah), Xs[0:2, :])))
+        lbg.append(np.full(len(bh) * n_u, -np.inf))
+        ubg.append(np.tile(bh - _AREA_MARGIN, n_u))
+    for cx, cy, rad in circles:
+        g.append(((Xs[0, :] - cx) ** 2 + (Xs[1, :] - cy) ** 2).T)
+        lbg.append(np.full(n_u, rad * rad))
+        ubg.append(np.full(n_u, np.inf))
+    return g, lbg, ubg
+
+
 def polish(
     problem: CoverageProblem,
     warm: Trajectory,
@@ -152,54 +220,8 @@ def polish(
     U = ca.SX.sym("u", 2, n_u)
     Xs = ca.SX.sym("x", 4, n_u)  # x_1 .. x_{M-1}
     x0 = ca.DM(X0[0])
-    P = ca.horzcat(x0[0:2], Xs[0:2, :])  # φ_0 .. φ_{M-1}
-    # h(φ_k)/h_max on every free position, vectorised over k.
-    mix = problem.mixture
-    prec = np.linalg.inv(mix.covs)
-    norm = mix.weights / (2.0 * np.pi * np.sqrt(np.linalg.det(mix.covs))) / h_max
-    px, py = Xs[0, :].T, Xs[1, :].T
-    dens = 0
-    for c in range(mix.n_components):
-        dx, dy = px - mix.means[c, 0], py - mix.means[c, 1]
-        q = prec[c, 0, 0] * dx * dx + 2.0 * prec[c, 0, 1] * dx * dy + prec[c, 1, 1] * dy * dy
-        dens = dens + norm[c] * ca.exp(-0.5 * q)
-    k_idx = np.arange(1, M)
-    omega = 1.0 + off.discount * (M - 1 - k_idx) / (M - 1)
-    # Pair overlaps o = exp(γ/r² (4r² − d²)), summed onto the later position k.
-    Pi = P[:, ii.tolist()] if len(ii) else ca.SX(2, 0)
-    Pk = P[:, kk.tolist()] if len(kk) else ca.SX(2, 0)
-    d2 = ca.sum1((Pi - Pk) ** 2).T if len(ii) else ca.SX(0, 1)
-    over_pairs = ca.exp(g_over * (4.0 * r * r - d2))
-    scatter = ca.DM(ca.Sparsity.triplet(n_u, len(kk), (kk - 1).tolist(),
-                                        list(range(len(kk)))), 1.0)
-    over = ca.mtimes(scatter, over_pairs) if len(kk) else ca.DM.zeros(n_u, 1)
-    if extended:
-        z = 1.0 - lam * over
-        J = ca.dot(ca.DM(omega), dens * 0.5 * (z + ca.sqrt(z * z + SOFT_FLOOR_EPS**2)))
-    else:
-        J = ca.dot(ca.DM(omega), dens) - lam * (ca.sum1(over_pairs) - len(kk))
-
-    g, lbg, ubg = [], [], []
-    Xprev = ca.horzcat(x0, Xs[:, :-1])
-    dyn = Xs - (ca.mtimes(ca.DM(A), Xprev) + ca.mtimes(ca.DM(B), U))
-    g.append(ca.vec(dyn))
-    lbg.append(np.zeros(4 * n_u))
-    ubg.append(np.zeros(4 * n_u))
-    g.append(ca.sum1(Xs[2:4, :] ** 2).T)
-    lbg.append(np.full(n_u, -np.inf))
-    ubg.append(np.full(n_u, (problem.max_speed * (1 - _TIGHT)) ** 2))
-    g.append(ca.sum1(U**2).T)
-    lbg.append(np.full(n_u, -np.inf))
-    ubg.append(np.full(n_u, (problem.max_accel * (1 - _TIGHT)) ** 2))
-    if halfplanes is not None:
-        Ah, bh = halfplanes
-        g.append(ca.vec(ca.mtimes(ca.DM(Ah), Xs[0:2, :])))
-        lbg.append(np.full(len(bh) * n_u, -np.inf))
-        ubg.append(np.tile(bh - _AREA_MARGIN, n_u))
-    for cx, cy, rad in circles:
-        g.append(((Xs[0, :] - cx) ** 2 + (Xs[1, :] - cy) ** 2).T)
-        lbg.append(np.full(n_u, rad * rad))
-        ubg.append(np.full(n_u, np.inf))
+    J = _objective(problem, settings, Xs, x0, M, ii, kk, h_max, lam, g_over, extended)
+    g, lbg, ubg = _constraints(problem, U, Xs, x0, A, B, halfplanes, circles)
     w = ca.vertcat(ca.vec(U), ca.vec(Xs))
     nlp = {"x": w, "f": -J, "g": ca.vertcat(*g)}
     opts = {
