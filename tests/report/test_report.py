@@ -225,9 +225,19 @@ def test_the_summary_table_counts_the_flown_violations_the_run_counted(tmp_path:
     from uavmission.report.summary import summarise
 
     mission = Path(__file__).resolve().parents[2] / "missions" / "coverage-nofly.yaml"
-    run = tmp_path / "run"
-    run_simulate(open_mission(mission), run, SimulateOptions(
-        plant="double-integrator", gps="gps", seed=3, duration=12.0, timing=False))
-    counted = json.loads((run / "summary.json").read_text())["area_violations"]
-    assert counted > 0  # GPS error takes the flown path out of the area on this seed
+    from uavmission.config.simulation import GpsSettings, Simulation
+    from uavmission.planners import make_planner
+
+    loaded = open_mission(mission)
+    for seed in range(1, 7):  # the first seed whose GPS error takes the flown path out
+        run = tmp_path / f"run-{seed}"
+        # a 5 m GPS bias: the planner keeps the estimate inside, the truth leaves
+        sim = Simulation(plant="double-integrator",
+                         gps=GpsSettings(profile="gps", bias_sigma=5.0), seed=seed)
+        run_simulate(loaded, run, SimulateOptions(simulation=sim, duration=12.0, timing=False),
+                     planner=make_planner(loaded.mission.planner, "greedy"))
+        counted = json.loads((run / "summary.json").read_text())["area_violations"]
+        if counted:
+            break
+    assert counted > 0
     assert summarise(read_run(run / "run.mcap")).violations == counted
