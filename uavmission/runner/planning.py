@@ -240,7 +240,8 @@ def offline_phase(problem: CoverageProblem, settings: PlannerSettings, warm: Tra
         cand = Trajectory(warm.t.copy(), cand.states.copy(),
                           np.vstack([cand.controls[:-1], np.zeros((1, 2))]), H)
         info["coverage_optimised"] = float(H[-1])
-        if H[-1] > warm.coverage[-1]:
+        # kept when it covers more on average and no less at the end (never worse)
+        if np.mean(H) > np.mean(warm.coverage) and H[-1] >= warm.coverage[-1]:
             chosen = cand
     else:
         info["rejected"] = f"{len(cand)} rows, expected {len(warm)}"
