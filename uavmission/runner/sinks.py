@@ -75,7 +75,33 @@ def _euler_deg(q: tuple) -> np.ndarray:
     return np.degrees(quat_to_euler(np.array(q)))
 
 
-class RecordList:
+class IgnoringSink:
+    """A sink that takes what it is handed and keeps nothing; the others override what
+    they keep."""
+
+    def step(self, record: StepRecord) -> None:
+        """Take one record (nothing is kept).
+
+        Parameters
+        ----------
+        record : StepRecord
+        """
+
+    def event(self, t: float, level: str, message: str) -> None:
+        """Take one event (nothing is kept).
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        level : str
+            Level.
+        message : str
+            Text.
+        """
+
+
+class RecordList(IgnoringSink):
     """Keeps every record, for the summary's figures and the returned trajectory."""
 
     def __init__(self) -> None:
@@ -90,19 +116,6 @@ class RecordList:
         """
         self.records.append(record)
 
-    def event(self, t: float, level: str, message: str) -> None:
-        """Events are not kept here.
-
-        Parameters
-        ----------
-        t : float
-            Time (s).
-        level : str
-            Level.
-        message : str
-            Text.
-        """
-
     def trajectory(self) -> Trajectory:
         """The rows as a :class:`Trajectory` (the closing row has zero control).
 
@@ -116,19 +129,11 @@ class RecordList:
                           np.array([r.coverage for r in recs]))
 
 
-class EventList:
+class EventList(IgnoringSink):
     """Keeps the log events (an offline plan replays them into its log)."""
 
     def __init__(self) -> None:
         self.events: list[tuple[float, str, str]] = []
-
-    def step(self, record: StepRecord) -> None:
-        """Records are not kept here.
-
-        Parameters
-        ----------
-        record : StepRecord
-        """
 
     def event(self, t: float, level: str, message: str) -> None:
         """Keep one event.
@@ -145,7 +150,7 @@ class EventList:
         self.events.append((t, level, message))
 
 
-class CsvSink:
+class CsvSink(IgnoringSink):
     """trajectory.csv: one row per record, floats at repr precision.
 
     Parameters
@@ -179,19 +184,6 @@ class CsvSink:
             vals += [*tg.truth, float(tg.detected), distance(r),
                      float(tg.belief.n_components), float(tg.in_region)]
         self.lines.append(",".join(repr(float(v)) for v in vals))
-
-    def event(self, t: float, level: str, message: str) -> None:
-        """Events are not part of the table.
-
-        Parameters
-        ----------
-        t : float
-            Time (s).
-        level : str
-            Level.
-        message : str
-            Text.
-        """
 
     def text(self) -> str:
         """The whole table.
