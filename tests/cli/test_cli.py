@@ -26,7 +26,7 @@ def _registries() -> dict[str, tuple[str, ...]]:
     """Every choice's allowed values, read from the module that defines them."""
     from uavmission.api.plan import MODES
     from uavmission.api.report import FORMATS
-    from uavmission.api.simulate import COMMANDS, GPS, PLANTS, TURBULENCE
+    from uavmission.api.simulate import COMMANDS, GPS, HEIGHT, PLANTS, TURBULENCE
     from uavmission.exporters import EXPORTERS, EndAction, Firmware
     from uavmission.planners import PLANNER_KINDS
 
@@ -36,6 +36,7 @@ def _registries() -> dict[str, tuple[str, ...]]:
         "PLANTS": tuple(PLANTS),
         "COMMANDS": tuple(COMMANDS),
         "GPS": tuple(GPS),
+        "HEIGHT": tuple(HEIGHT),
         "TURBULENCE": tuple(TURBULENCE),
         "EXPORT_FORMATS": tuple(EXPORTERS),
         "END_ACTIONS": typing.get_args(EndAction),
@@ -51,6 +52,7 @@ CHOICE_OPTIONS = [
     ("simulate", "--plant", "PLANTS", ["m.yaml", "-o", "out"]),
     ("simulate", "--command", "COMMANDS", ["m.yaml", "-o", "out"]),
     ("simulate", "--gps", "GPS", ["m.yaml", "-o", "out"]),
+    ("simulate", "--height", "HEIGHT", ["m.yaml", "-o", "out"]),
     ("simulate", "--turbulence", "TURBULENCE", ["m.yaml", "-o", "out"]),
     ("export-waypoints", "--format", "EXPORT_FORMATS", ["run"]),
     ("export-waypoints", "--end", "END_ACTIONS", ["run"]),

@@ -41,10 +41,12 @@ from uavmission.config.limits import check_cli_limits, check_setup_cost
 from uavmission.config.loader import LoadedMission
 from uavmission.config.planner import PlannerSettings
 from uavmission.core.bound import coverage_bound_mean
+from uavmission.core.envelope import FlightEnvelope
 from uavmission.core.trajectory import Trajectory
 from uavmission.errors import InputError, Problem
 from uavmission.planners import PLANNER_KINDS, make_planner
 from uavmission.planners.base import CoveragePlanner, CoverageProblem
+from uavmission.planners.problem import keep_in_problem, mission_envelope
 from uavmission.runner.loop import Progress
 from uavmission.runner.pilots import LoopCounts
 from uavmission.runner.planning import (  # noqa: F401 - the library's names for them
@@ -56,6 +58,7 @@ from uavmission.runner.planning import (  # noqa: F401 - the library's names for
     trajectory_violations,
 )
 from uavmission.runner.sinks import EventList, McapSink, RecordList
+from uavmission.runner.summary import path_violations
 
 MODES = ("receding", "offline")
 
@@ -191,14 +194,20 @@ def run_plan(
     RunError
         The planner failed (after everything up to that point was saved).
     """
-    settings, problem = _settings(loaded.mission, mode, planner_kind, duration, horizon, start)
+    settings, mission_problem = _settings(loaded.mission, mode, planner_kind, duration,
+                                          horizon, start)
+    # a mission that names its navigation profile is planned inside its margin (k·σ_h)
+    sim = getattr(loaded.mission, "simulation", None)
+    margin = sim.gps.margin() if sim is not None else 0.0
+    problem = keep_in_problem(mission_problem, margin)
     label = settings.kind if planner is None else str(getattr(planner, "name", settings.kind))
-    writer = RunWriter(loaded, outdir, problem=problem, record=record, force=force,
+    writer = RunWriter(loaded, outdir, problem=mission_problem, record=record, force=force,
                        remaining_period=remaining_period, metadata={
                            "planner": label, "mode": mode,
                            "settings": json.dumps(_settings_dump(settings, problem))})
     writer.open()
-    state = _PlanState(problem, settings, mode, planner or make_planner(settings), progress)
+    state = _PlanState(problem, settings, mode, planner or make_planner(settings), progress,
+                       judge=mission_envelope(mission_problem, loaded.mission), margin=margin)
     reason, failure = writer.execute(
         state.loop, lambda why: state.summarise(loaded, label, why, writer),
         setup=state.setup, after=state.offline, closing=lambda: state.replay(writer),
@@ -229,8 +238,10 @@ class _PlanState:
     """The parts of one ``plan`` run and its two phases (receding, then offline)."""
 
     def __init__(self, problem: CoverageProblem, settings: PlannerSettings, mode: str,
-                 planner: CoveragePlanner, progress: Progress | None) -> None:
+                 planner: CoveragePlanner, progress: Progress | None, *,
+                 judge: FlightEnvelope, margin: float) -> None:
         self.problem, self.settings, self.mode, self.planner = problem, settings, mode, planner
+        self.judge, self.margin = judge, margin
         self.progress = progress
         self.counts = LoopCounts()
         self.records, self.events = RecordList(), EventList()
@@ -272,6 +283,10 @@ class _PlanState:
                                timing=True, recorded=writer.record)
         summary["settings"] = _settings_dump(self.settings, self.problem)
         summary["setup_s"] = self.setup_s
+        summary["navigation_margin_m"] = self.margin
+        found = path_violations(final, self.judge).figures()
+        found.pop("altitude")  # a plan has no altitude profile: it is flown at `altitude`
+        summary["violations"] = found
         # how close to the physical limit: no planner can beat the bound (core.bound)
         bound = coverage_bound_mean(self.problem)
         summary["coverage_bound_mean"] = bound

@@ -41,12 +41,14 @@ from uavmission.config.loader import LoadedMission
 from uavmission.config.simulation import Simulation
 from uavmission.controllers.px4 import FeedForward, rotor_drag_per_speed
 from uavmission.core.coverage import CoverageGrid
+from uavmission.core.envelope import FlightEnvelope
 from uavmission.core.trajectory import Trajectory
-from uavmission.disturbances.gps import PROFILES, GpsProfile, make_gps_error
+from uavmission.disturbances.gps import PROFILES, make_gps_error
 from uavmission.disturbances.wind import Gust, make_wind
 from uavmission.errors import InputError, Problem, RunError
 from uavmission.planners import make_planner
 from uavmission.planners.base import CoveragePlanner, CoverageProblem
+from uavmission.planners.problem import keep_in_problem, mission_envelope
 from uavmission.runner.loop import ClosedLoop, Navigation, Progress
 from uavmission.runner.pilots import COMMANDS as PILOTS
 from uavmission.runner.pilots import LoopCounts
@@ -58,6 +60,7 @@ PLANTS = tuple(VEHICLES)
 COMMANDS = tuple(PILOTS)
 TURBULENCE = ("none", "light", "moderate", "severe")
 GPS = tuple(PROFILES)
+HEIGHT = ("baro", "gps")
 
 
 @dataclass(frozen=True)
@@ -78,6 +81,8 @@ class SimulateOptions:
         none, light, moderate or severe.
     gps : str, optional
         Navigation-error profile: none, gps or rtk.
+    height : str, optional
+        Source of the altitude estimate: baro or gps.
     seed : int, optional
         Seed of every random disturbance.
     duration : float, optional
@@ -98,6 +103,7 @@ class SimulateOptions:
     wind_direction: float | None = None
     turbulence: str | None = None
     gps: str | None = None
+    height: str | None = None
     seed: int | None = None
     duration: float | None = None
     timing: bool = True
@@ -154,7 +160,8 @@ def simulation_settings(loaded: LoadedMission, options: SimulateOptions) -> Simu
     for name, value, allowed in (("--plant", options.plant, PLANTS),
                                  ("--command", options.command, COMMANDS),
                                  ("--turbulence", options.turbulence, TURBULENCE),
-                                 ("--gps", options.gps, GPS)):
+                                 ("--gps", options.gps, GPS),
+                                 ("--height", options.height, HEIGHT)):
         if value is not None and value not in allowed:
             problems.append(Problem("command line", f"must be one of {', '.join(allowed)}, "
                                     f"got {value!r}", name))
@@ -168,19 +175,14 @@ def simulation_settings(loaded: LoadedMission, options: SimulateOptions) -> Simu
         ("speed", options.wind_speed), ("direction_deg", options.wind_direction),
         ("turbulence", options.turbulence)) if v is not None})
     gps = sim.gps if options.gps is None else sim.gps.model_copy(update={"profile": options.gps})
-    update: dict[str, Any] = {"wind": wind, "gps": gps}
+    height = (sim.height if options.height is None
+              else sim.height.model_copy(update={"source": options.height}))
+    update: dict[str, Any] = {"wind": wind, "gps": gps, "height": height}
     for key, value in (("plant", options.plant), ("command", options.command),
                        ("seed", options.seed)):
         if value is not None:
             update[key] = value
     return sim.model_copy(update=update)
-
-
-def _gps_profile(sim: Simulation) -> GpsProfile:
-    base = PROFILES[sim.gps.profile]
-    over = {k: getattr(sim.gps, k) for k in ("bias_sigma", "bias_tau", "noise_sigma",
-                                             "velocity_sigma") if getattr(sim.gps, k) is not None}
-    return GpsProfile(**{**base.__dict__, **over})
 
 
 def _feed_forward(sim: Simulation, vehicle: Any) -> FeedForward:
@@ -212,7 +214,8 @@ def _vehicle(sim: Simulation, problem: CoverageProblem, loaded: LoadedMission,
              altitude: float) -> tuple[Any, Any, Any]:
     """The vehicle of ``simulation.plant`` with its navigation error and wind (seeded)."""
     Ts = problem.sample_time
-    nav_error = make_gps_error(problem.duration + Ts, None, _gps_profile(sim), seed=sim.seed)
+    nav_error = make_gps_error(problem.duration + Ts, None, sim.gps.error_profile(),
+                               seed=sim.seed, height=sim.height.profile())
     vehicle = VEHICLES[sim.plant](sim, problem.start, Ts, altitude, navigation=nav_error,
                                   mission_path=Path(loaded.path),
                                   max_accel=float(loaded.mission.vehicle.max_accel))
@@ -227,8 +230,10 @@ def _vehicle(sim: Simulation, problem: CoverageProblem, loaded: LoadedMission,
 
 def _flight_loop(sim: Simulation, problem: CoverageProblem, vehicle: Any, planner: Any,
                  nav: Navigation, wind: Any, counts: LoopCounts, sinks: list[Any],
-                 progress: Progress | None, horizon: int, altitude: float) -> ClosedLoop:
-    """The loop of a flown run: the command mode's pilot, the vehicle, the estimate."""
+                 progress: Progress | None, horizon: int, altitude: float,
+                 truth: FlightEnvelope) -> ClosedLoop:
+    """The loop of a flown run: the command mode's pilot (on ``problem``, the keep-in
+    shapes), the vehicle, the estimate; the true path is judged against ``truth``."""
     env = problem.envelope
     ref = Reference(altitude, problem.sample_time, _feed_forward(sim, vehicle),
                     sim.controller.to_gains())
@@ -244,7 +249,7 @@ def _flight_loop(sim: Simulation, problem: CoverageProblem, vehicle: Any, planne
     loop = ClosedLoop(pilot=pilot, vehicle=vehicle,
                       grid=CoverageGrid(problem.mixture, problem.bounds, problem.cell_size,
                                         problem.radius),
-                      envelope=env, steps=problem.steps, counts=counts, sinks=sinks,
+                      envelope=truth, steps=problem.steps, counts=counts, sinks=sinks,
                       navigation=nav, wind=wind, progress=progress)
     return loop
 
@@ -295,12 +300,15 @@ def run_simulate(
                      sample_time=mission.planner.sample_time, rate_hz=sim.rates.rate_hz)
     check_setup_cost(mission, duration=options.duration)
     check_simulate_cost(mission, duration=options.duration)
-    problem = coverage_problem(mission, duration=options.duration)
+    flown_problem = coverage_problem(mission, duration=options.duration)
+    margin = sim.gps.margin()
+    # The planner and guard keep the estimate inside the shapes shrunk by the margin.
+    problem = keep_in_problem(flown_problem, margin)
     settings = mission.planner.model_copy(update={"duration": problem.duration})
     label = settings.kind if planner is None else str(getattr(planner, "name", settings.kind))
     altitude = float(mission.vehicle.altitude)
     vehicle, nav_error, wind = _vehicle(sim, problem, loaded, altitude)
-    writer = RunWriter(loaded, outdir, problem=problem, record=options.record,
+    writer = RunWriter(loaded, outdir, problem=flown_problem, record=options.record,
                        timing=options.timing, force=options.force, metadata={
                            "planner": label, "mode": "simulate",
                            "settings": json.dumps(sim.model_dump(mode="json"))})
@@ -309,7 +317,8 @@ def run_simulate(
     csv = CsvSink(csv_columns(flown=True, n_motors=vehicle.n_motors))
     plan_obj = planner if planner is not None else make_planner(settings)
     loop = _flight_loop(sim, problem, vehicle, plan_obj, nav, wind, counts, [records, csv],
-                        progress, settings.horizon, altitude)
+                        progress, settings.horizon, altitude,
+                        mission_envelope(flown_problem, loaded.mission))
 
     def setup() -> None:
         plan_obj.reset(problem)
@@ -318,9 +327,10 @@ def run_simulate(
             loop.pilot.plan = _nominal_plan(problem, plan_obj, counts)
 
     def summarise(reason: str) -> tuple[str, dict[str, Any]]:
-        return csv.text(), _summary(loaded, label, sim, problem, records, vehicle, counts,
-                                    nav, reason, writer, options.timing,
-                                    getattr(loop.pilot, "plan", None))
+        summary = _summary(loaded, label, sim, problem, records, vehicle, counts, nav,
+                           reason, writer, options.timing, getattr(loop.pilot, "plan", None))
+        summary["navigation_margin_m"] = margin
+        return csv.text(), summary
 
     reason, failure = writer.execute(
         loop, summarise, setup=setup,
@@ -329,6 +339,12 @@ def run_simulate(
     writer.raise_failure("simulation", summary["steps"], problem.steps, failure)
     return SimulateRun(summary, writer.out, interrupted=summary["status"] == "interrupted",
                        stop_reason=reason)
+
+
+def _min_altitude(records: RecordList) -> float | None:
+    """The true minimum altitude above home over the flown rows (m)."""
+    zs = [r.vehicle.z for r in records.records if r.vehicle is not None]
+    return min(zs) if zs else None
 
 
 def _summary(loaded: LoadedMission, label: str, sim: Simulation, problem: CoverageProblem,
@@ -349,6 +365,9 @@ def _summary(loaded: LoadedMission, label: str, sim: Simulation, problem: Covera
         "max_horizontal_accel_available": vehicle.max_horizontal_accel,
         "inner_step_s": vehicle.dt,
         "area_violations": counts.area_violations,
+        "violations": counts.violations.figures(),
+        "altitude_band_m": list(mission_envelope(problem, loaded.mission).altitude_band or ()),
+        "min_altitude_m": _min_altitude(records),
         "hold_steps": counts.hold_steps,
         "planner_speed_clips": counts.start.speed_clips,
         "planner_area_clips": counts.start.area_clips,

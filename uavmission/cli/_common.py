@@ -189,3 +189,71 @@ class ProgressBar:
         if self._bar is not None:
             self._bar.__exit__(None, None, None)
             self._bar = None
+
+
+STRICT_HELP = ("Exit 1 when the (true) path broke the area, a no-fly zone or the altitude "
+               "band at any sample (for scripts and CI pipelines).")
+_KIND_LABELS = (("area", "outside the area"), ("no_fly", "inside a no-fly zone"),
+                ("altitude", "outside the altitude band"))
+
+
+def violation_rows(summary: dict[str, Any]) -> list[tuple[str, str]]:
+    """Summary-table rows of the true path's violations: samples and worst distance.
+
+    Parameters
+    ----------
+    summary : dict
+        A run's summary (its ``violations`` block; absent: no rows).
+
+    Returns
+    -------
+    list of (label, value)
+    """
+    block = summary.get("violations")
+    if not block:
+        return []
+    total = summary.get("steps", 0) + 1
+    rows = []
+    for kind, label in _KIND_LABELS:
+        v = block.get(kind)
+        if v is None:
+            continue
+        n = int(v["samples"])
+        text = f"{n} of {total} samples"
+        if n:
+            text += f", worst {v['worst_m']:.2f} m, first at {v['first_s']:.1f} s  <- VIOLATION"
+        rows.append((f"true path {label}", text))
+    return rows
+
+
+def violation_total(summary: dict[str, Any]) -> int:
+    """Violating samples of every kind in ``summary`` (0 without a ``violations`` block).
+
+    Parameters
+    ----------
+    summary : dict
+
+    Returns
+    -------
+    int
+    """
+    return sum(int(v["samples"]) for v in (summary.get("violations") or {}).values())
+
+
+def strict_failure(summary: dict[str, Any]) -> int:
+    """The exit code ``--strict`` asks for: 1 when the path broke a limit, else 0.
+
+    Parameters
+    ----------
+    summary : dict
+
+    Returns
+    -------
+    int
+    """
+    n = violation_total(summary)
+    if n:
+        err(f"error: --strict: the path broke the mission's limits at {n} samples "
+            "(see violations in summary.json)")
+        return EXIT_RUNTIME
+    return EXIT_OK

@@ -20,6 +20,7 @@ PLANNER_KINDS = ("mpc", "mpc-local", "lawnmower", "greedy")
 PLANTS = ("double-integrator", "quadrotor")
 COMMANDS = ("setpoint", "waypoint-slice", "trajectory")
 GPS = ("none", "gps", "rtk")
+HEIGHT = ("baro", "gps")
 TURBULENCE = ("none", "light", "moderate", "severe")
 # uavmission.exporters.EXPORTERS (its keys), EndAction and Firmware
 EXPORT_FORMATS = ("csv", "qgc-plan", "qgc-wpl", "geojson")
@@ -33,6 +34,7 @@ Planner = choice("Planner", PLANNER_KINDS)
 Plant = choice("Plant", PLANTS)
 Command = choice("Command", COMMANDS)
 Gps = choice("Gps", GPS)
+Height = choice("Height", HEIGHT)
 Turbulence = choice("Turbulence", TURBULENCE)
 ExportFormat = choice("ExportFormat", EXPORT_FORMATS)
 End = choice("End", END_ACTIONS)
@@ -45,6 +47,7 @@ __all__ = [
     "ExportFormat",
     "FirmwareChoice",
     "Gps",
+    "Height",
     "Mode",
     "Planner",
     "Plant",

@@ -19,11 +19,14 @@ from uavmission.cli._common import (
     EXIT_BAD_INPUT,
     EXIT_INTERRUPTED,
     EXIT_RUNTIME,
+    STRICT_HELP,
     ProgressBar,
     err,
     guarded,
     print_json,
+    strict_failure,
     value,
+    violation_rows,
 )
 from uavmission.cli.choices import Mode, Planner
 from uavmission.errors import InputError, Problem
@@ -117,6 +120,9 @@ def format_summary(summary: dict[str, Any], outdir: Path | None = None) -> str:
                  f"{_num(st['max'], '.3f')} ms"))
     rows.append(("solver failures", str(summary["solver_failures"])))
     rows.append(("limit fallbacks", str(summary["limit_fallbacks"])))
+    if summary.get("navigation_margin_m"):
+        rows.append(("navigation margin (k·σ_h)", f"{summary['navigation_margin_m']:.2f} m"))
+    rows += violation_rows(summary)
     rows.append(("steps", f"{summary['steps']} of {summary['planned_steps']}"))
     if summary.get("unsafe_steps"):
         rows.append(("steps even braking left the limits",
@@ -174,6 +180,7 @@ def register(app: typer.Typer) -> None:
         force: Annotated[bool, typer.Option(
             "--force", help=FORCE_HELP,
         )] = False,
+        strict: Annotated[bool, typer.Option("--strict", help=STRICT_HELP)] = False,
     ) -> None:
         """Plan a coverage trajectory (receding horizon or offline) and write OUTDIR."""
 
@@ -204,7 +211,7 @@ def register(app: typer.Typer) -> None:
                 err(f"error: the run failed: {result.summary.get('failure')} (saved in "
                     f"{output})")
                 return EXIT_RUNTIME
-            return 0
+            return strict_failure(result.summary) if strict else 0
 
         code = guarded(run)
         if code:

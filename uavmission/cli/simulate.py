@@ -17,13 +17,16 @@ import typer
 from uavmission.cli._common import (
     EXIT_INTERRUPTED,
     EXIT_RUNTIME,
+    STRICT_HELP,
     ProgressBar,
     err,
     guarded,
     print_json,
+    strict_failure,
     value,
+    violation_rows,
 )
-from uavmission.cli.choices import Command, Gps, Plant, Turbulence
+from uavmission.cli.choices import Command, Gps, Height, Plant, Turbulence
 from uavmission.cli.plan import FORCE_HELP
 from uavmission.errors import InputError, Problem
 
@@ -113,10 +116,11 @@ def format_summary(s: dict[str, Any], outdir: Path | None = None) -> str:
         rows.append(("planner starts adjusted", f"{s.get('planner_speed_clips', 0)} speed > "
                      f"v_max, {s.get('planner_area_clips', 0)} outside / unable to stop in "
                      "the area"))
-    if "area_violations" in s:  # the true (flown) path, not the estimate the planner saw
-        n = s["area_violations"]
-        rows.append(("flown outside area / in no-fly", f"{n} of {s['steps']} samples"
-                     + ("  <- VIOLATION" if n else "")))
+    if s.get("navigation_margin_m"):
+        rows.append(("navigation margin (k·σ_h)", f"{s['navigation_margin_m']:.2f} m"))
+    if s.get("min_altitude_m") is not None and quadrotor:
+        rows.append(("true altitude min", f"{s['min_altitude_m']:.2f} m above home"))
+    rows += violation_rows(s)  # the true (flown) path, not the estimate the planner saw
     rows.append(("steps", f"{s['steps']} of {s['planned_steps']}"))
     if s.get("status") == "failed":
         rows.append(("status", f"failed: {s.get('failure')}"))
@@ -150,6 +154,9 @@ def register(app: typer.Typer) -> None:
             "--turbulence", help="Dryden turbulence intensity.")] = None,
         gps: Annotated[Gps | None, typer.Option(
             "--gps", help="Navigation error: none, gps (~1 m drifting bias) or rtk (cm).")] = None,
+        height: Annotated[Height | None, typer.Option(
+            "--height", help="Altitude estimate: baro (PX4's default reference) or gps "
+            "(the profile's vertical error).")] = None,
         seed: Annotated[int | None, typer.Option("--seed", help="Seed of the disturbances.")]
         = None,
         duration: Annotated[float | None, typer.Option(
@@ -163,6 +170,7 @@ def register(app: typer.Typer) -> None:
         quiet: Annotated[bool, typer.Option(
             "--quiet", "-q", help="No progress bar and no summary table.")] = False,
         force: Annotated[bool, typer.Option("--force", help=FORCE_HELP)] = False,
+        strict: Annotated[bool, typer.Option("--strict", help=STRICT_HELP)] = False,
     ) -> None:
         """Fly a mission in closed loop (double integrator or quadrotor) in wind and GPS error."""
         from uavmission.api.mission import open_mission
@@ -174,7 +182,8 @@ def register(app: typer.Typer) -> None:
             loaded = open_mission(mission)
             opts = SimulateOptions(plant=value(plant), command=value(command),
                                    wind_speed=speed, wind_direction=direction,
-                                   turbulence=value(turbulence), gps=value(gps), seed=seed,
+                                   turbulence=value(turbulence), gps=value(gps),
+                                   height=value(height), seed=seed,
                                    duration=duration, timing=not no_timing, force=force)
             try:
                 with ProgressBar("simulating", quiet or as_json) as progress:
@@ -193,4 +202,6 @@ def register(app: typer.Typer) -> None:
         if result.summary.get("status") == "failed":
             err(f"error: the run failed: {result.summary.get('failure')} (saved in "
                 f"{result.outdir})")
+            raise typer.Exit(EXIT_RUNTIME)
+        if strict and strict_failure(result.summary):
             raise typer.Exit(EXIT_RUNTIME)

@@ -177,6 +177,19 @@ class Vehicle(_Strict):
     altitude: Annotated[float, bounded(0.0, lim.MAX_ALTITUDE, "m", "altitude")] = Field(
         10.0, description="Flight altitude above home (m)."
     )
+    altitude_tolerance: Annotated[float, bounded(0.0, lim.MAX_ALTITUDE, "m", "altitude")] = (
+        Field(1.5, description="How far the true altitude may stray from `altitude` "
+              "before a flown sample counts as an altitude violation (m); below "
+              "`altitude`.")
+    )
+
+    @model_validator(mode="after")
+    def _tolerance_below_altitude(self) -> Vehicle:
+        if not self.altitude_tolerance < self.altitude:
+            _raise_if([("altitude_tolerance", f"must be below the altitude "
+                        f"({_fmt(self.altitude_tolerance)} >= {_fmt(self.altitude)} m): the "
+                        "band would reach the ground")])
+        return self
 
 
 class Sensor(_Strict):

@@ -7,7 +7,7 @@ behind PX4's default gains in calm air with perfect navigation. The command-line
 
 from __future__ import annotations
 
-from dataclasses import fields
+from dataclasses import fields, replace
 from typing import Literal
 
 from pydantic import (
@@ -23,6 +23,12 @@ from pydantic import (
 
 from uavmission.config import limits as lim
 from uavmission.controllers.px4 import LoopRates, Px4Gains
+from uavmission.disturbances.baro import BaroProfile
+from uavmission.disturbances.gps import PROFILES, GpsProfile
+
+_BARO = BaroProfile()
+# k of the navigation margin k·σ_h (docs/benchmarks.md, "Navigation-error margin").
+DEFAULT_MARGIN_SIGMAS = 2.5
 
 
 class _Strict(BaseModel):
@@ -152,6 +158,44 @@ class GpsSettings(_Strict):
     velocity_sigma: NonNegativeFloat | None = Field(
         None, le=lim.MAX_SPEED, description="Velocity σ (m/s)."
     )
+    margin_sigmas: NonNegativeFloat = Field(
+        DEFAULT_MARGIN_SIGMAS, le=10.0,
+        description="k of the navigation margin: the planner, the safety guard and the "
+        "exporters keep the *estimated* position k·σ_h inside the area and outside every "
+        "no-fly zone (σ_h: the profile's per-axis horizontal σ, √(bias² + white²)), so "
+        "the true position stays inside; 0 turns the margin off.",
+    )
+
+    def error_profile(self) -> GpsProfile:
+        """The named profile with this section's overrides applied."""
+        over = {k: getattr(self, k) for k in ("bias_sigma", "bias_tau", "noise_sigma",
+                                               "velocity_sigma") if getattr(self, k) is not None}
+        return replace(PROFILES[self.profile], **over)
+
+    def margin(self) -> float:
+        """The navigation-error margin k·σ_h (m)."""
+        return float(self.margin_sigmas) * self.error_profile().horizontal_sigma
+
+
+class HeightSettings(_Strict):
+    source: Literal["baro", "gps"] = Field(
+        "baro", description="Where the altitude estimate comes from: `baro` (PX4's "
+        "default height reference, EKF2_HGT_REF) or `gps` (the profile's vertical error).")
+    bias_sigma: NonNegativeFloat = Field(
+        _BARO.bias_sigma, le=lim.MAX_COORDINATE,
+        description="σ of the barometer's drifting offset (m).")
+    bias_tau: PositiveFloat = Field(
+        _BARO.bias_tau, le=lim.MAX_DURATION,
+        description="Correlation time of that offset (s).")
+    noise_sigma: NonNegativeFloat = Field(
+        _BARO.noise_sigma, le=lim.MAX_COORDINATE,
+        description="White height noise σ (m).")
+
+    def profile(self) -> BaroProfile | None:
+        """The barometer model, or None when the height comes from GPS."""
+        if self.source != "baro":
+            return None
+        return BaroProfile(self.bias_sigma, self.bias_tau, self.noise_sigma)
 
 
 class Simulation(_Strict):
@@ -200,6 +244,7 @@ class Simulation(_Strict):
     rates: Rates = Field(default_factory=Rates)
     wind: WindSettings = Field(default_factory=WindSettings)
     gps: GpsSettings = Field(default_factory=GpsSettings)
+    height: HeightSettings = Field(default_factory=HeightSettings)
     seed: int = Field(
         0, ge=0, le=lim.MAX_SEED,
         description="Seed of every random disturbance (0 … 2⁶⁴ − 1).",

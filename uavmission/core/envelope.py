@@ -29,6 +29,7 @@ import numpy as np
 from uavmission.core.discretise import double_integrator
 from uavmission.core.geometry import (
     convex_halfplanes,
+    distance_to_polygon_boundary,
     is_convex,
     points_in_circle,
     points_in_polygon,
@@ -123,6 +124,8 @@ class FlightEnvelope:
         Polygonal zones, each (V, 2).
     margin : float
         Extra distance (m) kept from every boundary (a navigation-error margin).
+    altitude_band : tuple of float, optional
+        ``(floor, ceiling)`` of the true altitude above home (m); None: not checked.
     """
 
     max_speed: float
@@ -132,6 +135,7 @@ class FlightEnvelope:
     no_fly_circles: tuple[tuple[float, float, float], ...] = ()
     no_fly_polygons: tuple[np.ndarray, ...] = ()
     margin: float = 0.0
+    altitude_band: tuple[float, float] | None = None
     _convex: tuple[np.ndarray, np.ndarray] | None = field(default=None, init=False,
                                                          repr=False, compare=False)
 
@@ -209,9 +213,58 @@ class FlightEnvelope:
             if bool(points_in_circle(pos, np.array([cx, cy]), rad + self.margin)):
                 return f"inside no-fly circle {i}"
         for i, poly in enumerate(self.no_fly_polygons):
-            if bool(points_in_polygon(pos, poly)):
+            if bool(points_in_polygon(pos, poly)) or (
+                    self.margin > 0 and float(distance_to_polygon_boundary(pos, poly))
+                    < self.margin):
                 return f"inside no-fly polygon {i}"
         return None
+
+    def intrusion(self, pos: np.ndarray) -> tuple[str, float] | None:
+        """Which boundary ``pos`` (2,) breaks and by how far, or None when allowed.
+
+        Parameters
+        ----------
+        pos : numpy.ndarray
+            (2,) position (m).
+
+        Returns
+        -------
+        tuple of (str, float) or None
+            ``("area", metres outside)`` or ``("no_fly", metres inside the deepest
+            zone)`` (margin included), or None.
+        """
+        why = self.position_ok(pos)
+        if why is None:
+            return None
+        if why == "outside the area" and self.area is not None:
+            d = float(distance_to_polygon_boundary(pos, self.area))
+            inside = bool(points_in_polygon(pos, self.area))
+            return "area", self.margin + (-d if inside else d)
+        depth = 0.0
+        for cx, cy, rad in self.no_fly_circles:
+            depth = max(depth, rad + self.margin - math.hypot(pos[0] - cx, pos[1] - cy))
+        for poly in self.no_fly_polygons:
+            d = float(distance_to_polygon_boundary(pos, poly))
+            depth = max(depth, self.margin + (d if bool(points_in_polygon(pos, poly))
+                                              else -d))
+        return "no_fly", depth
+
+    def altitude_excess(self, z: float) -> float:
+        """How far altitude ``z`` lies outside :attr:`altitude_band` (m; 0 inside).
+
+        Parameters
+        ----------
+        z : float
+            Altitude above home (m).
+
+        Returns
+        -------
+        float
+        """
+        if self.altitude_band is None:
+            return 0.0
+        lo, hi = self.altitude_band
+        return max(lo - z, z - hi, 0.0)
 
     # ------------------------------------------------------------------ the guard
     def check(self, x: np.ndarray, u: np.ndarray) -> str | None:

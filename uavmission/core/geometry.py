@@ -522,3 +522,96 @@ def circle_polygon(center: np.ndarray, radius: float, n: int = 32) -> np.ndarray
     rho = float(radius) / np.cos(np.pi / n)
     theta = 2.0 * np.pi * np.arange(n) / n
     return c + rho * np.stack([np.cos(theta), np.sin(theta)], axis=1)
+
+
+def distance_to_polygon_boundary(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
+    """Euclidean distance from points to the nearest edge of a polygon.
+
+    With :func:`points_in_polygon` this gives the depth of a point inside a zone or its
+    distance outside an area.
+
+    Parameters
+    ----------
+    points : numpy.ndarray
+        Points, shape (..., 2).
+    vertices : numpy.ndarray
+        Polygon vertices, shape (V ≥ 3, 2), either orientation.
+
+    Returns
+    -------
+    numpy.ndarray
+        Distances (m), shape (...).
+    """
+    v = _as_polygon(vertices)
+    p = np.asarray(points, dtype=float)[..., None, :]
+    d = distance_point_to_segment(p, v, np.roll(v, -1, axis=0))
+    return np.min(d, axis=-1)
+
+
+def inset_convex_polygon(vertices: np.ndarray, distance: float) -> np.ndarray | None:
+    """A convex polygon with every edge moved ``distance`` inward (outward when negative).
+
+    The result is the intersection of the moved half-planes A p ≤ b − d, whose vertices
+    are the intersections of consecutive moved edge lines; an edge whose length reaches
+    zero is dropped.  Moving outward by −d this way gives the mitred offset, which
+    contains the round one (the Minkowski sum with a disc), so it is conservative for a
+    zone that grows.
+
+    Parameters
+    ----------
+    vertices : numpy.ndarray
+        Convex polygon vertices, shape (V ≥ 3, 2), either orientation.
+    distance : float
+        How far to move each edge inward (m).
+
+    Returns
+    -------
+    numpy.ndarray or None
+        Counter-clockwise vertices (V', 2), or None when nothing is left.
+    """
+    normals, offsets = convex_halfplanes(vertices)
+    offsets = offsets - float(distance)
+    for _ in range(len(normals)):
+        n = len(normals)
+        if n < 3:
+            return None
+        pts = []
+        for i in range(n):  # corner between edge i-1 and edge i
+            j = (i - 1) % n
+            m = np.array([normals[j], normals[i]])
+            det = float(np.linalg.det(m))
+            if abs(det) < 1e-12:
+                pts.append(None)
+                continue
+            pts.append(np.linalg.solve(m, np.array([offsets[j], offsets[i]])))
+        # edge i runs from corner i to corner i+1; it survives when it keeps its direction
+        keep = []
+        for i in range(n):
+            a, b = pts[i], pts[(i + 1) % n]
+            tangent = np.array([-normals[i][1], normals[i][0]])
+            keep.append(a is not None and b is not None and float(tangent @ (b - a)) > 1e-12)
+        if all(keep):
+            poly = np.array(pts)
+            slack = 1e-9 * (1.0 + np.abs(offsets[:, None]))
+            return poly if bool(np.all(normals @ poly.T <= offsets[:, None] + slack)) else None
+        normals, offsets = normals[np.array(keep)], offsets[np.array(keep)]
+    return None
+
+
+def convex_hull(vertices: np.ndarray) -> np.ndarray:
+    """The convex hull of points, counter-clockwise (scipy's Qhull).
+
+    Parameters
+    ----------
+    vertices : numpy.ndarray
+        Points, shape (V ≥ 3, 2), not all on one line.
+
+    Returns
+    -------
+    numpy.ndarray
+        Hull vertices (H, 2), counter-clockwise.
+    """
+    from scipy.spatial import ConvexHull
+
+    v = _as_polygon(vertices)
+    return ensure_ccw(v[ConvexHull(v).vertices])

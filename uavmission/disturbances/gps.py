@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy import signal
@@ -41,6 +42,11 @@ class GpsProfile:
     vertical_factor: float = 1.5  # vertical σ relative to horizontal
     rate_hz: float = 10.0  # receiver update rate: samples of the error
 
+    @property
+    def horizontal_sigma(self) -> float:
+        """Per-axis σ of the horizontal position error, √(σ_bias² + σ_white²) (m)."""
+        return math.hypot(self.bias_sigma, self.noise_sigma)
+
 
 PROFILES: dict[str, GpsProfile] = {
     "none": GpsProfile(0.0, 30.0, 0.0, 0.0),
@@ -50,11 +56,31 @@ PROFILES: dict[str, GpsProfile] = {
 
 
 def gauss_markov(sigma: float, tau: float, dt: float, n: int,
-                 rng: np.random.Generator) -> np.ndarray:
-    """(n,) stationary first-order Gauss–Markov samples every ``dt`` (std σ, time τ)."""
+                 rng: np.random.Generator, *, stationary: bool = True) -> np.ndarray:
+    """(n,) first-order Gauss–Markov samples every ``dt`` (std σ, time τ).
+
+    Parameters
+    ----------
+    sigma, tau : float
+        Stationary standard deviation and correlation time.
+    dt : float
+        Sample spacing (s).
+    n : int
+        Samples.
+    rng : numpy.random.Generator
+        The stream.
+    stationary : bool
+        Start in the stationary distribution (std σ at every time); False starts at 0,
+        the variance then growing as σ² (1 − e^{−2t/τ}).
+
+    Returns
+    -------
+    numpy.ndarray
+    """
     a = math.exp(-dt / tau)
     drive = rng.standard_normal(n) * sigma * math.sqrt(1.0 - a * a)
-    drive[0] = rng.standard_normal() * sigma
+    start = rng.standard_normal() * sigma
+    drive[0] = start if stationary else 0.0
     return signal.lfilter([1.0], [1.0, -a], drive)
 
 
@@ -85,9 +111,28 @@ class NavigationError:
 
 
 def make_gps_error(duration: float, dt: float | None = None,
-                   profile: str | GpsProfile = "none", seed: int = 0) -> NavigationError:
-    """Navigation error over [0, duration] for a profile, sampled every ``dt`` (default:
-    the profile's receiver period 1 / rate_hz)."""
+                   profile: str | GpsProfile = "none", seed: int = 0,
+                   height: Any = None) -> NavigationError:
+    """Navigation error over [0, duration] for a profile, sampled every ``dt``.
+
+    Parameters
+    ----------
+    duration : float
+        Span to cover (s).
+    dt : float, optional
+        Sample spacing (s); default the profile's receiver period 1 / rate_hz.
+    profile : str or GpsProfile
+        The horizontal (and GPS vertical) error.
+    seed : int
+        The run's seed.
+    height : BaroProfile, optional
+        Barometric height: the vertical error is the barometer's
+        (:mod:`uavmission.disturbances.baro`) in place of the GPS's.
+
+    Returns
+    -------
+    NavigationError
+    """
     p = PROFILES[profile] if isinstance(profile, str) else profile
     dt = 1.0 / p.rate_hz if dt is None else dt
     n = int(math.floor(duration / dt + 1e-9)) + 2
@@ -104,4 +149,8 @@ def make_gps_error(duration: float, dt: float | None = None,
             pos[:, axis] += rng.standard_normal(n) * p.noise_sigma * scale[axis]
         if p.velocity_sigma > 0:
             vel[:, axis] = rng.standard_normal(n) * p.velocity_sigma * scale[axis]
+    if height is not None:
+        from uavmission.disturbances.baro import baro_height_error
+
+        pos[:, 2] = baro_height_error(n, dt, height, seed)
     return NavigationError(t, pos, vel)

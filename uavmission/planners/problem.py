@@ -10,11 +10,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import replace
 
 import numpy as np
 
 from uavmission.config.model import Mission
 from uavmission.core.coverage import default_bounds
+from uavmission.core.envelope import FlightEnvelope
+from uavmission.core.geometry import convex_hull, inset_convex_polygon
 from uavmission.core.mixture import GaussianMixture
 from uavmission.errors import InputError, Problem
 from uavmission.planners.base import CoverageProblem
@@ -208,3 +211,66 @@ def coverage_problem(
         no_fly_circles=circles,
         no_fly_polygons=polygons,
     )
+
+
+def keep_in_problem(problem: CoverageProblem, margin: float,
+                    field: str = "simulation.gps.margin_sigmas") -> CoverageProblem:
+    """``problem`` with its area shrunk and its no-fly zones grown by ``margin`` metres.
+
+    What the planner, the safety guard and the exporters keep the *estimated* position
+    inside, so that the true position, within ``margin`` of the estimate, stays inside the
+    mission's own shapes.  The area (convex) moves every edge inward; a circle grows its
+    radius; a polygon is replaced by its convex hull moved outward (the mitred offset
+    contains the round one, so this is conservative).
+
+    Parameters
+    ----------
+    problem : CoverageProblem
+        The mission's problem.
+    margin : float
+        Navigation-error margin (m), ≥ 0; 0 returns ``problem``.
+    field : str
+        The setting named in the error when nothing is left of the area.
+
+    Returns
+    -------
+    CoverageProblem
+
+    Raises
+    ------
+    InputError
+        When the margin leaves no area to fly in.
+    """
+    if margin <= 0.0:
+        return problem
+    area = problem.area
+    if area is not None:
+        area = inset_convex_polygon(area, margin)
+        if area is None:
+            raise InputError(Problem("mission", f"a navigation margin of {margin:.3g} m "
+                                     "leaves nothing of the area (lower k, or choose a "
+                                     "more accurate navigation profile)", field))
+    circles = tuple((cx, cy, rad + margin) for cx, cy, rad in problem.no_fly_circles)
+    polygons = tuple(inset_convex_polygon(convex_hull(p), -margin)
+                     for p in problem.no_fly_polygons)
+    return replace(problem, area=area, no_fly_circles=circles,
+                   no_fly_polygons=tuple(p for p in polygons if p is not None))
+
+
+def mission_envelope(problem: CoverageProblem, mission: Mission) -> FlightEnvelope:
+    """The mission's own shapes and altitude band: what the true path is judged against.
+
+    Parameters
+    ----------
+    problem : CoverageProblem
+        The mission's problem (no navigation margin).
+    mission : Mission
+        The mission (altitude and its tolerance).
+
+    Returns
+    -------
+    FlightEnvelope
+    """
+    v = mission.vehicle
+    alt, tol = float(v.altitude), float(v.altitude_tolerance)
+    return replace(problem.envelope, altitude_band=(alt - tol, alt + tol))

@@ -30,7 +30,7 @@ from uavmission.runner.pilots import LoopCounts, Pilot
 from uavmission.runner.record import StepRecord
 from uavmission.runner.target import TargetScenario
 from uavmission.util.signals import Terminated, active_request, shield, stop_reason
-from uavmission.vehicles.base import Disturbance, Vehicle
+from uavmission.vehicles.base import Disturbance, Vehicle, VehicleSnapshot
 
 Progress = Callable[[int, int], None]
 
@@ -135,7 +135,8 @@ class ClosedLoop:
     grid : CoverageGrid
         The coverage metric's grid (fresh; the start is added here).
     envelope : FlightEnvelope
-        Limits; flown positions are checked against it.
+        The mission's own shapes and altitude band (no navigation margin): flown, true
+        positions are checked against it.
     steps : int
         K, samples to run.
     counts : LoopCounts
@@ -242,18 +243,14 @@ class ClosedLoop:
         with shield():
             flown = nav is not None
             if flown:
-                why = self.envelope.position_ok(x_new[:2])
-                if why is not None:
-                    if self.counts.area_violations == 0:
-                        self.emit(t + self.Ts, "warning", f"t={t + self.Ts:.2f} s: the vehicle "
-                                  f"is {why} (first of the steps counted in area_violations)")
-                    self.counts.area_violations += 1
+                self._check_truth(t + self.Ts, x_new)
             accel = (x_new[2:] - x[2:]) / self.Ts if flown else d.control
             ref = self.pilot.reference
             record = StepRecord(
                 k, t, x, accel, self.coverage, d.solve, d.predicted, d.fallback,
                 estimate=est if flown else None,
                 reference=ref.at(t)[:2] if (flown and ref is not None) else None,
+                estimate_z=self._altitude_estimate(t, snap),
                 vehicle=snap, wind=self.wind.at(t) if (flown and self.wind) else None,
                 target=tgt)
             self.grid.add(x_new[:2])
@@ -266,17 +263,42 @@ class ClosedLoop:
         if self.progress is not None:
             self.progress(k + 1, self.K)
 
+    def _altitude_estimate(self, t: float, snap: VehicleSnapshot | None) -> float | None:
+        """The altitude the vehicle believes it is at (truth + vertical error)."""
+        if snap is None or self.navigation is None:
+            return None
+        return float(snap.z + self.navigation.error.at(t)[2])
+
+    def _check_truth(self, t: float, x: np.ndarray) -> None:
+        """Count a true position outside the mission's shapes or altitude band."""
+        env, log = self.envelope, self.counts.violations
+        hit = env.intrusion(x[:2])
+        if hit is not None:
+            kind, depth = hit
+            self.counts.area_violations += 1
+            if log.add(kind, depth, t):
+                where = "outside the area" if kind == "area" else "inside a no-fly zone"
+                self.emit(t, "warning", f"t={t:.2f} s: the true position is {where} by "
+                          f"{depth:.2f} m (first such sample; see violations in the summary)")
+        if env.altitude_band is not None:
+            excess = env.altitude_excess(self.vehicle.snapshot().z)
+            if excess > 0.0 and log.add("altitude", excess, t):
+                self.emit(t, "warning", f"t={t:.2f} s: the true altitude is {excess:.2f} m "
+                          "outside the altitude band (first such sample)")
+
     def _closing_row(self) -> StepRecord:
         t = self.n * self.Ts
         x = self.state
         nav = self.navigation
         flown = nav is not None
         ref = self.pilot.reference
+        snap = self.vehicle.snapshot() if flown else None
         return StepRecord(
             self.n, t, x, np.zeros(2), self.coverage,
             estimate=nav.estimate(t, x) if flown else None,
             reference=ref.at(t)[:2] if (flown and ref is not None) else None,
-            vehicle=self.vehicle.snapshot() if flown else None,
+            estimate_z=self._altitude_estimate(t, snap),
+            vehicle=snap,
             wind=self.wind.at(t) if (flown and self.wind) else None,
             target=self.target.final() if self.target is not None else None,
             final=True)

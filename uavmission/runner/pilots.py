@@ -33,6 +33,66 @@ Emit = Callable[[float, str, str], None]
 
 
 @dataclass
+class Violations:
+    """Samples of the true path that broke the mission's shapes or altitude band.
+
+    Parameters
+    ----------
+    samples : dict
+        Count per kind: ``area`` (outside), ``no_fly`` (inside a zone), ``altitude``.
+    worst_m : dict
+        Largest distance per kind (m): outside the area, into a zone, off the band.
+    first_s : dict
+        Time of the first sample per kind (s).
+    """
+
+    samples: dict[str, int] = field(
+        default_factory=lambda: {"area": 0, "no_fly": 0, "altitude": 0})
+    worst_m: dict[str, float] = field(
+        default_factory=lambda: {"area": 0.0, "no_fly": 0.0, "altitude": 0.0})
+    first_s: dict[str, float | None] = field(
+        default_factory=lambda: {"area": None, "no_fly": None, "altitude": None})
+
+    def add(self, kind: str, distance: float, t: float) -> bool:
+        """Count one violating sample; True when it is the first of its kind.
+
+        Parameters
+        ----------
+        kind : str
+            ``area``, ``no_fly`` or ``altitude``.
+        distance : float
+            How far past the boundary (m).
+        t : float
+            When (s).
+
+        Returns
+        -------
+        bool
+        """
+        self.samples[kind] += 1
+        self.worst_m[kind] = max(self.worst_m[kind], float(distance))
+        first = self.first_s[kind] is None
+        if first:
+            self.first_s[kind] = float(t)
+        return first
+
+    @property
+    def total(self) -> int:
+        """Violating samples of every kind."""
+        return sum(self.samples.values())
+
+    def figures(self) -> dict[str, dict[str, Any]]:
+        """The summary's ``violations`` block: samples, worst (m), first (s) per kind.
+
+        Returns
+        -------
+        dict
+        """
+        return {k: {"samples": self.samples[k], "worst_m": self.worst_m[k],
+                    "first_s": self.first_s[k]} for k in self.samples}
+
+
+@dataclass
 class LoopCounts:
     """What went wrong or was changed during a run, for the summary.
 
@@ -48,6 +108,8 @@ class LoopCounts:
         Steps a flown vehicle held position for want of a plan.
     area_violations : int
         Flown (true) positions outside the area or inside a no-fly zone.
+    violations : Violations
+        The same by kind, with the altitude band and the worst distances.
     start : StartAdjustments
         Starts moved before they were handed to the planner.
     solve_ms : list of float
@@ -59,6 +121,7 @@ class LoopCounts:
     unsafe_steps: int = 0  # even braking could not keep the next position allowed
     hold_steps: int = 0
     area_violations: int = 0  # true (flown) positions outside the area or in a zone
+    violations: Violations = field(default_factory=Violations)
     start: StartAdjustments = field(default_factory=StartAdjustments)
     solve_ms: list[float] = field(default_factory=list)
 

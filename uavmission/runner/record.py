@@ -68,6 +68,8 @@ class StepRecord:
         (4,) the navigation estimate at t (flown runs).
     reference : tuple or None
         ((x, y, z), (vx, vy, vz)) the controller's reference at t (flown runs).
+    estimate_z : float or None
+        The altitude estimate at t (m; flown runs).
     vehicle : VehicleSnapshot or None
         Altitude, attitude and motors at t (flown runs).
     wind : list of float or None
@@ -88,6 +90,7 @@ class StepRecord:
     fallback: bool = False
     estimate: np.ndarray | None = None
     reference: tuple | None = None
+    estimate_z: float | None = None
     vehicle: VehicleSnapshot | None = None
     wind: list[float] | None = None
     target: TargetStep | None = None

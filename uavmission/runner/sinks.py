@@ -21,7 +21,7 @@ from uavmission.runner.record import StepRecord
 
 BASE_COLUMNS = ("t", "x", "y", "vx", "vy", "ax", "ay", "coverage")
 FLOWN_COLUMNS = ("est_x", "est_y", "est_vx", "est_vy", "ref_x", "ref_y", "ref_vx", "ref_vy",
-                 "z", "roll_deg", "pitch_deg", "yaw_deg", "tilt_deg")
+                 "z", "est_z", "ref_z", "roll_deg", "pitch_deg", "yaw_deg", "tilt_deg")
 TARGET_COLUMNS = ("target_x", "target_y", "target_vx", "target_vy", "detected", "distance",
                   "components", "in_region")
 
@@ -174,10 +174,11 @@ class CsvSink(IgnoringSink):
         """
         vals: list[Any] = [r.t, *r.state, *r.accel, r.coverage]
         if self.flown:
-            (px, py, _), (vx, vy, _) = r.reference
+            (px, py, pz), (vx, vy, _) = r.reference
             snap = r.vehicle
             tilt = math.degrees(float(tilt_angle(np.array(snap.q))))
-            vals += [*r.estimate, px, py, vx, vy, snap.z, *_euler_deg(snap.q), tilt,
+            est_z = snap.z if r.estimate_z is None else r.estimate_z
+            vals += [*r.estimate, px, py, vx, vy, snap.z, est_z, pz, *_euler_deg(snap.q), tilt,
                      *snap.commands, *r.wind]
         if self.target:
             tg = r.target

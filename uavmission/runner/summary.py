@@ -10,8 +10,9 @@ from typing import Any
 import numpy as np
 
 from uavmission.config.loader import LoadedMission
+from uavmission.core.envelope import FlightEnvelope
 from uavmission.core.trajectory import Trajectory
-from uavmission.runner.pilots import LoopCounts
+from uavmission.runner.pilots import LoopCounts, Violations
 from uavmission.util.signals import run_status
 from uavmission.util.versions import package_versions
 
@@ -211,3 +212,25 @@ def clean_json(summary: dict[str, Any]) -> dict[str, Any]:
                       parse_constant=lambda c: None)
 
 
+
+
+def path_violations(traj: Trajectory, envelope: FlightEnvelope) -> Violations:
+    """The samples of a planned path outside the mission's area or inside a no-fly zone.
+
+    Parameters
+    ----------
+    traj : Trajectory
+        The path (its positions are taken as flown: a plan is flown by an ideal vehicle).
+    envelope : FlightEnvelope
+        The mission's own shapes (no navigation margin).
+
+    Returns
+    -------
+    Violations
+    """
+    log = Violations()
+    for t, state in zip(traj.t, traj.states, strict=True):
+        hit = envelope.intrusion(state[:2])
+        if hit is not None:
+            log.add(hit[0], hit[1], float(t))
+    return log
