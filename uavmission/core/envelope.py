@@ -271,7 +271,8 @@ class FlightEnvelope:
         """Why applying ``u`` at ``x`` breaks a limit, or None when it does not.
 
         The next state is the ZOH double integrator (2.29) x⁺ = A x + B u; checked are
-        ‖u‖ ≤ a_max, ‖v⁺‖ ≤ v_max and :meth:`position_ok` of p⁺.
+        ‖u‖ ≤ a_max, ‖v⁺‖ ≤ v_max and :meth:`position_ok` of p⁺ — a p⁺ still outside
+        the allowed set passes when it is nearer to it than p (the way back in).
 
         Parameters
         ----------
@@ -295,7 +296,14 @@ class FlightEnvelope:
         v = float(np.hypot(nxt[2], nxt[3]))
         if v > self.max_speed * (1 + LIMIT_TOL):
             return f"|v| = {v:.6g} m/s would exceed v_max = {self.max_speed:g}"
-        return self.position_ok(nxt[:2])
+        why = self.position_ok(nxt[:2])
+        if why is not None:
+            # Outside already (a start outside a navigation margin, a gust): a step that
+            # comes back toward the allowed set is allowed, or the vehicle never returns.
+            now, then = self.intrusion(x[:2]), self.intrusion(nxt[:2])
+            if now is not None and then is not None and then[1] < now[1]:
+                return None
+        return why
 
     def braking(self, x: np.ndarray) -> np.ndarray:
         """The fallback control: brake toward rest within a_max.

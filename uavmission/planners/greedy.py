@@ -130,19 +130,23 @@ class GreedyPlanner:
             ok &= np.hypot(*(pts - c).T) >= rad + margin
         return ok
 
-    def _point_clear(self, x: float, y: float) -> bool:
-        """Scalar version of ``_allowed_points`` with the plain margin (hot path: plain
-        floats, no numpy call overhead)."""
-        m = self._margin
+    def _point_clear(self, x: float, y: float, m: float | None = None) -> bool:
+        """Scalar version of ``_allowed_points`` with the plain margin, or ``m`` (hot
+        path: plain floats, no numpy call overhead)."""
+        m = self._margin if m is None else m
         for (nx, ny), b in self._halfplanes_py:
             if nx * x + ny * y > b - m:
                 return False
         return all(math.hypot(x - cx, y - cy) >= rad + m for cx, cy, rad in self._circles_py)
 
     def _segment_clear(self, a: np.ndarray, b: np.ndarray) -> bool:
-        """Both ends inside the (convex) area and the segment clear of every zone."""
+        """Both ends inside the (convex) area and the segment clear of every zone.
+
+        The start ``a`` need only be inside (it may sit within the margin, e.g. a start
+        at the edge); the goal ``b`` must clear the margin.
+        """
         ax, ay, bx, by = float(a[0]), float(a[1]), float(b[0]), float(b[1])
-        if not (self._point_clear(ax, ay) and self._point_clear(bx, by)):
+        if not (self._point_clear(ax, ay, 0.0) and self._point_clear(bx, by)):
             return False
         dx, dy = bx - ax, by - ay
         dd = dx * dx + dy * dy

@@ -235,7 +235,8 @@ class DirectPilot(_Checked):
         -------
         Decision
         """
-        res = self.planner.step(state.copy())
+        # a start outside a navigation margin is planned from its nearest feasible point
+        res = self.planner.step(self.envelope.feasible_start(state, self.counts.start))
         u = self._solved(t, res, "; planner used its fallback")
         why = self.envelope.check(state, u)
         if why is not None:
