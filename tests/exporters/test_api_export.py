@@ -141,7 +141,7 @@ def test_a_run_mcap_is_read_through_the_recorder(tmp_path: Path) -> None:
     assert result.source == "run log" and result.files == [tmp_path / "run" / "mission.plan"]
     assert result.count == 41
     items = json.loads(result.files[0].read_text())["mission"]["items"]
-    assert len(items) == result.items == 2 + 40 + 1
+    assert len(items) == result.items == 1 + result.speed_items + 40 + 1
     # A folder holding only the log is read through it as well.
     again = export_waypoints(path.parent, ExportOptions(formats=["qgc-plan"]))
     assert again.source == "run log" and again.count == result.count

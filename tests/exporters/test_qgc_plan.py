@@ -80,7 +80,9 @@ def test_items_follow_the_flight() -> None:
     items = m["items"]
     traj = ellipse_trajectory()
     n_wp = len(range(0, len(traj), 5))  # every 0.5 s of a 0.1 s trajectory
-    assert [it["command"] for it in items] == [22, 178] + [16] * (n_wp - 1) + [20]
+    commands = [it["command"] for it in items]
+    assert commands[:2] == [22, 178] and commands[-1] == 20
+    assert [c for c in commands if c != 178] == [22] + [16] * (n_wp - 1) + [20]
     assert [it["doJumpId"] for it in items] == list(range(1, len(items) + 1))
     assert all(it["type"] == "SimpleItem" and it["autoContinue"] is True for it in items)
     takeoff, speed = items[0], items[1]
@@ -88,8 +90,11 @@ def test_items_follow_the_flight() -> None:
     assert speed["frame"] == 2 and "Altitude" not in speed
     assert speed["params"][0] == 1 and speed["params"][2] == -1
     for it in items[2:-1]:
+        if it["command"] == 178:
+            continue
         assert it["frame"] == 3 and it["AltitudeMode"] == 1 and it["params"][6] == 15.0
         assert it["params"][3] is None  # PX4: yaw unset
+        assert it["params"][1] == pytest.approx(0.5 * 2.0)  # acceptance: r / 2
     assert m["firmwareType"] == 12 and m["vehicleType"] == 2 and m["globalPlanAltitudeMode"] == 1
     # Waypoints back in local metres (independent inverse) sit on the trajectory samples.
     lat = np.array([it["params"][4] for it in items if it["frame"] == 3])
@@ -107,8 +112,28 @@ def test_planned_speed_is_the_mean_speed_of_the_plan() -> None:
 
     mean = quad(speed, 0.0, 60.0)[0] / 60.0
     m = plan()["mission"]
-    assert m["hoverSpeed"] == pytest.approx(mean, rel=1e-3)
-    assert m["items"][1]["params"][1] == m["hoverSpeed"] == m["cruiseSpeed"]
+    assert m["hoverSpeed"] == pytest.approx(mean, rel=1e-3) == m["cruiseSpeed"]
+
+
+def test_each_leg_carries_its_planned_speed_within_the_tolerance() -> None:
+    # The ellipse is flown at 2..3 m/s: the speed items follow it, each leg's commanded
+    # speed within 0.25 m/s of its own planned speed (chord over 0.5 s).
+    m = plan()["mission"]
+    legs, speed = [], None
+    for it in m["items"][1:]:
+        if it["command"] == 178:
+            assert it["params"][0] == 1 and it["params"][2] == -1
+            speed = it["params"][1]
+        elif it["command"] == 16:
+            legs.append(speed)
+    traj = ellipse_trajectory()
+    wp = traj.positions[::5]
+    planned = np.linalg.norm(np.diff(wp, axis=0), axis=1) / 0.5
+    assert np.max(np.abs(np.array(legs) - planned)) <= 0.25 + 1e-9
+    changes = [it for it in m["items"] if it["command"] == 178]
+    assert 4 <= len(changes) < len(legs) / 4  # merged, but not one averaged speed
+    values = [it["params"][1] for it in changes]
+    assert all(a != b for a, b in zip(values, values[1:], strict=False))
 
 
 @pytest.mark.parametrize(("end", "last"), [("rtl", 20), ("land", 21), ("hold", 16)])

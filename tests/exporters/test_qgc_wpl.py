@@ -30,7 +30,14 @@ def test_pymavlink_loads_every_item(tmp_path: Path, end: str, last: int, firmwar
     assert (home.seq, home.current, home.frame, home.command) == (0, 1, 0, 16)
     assert home.z == ORIGIN[2]
     commands = [w.command for w in wps[1:]]
-    assert commands == [22, 178] + [16] * (result.count - 1) + ([last] if end != "hold" else [])
+    assert commands[:2] == [22, 178] and commands.count(178) == result.speed_items
+    assert [c for c in commands if c != 178] == ([22] + [16] * (result.count - 1)
+                                                 + ([last] if end != "hold" else []))
+    for w in wps[1:]:
+        if w.command == 178:
+            assert (w.frame, w.param1, w.param3) == (2, 1, -1) and 0.1 <= w.param2 <= 5.0
+        if w.command == 16:
+            assert w.param2 == pytest.approx(result.acceptance_radius) == 1.0
     assert [w.seq for w in wps] == list(range(len(wps)))
     assert all(w.current == 0 and w.autocontinue == 1 for w in wps[1:])
     for w in wps[1:]:

@@ -13,6 +13,9 @@ import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 from uavmission.config.loader import LoadedMission, load_mission
 from uavmission.core.trajectory import Trajectory
@@ -21,16 +24,21 @@ from uavmission.exporters import EXPORTERS, EndAction, Firmware
 from uavmission.exporters.build import (
     DEFAULT_EVERY_S,
     build_export,
+    check_flight_options,
     check_formats,
     check_selection,
     describe_selection,
     output_paths,
     require_origin,
 )
+from uavmission.exporters.flown import smooth_and_retime
 from uavmission.exporters.items import mission_items
 from uavmission.exporters.readback import (
     MISSION_COPY,
     RUN_MCAP,
+    TRAJECTORY_CSV,
+    has_reference,
+    read_reference_csv,
     read_run_folder,
     read_run_log,
     read_trajectory_csv,
@@ -47,6 +55,81 @@ DEFAULT_BASE_NAME = "mission"
 MISSION_SUFFIXES = (".yaml", ".yml")
 
 Progress = Callable[[str], None]
+CLI_FILE = "command line"
+
+
+def trajectory_coverage(mission: Any, positions: np.ndarray) -> np.ndarray:
+    """H_k (2.20) along ``positions`` on the mission's coverage grid (the loop's metric).
+
+    Parameters
+    ----------
+    mission : Mission
+        The mission (map, footprint, grid).
+    positions : numpy.ndarray
+        (K, 2) positions, one per sample (m).
+
+    Returns
+    -------
+    numpy.ndarray
+        (K,) covered mass after each position.
+    """
+    from uavmission.api.problem import coverage_problem
+    from uavmission.core.coverage import CoverageGrid
+
+    problem = coverage_problem(mission)
+    grid = CoverageGrid(problem.mixture, problem.bounds, problem.cell_size, problem.radius)
+    return grid.add_path(np.asarray(positions, dtype=float))
+
+
+def source_figures(source: RunInput, run: str) -> dict[str, Any]:
+    """What the ``.plan`` records of the trajectory it was made from: the run, which
+    trajectory, T, and that trajectory's H(T) and mean coverage over T.
+
+    A plan run's table carries H_k; a simulate run's planned reference (or a smoothed
+    flown path) is evaluated on the mission's coverage grid (:func:`trajectory_coverage`).
+
+    Parameters
+    ----------
+    source : RunInput
+        The run read back.
+    run : str
+        RUN as given.
+
+    Returns
+    -------
+    dict
+        ``run``, ``source``, ``duration_s``, ``coverage_final``, ``coverage_mean``.
+    """
+    traj = source.trajectory
+    duration = float(source.loaded.mission.planner.duration)
+    coverage = traj.coverage
+    if len(coverage) != len(traj) or not np.all(np.isfinite(coverage)):
+        coverage = trajectory_coverage(source.loaded.mission, traj.positions)
+    final, mean = coverage_over(traj.t - traj.t[0], coverage, duration)
+    return {"run": run, "source": source.source, "mission": source.loaded.mission.name,
+            "duration_s": duration, "coverage_final": final, "coverage_mean": mean}
+
+
+def coverage_over(t: np.ndarray, coverage: np.ndarray, duration: float) -> tuple[float, float]:
+    """H(T) and the mean of H over [0, T] of a (possibly unevenly timed) coverage curve.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Times from 0 (s), increasing.
+    coverage : numpy.ndarray
+        H at those times.
+    duration : float
+        T (s); a curve that ends before T holds its last value.
+
+    Returns
+    -------
+    tuple of float
+        (H(T), mean of H over T).
+    """
+    grid = np.linspace(0.0, duration, 2001)
+    h = np.interp(grid, t, coverage)
+    return float(h[-1]), float(np.trapezoid(h, grid) / duration)
 
 
 @dataclass(frozen=True)
@@ -71,6 +154,17 @@ class ExportOptions:
         What the vehicle does after the last waypoint.
     firmware : {"px4", "ardupilot"}
         The autopilot the mission items are written for.
+    source : {"planned", "flown"}
+        Of a ``simulate`` run: its planned reference (the ``ref_*`` columns, default) or
+        its flown path, smoothed and re-timed within the speed limit
+        (:func:`~uavmission.exporters.flown.smooth_and_retime`). A plan run (or a mission
+        file) has only the planned trajectory: ``"flown"`` is refused there.
+    speed_tolerance : float or None
+        Spread of planned leg speeds that share one ``DO_CHANGE_SPEED`` (m/s); default
+        :data:`~uavmission.exporters.build.DEFAULT_SPEED_TOLERANCE`.
+    acceptance : float or None
+        Waypoint acceptance radius as a fraction of the footprint radius; default
+        :data:`~uavmission.exporters.build.DEFAULT_ACCEPTANCE_FRACTION`.
     """
 
     formats: Sequence[str] = ("qgc-plan",)
@@ -79,6 +173,9 @@ class ExportOptions:
     tolerance: float | None = None
     end: EndAction = "rtl"
     firmware: Firmware = "px4"
+    source: str = "planned"
+    speed_tolerance: float | None = None
+    acceptance: float | None = None
 
 
 @dataclass(frozen=True)
@@ -110,9 +207,15 @@ class ExportResult:
     mission_name : str
         The mission's ``name``.
     source : str
-        What RUN was: ``"run folder"``, ``"run log"`` or ``"mission file (planned)"``.
+        What RUN was: ``"run folder"``, ``"run log"`` or ``"mission file (planned)"``,
+        with the trajectory taken (``"planned reference"`` / ``"flown, smoothed"``) for a
+        simulate run.
     notes : list of str
         The mission loader's notes and what the safety refinement added.
+    speed_items : int
+        ``DO_CHANGE_SPEED`` items in the ``.plan`` / ``.waypoints``.
+    acceptance_radius : float
+        The waypoints' acceptance radius (m).
     """
 
     files: list[Path]
@@ -124,6 +227,8 @@ class ExportResult:
     mission_name: str
     source: str
     notes: list[str] = field(default_factory=list)
+    speed_items: int = 0
+    acceptance_radius: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -177,7 +282,40 @@ def _plan_first(loaded: LoadedMission, progress: Progress | None) -> Trajectory:
     return result.trajectory
 
 
-def read_run_input(run: Path, progress: Progress | None = None) -> RunInput:
+SOURCES = ("planned", "flown")
+
+
+def _check_source(source: str) -> None:
+    if source not in SOURCES:
+        raise InputError(Problem(CLI_FILE, f"must be one of {', '.join(SOURCES)}, got "
+                                           f"{source!r}", "--source"))
+
+
+def _only_planned(source: str, what: str) -> None:
+    """``--source flown`` on something that was never flown is an error, not a silent
+    synonym: the user asked for a flight that does not exist."""
+    if source == "flown":
+        raise InputError(Problem(CLI_FILE, f"{what} has only the planned trajectory, nothing "
+                                           "was flown; use --source planned (the default) or "
+                                           "export a `uavmission simulate` run folder",
+                                 "--source"))
+
+
+def _folder_trajectory(run: Path, source: str, mission: Any, fallback: Trajectory
+                       ) -> tuple[Trajectory, str]:
+    """The trajectory of a run folder for ``source``, and how it is named."""
+    table = run / TRAJECTORY_CSV
+    if not table.is_file() or not has_reference(table):
+        _only_planned(source, f"{run} (a plan run)")
+        return fallback, "run folder"
+    if source == "planned":
+        return read_reference_csv(table), "run folder, planned reference"
+    return (smooth_and_retime(fallback, float(mission.vehicle.max_speed)),
+            "run folder, flown path (smoothed, re-timed)")
+
+
+def read_run_input(run: Path, progress: Progress | None = None,
+                   source: str = "planned") -> RunInput:
     """Mission and trajectory of RUN: a run folder, its run.mcap, or a mission file.
 
     A run folder is read by :func:`~uavmission.exporters.readback.read_run_folder` (its
@@ -190,6 +328,8 @@ def read_run_input(run: Path, progress: Progress | None = None) -> RunInput:
         A run folder, a ``.mcap`` run log, or a mission file (``.yaml`` / ``.yml``).
     progress : callable or None
         Called with a line of text while a mission file is planned.
+    source : {"planned", "flown"}
+        Which trajectory of a simulate run (see :class:`ExportOptions`).
 
     Returns
     -------
@@ -205,20 +345,29 @@ def read_run_input(run: Path, progress: Progress | None = None) -> RunInput:
     KeyboardInterrupt, Terminated
         When planning a mission file was stopped by SIGINT, or by SIGTERM / SIGHUP.
     """
+    _check_source(source)
     run = Path(run)
     if run.is_dir():
         if not (run / MISSION_COPY).is_file() and (run / RUN_MCAP).is_file():
-            return read_run_input(run / RUN_MCAP, progress)  # the log holds the mission
+            return read_run_input(run / RUN_MCAP, progress, source)  # the log holds the mission
         loaded, trajectory = read_run_folder(run)
+        trajectory, what = _folder_trajectory(run, source, loaded.mission, trajectory)
         return RunInput(loaded, trajectory, str(run / MISSION_COPY), run / DEFAULT_BASE_NAME,
-                        "run folder")
+                        what)
     if not run.exists():
         raise InputError(Problem(str(run), "no such file or folder"))
     if run.suffix == ".mcap":
+        if (run.parent / TRAJECTORY_CSV).is_file() and has_reference(run.parent /
+                                                                      TRAJECTORY_CSV):
+            raise InputError(Problem(str(run), "the log of a simulate run: export its run "
+                                               f"folder {run.parent} instead (its "
+                                               "trajectory.csv holds the planned reference)"))
+        _only_planned(source, f"{run}")
         loaded, trajectory = read_run_log(run)
         return RunInput(loaded, trajectory, f"{run} (mission)", run.parent / DEFAULT_BASE_NAME,
                         "run log")
     if run.suffix.lower() in MISSION_SUFFIXES:
+        _only_planned(source, f"{run} (a mission file, planned first)")
         loaded = load_mission(run)
         require_origin(loaded.mission, str(run))  # fail before spending time planning
         trajectory = _plan_first(loaded, progress)
@@ -262,11 +411,15 @@ def export_waypoints(
     """
     formats = check_formats(options.formats)
     check_selection(options.every, options.tolerance)
-    source = read_run_input(Path(run), progress)
+    check_flight_options(options.speed_tolerance, options.acceptance)
+    _check_source(options.source)
+    source = read_run_input(Path(run), progress, options.source)
     export = build_export(
         source.loaded.mission, source.trajectory, file=source.mission_file,
         every=options.every, tolerance=options.tolerance, end=options.end,
-        firmware=options.firmware,
+        firmware=options.firmware, speed_tolerance=options.speed_tolerance,
+        acceptance=options.acceptance,
+        source=source_figures(source, str(run)),
     )
     paths = output_paths(Path(options.base) if options.base else source.default_base, formats)
     for path in paths:  # an export never overwrites a run's own files
@@ -287,6 +440,8 @@ def export_waypoints(
         cruise_speed=export.cruise_speed,
         mission_name=export.mission_name,
         source=source.source,
+        speed_items=sum(1 for it in mission_items(export) if it.command == 178),
+        acceptance_radius=export.acceptance_radius,
         notes=list(source.loaded.notes) + ([
             f"added {export.added_for_safety} waypoint(s) from the planned path where a "
             "straight segment would have cut a no-fly zone or left the area"

@@ -11,7 +11,7 @@ the same items.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import ClassVar, Literal, Protocol
+from typing import Any, ClassVar, Literal, Protocol
 
 import numpy as np
 
@@ -106,6 +106,15 @@ class WaypointExport:
         Largest distance of the planned path from the straight segments (m).
     added_for_safety : int, optional
         Waypoints inserted so that no segment cuts a zone.
+    leg_speeds : numpy.ndarray or None, optional
+        Commanded ground speed of each leg i -> i+1 (m/s), shape (n - 1,), piecewise
+        constant: a ``DO_CHANGE_SPEED`` item is written wherever it changes. None: the one
+        ``cruise_speed`` for every leg.
+    acceptance_radius : float, optional
+        ``NAV_WAYPOINT`` param2 (m); 0 leaves the autopilot's default (PX4 NAV_ACC_RAD).
+    source : dict or None, optional
+        What the waypoints were taken from (run, source, duration, H(T), mean coverage),
+        embedded in the ``.plan`` so that a flight of the file can be compared with it.
     """
 
     mission_name: str
@@ -119,6 +128,9 @@ class WaypointExport:
     firmware: Firmware = "px4"
     max_deviation: float = 0.0  # m, largest distance of the planned path from the segments
     added_for_safety: int = 0  # waypoints inserted so no segment cuts a zone (see refine)
+    leg_speeds: np.ndarray | None = None  # (n - 1,) m/s, piecewise constant
+    acceptance_radius: float = 0.0  # m, NAV_WAYPOINT param2 (0: the autopilot's default)
+    source: dict[str, Any] | None = None  # the source trajectory's figures (see build)
 
 
 class Exporter(Protocol):

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -37,6 +38,15 @@ from uavmission.exporters.safety import (
 from uavmission.exporters.selection import max_deviation, refine, select_every, select_rdp
 
 DEFAULT_EVERY_S = 0.5  # the thesis' field trials: a waypoint every five 0.1 s steps (2.6.6)
+# Consecutive legs share one DO_CHANGE_SPEED while their planned speeds span at most this
+# (m/s); the merged speed is the group's length over its planned time, so the group keeps
+# the plan's timing and no leg is flown more than this off its own planned speed.
+DEFAULT_SPEED_TOLERANCE = 0.25
+# NAV_WAYPOINT acceptance radius = this fraction of the footprint radius r (docs/exports.md).
+DEFAULT_ACCEPTANCE_FRACTION = 0.5
+# PX4 reads a DO_CHANGE_SPEED of 0 as "back to the default cruise speed" (MPC_XY_CRUISE,
+# 5 m/s): a hovering leg is sent this instead (m/s).
+MIN_LEG_SPEED = 0.1
 CLI = "command line"  # the "file" of a problem with an option
 ORIGIN_EXAMPLE = "origin: {lat: 47.397742, lon: 8.545594, alt: 488.0}"
 
@@ -66,6 +76,72 @@ def check_selection(every: float | None, tolerance: float | None) -> None:
     if tolerance is not None and not (math.isfinite(tolerance) and tolerance > 0):
         raise InputError(Problem(CLI, f"--tolerance must be a positive number of metres, got "
                                       f"{tolerance:g}"))
+
+
+def check_flight_options(speed_tolerance: float | None, acceptance: float | None) -> None:
+    """Refuse a speed tolerance or an acceptance fraction that is not a usable number.
+
+    Parameters
+    ----------
+    speed_tolerance : float or None
+        ``--speed-tolerance`` (m/s), ≥ 0.
+    acceptance : float or None
+        ``--acceptance`` as a fraction of the footprint radius, > 0 and ≤ 10.
+
+    Raises
+    ------
+    InputError
+        Naming the option.
+    """
+    if speed_tolerance is not None and not (math.isfinite(speed_tolerance)
+                                            and speed_tolerance >= 0):
+        raise InputError(Problem(CLI, "must be a number of m/s ≥ 0, got "
+                                      f"{speed_tolerance:g}", "--speed-tolerance"))
+    if acceptance is not None and not (math.isfinite(acceptance) and 0 < acceptance <= 10):
+        raise InputError(Problem(CLI, "must be a fraction of the footprint radius in (0, 10], "
+                                      f"got {acceptance:g}", "--acceptance"))
+
+
+def merge_leg_speeds(xy: np.ndarray, t: np.ndarray, tolerance: float,
+                     max_speed: float) -> np.ndarray:
+    """Piecewise-constant leg speeds: runs of legs whose planned speeds span ≤ ``tolerance``.
+
+    Each leg's planned speed is its length over its planned time; a run of consecutive
+    legs is flown at its total length over its total time (so the run keeps the plan's
+    timing), between :data:`MIN_LEG_SPEED` and ``max_speed``.
+
+    Parameters
+    ----------
+    xy : numpy.ndarray
+        (n, 2) waypoints (m).
+    t : numpy.ndarray
+        (n,) their planned times (s), increasing.
+    tolerance : float
+        Largest spread of planned speeds within one run (m/s); 0 gives every leg its own.
+    max_speed : float
+        The vehicle's speed limit (m/s).
+
+    Returns
+    -------
+    numpy.ndarray
+        (n - 1,) commanded speeds (m/s).
+    """
+    dist = np.linalg.norm(np.diff(xy, axis=0), axis=1)
+    dt = np.diff(np.asarray(t, dtype=float))
+    raw = dist / dt
+    out = np.empty(len(raw))
+    start = 0
+    lo = hi = raw[0] if len(raw) else 0.0
+    for i in range(1, len(raw) + 1):
+        if i < len(raw):
+            lo2, hi2 = min(lo, raw[i]), max(hi, raw[i])
+            if hi2 - lo2 <= tolerance + 1e-12:
+                lo, hi = lo2, hi2
+                continue
+        out[start:i] = dist[start:i].sum() / dt[start:i].sum()
+        if i < len(raw):
+            start, lo, hi = i, raw[i], raw[i]
+    return np.clip(out, MIN_LEG_SPEED, max(max_speed, MIN_LEG_SPEED))
 
 
 def describe_selection(every: float | None, tolerance: float | None) -> str:
@@ -256,11 +332,15 @@ def build_export(
     tolerance: float | None = None,
     end: EndAction = "rtl",
     firmware: Firmware = "px4",
+    speed_tolerance: float | None = None,
+    acceptance: float | None = None,
+    source: dict[str, Any] | None = None,
 ) -> WaypointExport:
     """Select, geolocate and safety-check the waypoints (no I/O).
 
-    The mission is flown at one speed, the mean planned speed along the waypoints
-    (:func:`_cruise_speed`).
+    Each leg is flown at its planned speed (:func:`merge_leg_speeds`, a
+    ``DO_CHANGE_SPEED`` wherever it changes by more than ``speed_tolerance``); the file's
+    default speed is the mean planned speed along the waypoints (:func:`_cruise_speed`).
 
     Parameters
     ----------
@@ -278,6 +358,14 @@ def build_export(
         What the vehicle does after the last waypoint.
     firmware : {"px4", "ardupilot"}
         The autopilot the mission items are written for.
+    speed_tolerance : float or None
+        Spread of planned leg speeds sharing one ``DO_CHANGE_SPEED`` (m/s); default
+        :data:`DEFAULT_SPEED_TOLERANCE`.
+    acceptance : float or None
+        Acceptance radius as a fraction of the footprint radius; default
+        :data:`DEFAULT_ACCEPTANCE_FRACTION`.
+    source : dict or None
+        Figures of the source trajectory, embedded in the ``.plan``.
 
     Returns
     -------
@@ -292,6 +380,7 @@ def build_export(
         or any safety problem of the waypoints (area, no-fly zones, speed).
     """
     check_selection(every, tolerance)
+    check_flight_options(speed_tolerance, acceptance)
     check_cli_limits(every=every, tolerance=tolerance,
                      sample_time=float(mission.planner.sample_time))
     origin = require_origin(mission, file)
@@ -326,4 +415,10 @@ def build_export(
         firmware=firmware,
         max_deviation=max_deviation(pos, kept),
         added_for_safety=len(kept) - selected,
+        leg_speeds=merge_leg_speeds(
+            xy, t, DEFAULT_SPEED_TOLERANCE if speed_tolerance is None else speed_tolerance,
+            float(mission.vehicle.max_speed)),
+        acceptance_radius=(DEFAULT_ACCEPTANCE_FRACTION if acceptance is None else acceptance)
+        * float(mission.sensor.footprint_radius),
+        source=source,
     )

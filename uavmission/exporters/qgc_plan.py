@@ -65,7 +65,7 @@ def _fence_circle(zone: FenceZone) -> dict[str, Any]:
 def plan_document(export: WaypointExport) -> dict[str, Any]:
     """The ``.plan`` as a JSON-ready dict."""
     items = mission_items(export)
-    return {
+    doc = {
         "fileType": "Plan",
         "version": 1,
         "groundStation": "uavmission",
@@ -88,6 +88,10 @@ def plan_document(export: WaypointExport) -> dict[str, Any]:
         },
         "rallyPoints": {"version": 2, "points": []},
     }
+    if export.source is not None:
+        # An extra top-level key: QGC's and MAVSDK's loaders read the keys they know only.
+        doc["uavmission"] = export.source
+    return doc
 
 
 class QgcPlanExporter:

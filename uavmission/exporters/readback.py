@@ -124,6 +124,69 @@ def read_trajectory_csv(path: Path) -> Trajectory:
     )
 
 
+REFERENCE_COLUMNS = ("t", "ref_x", "ref_y", "ref_vx", "ref_vy")
+
+
+def has_reference(path: Path) -> bool:
+    """Whether the trajectory table at ``path`` is a flown run's (it has ``ref_x``, ...).
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        A ``trajectory.csv``.
+
+    Returns
+    -------
+    bool
+    """
+    header = _csv_rows(path)[0]
+    return all(c in [h.strip() for h in header] for c in REFERENCE_COLUMNS)
+
+
+def read_reference_csv(path: Path) -> Trajectory:
+    """The planned reference of a flown run: the ``ref_x, ref_y, ref_vx, ref_vy`` columns.
+
+    The reference is what the vehicle's controller was told to fly at each sample (the
+    plan, in the navigation estimate's frame); its accelerations are the differences of
+    its velocities (the closing row repeats the last), its coverage is not in the file.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        A flown run's ``trajectory.csv``.
+
+    Returns
+    -------
+    Trajectory
+        Times, reference states and accelerations; no coverage.
+
+    Raises
+    ------
+    InputError
+        As :func:`read_trajectory_csv`, for the reference columns.
+    """
+    name = str(path)
+    rows = _csv_rows(path)
+    header = [h.strip() for h in rows[0]]
+    missing = [c for c in REFERENCE_COLUMNS if c not in header]
+    if missing:
+        raise InputError(Problem(name, f"missing column(s) {', '.join(missing)}: not a flown "
+                                       "run's table (use --source planned on a plan run)",
+                                 line=1))
+    cols = {c: header.index(c) for c in REFERENCE_COLUMNS}
+    data = np.array([_parse_row(row, cols, name, line)
+                     for line, row in enumerate(rows[1:], start=2)], dtype=float)
+    if len(data) < 2:
+        raise InputError(Problem(name, f"need at least 2 trajectory rows, got {len(data)}"))
+    t = data[:, 0]
+    if np.any(np.diff(t) <= 0):
+        raise InputError(Problem(name, "must increase from row to row", "t"))
+    states = data[:, 1:5]
+    acc = np.diff(states[:, 2:], axis=0) / np.diff(t)[:, None]
+    return Trajectory(t=t, states=states, controls=np.vstack([acc, acc[-1:]]),
+                      coverage=np.zeros(0))
+
+
 def read_run_log(path: Path) -> tuple[LoadedMission, Trajectory]:
     """The mission and trajectory a ``run.mcap`` run log holds.
 
