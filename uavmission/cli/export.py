@@ -27,6 +27,9 @@ def run(
     tolerance: float | None,
     end: End,
     firmware: FirmwareChoice,
+    source_kind: str = "planned",
+    speed_tolerance: float | None = None,
+    acceptance: float | None = None,
 ) -> None:
     from uavmission.api.export import ExportOptions, export_waypoints
 
@@ -37,12 +40,16 @@ def run(
         tolerance=tolerance,
         end=end.value,  # type: ignore[arg-type]
         firmware=firmware.value,  # type: ignore[arg-type]
+        source=source_kind,
+        speed_tolerance=speed_tolerance,
+        acceptance=acceptance,
     )
     result = export_waypoints(source, options, progress=err)
     typer.echo(
         f"{result.count} waypoints ({result.selection}), {result.items} mission items; "
         f"largest deviation from the planned path {result.max_deviation:.3f} m; "
-        f"speed {result.cruise_speed:.2f} m/s"
+        f"mean speed {result.cruise_speed:.2f} m/s in {result.speed_items} speed change(s); "
+        f"acceptance radius {result.acceptance_radius:.2f} m; from the {result.source}"
     )
     for note in result.notes:
         typer.echo(f"note: {note}")
@@ -85,6 +92,22 @@ def register(app: typer.Typer) -> None:
         firmware: FirmwareChoice = typer.Option(  # noqa: B008
             DEFAULT_FIRMWARE, "--firmware", help="Autopilot the .plan is for."
         ),
+        source_kind: str = typer.Option(
+            "planned", "--source", metavar="planned|flown",
+            help="Of a simulate run: its planned reference (default) or its flown path, "
+                 "smoothed and re-timed within max_speed. A plan run has only 'planned'.",
+        ),
+        speed_tolerance: float | None = typer.Option(
+            None, "--speed-tolerance", metavar="M/S",
+            help="Consecutive legs whose planned speeds span at most this share one "
+                 "DO_CHANGE_SPEED (default 0.25).", show_default=False,
+        ),
+        acceptance: float | None = typer.Option(
+            None, "--acceptance", metavar="FRACTION",
+            help="Waypoint acceptance radius as a fraction of the footprint radius "
+                 "(default 0.5).", show_default=False,
+        ),
     ) -> None:
         """Export a run's trajectory as CSV, QGC .plan, QGC WPL 110 or GeoJSON waypoints."""
-        guarded(lambda: run(source, formats, output, every, tolerance, end, firmware))
+        guarded(lambda: run(source, formats, output, every, tolerance, end, firmware,
+                            source_kind, speed_tolerance, acceptance))

@@ -163,6 +163,15 @@ def register(app: typer.Typer) -> None:
         quiet: Annotated[bool, typer.Option(
             "--quiet", "-q", help="No progress bar and no summary table.")] = False,
         force: Annotated[bool, typer.Option("--force", help=FORCE_HELP)] = False,
+        from_plan: Annotated[Path | None, typer.Option(
+            "--from-plan", metavar="FILE",
+            help="Fly this exported .plan or .waypoints file the way PX4's mission mode "
+            "does (instead of the planner) and compare its coverage with the plan's.")]
+        = None,
+        plan_run: Annotated[Path | None, typer.Option(
+            "--plan-run", metavar="DIR",
+            help="With --from-plan: the run the file was exported from (default: the "
+            "figures the .plan embeds, or the run folder it is in).")] = None,
     ) -> None:
         """Fly a mission in closed loop (double integrator or quadrotor) in wind and GPS error."""
         from uavmission.api.mission import open_mission
@@ -178,6 +187,14 @@ def register(app: typer.Typer) -> None:
                                    duration=duration, timing=not no_timing, force=force)
             try:
                 with ProgressBar("simulating", quiet or as_json) as progress:
+                    if from_plan is not None:
+                        from uavmission.api.fly_plan import run_simulate_plan
+
+                        return run_simulate_plan(loaded, output, from_plan, opts,
+                                                 plan_run=plan_run, progress=progress)
+                    if plan_run is not None:
+                        raise InputError(Problem("command line", "only with --from-plan",
+                                                 "--plan-run"))
                     return run_simulate(loaded, output, opts, progress=progress)
             except InputError as exc:
                 raise _as_option_problems(exc) from None
@@ -187,6 +204,10 @@ def register(app: typer.Typer) -> None:
             print_json(result.summary)
         elif not quiet:
             typer.echo(format_summary(result.summary, result.outdir))
+            if from_plan is not None:
+                from uavmission.cli.fly_plan import format_from_plan
+
+                typer.echo(format_from_plan(result.summary))
         if result.interrupted:
             err(f"{result.stop_reason}: the run so far is saved in {result.outdir}")
             raise typer.Exit(EXIT_INTERRUPTED)
