@@ -64,3 +64,17 @@ def test_mavsdk_imports_mission_fence_and_rally(tmp_path: Path, mission_raw, end
     assert commands.count(MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION) == 3  # the barn
     assert commands.count(MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION) == 1  # the tower
     assert len(data.rally_items) == 0
+
+
+def test_mavsdk_reads_each_speed_change_and_acceptance_radius(tmp_path: Path,
+                                                               mission_raw) -> None:
+    result = export_run(tmp_path, formats=["qgc-plan"])
+    (path,) = result.files
+    data = mission_raw.import_qgroundcontrol_mission(str(path))
+    plan = json.loads(path.read_text())["mission"]["items"]
+    speeds = [(g.param1, g.param2) for g in data.mission_items if g.command == 178]
+    assert len(speeds) == result.speed_items > 1
+    assert speeds == [(it["params"][0], pytest.approx(it["params"][1]))
+                      for it in plan if it["command"] == 178]
+    radii = {g.param2 for g in data.mission_items if g.command == 16}
+    assert radii == {pytest.approx(result.acceptance_radius)}
