@@ -76,5 +76,5 @@ def test_mavsdk_reads_each_speed_change_and_acceptance_radius(tmp_path: Path,
     assert len(speeds) == result.speed_items > 1
     assert speeds == [(it["params"][0], pytest.approx(it["params"][1]))
                       for it in plan if it["command"] == 178]
-    radii = {g.param2 for g in data.mission_items if g.command == 16}
-    assert radii == {pytest.approx(result.acceptance_radius)}
+    radii = [g.param2 for g in data.mission_items if g.command == 16]
+    assert radii == [pytest.approx(result.acceptance_radius)] * (result.count - 1)
