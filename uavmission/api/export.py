@@ -9,6 +9,8 @@ outcome is an :class:`ExportResult`.
 
 from __future__ import annotations
 
+import json
+import math
 import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -256,6 +258,20 @@ class RunInput:
     source: str
 
 
+def _navigation_margin(run: Path, mission: Any) -> float:
+    """The margin k·σ_h the run was planned with: its summary's, else the mission's."""
+    summary = (run if run.is_dir() else run.parent) / "summary.json"
+    if summary.is_file():
+        try:
+            value = json.loads(summary.read_text(encoding="utf-8")).get("navigation_margin_m")
+        except (OSError, ValueError, AttributeError):
+            value = None
+        if isinstance(value, int | float) and math.isfinite(value):
+            return float(value)
+    sim = getattr(mission, "simulation", None)
+    return sim.gps.margin() if sim is not None else 0.0
+
+
 def _plan_first(loaded: LoadedMission, progress: Progress | None) -> Trajectory:
     try:
         from uavmission.api.plan import run_plan
@@ -420,6 +436,7 @@ def export_waypoints(
         firmware=options.firmware, speed_tolerance=options.speed_tolerance,
         acceptance=options.acceptance,
         source=source_figures(source, str(run)),
+        margin=_navigation_margin(Path(run), source.loaded.mission),
     )
     paths = output_paths(Path(options.base) if options.base else source.default_base, formats)
     for path in paths:  # an export never overwrites a run's own files
@@ -445,5 +462,9 @@ def export_waypoints(
         notes=list(source.loaded.notes) + ([
             f"added {export.added_for_safety} waypoint(s) from the planned path where a "
             "straight segment would have cut a no-fly zone or left the area"
-        ] if export.added_for_safety else []),
+        ] if export.added_for_safety else []) + ([
+            f"{export.within_margin} waypoint(s) lie within the run's navigation margin "
+            "of the area's edge or a no-fly zone: with that navigation error the vehicle "
+            "may cross it there"
+        ] if export.within_margin else []),
     )

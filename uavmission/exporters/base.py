@@ -115,6 +115,8 @@ class WaypointExport:
     source : dict or None, optional
         What the waypoints were taken from (run, source, duration, H(T), mean coverage),
         embedded in the ``.plan`` so that a flight of the file can be compared with it.
+    within_margin : int, optional
+        Waypoints (after the start) within the navigation margin of a boundary.
     """
 
     mission_name: str
@@ -131,6 +133,7 @@ class WaypointExport:
     leg_speeds: np.ndarray | None = None  # (n - 1,) m/s, piecewise constant
     acceptance_radius: float = 0.0  # m, NAV_WAYPOINT param2 (0: the autopilot's default)
     source: dict[str, Any] | None = None  # the source trajectory's figures (see build)
+    within_margin: int = 0  # waypoints within the navigation margin of a boundary
 
 
 class Exporter(Protocol):

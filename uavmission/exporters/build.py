@@ -34,6 +34,7 @@ from uavmission.exporters.safety import (
     ensure_safe,
     points_clear,
     segment_clear,
+    within_margin,
 )
 from uavmission.exporters.selection import max_deviation, refine, select_every, select_rdp
 
@@ -335,6 +336,7 @@ def build_export(
     speed_tolerance: float | None = None,
     acceptance: float | None = None,
     source: dict[str, Any] | None = None,
+    margin: float = 0.0,
 ) -> WaypointExport:
     """Select, geolocate and safety-check the waypoints (no I/O).
 
@@ -366,6 +368,9 @@ def build_export(
         :data:`DEFAULT_ACCEPTANCE_FRACTION`.
     source : dict or None
         Figures of the source trajectory, embedded in the ``.plan``.
+    margin : float
+        The run's navigation margin k·σ_h (m): waypoints closer than this to a boundary
+        are counted (:func:`~uavmission.exporters.safety.within_margin`).
 
     Returns
     -------
@@ -398,6 +403,7 @@ def build_export(
         xy, t, alt, area=area, no_fly=no_fly, max_speed=mission.vehicle.max_speed,
         file=file, latlon=np.stack([lat, lon], axis=1), return_home=end == "rtl",
     ))
+    close = within_margin(xy, area, no_fly, margin)
 
     path_lat, path_lon, _ = enu_to_geodetic(pos, origin, up)
     return WaypointExport(
@@ -418,6 +424,7 @@ def build_export(
         leg_speeds=merge_leg_speeds(
             xy, t, DEFAULT_SPEED_TOLERANCE if speed_tolerance is None else speed_tolerance,
             float(mission.vehicle.max_speed)),
+        within_margin=close,
         acceptance_radius=(DEFAULT_ACCEPTANCE_FRACTION if acceptance is None else acceptance)
         * float(mission.sensor.footprint_radius),
         source=source,

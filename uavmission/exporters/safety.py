@@ -93,6 +93,39 @@ def point_depth(points: np.ndarray, zone: Zone, *, outside: bool) -> np.ndarray:
     return _polygon_depth(p, zone.vertices, outside=outside)
 
 
+def within_margin(xy: np.ndarray, area: Zone | None, no_fly: list[Zone],
+                  margin: float) -> int:
+    """Waypoints after the first that are allowed but within ``margin`` of a boundary.
+
+    A vehicle whose navigation error reaches the margin (k·σ_h) may cross the boundary
+    near these; the first waypoint is the start, which the mission chooses.
+
+    Parameters
+    ----------
+    xy : numpy.ndarray
+        (n, 2) waypoints (m, local).
+    area : Zone or None
+        The area.
+    no_fly : list of Zone
+        The no-fly zones.
+    margin : float
+        The navigation margin (m).
+
+    Returns
+    -------
+    int
+    """
+    if margin <= 0.0 or len(xy) < 2:
+        return 0
+    p = np.asarray(xy, dtype=float)[1:]
+    depth = np.full(len(p), -np.inf)
+    if area is not None:
+        depth = np.maximum(depth, point_depth(p, area, outside=True))
+    for zone in no_fly:
+        depth = np.maximum(depth, point_depth(p, zone, outside=False))
+    return int(np.count_nonzero((depth > -margin + TOLERANCE_M) & (depth <= TOLERANCE_M)))
+
+
 def _where(xy: np.ndarray, i: int, latlon: np.ndarray | None) -> str:
     text = f"({xy[i, 0]:.2f}, {xy[i, 1]:.2f}) m"
     if latlon is not None:
