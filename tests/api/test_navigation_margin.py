@@ -58,8 +58,9 @@ def test_the_true_positions_are_inside_the_box(tmp_path) -> None:
     box = box_polygon(0.0, 0.0, 8.0, 8.0)
     inside = (xy >= 0.0).all(axis=1) & (xy <= 8.0).all(axis=1)
     assert inside.all(), distance_to_polygon_boundary(xy[~inside], box).max()
-    # and the estimate the planner steered was kept the margin inside the box
-    est = np.stack([rows["est_x"], rows["est_y"]], axis=1)
+    # and the estimate the planner steered was kept the margin inside the box, once it
+    # got there from the start at (1, 1), within the margin
+    est = np.stack([rows["est_x"], rows["est_y"]], axis=1)[rows["t"] >= 5.0]
     assert est.min() > s["navigation_margin_m"] - 0.5
     assert est.max() < 8.0 - s["navigation_margin_m"] + 0.5
 

@@ -289,6 +289,11 @@ class McapSink:
             "accel": float(np.hypot(r.accel[0], r.accel[1])),
             "fallback": bool(r.fallback),
         }
+        if r.flown and r.vehicle is not None and r.reference is not None:
+            # true, estimated and commanded altitude (the report's altitude figure)
+            m.update({"z": float(r.vehicle.z),
+                      "est_z": float(r.vehicle.z if r.estimate_z is None else r.estimate_z),
+                      "ref_z": float(r.reference[0][2])})
         if r.target is not None:
             tg = r.target
             m.update({
