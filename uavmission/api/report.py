@@ -56,11 +56,19 @@ def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9]+", "-", text).strip("-").lower() or "run"
 
 
+MAX_NAME = 80  # characters of a figure's file name, extension included
+
+
 def _file_name(built: BuiltFigure, runs: Sequence[RunLog], fmt: str) -> str:
+    """``NAME.fmt`` (overlay or one run) or ``NAME-i-label-slug.fmt``, the slug cut so the
+    name is at most ``MAX_NAME`` characters (the run index keeps names unique)."""
     if built.run_index is None or len(runs) == 1:
         return f"{built.spec.name}.{fmt}"
     run = runs[built.run_index]
-    return f"{built.spec.name}-{built.run_index + 1}-{_slug(run.label)}.{fmt}"
+    head, tail = f"{built.spec.name}-{built.run_index + 1}", f".{fmt}"
+    room = MAX_NAME - len(head) - len(tail) - 1
+    slug = _slug(run.label)[: max(room, 0)].rstrip("-")
+    return f"{head}-{slug}{tail}" if slug else f"{head}{tail}"
 
 
 def _render(fig: object, fmt: str) -> bytes:

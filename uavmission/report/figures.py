@@ -28,6 +28,7 @@ from scipy.spatial import cKDTree
 from uavmission.core.bound import coverage_bound
 from uavmission.recording.reader import RunLog
 from uavmission.recording.recorder import TOPIC_METRICS
+from uavmission.report.summary import violation_depths
 
 Scope = Literal["per_run", "overlay"]
 Builder = Callable[[Sequence[RunLog]], Figure | None]
@@ -37,6 +38,7 @@ PLUGIN_MODULES = ("uavmission.report.simulate", "uavmission.report.tracking")
 _FIGSIZE = (7.0, 5.5)
 _DPI = 120
 _RASTER = 240  # pixels per side for map and footprint rasters
+DENSITY_LABEL = "map density h(p) (1/m²)"  # h is a mass per area: its unit is 1/m²
 
 
 @dataclass(frozen=True)
@@ -96,13 +98,140 @@ def registered_figures() -> list[FigureSpec]:
 
 # ---------------------------------------------------------------------- drawing helpers
 def new_figure(rows: int = 1, cols: int = 1, **kw: object) -> tuple[Figure, np.ndarray]:
+    """A constrained-layout figure and its (rows, cols) axes array.
+
+    Parameters
+    ----------
+    rows, cols : int
+        The axes grid.
+    **kw
+        ``figsize`` (inches), else passed to ``Figure.subplots``.
+
+    Returns
+    -------
+    tuple
+        The figure and its axes (always 2-D).
+    """
     fig = Figure(figsize=kw.pop("figsize", _FIGSIZE), dpi=_DPI, layout="constrained")  # type: ignore[arg-type]
     axes = fig.subplots(rows, cols, squeeze=False, **kw)  # type: ignore[arg-type]
     return fig, axes
 
 
+# Map figures: the axes is sized to the extent's aspect (1:1 metres), so a long thin path
+# gets a wide short figure instead of a strip in a square one.
+_MAP_SIDE = 5.4  # inches of the map's longer side
+_MAP_MIN_RATIO = 0.3  # a thinner extent is widened on its short side
+_MAP_EXTRA = (1.9, 1.5)  # inches around the map: labels, colour bar / title, legend
+
+
+def fit_extent(extent: tuple[float, float, float, float],
+               min_ratio: float = _MAP_MIN_RATIO) -> tuple[float, float, float, float]:
+    """The extent widened on its short side (about its centre) so that short / long is at
+    least ``min_ratio``.
+
+    Parameters
+    ----------
+    extent : tuple of float
+        (xmin, ymin, xmax, ymax) in metres.
+    min_ratio : float
+        Smallest allowed ratio of the short side to the long one.
+
+    Returns
+    -------
+    tuple of float
+        The (possibly) widened extent.
+    """
+    xmin, ymin, xmax, ymax = extent
+    dx, dy = max(xmax - xmin, 1e-9), max(ymax - ymin, 1e-9)
+    if dy < min_ratio * dx:
+        c, half = 0.5 * (ymin + ymax), 0.5 * min_ratio * dx
+        ymin, ymax = c - half, c + half
+    elif dx < min_ratio * dy:
+        c, half = 0.5 * (xmin + xmax), 0.5 * min_ratio * dy
+        xmin, xmax = c - half, c + half
+    return xmin, ymin, xmax, ymax
+
+
+def map_figure(extent: tuple[float, float, float, float], *, colorbar: bool = True
+               ) -> tuple[Figure, Axes]:
+    """A one-axes figure whose size follows the extent's aspect ratio.
+
+    Parameters
+    ----------
+    extent : tuple of float
+        (xmin, ymin, xmax, ymax), already passed through :func:`fit_extent`.
+    colorbar : bool
+        Leave room for a colour bar at the right.
+
+    Returns
+    -------
+    tuple
+        The figure and its axes.
+    """
+    dx, dy = extent[2] - extent[0], extent[3] - extent[1]
+    w, h = (_MAP_SIDE, _MAP_SIDE * dy / dx) if dx >= dy else (_MAP_SIDE * dx / dy, _MAP_SIDE)
+    extra_w = _MAP_EXTRA[0] if colorbar else _MAP_EXTRA[0] - 1.0
+    # never narrower than the legend below needs
+    fig, axes = new_figure(figsize=(max(w + extra_w, 4.8), h + _MAP_EXTRA[1]))
+    fig.set_layout_engine("compressed")  # the constrained layout made for 1:1 axes
+    return fig, axes[0, 0]
+
+
+def legend_below(fig: Figure, ax: Axes, fontsize: float = 8) -> None:
+    """The axes' legend entries in one figure legend below everything (x label included),
+    so it hides neither data nor labels.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure (constrained layout).
+    ax : matplotlib.axes.Axes
+        The axes whose handles are shown.
+    fontsize : float
+        Legend font size.
+    """
+    handles, labels = ax.get_legend_handles_labels()
+    if not handles:
+        return
+    # as many columns as the widest entries allow (about 0.6 em per character at 8 pt)
+    room = fig.get_size_inches()[0] - 0.4
+    widths = sorted((0.55 + 0.062 * fontsize / 8 * len(lb) for lb in labels), reverse=True)
+    ncol = 1
+    while ncol < len(widths) and sum(widths[: ncol + 1]) <= room:
+        ncol += 1
+    fig.legend(handles, labels, loc="outside lower center", ncol=ncol, fontsize=fontsize,
+               frameon=False)
+
+
+def legend_outside(ax: Axes, fontsize: float = 8) -> None:
+    """The axes' legend to the right of it (outside the data), for time series.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The axes.
+    fontsize : float
+        Legend font size.
+    """
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0,
+                  fontsize=fontsize, frameon=False)
+
+
 def map_extent(run: RunLog) -> tuple[float, float, float, float]:
-    """Plot window: the metric grid's bounds widened to hold the path and the area."""
+    """Plot window: the metric grid's bounds widened to hold the path and the area, and on
+    its short side to an aspect of at least 0.3 (see :func:`fit_extent`).
+
+    Parameters
+    ----------
+    run : RunLog
+        The run.
+
+    Returns
+    -------
+    tuple of float
+        (xmin, ymin, xmax, ymax) in metres.
+    """
     xmin, ymin, xmax, ymax = (float(b) for b in run.problem_json["bounds"])
     pts = [run.trajectory.positions]
     if run.problem_json.get("area") is not None:
@@ -112,7 +241,7 @@ def map_extent(run: RunLog) -> tuple[float, float, float, float]:
         xmin, ymin = min(xmin, allp[:, 0].min()), min(ymin, allp[:, 1].min())
         xmax, ymax = max(xmax, allp[:, 0].max()), max(ymax, allp[:, 1].max())
     pad = 0.03 * max(xmax - xmin, ymax - ymin)
-    return xmin - pad, ymin - pad, xmax + pad, ymax + pad
+    return fit_extent((xmin - pad, ymin - pad, xmax + pad, ymax + pad))
 
 
 def map_density(run: RunLog, extent: tuple[float, float, float, float], n: int = _RASTER):
@@ -143,6 +272,17 @@ def draw_zones(ax: Axes, run: RunLog) -> None:
 
 
 def draw_path(ax: Axes, run: RunLog, color: str = "tab:orange") -> None:
+    """The logged (true) path with its start and end markers.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The map axes.
+    run : RunLog
+        The run.
+    color : str
+        The path's colour.
+    """
     pos = run.trajectory.positions
     if not len(pos):
         return
@@ -151,14 +291,24 @@ def draw_path(ax: Axes, run: RunLog, color: str = "tab:orange") -> None:
     ax.plot(*pos[-1], "s", ms=8, mfc="red", mec="k", label="end", zorder=5)
 
 
-def _finish_map(ax: Axes, extent: tuple[float, float, float, float]) -> None:
+def finish_map(fig: Figure, ax: Axes, extent: tuple[float, float, float, float]) -> None:
+    """Limits, 1:1 aspect, axis labels and the legend below the figure.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure from :func:`map_figure`.
+    ax : matplotlib.axes.Axes
+        Its map axes.
+    extent : tuple of float
+        (xmin, ymin, xmax, ymax) in metres.
+    """
     ax.set_xlim(extent[0], extent[2])
     ax.set_ylim(extent[1], extent[3])
     ax.set_aspect("equal")
     ax.set_xlabel("x east (m)")
     ax.set_ylabel("y north (m)")
-    # Below the axes, so it never hides the path or the zones.
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=6, fontsize=8, frameon=False)
+    legend_below(fig, ax)  # below the x label: it hides neither the path nor the zones
 
 
 def path_distance(run: RunLog, X: np.ndarray, Y: np.ndarray) -> np.ndarray:
@@ -192,27 +342,120 @@ def fill_density(fig: Figure, ax, X: np.ndarray, Y: np.ndarray, H: np.ndarray,
     the levels (one colour band per level, so low levels are not all the palest)."""
     levels = density_levels(H)
     cs = ax.contourf(X, Y, H, levels=levels, cmap=cmap, norm=BoundaryNorm(levels, ncolors=256))
-    fig.colorbar(cs, ax=ax, label="map density h(p)", shrink=0.85)
+    fig.colorbar(cs, ax=ax, label=DENSITY_LABEL)
     return levels
 
 
+def draw_violations(ax: Axes, run: RunLog) -> None:
+    """Red markers on the logged (true) positions outside the area or inside a no-fly zone
+    (the samples the summary table counts).
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The map axes.
+    run : RunLog
+        The run.
+    """
+    depth = violation_depths(run)
+    bad = np.isfinite(depth)
+    if bad.any():
+        pos = run.trajectory.positions[bad]
+        ax.plot(pos[:, 0], pos[:, 1], "o", ms=3.5, mfc="red", mec="darkred", mew=0.5,
+                ls="none", zorder=6,
+                label=f"violation ({int(bad.sum())}, worst {float(np.max(depth[bad])):.2f} m)")
+
+
 def run_title(run: RunLog) -> str:
+    """The run's label, with its status when it did not complete.
+
+    Parameters
+    ----------
+    run : RunLog
+        The run.
+
+    Returns
+    -------
+    str
+    """
     return f"{run.label}" + ("" if run.status == "completed" else f" ({run.status})")
+
+
+def _short_mission(name: str) -> str:
+    """A mission name up to its first dash clause: "Coverage example 4 — four ..." ->
+    "Coverage example 4"."""
+    for sep in (" — ", " – ", " - ", ": "):
+        if sep in name:
+            return name.split(sep, 1)[0]
+    return name
+
+
+def legend_labels(runs: Sequence[RunLog]) -> list[str]:
+    """Legend labels of an overlay's runs: what tells them apart, not the mission name
+    when they share it (the title names it, see :func:`overlay_title`).
+
+    One mission: planner (and command mode), plus the run folder when the report had to
+    tell two such runs apart. Several missions: each label starts with the mission's name
+    cut at its first dash clause ("Coverage example 4 / mpc").
+
+    Parameters
+    ----------
+    runs : sequence of RunLog
+        The overlay's runs.
+
+    Returns
+    -------
+    list of str
+        One label per run, in order.
+    """
+    missions = {run.mission_name for run in runs}
+    shorts = {_short_mission(m) for m in missions}
+    out = []
+    for run in runs:
+        label, name = run.label, run.mission_name
+        if name and label.startswith(name + " / "):
+            rest = label[len(name) + 3:]
+            if len(missions) == 1:
+                label = rest
+            elif len(shorts) == len(missions):
+                label = f"{_short_mission(name)} / {rest}"
+        out.append(label)
+    return out
+
+
+def overlay_title(what: str, runs: Sequence[RunLog]) -> str:
+    """``what`` over the shared mission's name (second line) when the runs share one.
+
+    Parameters
+    ----------
+    what : str
+        The figure's subject.
+    runs : sequence of RunLog
+        The overlay's runs.
+
+    Returns
+    -------
+    str
+    """
+    missions = {run.mission_name for run in runs}
+    if len(missions) == 1 and (name := missions.pop()):
+        return f"{what}\n{name}"
+    return what
 
 
 # ---------------------------------------------------------------------- built-in figures
 @figure("trajectory", "Trajectory over the map", order=10)
 def trajectory_figure(runs: Sequence[RunLog]) -> Figure:
     (run,) = runs
-    fig, axes = new_figure()
-    ax = axes[0, 0]
     extent = map_extent(run)
+    fig, ax = map_figure(extent)
     X, Y, H = map_density(run, extent)
     levels = fill_density(fig, ax, X, Y, H, "Blues")
     ax.contour(X, Y, H, levels=levels[1:], colors="steelblue", linewidths=0.4)
     draw_zones(ax, run)
     draw_path(ax, run)
-    _finish_map(ax, extent)
+    draw_violations(ax, run)
+    finish_map(fig, ax, extent)
     ax.set_title(f"Trajectory\n{run_title(run)}", fontsize=10)
     return fig
 
@@ -220,9 +463,8 @@ def trajectory_figure(runs: Sequence[RunLog]) -> Figure:
 @figure("footprints", "Union of footprints (what was covered) over the map", order=20)
 def footprints_figure(runs: Sequence[RunLog]) -> Figure:
     (run,) = runs
-    fig, axes = new_figure()
-    ax = axes[0, 0]
     extent = map_extent(run)
+    fig, ax = map_figure(extent)
     X, Y, H = map_density(run, extent)
     fill_density(fig, ax, X, Y, H, "Greys")
     dist = path_distance(run, X, Y)
@@ -233,7 +475,7 @@ def footprints_figure(runs: Sequence[RunLog]) -> Figure:
         ax.plot([], [], "s", color="orange", alpha=0.6, ms=10, label="covered (union of discs)")
     draw_zones(ax, run)
     draw_path(ax, run, color="saddlebrown")
-    _finish_map(ax, extent)
+    finish_map(fig, ax, extent)
     h = run.trajectory.coverage
     final = f", H_T = {h[-1]:.3f}" if len(h) and np.isfinite(h[-1]) else ""
     ax.set_title(f"Covered area{final}\n{run_title(run)}", fontsize=10)
@@ -249,7 +491,7 @@ def position_accel_figure(runs: Sequence[RunLog]) -> Figure:
     ax0.plot(traj.t, traj.states[:, 0], label="x")
     ax0.plot(traj.t, traj.states[:, 1], label="y")
     ax0.set_ylabel("position (m)")
-    ax0.legend(loc="best", fontsize=8)
+    legend_outside(ax0)
     ax0.grid(alpha=0.3)
     ax1.step(traj.t, traj.controls[:, 0], where="post", label="a_x")
     ax1.step(traj.t, traj.controls[:, 1], where="post", label="a_y")
@@ -260,7 +502,7 @@ def position_accel_figure(runs: Sequence[RunLog]) -> Figure:
         ax1.plot([], [], "--", color="gray", lw=0.8, label="±a_max")
     ax1.set_ylabel("acceleration (m/s²)")
     ax1.set_xlabel("time (s)")
-    ax1.legend(loc="best", fontsize=8)
+    legend_outside(ax1)
     ax1.grid(alpha=0.3)
     ax0.set_title(f"Position and acceleration\n{run_title(run)}", fontsize=10)
     return fig
@@ -282,21 +524,22 @@ def coverage_figure(runs: Sequence[RunLog]) -> Figure | None:
     ax = axes[0, 0]
     drawn = False
     bounds = []
-    for run in runs:
+    for run, label in zip(runs, legend_labels(runs), strict=True):
         traj = run.trajectory
         if np.isfinite(traj.coverage).any():
-            line, = ax.plot(traj.t, traj.coverage, lw=1.6, label=run.label)
+            line, = ax.plot(traj.t, traj.coverage, lw=1.6, label=label)
             drawn = True
             bound = _coverage_bound(run)
             if bound is not None:
-                bounds.append((bound, line.get_color(), run.label))
+                bounds.append((bound, line.get_color(), label))
     if not drawn:
         return None
     same = len(bounds) > 1 and all(
         len(b[0][1]) == len(bounds[0][0][1]) and np.allclose(b[0][1], bounds[0][0][1])
         for b in bounds)
-    if same:  # the runs share the problem: one bound for all
-        ax.plot(*bounds[0][0], color="gray", ls="--", lw=1.0, label="physical upper bound")
+    if same or len(bounds) == 1:  # the runs share the problem: one bound for all
+        ax.plot(*bounds[0][0], color="gray" if same else bounds[0][1], ls="--", lw=1.0,
+                label="physical upper bound")
     else:
         for bound, color, label in bounds:
             ax.plot(*bound, color=color, ls="--", lw=1.0, label=f"{label}: upper bound")
@@ -307,8 +550,8 @@ def coverage_figure(runs: Sequence[RunLog]) -> Figure | None:
     ax.set_ylabel("coverage H_k")
     ax.set_ylim(bottom=0)
     ax.grid(alpha=0.3)
-    ax.legend(loc="lower right", fontsize=8)
-    ax.set_title("Coverage")
+    legend_outside(ax)
+    ax.set_title(overlay_title("Coverage", runs), fontsize=10)
     return fig
 
 
@@ -317,6 +560,7 @@ def solve_time_figure(runs: Sequence[RunLog]) -> Figure | None:
     fig, axes = new_figure(figsize=(7.0, 4.5))
     ax = axes[0, 0]
     drawn = False
+    labels = legend_labels(runs)
     for k, run in enumerate(runs):
         ms = run.metric("solve_time_ms")
         ok = np.isfinite(ms)
@@ -325,7 +569,7 @@ def solve_time_figure(runs: Sequence[RunLog]) -> Figure | None:
         color = f"C{k % 10}"
         t = run.trajectory.t
         mean = float(np.mean(ms[ok]))
-        ax.plot(t[ok], ms[ok], ".-", ms=3, lw=0.6, color=color, label=f"{run.label}")
+        ax.plot(t[ok], ms[ok], ".-", ms=3, lw=0.6, color=color, label=labels[k])
         failed = np.array([row.get("success") is False for row in run.metrics]) & ok
         if failed.any():
             ax.plot(t[failed], ms[failed], "x", ms=7, mew=1.5, color=color,
@@ -340,8 +584,8 @@ def solve_time_figure(runs: Sequence[RunLog]) -> Figure | None:
     ax.set_xlabel("time (s)")
     ax.set_ylabel("solve time (ms)")
     ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-    ax.set_title("Solve time per step")
+    legend_outside(ax)
+    ax.set_title(overlay_title("Solve time per step", runs), fontsize=10)
     return fig
 
 

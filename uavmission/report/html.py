@@ -61,6 +61,14 @@ def _coverage(h: float, total: float) -> str:
     return f"{h:.4f}{pct}"
 
 
+def _violations(r: RunSummary) -> str:
+    """The violating samples of the true path, with the worst distance past a boundary."""
+    cell = str(r.violations)
+    if r.violations and not math.isnan(r.violation_worst_m):
+        cell += f" (worst {r.violation_worst_m:.2f} m)"
+    return cell
+
+
 def _settings_cell(settings: dict[str, str]) -> str:
     """Plain ``key = value`` lines; JSON-object values fold into a <details> block."""
     plain, nested = [], []
@@ -86,7 +94,7 @@ def summary_table(rows: Sequence[RunSummary]) -> str:
         "<th>H(T/4)</th><th>H(T/2)</th><th>H(T)</th>"
         "<th>solve median (ms)</th><th>solve p95 (ms)</th><th>solve max (ms)</th>"
         "<th>solver failures</th><th>limit fallbacks</th>"
-        "<th>flown outside area / in no-fly</th><th>wall time (s)</th></tr>"
+        "<th>flown outside area / in no-fly: samples (worst, m)</th><th>wall time (s)</th></tr>"
     )
     body = []
     for r in rows:
@@ -110,7 +118,7 @@ def summary_table(rows: Sequence[RunSummary]) -> str:
             f"<td{' class=bad' if r.solver_failures else ''}>{r.solver_failures}</td>",
             f"<td{' class=bad' if r.limit_fallbacks else ''}>"
             f"{'—' if r.limit_fallbacks is None else r.limit_fallbacks}</td>",
-            f"<td{' class=bad' if r.violations else ''}>{r.violations}</td>",
+            f"<td{' class=bad' if r.violations else ''}>{_violations(r)}</td>",
             f"<td>{_fmt(r.wall_s)}</td>",
         ]
         body.append("<tr>" + "".join(cells) + "</tr>")

@@ -15,10 +15,14 @@ from matplotlib.figure import Figure
 from uavmission.recording.reader import RunLog
 from uavmission.report.figures import (
     density_levels,
+    draw_violations,
     draw_zones,
     figure,
+    finish_map,
+    legend_outside,
     map_density,
     map_extent,
+    map_figure,
     new_figure,
     run_title,
 )
@@ -57,9 +61,8 @@ def _vectors(run: RunLog, topic: str, key: str) -> tuple[np.ndarray, np.ndarray]
 )
 def planned_vs_flown_figure(runs: Sequence[RunLog]) -> Figure:
     (run,) = runs
-    fig, axes = new_figure()
-    ax = axes[0, 0]
     extent = map_extent(run)
+    fig, ax = map_figure(extent, colorbar=False)
     X, Y, H = map_density(run, extent)
     ax.contour(X, Y, H, levels=density_levels(H)[1:], colors="lightsteelblue", linewidths=0.6)
     draw_zones(ax, run)
@@ -70,12 +73,8 @@ def planned_vs_flown_figure(runs: Sequence[RunLog]) -> Figure:
     ax.plot(pos[:, 0], pos[:, 1], "-", color="tab:orange", lw=1.2, label="flown (true)")
     ax.plot(*pos[0], "o", ms=9, mfc="limegreen", mec="k", label="start", zorder=5)
     ax.plot(*pos[-1], "s", ms=8, mfc="red", mec="k", label="end", zorder=5)
-    ax.set_xlim(extent[0], extent[2])
-    ax.set_ylim(extent[1], extent[3])
-    ax.set_aspect("equal")
-    ax.set_xlabel("x east (m)")
-    ax.set_ylabel("y north (m)")
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=5, fontsize=8, frameon=False)
+    draw_violations(ax, run)
+    finish_map(fig, ax, extent)
     ax.set_title(f"Planned vs flown\n{run_title(run)}", fontsize=10)
     return fig
 
@@ -98,7 +97,7 @@ def tracking_error_figure(runs: Sequence[RunLog]) -> Figure | None:
     ax.set_ylabel("tracking error (m)")
     ax.set_ylim(bottom=0)
     ax.grid(alpha=0.3)
-    ax.legend(loc="upper right", fontsize=8)
+    legend_outside(ax)
     ax.set_title(f"Tracking error\n{run_title(run)}", fontsize=10)
     if has_wind:
         tw, wx = series(run, WIND, "x")
@@ -108,7 +107,7 @@ def tracking_error_figure(runs: Sequence[RunLog]) -> Figure | None:
         axw.set_ylabel("wind (m/s)")
         axw.set_ylim(bottom=0)
         axw.grid(alpha=0.3)
-        axw.legend(loc="upper right", fontsize=8)
+        legend_outside(axw)
         axw.set_xlabel("time (s)")
     else:
         ax.set_xlabel("time (s)")
@@ -138,7 +137,7 @@ def attitude_figure(runs: Sequence[RunLog]) -> Figure | None:
         return None
     ax0.set_ylabel("angle (°)")
     ax0.grid(alpha=0.3)
-    ax0.legend(loc="upper right", fontsize=8)
+    legend_outside(ax0)
     ax1.set_ylabel("yaw (°)")
     ax1.set_xlabel("time (s)")
     ax1.grid(alpha=0.3)
@@ -164,8 +163,97 @@ def motors_figure(runs: Sequence[RunLog]) -> Figure | None:
                         alpha=0.15, step="post",
                         label=f"saturated ({100 * sat.mean():.1f}% of steps)")  # fmt: skip
     ax.set_xlabel("time (s)")
-    ax.set_ylabel("motor command")
+    ax.set_ylabel("rotor-speed command (rad/s)")
     ax.grid(alpha=0.3)
-    ax.legend(loc="upper right", fontsize=8, ncol=2)
+    legend_outside(ax)
     ax.set_title(f"Motor commands\n{run_title(run)}", fontsize=10)
+    return fig
+
+
+# Where the altitudes are in the log: the /metrics row first (where the true, estimated and
+# commanded z of trajectory.csv are logged when present), then the topics that carry them.
+_ALTITUDES = (
+    ("z", "true z", (("/metrics", "z"), ("/uav/pose", "pose.position.z"))),
+    ("est_z", "estimate est_z", (("/metrics", "est_z"), ("/uav/estimate", "z"),
+                                 ("/uav/reference", "est_z"))),
+    ("ref_z", "commanded ref_z", (("/metrics", "ref_z"), (REFERENCE, "z"))),
+)
+
+
+def _field(payload: dict, path: str) -> float:
+    v: object = payload
+    for key in path.split("."):
+        if not isinstance(v, dict) or v.get(key) is None:
+            return np.nan
+        v = v[key]
+    try:
+        return float(v)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        return np.nan
+
+
+def altitude_series(run: RunLog) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The altitudes the log holds: ``{"z", "est_z", "ref_z"} -> (t, values (m))``.
+
+    Each is read from the first place that has it (see ``_ALTITUDES``); an altitude the
+    log does not hold anywhere is left out, so the figure works with logs written before
+    and after ``est_z`` and ``ref_z`` were logged.
+
+    Parameters
+    ----------
+    run : RunLog
+        The decoded run log.
+
+    Returns
+    -------
+    dict
+        Name -> (times (s), altitudes (m)), only for names with at least one finite value.
+    """
+    out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    for name, _, places in _ALTITUDES:
+        for topic, path in places:
+            rows = run.topic(topic)
+            v = np.array([_field(p, path) for _, p in rows], dtype=float)
+            if np.isfinite(v).any():
+                out[name] = (np.array([t for t, _ in rows], dtype=float), v)
+                break
+    return out
+
+
+def _mission_altitude(run: RunLog) -> float:
+    try:
+        return float(run.run_info.get("altitude_m", "nan"))
+    except ValueError:
+        return np.nan
+
+
+@figure("altitude", "Altitude against time: true, estimated and commanded",
+        needs=("/metrics", MOTORS), order=34)
+def altitude_figure(runs: Sequence[RunLog]) -> Figure | None:
+    (run,) = runs
+    if not _vectors(run, MOTORS, "commands")[1].size:
+        return None  # flown without rotors (the double integrator): its altitude is fixed
+    alts = altitude_series(run)
+    if "z" not in alts:
+        return None
+    fig, axes = new_figure(figsize=(7.0, 4.2))
+    ax = axes[0, 0]
+    styles = {"z": {"color": "tab:blue", "lw": 1.4},
+              "est_z": {"color": "tab:orange", "lw": 0.9},
+              "ref_z": {"color": "tab:green", "lw": 1.0, "ls": "--"}}
+    for name, label, _ in _ALTITUDES:
+        if name in alts:
+            ax.plot(*alts[name], label=label, **styles[name])
+    alt = _mission_altitude(run)
+    if np.isfinite(alt):
+        ax.axhline(alt, color="gray", ls=":", lw=1.0, label=f"mission altitude {alt:g} m")
+    ax.axhline(0.0, color="saddlebrown", lw=1.0, label="0 m (home)")
+    top = max([float(np.nanmax(v)) for _, v in alts.values()] + [alt if np.isfinite(alt) else 0])
+    ax.set_ylim(min(0.0, *[float(np.nanmin(v)) for _, v in alts.values()]) - 0.05 * top,
+                1.1 * top if top > 0 else 1.0)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("altitude above home (m)")
+    ax.grid(alpha=0.3)
+    legend_outside(ax)
+    ax.set_title(f"Altitude\n{run_title(run)}", fontsize=10)
     return fig

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from uavmission.core.geometry import distance_point_to_segment, points_in_polygon
 from uavmission.recording.reader import RunLog
 
 
@@ -37,6 +38,7 @@ class RunSummary:
     limit_fallbacks: int | None  # None: the log does not say
     wall_s: float
     violations: int = 0  # logged positions outside the area or inside a no-fly zone
+    violation_worst_m: float = math.nan  # the deepest of them (m); NaN without any
 
 
 def coverage_at(t: np.ndarray, h: np.ndarray, when: float, sample_time: float) -> float:
@@ -85,7 +87,8 @@ def summarise(run: RunLog) -> RunSummary:
     Returns
     -------
     RunSummary
-        Coverage at T/4, T/2 and T, solve-time statistics and the step counts.
+        Coverage at T/4, T/2 and T, solve-time statistics, the step counts and the flown
+        path's violations (count and worst distance).
     """
     traj = run.trajectory
     steps = _steps(run)
@@ -104,6 +107,7 @@ def summarise(run: RunLog) -> RunSummary:
         else (math.nan,) * 3
     )
     settings = {k: v for k, v in run.settings.items() if k != "planner"}
+    depths = violation_depths(run)
     return RunSummary(
         label=run.label,
         mission=run.mission_name,
@@ -122,12 +126,49 @@ def summarise(run: RunLog) -> RunSummary:
         solver_failures=_count_solver_failures(steps),
         limit_fallbacks=_count_limit_fallbacks(steps),
         wall_s=run.wall_s,
-        violations=_count_violations(run),
+        violations=int(np.isfinite(depths).sum()),
+        violation_worst_m=float(np.nanmax(depths)) if np.isfinite(depths).any() else math.nan,
     )
 
 
-def _count_violations(run: RunLog) -> int:
-    """Logged (true, flown) positions outside the area or inside a no-fly zone, checked
-    against the flight envelope rebuilt from the log's own problem record."""
+def _boundary_distance(p: np.ndarray, poly: np.ndarray) -> float:
+    """Distance (m) from ``p`` (2,) to the closed polygon's boundary."""
+    v = np.asarray(poly, dtype=float)
+    return float(np.min(distance_point_to_segment(p, v, np.roll(v, -1, axis=0))))
+
+
+def violation_depths(run: RunLog) -> np.ndarray:
+    """How far each logged (true, flown) position is outside the area or inside a no-fly
+    zone, checked against the flight envelope rebuilt from the log's own problem record.
+
+    A position the envelope allows gets NaN; a violating one its distance (m) to the
+    boundary it crossed (the deepest when it breaks several; a no-fly circle counts its
+    margin). The positions with a finite value are exactly those the run counted
+    (``area_violations``).
+
+    Parameters
+    ----------
+    run : RunLog
+        The decoded run log.
+
+    Returns
+    -------
+    numpy.ndarray
+        (K,) distances (m), NaN where the position is allowed.
+    """
     env = run.problem.envelope
-    return int(sum(env.position_ok(pos) is not None for pos in run.trajectory.positions))
+    pos = run.trajectory.positions
+    out = np.full(len(pos), np.nan)
+    for k, p in enumerate(pos):
+        if env.position_ok(p) is None:
+            continue
+        depth = 0.0
+        if env.area is not None and not env.inside_area(p):
+            depth = max(depth, _boundary_distance(p, env.area))
+        for cx, cy, rad in env.no_fly_circles:
+            depth = max(depth, rad + env.margin - math.hypot(p[0] - cx, p[1] - cy))
+        for poly in env.no_fly_polygons:
+            if bool(points_in_polygon(p, poly)):
+                depth = max(depth, _boundary_distance(p, poly))
+        out[k] = depth
+    return out

@@ -17,11 +17,22 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from matplotlib import patheffects
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
 from uavmission.recording.reader import RunLog
-from uavmission.report.figures import draw_zones, figure, new_figure, run_title
+from uavmission.report.figures import (
+    draw_zones,
+    figure,
+    legend_below,
+    legend_outside,
+    new_figure,
+    run_title,
+)
+
+BELIEF_LABEL = "belief density (1/m²)"
+_OUTLINE = [patheffects.withStroke(linewidth=1.8, foreground="0.25")]  # white on white legend
 
 TRUTH = "/target/truth"
 MEASUREMENT = "/target/measurement"
@@ -92,27 +103,35 @@ def belief_snapshots_figure(runs: Sequence[RunLog]) -> Figure | None:
     first_after = after[0] if after else -1
     cols = min(3, len(picks))
     rows = int(np.ceil(len(picks) / cols))
-    fig, axes = new_figure(rows, cols, figsize=(3.2 * cols + 0.6, 3.1 * rows + 0.4))
+    fig, axes = new_figure(rows, cols, figsize=(max(3.9 * cols, 5.0), 3.3 * rows + 1.0))
     traj = run.trajectory
     tt, target = target_track(run)
     r = float(run.problem_json["radius"])
     for ax in axes.ravel()[len(picks) :]:
         ax.set_visible(False)
-    for ax, gi in zip(axes.ravel(), picks, strict=False):
+    for i, (ax, gi) in enumerate(zip(axes.ravel(), picks, strict=False)):
         t, fields, corner, cell = grids[gi]
         dens = next(iter(fields.values()))
         ny, nx = dens.shape
         ext = (corner[0], corner[0] + nx * cell, corner[1], corner[1] + ny * cell)
-        ax.imshow(dens, origin="lower", extent=ext, cmap="viridis", interpolation="nearest")
+        im = ax.imshow(dens, origin="lower", extent=ext, cmap="viridis", interpolation="nearest")
+        # each snapshot its own scale: the belief sharpens by orders of magnitude once seen
+        cb = fig.colorbar(im, ax=ax, shrink=0.9, pad=0.02)
+        cb.ax.tick_params(labelsize=6)
+        if i % cols == cols - 1 or i == len(picks) - 1:
+            cb.set_label(BELIEF_LABEL, fontsize=7)
         k = int(np.clip(np.searchsorted(traj.t, t + 1e-9) - 1, 0, max(len(traj) - 1, 0)))
         if len(traj):
             pos = traj.positions[: k + 1]
-            ax.plot(pos[:, 0], pos[:, 1], "-", color="white", lw=0.8)
-            ax.add_patch(Circle(tuple(pos[-1]), r, fill=False, ec="orange", lw=1.2))
-            ax.plot(*pos[-1], "o", ms=4, color="orange")
+            ax.plot(pos[:, 0], pos[:, 1], "-", color="white", lw=0.8, label="UAV path",
+                    path_effects=_OUTLINE)
+            ax.add_patch(Circle(tuple(pos[-1]), r, fill=False, ec="orange", lw=1.2,
+                                label="footprint"))
+            ax.plot(*pos[-1], "o", ms=4, color="orange", label="UAV")
         if len(tt):
             j = int(np.clip(np.searchsorted(tt, t + 1e-9) - 1, 0, len(tt) - 1))
-            ax.plot(*target[j], "*", ms=10, mfc="red", mec="white", mew=0.6)
+            ax.plot(*target[j], "*", ms=10, mfc="red", mec="white", mew=0.6,
+                    ls="none", label="true target")
         draw_zones(ax, run)
         ax.set_xlim(ext[0], ext[1])
         ax.set_ylim(ext[2], ext[3])
@@ -121,8 +140,13 @@ def belief_snapshots_figure(runs: Sequence[RunLog]) -> Figure | None:
                  else "first detection" if gi == first_after else "after detection")
         ax.set_title(f"t = {t:.1f} s — {phase}", fontsize=9)
         ax.tick_params(labelsize=7)
-    fig.suptitle(f"Belief (position density), UAV (orange) and target (red) — {run_title(run)}",
-                 fontsize=10)  # fmt: skip
+        if i + cols >= len(picks):  # no snapshot below it
+            ax.set_xlabel("x east (m)", fontsize=8)
+        if i % cols == 0:
+            ax.set_ylabel("y north (m)", fontsize=8)
+    legend_below(fig, axes[0, 0])
+    fig.set_layout_engine("compressed")  # 1:1 panels packed without gaps
+    fig.suptitle(f"Belief (position density), UAV and target\n{run_title(run)}", fontsize=10)
     return fig
 
 
@@ -153,7 +177,8 @@ def target_distance_figure(runs: Sequence[RunLog]) -> Figure | None:
     ax0.set_aspect("equal", adjustable="datalim")
     ax0.set_xlabel("x east (m)")
     ax0.set_ylabel("y north (m)")
-    ax0.legend(fontsize=7, loc="best")
+    ax0.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=3,
+               frameon=False)  # below the x label, off the paths
     ax0.set_title("Paths")
     r = float(run.problem_json["radius"])
     ax1.plot(t, d, lw=1.0, label="distance UAV–target")
@@ -165,7 +190,8 @@ def target_distance_figure(runs: Sequence[RunLog]) -> Figure | None:
     ax1.set_ylabel("distance (m)")
     ax1.set_ylim(bottom=0)
     ax1.grid(alpha=0.3)
-    ax1.legend(fontsize=8)
+    ax1.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2,
+               frameon=False)
     ax1.set_title("Distance")
     fig.suptitle(run_title(run), fontsize=10)
     return fig
@@ -191,11 +217,11 @@ def components_figure(runs: Sequence[RunLog]) -> Figure | None:
             ax0.plot(t, v, lw=0.8, label=f"{label} (median {np.nanmedian(v):.3g} ms)")
     ax0.set_ylabel("time per step (ms)")
     ax0.grid(alpha=0.3)
-    ax0.legend(fontsize=8)
+    legend_outside(ax0)
     ax1.step(t, comps, where="post", color="tab:purple", lw=1.0)
     ax1.set_ylabel("components")
     ax1.set_xlabel("time (s)")
     ax1.set_ylim(bottom=0)
     ax1.grid(alpha=0.3)
-    ax0.set_title(f"Computation and belief size — {run_title(run)}")
+    ax0.set_title(f"Computation and belief size\n{run_title(run)}", fontsize=10)
     return fig
