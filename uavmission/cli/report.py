@@ -21,11 +21,15 @@ def run(runs: list[Path], outdir: Path, fmt: str, salvage: bool = False) -> int:
 
     result = build_report(runs, outdir, fmt=fmt, salvage=salvage)
     for s in result.runs:
-        h = s.coverage_at["T"]
-        cover = "—" if h != h else f"{h:.4f}"
+        if s.tracked:  # search and track: when the target was found, not the map's H(T)
+            first = s.first_detection_s
+            figure = "never detected" if first is None else f"first detection {first:.1f} s"
+        else:
+            h = s.coverage_at["T"]
+            figure = "H(T) = " + ("—" if h != h else f"{h:.4f}")
         fallbacks = "" if s.limit_fallbacks is None else f", {s.limit_fallbacks} limit fallbacks"
         typer.echo(f"{s.label}: {s.status}, {s.steps} of {s.planned_steps} steps, "
-                   f"H(T) = {cover}, {s.solver_failures} solver failures{fallbacks}")
+                   f"{figure}, {s.solver_failures} solver failures{fallbacks}")
     typer.echo(f"wrote {result.html} and {len(result.figures)} figure(s) in {result.outdir}")
     return 0
 

@@ -49,24 +49,52 @@ def _num(v: Any, fmt: str = ".4f") -> str:
     return "—" if v is None else format(float(v), fmt)
 
 
-def format_summary(s: dict[str, Any], outdir: Path | None = None) -> str:
-    """The figures as an aligned table, each label naming its summary.json key's figure;
-    file names (relative to the run folder in the summary) are shown under ``outdir``
-    when given."""
+def _tracking_rows(s: dict[str, Any]) -> list[tuple[str, str]]:
+    """The search-and-track figures (thesis chapter 3) of a target run's summary."""
+    rows = []
+    first = s.get("first_detection_s")
+    rows.append(("first detection", "never" if first is None else f"{first:.1f} s"))
+    rows.append(("target in view after detection", "—" if s.get("in_view_fraction") is None
+                 else f"{100 * s['in_view_fraction']:.1f} % of steps"))
+    dist = s.get("distance_after_detection_m") or {}
+    if dist.get("mean") is not None:
+        rows.append(("distance after detection mean / max",
+                     f"{_num(dist['mean'], '.3f')} / {_num(dist.get('max'), '.3f')} m"))
+    if s.get("truth_in_region_fraction") is not None:
+        rows.append(("truth inside the 95 % region",
+                     f"{100 * s['truth_in_region_fraction']:.1f} % of steps"))
+    comps = s.get("components") or {}
+    if comps:
+        rows.append(("belief components median / max",
+                     f"{comps.get('median')} / {comps.get('max')}"))
+    ft = s.get("filter_time_ms") or {}
+    if ft:
+        rows.append(("filter time median / p95",
+                     f"{_num(ft.get('median'), '.3f')} / {_num(ft.get('p95'), '.3f')} ms"))
+    return rows
+
+
+def _coverage_rows(s: dict[str, Any]) -> list[tuple[str, str]]:
+    """The coverage figures H(T/4) ... H(T), the mean and the planned H(T)."""
     at, at_t = s["coverage_at"], s["coverage_at_t"]
-    st = s["solve_time_ms"]
-    quadrotor = s["plant"] == "quadrotor"
-    rows = [("mission", s["mission"]), ("planner", s["planner"]),
-            ("plant / command", f"{s['plant']} / {s['command']}")]
-    for key in ("T/4", "T/2", "3T/4", "T"):
-        rows.append((f"coverage H({key} = {at_t[key]:g} s)", _num(at[key])))
+    rows = [(f"coverage H({key} = {at_t[key]:g} s)", _num(at[key]))
+            for key in ("T/4", "T/2", "3T/4", "T")]
     if "coverage_mean" in s:
         rows.append(("coverage mean over T", _num(s["coverage_mean"])))
     if "coverage_planned_final" in s:
         rows.append(("planned coverage H(T)", _num(s["coverage_planned_final"])))
-    te = s["tracking_error_m"]
-    rows.append(("horizontal tracking error rms / max", f"{_num(te['rms'], '.3f')} / "
-                                             f"{_num(te['max'], '.3f')} m"))
+    return rows
+
+
+def _flight_rows(s: dict[str, Any]) -> list[tuple[str, str]]:
+    """How the vehicle followed its reference: only where it can differ from it (a
+    quadrotor, or a navigation error); the double integrator flies its setpoint exactly."""
+    quadrotor = s["plant"] == "quadrotor"
+    rows = []
+    te = s.get("tracking_error_m") or {}
+    if quadrotor or (te.get("max") or 0) > 0:
+        rows.append(("horizontal tracking error rms / max", f"{_num(te.get('rms'), '.3f')} / "
+                                                 f"{_num(te.get('max'), '.3f')} m"))
     ae = s.get("altitude_error_m")
     if ae is not None and quadrotor:
         rows.append(("altitude error rms / max", f"{_num(ae['rms'], '.3f')} / "
@@ -83,32 +111,42 @@ def format_summary(s: dict[str, Any], outdir: Path | None = None) -> str:
         rows.append(("max tilt", f"{_num(s['max_tilt_deg'], '.1f')} deg"))
         rows.append(("motor saturation",
                      f"{100 * s['motor_saturation_fraction']:.1f} % of steps"))
+    return rows
+
+
+def format_summary(s: dict[str, Any], outdir: Path | None = None) -> str:
+    """The figures as an aligned table, each label naming its summary.json key's figure.
+
+    A search-and-track run (its summary has ``first_detection_s``) shows the tracking
+    figures instead of the coverage ones: its coverage of the prior's map is not what it
+    was flown for. The flight figures (tracking error, tilt, motors) are shown only where
+    the vehicle can depart from its reference.
+
+    Parameters
+    ----------
+    s : dict
+        The run's summary (summary.json's content).
+    outdir : pathlib.Path or None
+        When given, file names (relative to the run folder in the summary) are shown
+        under it.
+
+    Returns
+    -------
+    str
+        One ``label  value`` line per figure.
+    """
+    st = s["solve_time_ms"]
+    track = "first_detection_s" in s  # search and track (thesis chapter 3)
+    rows = [("mission", s["mission"]), ("planner", s["planner"]),
+            ("plant / command", f"{s['plant']} / {s['command']}")]
+    rows += _tracking_rows(s) if track else _coverage_rows(s)
+    rows += _flight_rows(s)
     rows.append(("solve time median / p95 / max",
                  f"{_num(st['median'], '.3f')} / {_num(st['p95'], '.3f')} / "
                  f"{_num(st['max'], '.3f')} ms"))
     rows.append(("solver failures", str(s["solver_failures"])))
     if "limit_fallbacks" in s:
         rows.append(("limit fallbacks", str(s["limit_fallbacks"])))
-    if "first_detection_s" in s:  # search and track (thesis chapter 3)
-        first = s["first_detection_s"]
-        rows.append(("first detection", "never" if first is None else f"{first:.1f} s"))
-        rows.append(("target in view after detection", "—" if s.get("in_view_fraction") is None
-                     else f"{100 * s['in_view_fraction']:.1f} % of steps"))
-        dist = s.get("distance_after_detection_m") or {}
-        if dist.get("mean") is not None:
-            rows.append(("distance after detection mean / max",
-                         f"{_num(dist['mean'], '.3f')} / {_num(dist.get('max'), '.3f')} m"))
-        if s.get("truth_in_region_fraction") is not None:
-            rows.append(("truth inside the 95 % region",
-                         f"{100 * s['truth_in_region_fraction']:.1f} % of steps"))
-        comps = s.get("components") or {}
-        if comps:
-            rows.append(("belief components median / max",
-                         f"{comps.get('median')} / {comps.get('max')}"))
-        ft = s.get("filter_time_ms") or {}
-        if ft:
-            rows.append(("filter time median / p95",
-                         f"{_num(ft.get('median'), '.3f')} / {_num(ft.get('p95'), '.3f')} ms"))
     if s.get("planner_speed_clips") or s.get("planner_area_clips"):
         rows.append(("planner starts adjusted", f"{s.get('planner_speed_clips', 0)} speed > "
                      f"v_max, {s.get('planner_area_clips', 0)} outside / unable to stop in "

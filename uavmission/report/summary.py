@@ -39,6 +39,8 @@ class RunSummary:
     wall_s: float
     violations: int = 0  # logged positions outside the area or inside a no-fly zone
     violation_worst_m: float = math.nan  # the deepest of them (m); NaN without any
+    tracked: bool = False  # a search-and-track run (the log has the true target)
+    first_detection_s: float | None = None  # its first detection (s); None: never seen
 
 
 def coverage_at(t: np.ndarray, h: np.ndarray, when: float, sample_time: float) -> float:
@@ -52,6 +54,8 @@ def coverage_at(t: np.ndarray, h: np.ndarray, when: float, sample_time: float) -
     k = int(np.searchsorted(t, when + 1e-9, side="right")) - 1
     return float(h[k]) if k >= 0 else math.nan
 
+
+_TRUTH, _MEASUREMENT = "/target/truth", "/target/measurement"  # search and track topics
 
 # The /metrics row a run logs after its last step: the final state, no control solved.
 _FINAL_STATUS = "final"
@@ -128,6 +132,8 @@ def summarise(run: RunLog) -> RunSummary:
         wall_s=run.wall_s,
         violations=int(np.isfinite(depths).sum()),
         violation_worst_m=float(np.nanmax(depths)) if np.isfinite(depths).any() else math.nan,
+        tracked=run.has(_TRUTH),
+        first_detection_s=(rows[0][0] if (rows := run.topic(_MEASUREMENT)) else None),
     )
 
 
