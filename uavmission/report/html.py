@@ -94,7 +94,7 @@ def summary_table(rows: Sequence[RunSummary]) -> str:
         "<th>H(T/4)</th><th>H(T/2)</th><th>H(T)</th>"
         "<th>solve median (ms)</th><th>solve p95 (ms)</th><th>solve max (ms)</th>"
         "<th>solver failures</th><th>limit fallbacks</th>"
-        "<th>flown outside area / in no-fly: samples (worst, m)</th><th>wall time (s)</th></tr>"
+        "<th>flown outside area / in no-fly (worst)</th><th>wall time (s)</th></tr>"
     )
     body = []
     for r in rows:
