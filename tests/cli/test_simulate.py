@@ -85,3 +85,30 @@ def test_bad_wind_is_one_line_naming_the_option(mission: Path, tmp_path: Path) -
     assert result.exit_code == 2
     [line] = result.stderr.splitlines()
     assert line.startswith("error: command line: --wind: must be SPEED[@DIR]")
+
+
+def test_a_track_run_prints_the_tracking_figures_not_the_coverage_ones(tmp_path: Path) -> None:
+    mission = Path(__file__).resolve().parents[2] / "missions" / "track-example-2.yaml"
+    out = tmp_path / "run"
+    result = _run(str(mission), "-o", str(out), "--seed", "1", "--duration", "2",
+                  "--no-timing")
+    assert result.exit_code == 0, result.output
+    s = _summary(out)
+    rows = dict(re.split(r"\s{2,}", ln.strip(), maxsplit=1) for ln in result.stdout.splitlines())
+    for label in ("first detection", "target in view after detection",
+                  "truth inside the 95 % region", "belief components median / max",
+                  "filter time median / p95", "solve time median / p95 / max"):
+        assert label in rows, label
+    first = s["first_detection_s"]
+    assert rows["first detection"] == ("never" if first is None else f"{first:.1f} s")
+    # the prior's coverage and the double integrator's exact following mean nothing here
+    assert not any(k.startswith(("coverage", "planned coverage")) for k in rows)
+    assert "horizontal tracking error rms / max" not in rows and "max tilt" not in rows
+
+
+def test_the_double_integrator_prints_no_tracking_error(mission: Path, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    result = _run(str(mission), "-o", str(out))
+    assert result.exit_code == 0, result.output
+    assert _summary(out)["tracking_error_m"]["max"] == 0.0
+    assert "tracking error" not in result.stdout and "coverage H(T = 2 s)" in result.stdout

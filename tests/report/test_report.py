@@ -89,10 +89,10 @@ def test_two_runs_overlay_coverage_and_solve_times(runs, two_report) -> None:
     built = {(b.spec.name, b.run_index): b for b in build_figures(logs)}
     ax = built[("coverage", None)].figure.axes[0]
     legend = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert "synthetic / mpc" in legend and "synthetic / lawnmower" in legend
+    assert "mpc" in legend and "lawnmower" in legend  # the shared mission is in the title
     curves = {ln.get_label(): ln for ln in ax.get_lines()}
     for run, log in zip(runs, logs, strict=True):
-        np.testing.assert_array_equal(curves[log.label].get_ydata(), run.coverage)
+        np.testing.assert_array_equal(curves[log.planner].get_ydata(), run.coverage)
     ax = built[("solve_time", None)].figure.axes[0]
     means = [t.get_text() for t in ax.get_legend().get_texts() if t.get_text().startswith("mean")]
     assert means == [f"mean {np.mean(r.solve_ms):.3g} ms" for r in runs]
@@ -240,4 +240,6 @@ def test_the_summary_table_counts_the_flown_violations_the_run_counted(tmp_path:
         if counted:
             break
     assert counted > 0
-    assert summarise(read_run(run / "run.mcap")).violations == counted
+    s = summarise(read_run(run / "run.mcap"))
+    assert s.violations == counted
+    assert 0 < s.violation_worst_m < 20  # the 5 m bias: metres out, not the whole map

@@ -55,7 +55,7 @@ def test_tracking_figures_are_built(track) -> None:
     _, log = track
     built = {b.spec.name: b.figure for b in build_figures([log])}
     assert {"belief_snapshots", "target_distance", "components_time"} <= set(built)
-    snaps = [a for a in built["belief_snapshots"].axes if a.get_visible()]
+    snaps = [a for a in built["belief_snapshots"].axes if a.get_images()]  # not colour bars
     det = first_detection(log)
     times = [0.8 * i for i in range(5)]
     after = [t for t in times if det is not None and t >= det - 1e-9]
