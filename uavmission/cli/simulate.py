@@ -102,6 +102,8 @@ def _flight_rows(s: dict[str, Any]) -> list[tuple[str, str]]:
     if ae is not None and quadrotor:
         rows.append(("altitude error rms / max", f"{_num(ae['rms'], '.3f')} / "
                                                  f"{_num(ae['max'], '.3f')} m"))
+    if s.get("min_altitude_m") is not None and quadrotor:
+        rows.append(("true altitude min", f"{s['min_altitude_m']:.2f} m above home"))
     ne = s.get("navigation_error_m")
     if ne is not None and ne["max"] > 0:
         rows.append(("navigation error rms / max", f"{_num(ne['rms'], '.3f')} / "
@@ -156,8 +158,6 @@ def format_summary(s: dict[str, Any], outdir: Path | None = None) -> str:
                      "the area"))
     if s.get("navigation_margin_m"):
         rows.append(("navigation margin (k·σ_h)", f"{s['navigation_margin_m']:.2f} m"))
-    if s.get("min_altitude_m") is not None and quadrotor:
-        rows.append(("true altitude min", f"{s['min_altitude_m']:.2f} m above home"))
     rows += violation_rows(s)  # the true (flown) path, not the estimate the planner saw
     rows.append(("steps", f"{s['steps']} of {s['planned_steps']}"))
     if s.get("status") == "failed":
