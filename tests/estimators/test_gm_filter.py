@@ -167,7 +167,10 @@ def test_not_seen_groups_preserve_the_full_grid_posteriors_moments() -> None:
     sensor = np.array([4.5, 6.2])
     model = NotSeenModel(radius=1.0, cell_size=0.5, inscribed_mass=0.4)
     post, info = not_seen_update(b, sensor, model, prune_weight=0.0)
-    centres, _ = not_seen_grid(b.means[:, :2], b.covs[:, :2, :2], sensor, model)
+    # The update's lattice is unbounded: a grid 30 cells (15 m, > 8σ) beyond the 95 % box
+    # holds all of it to round-off.
+    big = NotSeenModel(radius=1.0, cell_size=0.5, inscribed_mass=0.4, margin_cells=30)
+    centres, _ = not_seen_grid(b.means[:, :2], b.covs[:, :2, :2], sensor, big)
     full, _ = kalman_mixture_update(b.weights, b.means, b.covs, C,
                                     model.cell_var * np.eye(2), centres)
     _, m, P = merge(*full)
@@ -186,8 +189,10 @@ def test_far_parents_keep_their_shape_and_the_flat_likelihood_weight() -> None:
         j = int(np.argmin(np.linalg.norm(post.means - b.means[i], axis=1)))
         np.testing.assert_array_equal(post.means[j], b.means[i])
         np.testing.assert_array_equal(post.covs[j], b.covs[i])
-    # Their weights against the exact grid evidence Σ_n N(c_n; Cμ, S) over all cells.
-    centres, _ = not_seen_grid(b.means[:, :2], b.covs[:, :2, :2], sensor, model)
+    # Their weights against the exact evidence Σ_n N(c_n; Cμ, S) over all cells of a grid
+    # wide enough to stand for the unbounded lattice.
+    big = NotSeenModel(radius=1.0, cell_size=0.5, inscribed_mass=0.4, margin_cells=30)
+    centres, _ = not_seen_grid(b.means[:, :2], b.covs[:, :2, :2], sensor, big)
     S = b.covs[:, :2, :2] + model.cell_var * np.eye(2)
     ev = np.array([multivariate_normal(b.means[i, :2], S[i]).pdf(centres).sum()
                    for i in range(3)])

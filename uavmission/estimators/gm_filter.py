@@ -29,6 +29,7 @@ from scipy.special import logsumexp
 from scipy.stats import chi2
 
 from uavmission.core.mixture import GaussianMixture
+from uavmission.estimators import DEFAULT_INSCRIBED_MASS
 from uavmission.estimators.reduction import (
     Components,
     pair_merge,
@@ -374,18 +375,25 @@ class NotSeenModel:
     cell_size : float or None, optional
         Grid cell side s (m); None: r (thesis 3.5.1).
     inscribed_mass : float, optional
-        Mass of a cell Gaussian in the cell's inscribed circle (default 0.004, the thesis').
+        Mass of a cell Gaussian in the cell's inscribed circle (default
+        :data:`~uavmission.estimators.DEFAULT_INSCRIBED_MASS`, 0.4, the mission's default).
     confidence : float, optional
         Probability of each component's ellipse (3.34) (default 0.95).
     margin_cells : int or None, optional
         Extra rings of cells around the rectangle; None: ⌈3σ / s⌉ (see :attr:`margin`).
+    window_radii : float, optional
+        Half-width of the explicit grid around the sensor in units of max(r, s), plus the
+        margin (default 4, see :attr:`window`).
     """
 
     radius: float  # footprint radius r (m)
     cell_size: float | None = None  # grid cell side (m); None = r (thesis 3.5.1)
-    inscribed_mass: float = 0.004  # mass of a cell Gaussian in the cell's inscribed circle
+    inscribed_mass: float = DEFAULT_INSCRIBED_MASS  # mass of a cell Gaussian in its cell's
+    # inscribed circle (the one default shared with the mission model)
     confidence: float = 0.95  # probability of each component's ellipse (3.34)
     margin_cells: int | None = None  # extra rings of cells; None = ceil(3σ / s)
+    window_radii: float = 4.0  # explicit grid's half-width around the sensor, × max(r, s)
+    area_matched: bool = False  # left-out cells take away πr² of flat level in all
 
     @property
     def cell(self) -> float:
@@ -406,18 +414,74 @@ class NotSeenModel:
         return int(np.ceil(3.0 * np.sqrt(self.cell_var) / self.cell - 1e-9))
 
     @property
+    def window(self) -> float:
+        """Half-width (m) of the explicit grid around the sensor: ``window_radii`` ×
+        max(r, s) plus :attr:`margin` cells. Beyond it the lattice's cells are summed in
+        closed form (:func:`lattice_sums`) as one group per parent, so the grid's cost does
+        not grow with the belief's spread."""
+        return self.window_radii * max(self.radius, self.cell) + self.margin * self.cell
+
+    @property
+    def hole_fraction(self) -> float:
+        """α, the fraction of each left-out cell's Gaussian taken away: 1, or with
+        ``area_matched`` πr² / (H s²) when the H left-out cells cover more than the disc."""
+        if not self.area_matched:
+            return 1.0
+        h = len(hole_cells(self))
+        return 1.0 if h == 0 else min(1.0, np.pi * self.radius**2 / (h * self.cell**2))
+
+    @property
     def cell_var(self) -> float:
         """Variance σ² of a cell Gaussian (:func:`inscribed_circle_cov`)."""
         return inscribed_circle_cov(self.cell, self.inscribed_mass)
 
 
+def _lattice_index_range(lo: np.ndarray, hi: np.ndarray, s: float, margin: int
+                         ) -> tuple[np.ndarray, np.ndarray]:
+    """Indices (i, j) of the sensor-anchored lattice s(i + ½, j + ½) spanning [lo, hi]."""
+    i_lo = np.floor(lo / s - 0.5).astype(int) - margin
+    i_hi = np.ceil(hi / s - 0.5).astype(int) + margin
+    return i_lo, i_hi
+
+
+def _lattice_cells(i_lo: np.ndarray, i_hi: np.ndarray, s: float) -> np.ndarray:
+    gx = s * (np.arange(i_lo[0], i_hi[0] + 1) + 0.5)
+    gy = s * (np.arange(i_lo[1], i_hi[1] + 1) + 0.5)
+    cx, cy = np.meshgrid(gx, gy, indexing="ij")
+    return np.column_stack([cx.ravel(), cy.ravel()])
+
+
+def hole_cells(model: NotSeenModel) -> np.ndarray:
+    """Centres of the lattice cells inside the footprint, relative to the sensor.
+
+    The lattice is anchored on the sensor (centres at s(i + ½, j + ½)); these are the cells
+    (3.33) leaves without a Gaussian, whatever the grid's extent.
+
+    Parameters
+    ----------
+    model : NotSeenModel
+        Grid settings (radius, cell side).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (H, 2), possibly (0, 2).
+    """
+    r, s = model.radius, model.cell
+    i_lo, i_hi = _lattice_index_range(np.full(2, -r), np.full(2, r), s, 0)
+    c = _lattice_cells(i_lo, i_hi, s)
+    return c[np.sum(c * c, axis=1) < r * r]
+
+
 def not_seen_grid(pos_means: np.ndarray, pos_covs: np.ndarray, sensor: np.ndarray,
-                  model: NotSeenModel) -> tuple[np.ndarray, int]:
-    """Centres of the grid cells outside the footprint, and the number left out.
+                  model: NotSeenModel, window: float | None = None) -> tuple[np.ndarray, int]:
+    """Centres of the explicit grid's cells outside the footprint, and the number left out.
 
     The lattice is anchored on the sensor position (cell centres at sensor + s(i + ½, j + ½)),
-    so the left-out cells sit symmetrically in the footprint; it covers the confidence
-    rectangle (3.34) expanded to whole cells plus ``model.margin`` rings.
+    so the left-out cells sit symmetrically in the footprint; the explicit grid covers the
+    confidence rectangle (3.34) expanded to whole cells plus ``model.margin`` rings. The
+    lattice itself is unbounded: :func:`not_seen_update` gives the cells beyond this grid
+    their flat level in closed form (:func:`lattice_sums`).
 
     Parameters
     ----------
@@ -429,6 +493,8 @@ def not_seen_grid(pos_means: np.ndarray, pos_covs: np.ndarray, sensor: np.ndarra
         The UAV's position φ_k^p, shape (2,).
     model : NotSeenModel
         Grid settings.
+    window : float or None, optional
+        Clip the rectangle to the square of this half-width around the sensor (m).
 
     Returns
     -------
@@ -438,16 +504,69 @@ def not_seen_grid(pos_means: np.ndarray, pos_covs: np.ndarray, sensor: np.ndarra
         Cells whose centre lies inside the footprint (no Gaussian there).
     """
     s = model.cell
-    lo, hi = confidence_rectangle(pos_means, pos_covs, model.confidence)
     sensor = np.asarray(sensor, float)
-    i_lo = np.floor((lo - sensor) / s - 0.5).astype(int) - model.margin
-    i_hi = np.ceil((hi - sensor) / s - 0.5).astype(int) + model.margin
-    gx = sensor[0] + s * (np.arange(i_lo[0], i_hi[0] + 1) + 0.5)
-    gy = sensor[1] + s * (np.arange(i_lo[1], i_hi[1] + 1) + 0.5)
-    cx, cy = np.meshgrid(gx, gy, indexing="ij")
-    centres = np.column_stack([cx.ravel(), cy.ravel()])
-    inside = np.sum((centres - sensor) ** 2, axis=1) < model.radius**2
-    return centres[~inside], int(np.count_nonzero(inside))
+    lo, hi = confidence_rectangle(pos_means, pos_covs, model.confidence)
+    if window is not None:
+        lo = np.clip(lo, sensor - window, sensor + window)
+        hi = np.clip(hi, sensor - window, sensor + window)
+    centres = _lattice_cells(*_lattice_index_range(lo - sensor, hi - sensor, s, model.margin), s)
+    inside = np.sum(centres**2, axis=1) < model.radius**2
+    return centres[~inside] + sensor, int(np.count_nonzero(inside))
+
+
+def lattice_sums(pos_means: np.ndarray, S: np.ndarray, cell: float, order: int = 2
+                 ) -> np.ndarray:
+    r"""Sums over the whole unbounded lattice of N(c; m, S) times 1, c and c cᵀ.
+
+    The lattice is {s(i + ½, j + ½)} (sensor-relative coordinates). By Poisson summation,
+    with f̂(ξ) = exp(−2πi ξᵀm − 2π² ξᵀSξ) the Fourier transform of N(·; m, S),
+
+    .. math::
+
+        \sum_n g(\mathbf{c}_n) = \frac{1}{s^2} \sum_{\mathbf{k} \in \mathbb{Z}^2}
+        \hat{g}(\mathbf{k}/s) \, e^{2\pi i \mathbf{k}^\top \mathbf{o}/s}, \quad
+        \hat{g} = \hat{f}, \ (\mathbf{m} - 2\pi i \mathbf{S}\boldsymbol{\xi}) \hat{f}, \
+        (\mathbf{S} + \mathbf{m}\mathbf{m}^\top - 2\pi i (\mathbf{m}\boldsymbol{\xi}^\top
+        \mathbf{S} + \mathbf{S}\boldsymbol{\xi}\mathbf{m}^\top) - 4\pi^2 \mathbf{S}
+        \boldsymbol{\xi}\boldsymbol{\xi}^\top\mathbf{S}) \hat{f}
+
+    with o = (s/2, s/2). The k = 0 term is the flat level 1/s² times the Gaussian's moments;
+    the others are the lattice's ripple, exp(−2π² kᵀSk/s²): with S ⪰ σ² I (the cell
+    Gaussian, q = 0.4: σ² ≈ 0.245 s²) the terms beyond |k_i| ≤ 2 are below 1e-18.
+
+    Parameters
+    ----------
+    pos_means : numpy.ndarray
+        Means m relative to the sensor, shape (M, 2).
+    S : numpy.ndarray
+        Covariances, shape (M, 2, 2).
+    cell : float
+        Lattice spacing s (m).
+    order : int, optional
+        Largest |k_i| kept (default 2).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (M, 6): the sums of N, N x, N y, N x², N xy, N y².
+    """
+    k = np.arange(-order, order + 1, dtype=float)
+    xi = np.stack(np.meshgrid(k, k, indexing="ij"), -1).reshape(-1, 2) / cell  # (F, 2)
+    m = np.asarray(pos_means, float)
+    quad = np.einsum("fi,mij,fj->mf", xi, S, xi)
+    phase = 2.0 * np.pi * (xi @ np.full(2, 0.5 * cell))[None, :] - 2.0 * np.pi * (m @ xi.T)
+    fh = np.exp(-2.0 * np.pi**2 * quad) * np.exp(1j * phase)  # (M, F)
+    Sxi = np.einsum("mij,fj->mfi", S, xi)  # (M, F, 2)
+    g1 = m[:, None, :] - 2j * np.pi * Sxi
+    g2 = ((S + m[:, :, None] * m[:, None, :])[:, None]
+          - 2j * np.pi * (m[:, None, :, None] * Sxi[:, :, None, :]
+                          + Sxi[:, :, :, None] * m[:, None, None, :])
+          - 4.0 * np.pi**2 * Sxi[:, :, :, None] * Sxi[:, :, None, :])
+    t0 = np.sum(fh, axis=1)
+    t1 = np.einsum("mf,mfi->mi", fh, g1)
+    t2 = np.einsum("mf,mfij->mij", fh, g2)
+    out = np.column_stack([t0, t1[:, 0], t1[:, 1], t2[:, 0, 0], t2[:, 0, 1], t2[:, 1, 1]])
+    return out.real / (cell * cell)
 
 
 @dataclass(frozen=True)
@@ -487,14 +606,20 @@ def _normalised_children(lw: np.ndarray, lw_far: np.ndarray, prune_weight: float
     return wc, log_norm
 
 
-def _quadrant_bands(centres: np.ndarray, sensor: np.ndarray, band_radius: float
-                    ) -> tuple[np.ndarray, int]:
-    """The group of each cell: 4 quadrants around the sensor × 2 bands (within
-    ``band_radius`` = r + s, beyond).  Returns (group index per cell, number of groups)."""
-    rel = centres - sensor
-    band = (np.linalg.norm(rel, axis=1) >= band_radius).astype(int)
-    sector = np.floor((np.arctan2(rel[:, 1], rel[:, 0]) + np.pi) / (np.pi / 2)).astype(int) % 4
-    return 2 * sector + band, 8
+# The groups of the not-seen children: SECTORS angular sectors around the sensor × the band
+# within BAND_RADII × max(r, s) of the footprint's edge, the band beyond, and the cells
+# beyond the explicit grid (one more group).
+SECTORS = 4
+BAND_WIDTH = 1.0
+
+
+def _sector_bands(centres: np.ndarray, radius: float, cell: float) -> tuple[np.ndarray, int]:
+    """The group of each cell (sensor-relative centres): SECTORS sectors × 2 bands, the
+    inner one from r to r + BAND_WIDTH·max(r, s). Returns (group per cell, groups)."""
+    band = (np.linalg.norm(centres, axis=1) >= radius + BAND_WIDTH * max(radius, cell))
+    sector = np.floor((np.arctan2(centres[:, 1], centres[:, 0]) + np.pi)
+                      / (2.0 * np.pi / SECTORS)).astype(int) % SECTORS
+    return 2 * sector + band.astype(int), 2 * SECTORS
 
 
 def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenModel,
@@ -504,19 +629,27 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
     """The target was not in the footprint B_r(sensor): (3.17)–(3.18) with (3.33).
 
     Pseudo-measurement y = 0 with offsets v̄_n = −c_n, i.e. effective measurements z_n = c_n,
-    all with γ equal and R = σ² I (σ² from ``model.inscribed_mass``). The weights (3.18) of
-    the children are computed and normalised in the log domain.
+    all with γ equal and R = σ² I (σ² from ``model.inscribed_mass``), on the *unbounded*
+    lattice anchored on the sensor, every cell but those inside the footprint: away from
+    the footprint the likelihood is the flat level 1/s² everywhere, however wide the
+    belief. The weights (3.18) of the children are computed and normalised in the log
+    domain.
 
     Children of one parent share P⁺ and differ only in z_n, so any group of them merges
-    (3.22) in closed form: mean μ + K(z̄ − Cμ), covariance P⁺ + K Cov(z) Kᵀ. We use that
-    to avoid the grid's pixelation (a wide parent would otherwise become a lattice of
-    narrow children that no reduction threshold merges back):
+    (3.22) in closed form from the group's sums of γN(z_n; Cμ, S)·[1, z_n, z_n z_nᵀ]: mean
+    μ + K(z̄ − Cμ), covariance P⁺ + K Cov(z) Kᵀ. So
 
-    - the children are merged into 8 groups, 4 quadrants around the sensor × the band
-      within r + s and the rest (the likelihood is flat away from the footprint);
+    - the cells of the explicit grid (:func:`not_seen_grid`) are summed one by one, and all
+      the cells beyond it at once: the whole lattice's sums in closed form
+      (:func:`lattice_sums`) minus the grid's and the hole's;
+    - the children are merged into groups: ``SECTORS`` sectors around the sensor × the band
+      within r + ``BAND_WIDTH``·max(r, s) and the rest of the grid (the likelihood is flat
+      away from the footprint), and the cells beyond the grid. The inner band is at least
+      r wide whatever the cell: a band a cell wide merges into a Gaussian spread along the
+      footprint's edge, half of it inside the hole;
     - (a) a parent whose 99.9 % ellipse clears the left-out cells by 3σ sees the flat
-      lattice level 1/s²: kept unchanged, weight × 1/s², without grid or gains;
-    - a parent keeps one component, the merge of its children, when (c) its largest
+      lattice level: kept unchanged, weight × its lattice sum, without grid or gains;
+    - a parent keeps one component, the merge of all its children, when (c) its largest
       position variance is ≤ s², or (b) Runnalls' bound (3.23) of merging its groups,
       ½ (W log|Σ_merged| − Σ_G W_G log|Σ_G|), is below ``collapse_threshold``; otherwise
       its non-empty groups are kept.
@@ -549,59 +682,89 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
         What the update did.
     """
     C = position_matrix(belief.dim) if C is None else np.asarray(C, float)
-    w_all, mu_in, P_in = belief.weights, belief.means, belief.covs
-    pos_mu_all = mu_in @ C.T
-    pos_P_all = _sym(C @ P_in @ C.T)
     sensor = np.asarray(sensor, float)
+    # Sensor-relative coordinates throughout: the moments Σ γN z zᵀ − z̄ z̄ᵀ cancel nothing
+    # large. The state offset whose position is the sensor:
+    offset = C.T @ np.linalg.solve(C @ C.T, sensor)
+    w_all, mu_in, P_in = belief.weights, belief.means, belief.covs
+    pos_mu_all = (mu_in - offset) @ C.T
+    pos_P_all = _sym(C @ P_in @ C.T)
     var = model.cell_var
     s = model.cell
+    hole = hole_cells(model)
+    if len(hole) == 0:
+        return belief, NotSeenInfo(True, 0, 0, 0, belief.n_components)
     # (a) Parents far from the footprint see a flat likelihood: the lattice sum of cell
-    # Gaussians is 1/s² there (to within the grid's ripple, 2 exp(−2π²σ²/s²)), so they stay
-    # as they are with their weight times 1/s², and need neither grid nor gains.
+    # Gaussians there (1/s² to within the ripple, 2 exp(−2π²σ²/s²), both in lattice_sums),
+    # so they stay as they are with their weight times that sum, and need neither grid nor
+    # gains.
     lam_all = np.linalg.eigvalsh(pos_P_all)[:, -1]
     hole_reach = model.radius + s / np.sqrt(2.0) + 3.0 * np.sqrt(var)
     ell = np.sqrt(float(chi2.ppf(0.999, df=2)) * lam_all)
-    far = np.linalg.norm(pos_mu_all - sensor, axis=1) - ell > hole_reach
+    far = np.linalg.norm(pos_mu_all, axis=1) - ell > hole_reach
     near_idx = np.flatnonzero(~far)
     if len(near_idx) == 0:
-        return belief, NotSeenInfo(True, 0, 0, 0, belief.n_components)
-    w0, mu0, P0 = w_all[near_idx], mu_in[near_idx], P_in[near_idx]
-    pos_mu, pos_P, lam_max = pos_mu_all[near_idx], pos_P_all[near_idx], lam_all[near_idx]
-    centres, left_out = not_seen_grid(pos_mu, pos_P, sensor, model)
-    if left_out == 0 or len(centres) == 0:
-        return belief, NotSeenInfo(True, len(centres), left_out, 0, belief.n_components)
-    g = parent_gains(mu0, P0, C, var * np.eye(C.shape[0]))
-    lw = child_log_weights(w0, g, centres, np.zeros(len(centres)))  # (M_near, N)
+        return belief, NotSeenInfo(True, 0, len(hole), 0, belief.n_components)
+    S_all = pos_P_all + var * np.eye(2)
     with np.errstate(divide="ignore"):
-        lw_far = np.log(w_all[far]) - 2.0 * np.log(s)
-    wc, log_norm = _normalised_children(lw, lw_far, prune_weight)
-    group, n_groups = _quadrant_bands(centres, sensor, model.radius + s)
+        log_w_all = np.log(w_all)
+        lw_far = log_w_all[far] + np.log(lattice_sums(pos_mu_all[far], S_all[far], s)[:, 0])
+    w0, mu0, P0 = w_all[near_idx], mu_in[near_idx] - offset, P_in[near_idx]
+    pos_mu, pos_P, lam_max = pos_mu_all[near_idx], pos_P_all[near_idx], lam_all[near_idx]
+    centres, _ = not_seen_grid(pos_mu, pos_P, np.zeros(2), model, model.window)
+    g = parent_gains(mu0, P0, C, var * np.eye(C.shape[0]))
+    # Per parent, relative to its weight: γN(c_n; Cμ, S) on the grid's cells and the hole's.
+    lw_rel = child_log_weights(np.ones(len(w0)), g, centres, np.zeros(len(centres)))
+    a_grid = np.exp(lw_rel)  # (M_near, N)
+    a_hole = np.exp(child_log_weights(np.ones(len(w0)), g, hole, np.zeros(len(hole))))
+    # The cells beyond the grid: the whole lattice minus the grid and the hole.
+    beyond = (lattice_sums(pos_mu, g.S, s) - _moment_sums(a_grid, centres)
+              - _moment_sums(a_hole, hole))
+    total = np.sum(a_grid, axis=1) + beyond[:, 0]
+    # Round-off of the subtraction: a few 1e-16 of the lattice's sum; below this it is none.
+    beyond_ok = beyond[:, 0] > 1e-12 * (total + np.sum(a_hole, axis=1))
+    keep_hole = 1.0 - model.hole_fraction
+    if keep_hole > 0.0:
+        # The hole's cells keep 1 − α of their Gaussian: children like the grid's.
+        centres = np.concatenate([centres, hole])
+        lw_rel = np.concatenate([lw_rel, np.log(keep_hole) + np.log(a_hole)], axis=1)
+    with np.errstate(divide="ignore"):
+        lw = np.log(w0)[:, None] + lw_rel
+        lw_beyond = np.where(beyond_ok, np.log(w0) + np.log(np.where(beyond_ok, beyond[:, 0],
+                                                                       1.0)), -np.inf)
+    wc, log_norm = _normalised_children(lw, np.concatenate([lw_far, lw_beyond]), prune_weight)
+    w_beyond = np.exp(lw_beyond - log_norm)
+    w_beyond[w_beyond < prune_weight] = 0.0
+    group, n_grid_groups = _sector_bands(centres, model.radius, s)
+    sums = _group_sums(wc, centres, group, n_grid_groups)  # (M_near, 6, G)
+    # The beyond-the-grid group, its sums scaled to the normalised weight.
+    scale = np.where(beyond_ok, w_beyond / np.where(beyond_ok, beyond[:, 0], 1.0), 0.0)
+    sums = np.concatenate([sums, (beyond * scale[:, None])[:, :, None]], axis=2)
 
-    W = wc.sum(axis=1)
+    W = sums[:, 0].sum(axis=1)
     smooth = lam_max <= s * s  # (c)
     live = W > 0
-    _, mu_all, P_all = _group_merge(wc, centres, g, mu0, np.zeros(len(centres), int), 1)
+    _, mu_all, P_all = _sums_to_components(sums.sum(axis=2, keepdims=True), g, mu0)
     mu_all, P_all = mu_all[:, 0], P_all[:, 0]
     cand = np.flatnonzero(~smooth & live)
     expand = np.zeros(0, int)
     if len(cand):
-        gw, mu_g, P_g = _group_merge(wc[cand], centres, g, mu0, group, n_groups, cand)
+        gw, mu_g, P_g = _sums_to_components(sums[cand], g, mu0, cand)
         # (b) Runnalls' group bound of merging the groups into one, ½ (W log|Σ| − Σ W_G log|Σ_G|).
         _, ld_all = np.linalg.slogdet(P_all[cand])
         _, ld_g = np.linalg.slogdet(P_g)
         cost = 0.5 * (W[cand] * ld_all - np.sum(gw * np.where(gw > 0, ld_g, 0.0), axis=1))
         split = cost >= collapse_threshold
         expand = cand[split]
-        keep = (gw > 0) & split[:, None]
     collapse = live.copy()
     collapse[expand] = False
     w_far = np.exp(lw_far - log_norm)
     out_w = [w_far, W[collapse]]
-    out_mu = [mu_in[far], mu_all[collapse]]
+    out_mu = [mu_in[far], mu_all[collapse] + offset]
     out_P = [P_in[far], P_all[collapse]]
     if len(expand):
-        # Algorithm 1's threshold rule inside each parent first (its ≤ 8 groups, batched
-        # over parents), and the limit's merges among siblings down to LIMIT_HEADROOM × the
+        # Algorithm 1's threshold rule inside each parent first (its groups, batched over
+        # parents), and the limit's merges among siblings down to LIMIT_HEADROOM × the
         # limit: one vectorised pass instead of one O(M) update each.
         n_out = len(w_far) + int(np.count_nonzero(collapse)) + int(np.count_nonzero(gw[split]))
         excess = (0 if max_components is None
@@ -610,13 +773,13 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
                                         collapse_threshold, excess)
         keep = gw_e > 0
         out_w.append(gw_e[keep])
-        out_mu.append(mu_e[keep])
+        out_mu.append(mu_e[keep] + offset)
         out_P.append(P_e[keep])
     w = np.concatenate(out_w)
     ok = w > 0
     mix = GaussianMixture(w[ok] / w[ok].sum(), np.concatenate(out_mu)[ok],
                           np.concatenate(out_P)[ok])
-    return mix, NotSeenInfo(False, len(centres), left_out, len(expand), mix.n_components)
+    return mix, NotSeenInfo(False, len(centres), len(hole), len(expand), mix.n_components)
 
 
 def reduce_groups(w: np.ndarray, mu: np.ndarray, P: np.ndarray, threshold: float,
@@ -694,25 +857,36 @@ def reduce_groups(w: np.ndarray, mu: np.ndarray, P: np.ndarray, threshold: float
     return w, mu, P
 
 
-def _group_merge(wc: np.ndarray, centres: np.ndarray, g: ParentGains, mu0: np.ndarray,
-                 group: np.ndarray, n_groups: int, parents: np.ndarray | None = None
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _moment_sums(a: np.ndarray, centres: np.ndarray) -> np.ndarray:
+    """Per row of weights a (P, N) over cells (N, 2): Σ a, Σ a x, Σ a y, Σ a x², Σ a xy,
+    Σ a y², shape (P, 6)."""
+    x, y = centres[:, 0], centres[:, 1]
+    return a @ np.column_stack([np.ones_like(x), x, y, x * x, x * y, y * y])
+
+
+def _group_sums(wc: np.ndarray, centres: np.ndarray, group: np.ndarray, n_groups: int
+                ) -> np.ndarray:
+    """Each parent's sums of w, w z, w z zᵀ within each group of cells, shape (P, 6, G)."""
+    one_hot = np.zeros((len(centres), n_groups))
+    one_hot[np.arange(len(centres)), group] = 1.0
+    cx, cy = centres[:, 0:1], centres[:, 1:2]
+    # One product (P, N) @ (N, 6G) for the six moment sums (one BLAS call, not six).
+    return (wc @ np.concatenate([one_hot, one_hot * cx, one_hot * cy, one_hot * (cx * cx),
+                                 one_hot * (cx * cy), one_hot * (cy * cy)], axis=1)
+            ).reshape(len(wc), 6, n_groups)
+
+
+def _sums_to_components(sums: np.ndarray, g: ParentGains, mu0: np.ndarray,
+                        parents: np.ndarray | None = None
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Moment-preserving merge (3.22) of each parent's children within each group.
 
     Children of parent l share P⁺_l and have means μ_l + K_l (z_n − Cμ_l); a group G merges
-    to mean μ_l + K_l (z̄_G − Cμ_l) and covariance P⁺_l + K_l Cov_G(z) K_lᵀ. Returns
-    the group weights (P, G), means (P, G, d) and covariances (P, G, d, d) (empty groups
-    get P⁺_l).
+    to mean μ_l + K_l (z̄_G − Cμ_l) and covariance P⁺_l + K_l Cov_G(z) K_lᵀ, from the group's
+    sums (P, 6, G) (:func:`_group_sums`). Returns the group weights (P, G), means (P, G, d)
+    and covariances (P, G, d, d) (empty groups get P⁺_l).
     """
     idx = np.arange(len(mu0)) if parents is None else parents
-    one_hot = np.zeros((len(centres), n_groups))
-    one_hot[np.arange(len(centres)), group] = 1.0
-    # Group sums of w, w z and w z zᵀ as matrix products (P, N) @ (N, G).
-    cx, cy = centres[:, 0:1], centres[:, 1:2]
-    # One product (P, N) @ (N, 6G) for the six moment sums (one BLAS call, not six).
-    sums = (wc @ np.concatenate([one_hot, one_hot * cx, one_hot * cy, one_hot * (cx * cx),
-                                 one_hot * (cx * cy), one_hot * (cy * cy)], axis=1)
-            ).reshape(len(wc), 6, n_groups)
     gw = sums[:, 0]  # (P, G)
     with np.errstate(divide="ignore", invalid="ignore"):
         inv = np.where(gw > 0, 1.0 / gw, 0.0)
@@ -720,10 +894,13 @@ def _group_merge(wc: np.ndarray, centres: np.ndarray, g: ParentGains, mu0: np.nd
     sxx = sums[:, 3] * inv - mx * mx
     sxy = sums[:, 4] * inv - mx * my
     syy = sums[:, 5] * inv - my * my
+    # Clip round-off of E[zzᵀ] − z̄z̄ᵀ (a single-cell group has zero spread) to a
+    # positive semi-definite 2×2: non-negative variances, |sxy| ≤ √(sxx syy).
+    sxx, syy = np.maximum(sxx, 0.0), np.maximum(syy, 0.0)
+    lim = np.sqrt(sxx * syy)
+    sxy = np.clip(sxy, -lim, lim)
     zbar = np.stack([mx, my], axis=-1)  # (P, G, 2)
     zcov = np.stack([np.stack([sxx, sxy], -1), np.stack([sxy, syy], -1)], -2)  # (P, G, 2, 2)
-    # Clip round-off of E[zzᵀ] − z̄z̄ᵀ (a single-cell group has zero spread).
-    zcov = np.where(np.eye(2, dtype=bool), np.maximum(zcov, 0.0), zcov)
     K = g.K[idx]  # (P, d, 2)
     mu = mu0[idx][:, None, :] + np.einsum("pdy,pky->pkd", K, zbar - g.Cmu[idx][:, None, :])
     P = g.P_post[idx][:, None] + np.einsum("pdy,pkyz,pez->pkde", K, zcov, K)
