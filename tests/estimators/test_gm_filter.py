@@ -370,3 +370,116 @@ def test_not_seen_update_does_the_limits_merges_among_siblings() -> None:
     assert free.n_components > 4 and capped.n_components == int(np.ceil(LIMIT_HEADROOM * 3))
     np.testing.assert_allclose(capped.mean(), free.mean(), atol=1e-12)
     np.testing.assert_allclose(capped.covariance(), free.covariance(), atol=1e-10)
+
+
+# ----------------------------------------------------------------------------- issue 19
+def test_not_seen_model_default_is_the_missions() -> None:
+    from uavmission.config.target import NotSeen
+
+    assert NotSeenModel(radius=1.0).inscribed_mass == NotSeen().inscribed_mass
+
+
+@pytest.mark.parametrize("cell", [1.0, 0.5, 0.3])
+def test_lattice_sums_equal_the_brute_force_lattice_sum(cell: float) -> None:
+    from uavmission.estimators.gm_filter import lattice_sums
+
+    rng = np.random.default_rng(4)
+    m = rng.normal(0.0, 2.0, (3, 2))
+    A = rng.normal(0.0, 0.4, (3, 2, 2))
+    S = A @ np.swapaxes(A, 1, 2) + inscribed_circle_cov(cell, 0.4) * np.eye(2)
+    got = lattice_sums(m, S, cell)
+    k = np.arange(-int(40 / cell), int(40 / cell)) + 0.5
+    cx, cy = np.meshgrid(cell * k, cell * k, indexing="ij")
+    c = np.column_stack([cx.ravel(), cy.ravel()])
+    for i in range(3):
+        p = multivariate_normal(m[i], S[i]).pdf(c)
+        ref = [p.sum(), p @ c[:, 0], p @ c[:, 1], p @ c[:, 0] ** 2, p @ (c[:, 0] * c[:, 1]),
+               p @ c[:, 1] ** 2]
+        np.testing.assert_allclose(got[i], ref, rtol=1e-10, atol=1e-12)
+
+
+def polar_moments(mix: GaussianMixture, r: float, n: int = 400) -> tuple[float, float]:
+    """∫ over the disc B_r(0) of the position density and of x² times it (polar midpoints)."""
+    rho = (np.arange(n) + 0.5) * r / n
+    th = (np.arange(n) + 0.5) * 2 * np.pi / n
+    R, T = np.meshgrid(rho, th, indexing="ij")
+    x = R * np.cos(T)
+    dens = mix.marginal([0, 1]).pdf(np.stack([x, R * np.sin(T)], -1)) * R * (r / n) \
+        * (2 * np.pi / n)
+    return float(dens.sum()), float(np.sum(dens * x * x))
+
+
+def test_wide_belief_keeps_its_tails_after_a_not_seen_update() -> None:
+    # Exact posterior of N(0, diag(100, 100, .1, .1)) not seen from the origin (3.32): the
+    # prior without the disc, var = (σ² − ∫_disc x² p) / (1 − ∫_disc p), mean 0.
+    b = GaussianMixture(np.ones(1), np.zeros((1, 4)), np.diag([100.0, 100, 0.1, 0.1])[None])
+    p_in, x2_in = polar_moments(b, 1.0)
+    exact = (100.0 - x2_in) / (1.0 - p_in) / 100.0
+    # Cross-check of the quadrature by the closed forms, a = r²/2σ²: P = 1 − e^{−a},
+    # ∫_disc x² p = σ² (1 − e^{−a} (1 + a)).
+    a = 1.0 / 200.0
+    assert p_in == pytest.approx(-np.expm1(-a), rel=1e-5)
+    assert x2_in == pytest.approx(100.0 * (1.0 - np.exp(-a) * (1.0 + a)), rel=1e-4)
+    for cell in (1.0, 0.5):
+        post, _ = not_seen_update(b, np.zeros(2), NotSeenModel(radius=1.0, cell_size=cell))
+        var = np.diag(post.covariance())[:2] / 100.0
+        np.testing.assert_allclose(var, exact, atol=2e-3)  # the grid's truncation: 0.949
+        np.testing.assert_allclose(post.mean()[:2], 0.0, atol=1e-9)
+
+
+def test_probability_inside_the_searched_footprint_after_the_update() -> None:
+    # Fine cells (s = r/10): the grouped posterior against the exact (3.33) posterior (all
+    # M·N children, no merge) and the ideal (3.32) one (0: the disc was just searched).
+    b = belief_1()
+    sensor = np.array([4.5, 6.2])
+    model = NotSeenModel(radius=1.0, cell_size=0.1)
+    post, info = not_seen_update(b, sensor, model, prune_weight=0.0)
+    assert not info.bypassed
+    grouped = disc_mass(post, sensor, 1.0)
+    # (3.33) exact: ∫_disc prior·ℓ / Σ_n N(c_n; Cμ, S) with ℓ from the cells near the disc.
+    big = NotSeenModel(radius=1.0, cell_size=0.1, margin_cells=80)
+    centres, _ = not_seen_grid(b.means[:, :2], b.covs[:, :2, :2], sensor, big)
+    pos = b.marginal([0, 1])
+    Z = multivariate_normal(pos.means[0], pos.covs[0] + model.cell_var * np.eye(2)).pdf(
+        centres).sum()
+    n = 200
+    rho = (np.arange(n) + 0.5) / n
+    th = (np.arange(n) + 0.5) * 2 * np.pi / n
+    R, T = np.meshgrid(rho, th, indexing="ij")
+    pts = (sensor + np.stack([R * np.cos(T), R * np.sin(T)], -1)).reshape(-1, 2)
+    near = centres[np.linalg.norm(centres - sensor, axis=1) < 1.0 + 8 * np.sqrt(model.cell_var)]
+    d2 = np.sum((pts[:, None, :] - near[None]) ** 2, axis=-1)
+    lik = np.exp(-0.5 * d2 / model.cell_var).sum(1) / (2 * np.pi * model.cell_var)
+    exact = float(np.sum(pos.pdf(pts) * lik * R.ravel()) * (1 / n) * (2 * np.pi / n) / Z)
+    assert exact == pytest.approx(0.0057, abs=5e-4)
+    # The prior had 0.147 there; the 4-quadrant × (r, r + s) band merge left 0.049.
+    assert grouped < exact + 0.02
+
+
+@pytest.mark.parametrize(("cell", "tol"), [(0.5, 0.05), (1.0, 0.1)])
+def test_thirty_search_steps_against_a_particle_filter(cell: float, tol: float) -> None:
+    # The thesis' cell s = r leaves out 4 cells, 4 m² of flat level against the disc's π m²:
+    # each look takes too much from the searched disc and the belief ends ≈ 9 % too wide
+    # (1.087 measured); with s = r/2 the 12 left-out cells cover 3 m² (1.022 measured).
+    from .particle_reference import ParticleFilter, compare
+
+    A, _ = constant_velocity_matrices(0.1)
+    noise = ProcessNoise.gaussian(np.zeros(4), 0.01 * np.eye(4))
+    filt = GMFilter(A, noise, 0.01 * np.eye(2), NotSeenModel(radius=1.0, cell_size=cell))
+    prior = belief_1()
+    pf = ParticleFilter(prior, 100_000, A, noise.weights, noise.means, noise.covs,
+                        np.random.default_rng(11))
+    # A fixed spiral over the prior's mean (2 m lanes at 4 m/s), never seeing the target.
+    b = prior
+    theta = 0.0
+    for k in range(30):
+        rad = 2.0 / (2 * np.pi) * theta
+        uav = prior.means[0, :2] + 0.05 * k * prior.means[0, 2:] + rad * np.array(
+            [np.cos(theta), np.sin(theta)])
+        theta += 0.4 / max(rad, 1.0)
+        b = filt.predict(filt.reduce(filt.update(b, uav, None)))
+        pf.not_seen(uav, 1.0)
+        pf.predict()
+    err, tr, dr = compare(b, pf)
+    assert err < 0.25
+    assert abs(tr - 1.0) < tol and abs(dr - 1.0) < tol

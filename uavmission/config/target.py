@@ -25,6 +25,7 @@ from pydantic import (
 )
 
 from uavmission.config.limits import MAX_WEIGHT, normalise_weights
+from uavmission.estimators import DEFAULT_INSCRIBED_MASS
 
 
 class _Strict(BaseModel):
@@ -148,7 +149,7 @@ class NotSeen(_Strict):
         None, description="Grid cell side (m); default the footprint radius (thesis 3.5.1)."
     )
     inscribed_mass: Annotated[float, Field(gt=0.0, lt=1.0)] = Field(
-        0.4,
+        DEFAULT_INSCRIBED_MASS,
         description="Fraction of each cell Gaussian inside the cell's inscribed circle "
         "(sets its covariance). The thesis text says '0.4 %'; we read it as 0.4: with "
         "0.004 the cell Gaussians are ~11 cells wide, the footprint's hole is a 0.5 % dent "
