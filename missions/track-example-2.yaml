@@ -2,7 +2,8 @@
 # at the second component's mean. From the thesis: means [2.5, 5, 0.5, 0], [2.5, 10, 0.5, 0],
 # [6, 7.5, 0.5, 0], weights 1/3, covariances diag(0.25, 0.25, 0.1, 0.1), process noise
 # N(0, 0.01 I), r = 1 m, Ts = 0.1 s, N = 15, 4 m/s, 4 m/s², start [1, 1], R_v = 0.01 I.
-# Our choices: 30 s, the map (the prior's position marginal), the origin.
+# Our choices: 30 s, the origin. No `map`: a target mission's map defaults to the prior's
+# position marginal (track-example-1 writes it out).
 name: Track example 2 — three-component prior
 description: >
   Chapter 3, example 2: the UAV visits one component at a time until it finds the target.
@@ -15,11 +16,6 @@ sensor:
 start:
   position: [1.0, 1.0]
   velocity: [0.0, 0.0]
-map:
-  components:
-    - {weight: 1.0, mean: [2.5, 5.0], covariance: [[0.25, 0.0], [0.0, 0.25]]}
-    - {weight: 1.0, mean: [2.5, 10.0], covariance: [[0.25, 0.0], [0.0, 0.25]]}
-    - {weight: 1.0, mean: [6.0, 7.5], covariance: [[0.25, 0.0], [0.0, 0.25]]}
 planner:
   kind: mpc
   sample_time: 0.1

@@ -164,3 +164,38 @@ def test_simulate_entry_uses_the_options_and_rejects_unmodelled_ones(tmp_path: P
     assert run.summary["seed"] == 2 and run.summary["steps"] == 5
     with pytest.raises(InputError, match="--plant"):
         run_track_for_simulate(loaded(4.0), tmp_path / "q", SimulateOptions(plant="quadrotor"))
+
+
+def test_target_mission_without_a_map_runs_and_its_map_is_the_prior_marginal(
+        tmp_path: Path) -> None:
+    # Two prior components, one with a full covariance (position–velocity correlated), and
+    # no map section: the map is C_e μ_i, C_e Σ_i C_eᵀ with the prior's weights (3.30).
+    text = MISSION.replace("""map:
+  components:
+    - {weight: 1.0, mean: [2.0, 1.5], covariance: [[0.3, 0.0], [0.0, 0.3]]}
+""", "").replace(
+        "      - {weight: 1.0, mean: [2.0, 1.5, 0.2, 0.0], diag: [0.3, 0.3, 0.05, 0.05]}",
+        "      - {weight: 1.0, mean: [2.0, 1.5, 0.2, 0.0], diag: [0.3, 0.3, 0.05, 0.05]}\n"
+        "      - {weight: 3.0, mean: [2.5, 1.0, 0.0, 0.1], covariance: [[0.4, 0.1, 0.05, 0],"
+        " [0.1, 0.2, 0, 0], [0.05, 0, 0.1, 0], [0, 0, 0, 0.1]]}")
+    assert "map:" not in text
+    lm = load_mission_text(text.replace("TX", "1.5"), "nomap.yaml")
+    got = lm.mission.mixture()
+    w, mu, P = lm.mission.target.prior_arrays()
+    np.testing.assert_allclose(got.weights, [0.25, 0.75])
+    np.testing.assert_allclose(got.weights, w)
+    np.testing.assert_allclose(got.means, mu[:, :2])
+    np.testing.assert_allclose(got.covs, P[:, :2, :2])
+    np.testing.assert_allclose(got.covs[1], [[0.4, 0.1], [0.1, 0.2]])
+    out = run_track(lm, tmp_path / "run", seed=1)
+    assert (tmp_path / "run" / "trajectory.csv").exists()
+    assert out is not None
+
+
+def test_a_coverage_mission_without_a_map_is_refused() -> None:
+    text = MISSION.split("target:")[0].replace("""map:
+  components:
+    - {weight: 1.0, mean: [2.0, 1.5], covariance: [[0.3, 0.0], [0.0, 0.3]]}
+""", "")
+    with pytest.raises(InputError, match="map is required.*'target' section"):
+        load_mission_text(text, "nomap.yaml")

@@ -21,6 +21,7 @@ from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
+    ValidationError,
     ValidationInfo,
     field_validator,
     model_validator,
@@ -424,6 +425,29 @@ def _nonfinite_paths(value: Any, path: str) -> list[str]:
     return []
 
 
+def prior_position_map(target: Target) -> dict[str, Any]:
+    """The ``map`` section equal to a target's prior position marginal.
+
+    Each prior component [x, y, vx, vy] gives the map component with the same (normalised)
+    weight, mean C_e μ = [x, y] and covariance C_e Σ C_eᵀ, the upper-left 2×2 block (3.30),
+    (3.42).
+
+    Parameters
+    ----------
+    target : uavmission.config.target.Target
+        The mission's validated ``target`` section.
+
+    Returns
+    -------
+    dict
+        The ``map`` section (``components`` with ``weight``, ``mean``, ``covariance``).
+    """
+    w, mu, P = target.prior_arrays()
+    return {"components": [{"weight": float(wi), "mean": [float(m[0]), float(m[1])],
+                            "covariance": P_i[:2, :2].tolist()}
+                           for wi, m, P_i in zip(w, mu, P, strict=True)]}
+
+
 class Mission(_Strict):
     """A mission file: all lengths in metres in a local east-north frame, SI units."""
 
@@ -436,7 +460,12 @@ class Mission(_Strict):
     no_fly: list[NoFlyZone] = Field(
         default_factory=list, description="Zones the UAV must never enter."
     )
-    map: UncertaintyMap
+    # Default None only until _cross_checks fills it: a validated Mission always has a map.
+    map: UncertaintyMap = Field(
+        None,
+        description="The uncertainty map h (2.1). Required, except in a mission with a "
+        "`target` section: there it defaults to the prior's position marginal."
+    )
     planner: PlannerSettings = Field(default_factory=PlannerSettings)
     origin: Origin | None = Field(
         None, description="Where the local ENU frame sits on Earth (for waypoint export)."
@@ -452,6 +481,18 @@ class Mission(_Strict):
 
     @model_validator(mode="after")
     def _cross_checks(self, info: ValidationInfo) -> Mission:
+        if self.map is None:
+            # A target mission without a map: the prior's position marginal (3.30).
+            if self.target is None:
+                raise FieldProblemError([("map", "a map is required (only a mission with a "
+                                                 "'target' section may leave it out: its map "
+                                                 "is then the prior's position marginal)")])
+            try:
+                derived = UncertaintyMap.model_validate(prior_position_map(self.target))
+            except ValidationError as e:
+                raise FieldProblemError([("target.prior", "its position marginal is not a "
+                                          f"valid map: {e.errors()[0]['msg']}")]) from None
+            object.__setattr__(self, "map", derived)  # frozen: set once, while validating
         items: list[tuple[str, str]] = []
         # The planner models live in planner.py without allow_inf_nan=False: check here.
         items += [

@@ -384,6 +384,10 @@ class NotSeenModel:
     window_radii : float, optional
         Half-width of the explicit grid around the sensor in units of max(r, s), plus the
         margin (default 4, see :attr:`window`).
+    area_matched : bool, optional
+        Take away only πr² of flat level in all: each left-out cell keeps 1 − α of its
+        Gaussian (see :attr:`hole_fraction`). Off by default (the thesis' grid); with s = r
+        the 4 left-out cells cover 4 m² against the disc's π m² (bench/bench_filter.py).
     """
 
     radius: float  # footprint radius r (m)
