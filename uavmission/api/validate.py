@@ -10,6 +10,7 @@ from uavmission.config.limits import Limits
 from uavmission.config.loader import load_mission
 from uavmission.config.summary import MissionSummary, summarise
 from uavmission.errors import InputError, Problem
+from uavmission.geo.resolve import GeoResolution
 from uavmission.plants.airframe import load_mission_airframe, max_horizontal_accel
 
 
@@ -30,6 +31,9 @@ class ValidationResult:
     notes : list of str
         Remarks that do not make the file invalid (the loader's, and an acceleration
         the quadrotor's airframe cannot give).
+    geo : GeoResolution or None
+        Where the geographic sections came from (the area's file and size, the map's
+        fit and its quality); None when the mission has none.
     """
 
     path: Path
@@ -37,6 +41,7 @@ class ValidationResult:
     problems: list[Problem] = field(default_factory=list)
     summary: MissionSummary | None = None
     notes: list[str] = field(default_factory=list)
+    geo: GeoResolution | None = None
 
 
 def validate_mission(
@@ -86,7 +91,8 @@ def validate_mission(
                      f"the airframe {airframe.name!r} gives horizontally (2.27); simulate "
                      "with the quadrotor plant will refuse it")
     return ValidationResult(
-        path=Path(path), ok=True, summary=summarise(loaded.mission), notes=notes
+        path=Path(path), ok=True, summary=summarise(loaded.mission), notes=notes,
+        geo=loaded.geo,
     )
 
 

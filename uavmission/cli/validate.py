@@ -41,7 +41,7 @@ def _table(rows: list[list[str]], right: set[int]) -> list[str]:
     return lines
 
 
-def format_summary(path: Path, summary: object, notes: list[str]) -> str:
+def format_summary(path: Path, summary: object, notes: list[str], geo: object = None) -> str:
     """The human-readable summary block of one valid mission."""
     from uavmission.config.summary import MissionSummary
 
@@ -54,7 +54,7 @@ def format_summary(path: Path, summary: object, notes: list[str]) -> str:
         b = s.area.bounds
         area = (
             f"{s.area.kind}, {s.area.vertices} vertices, [{_g(b[0])}, {_g(b[1])}] to "
-            f"[{_g(b[2])}, {_g(b[3])}] m, {_g(s.area.area_m2)} m²"
+            f"[{_g(b[2])}, {_g(b[3])}] m, {_g(s.area.area_m2)} m² ({s.area.area_m2 / 1e4:.4g} ha)"
         )
     origin = "none (no waypoint export)"
     if s.origin is not None:
@@ -91,8 +91,52 @@ def format_summary(path: Path, summary: object, notes: list[str]) -> str:
             ]
         )
     lines += _table(rows, right={0, 1, 2, 4, 5, 6})
+    lines += geo_lines(geo)
     lines += [f"  note: {n}" for n in notes]
     return "\n".join(lines)
+
+
+def geo_lines(geo: object) -> list[str]:
+    """Where the geographic sections came from: the area's file and size, the no-fly
+    zones read, the map's fit and its quality."""
+    if geo is None:
+        return []
+    from uavmission.geo.resolve import GeoResolution
+
+    if not isinstance(geo, GeoResolution):
+        raise TypeError(f"expected a GeoResolution, got {type(geo).__name__}")
+    out = []
+    if geo.area is not None:
+        src = f"{geo.area.file} ({geo.area.feature})" if geo.area.file else "lon/lat ring"
+        out.append(f"  geo area  from {src}: {geo.area.area_m2:,.0f} m² "
+                   f"({geo.area.area_m2 / 1e4:.4g} ha)")
+    out += [f"  geo zone  {z}" for z in geo.no_fly]
+    if geo.map_fit is not None:
+        out.append(f"  map fit   {geo.map_fit.describe()}")
+    return out
+
+
+def geo_json(geo: object) -> dict[str, Any] | None:
+    """The ``--json`` entry of :func:`geo_lines` (None without geographic sections)."""
+    from uavmission.geo.resolve import GeoResolution
+
+    if not isinstance(geo, GeoResolution):
+        return None
+    fit = geo.map_fit
+    return {
+        "origin": [geo.origin.lat, geo.origin.lon, geo.origin.alt],
+        "origin_chosen": geo.origin_chosen,
+        "area": None if geo.area is None else {
+            "file": geo.area.file, "feature": geo.area.feature,
+            "area_m2": geo.area.area_m2, "area_ha": geo.area.area_m2 / 1e4},
+        "no_fly": list(geo.no_fly),
+        "map_fit": None if fit is None else {
+            "source": fit.source, "components": fit.n_components,
+            "max_components": fit.max_components, "l1": fit.quality.l1,
+            "mass_outside": fit.quality.mass_outside, "clipped": fit.quality.clipped,
+            "bic": list(fit.bic)},
+        "sources": [str(p) for p in geo.sources],
+    }
 
 
 def expand(paths: list[Path]) -> tuple[list[Path], list[Problem]]:
@@ -140,6 +184,7 @@ def results_json(results: list[Any], folder_problems: list[Problem]) -> dict[str
             "problems": [_problem_json(p) for p in r.problems],
             "notes": list(r.notes),
             "summary": None if r.summary is None else _jsonable(dataclasses.asdict(r.summary)),
+            "geo": _jsonable(geo_json(r.geo)),
         }
         for r in results
     ]
@@ -160,7 +205,7 @@ def run(missions: list[Path], quiet: bool, as_json: bool = False) -> int:
         print_json(results_json(results, folder_problems))
     for r in results:
         if r.ok and not (quiet or as_json):
-            typer.echo(format_summary(r.path, r.summary, r.notes))
+            typer.echo(format_summary(r.path, r.summary, r.notes, r.geo))
             typer.echo("")
     bad = [r for r in results if not r.ok]
     for r in bad:

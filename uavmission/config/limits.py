@@ -98,6 +98,30 @@ MAX_SLOTS = 10_000
 # every pair of edges (V² / 2) and each zone is a constraint row in every NLP stage.
 MAX_POLYGON_VERTICES = 1000
 MAX_NO_FLY_ZONES = 100
+# Geographic inputs (uavmission.geo): a polygon read from GeoJSON / KML / .plan or given
+# as lon/lat covers at most this (km²): 100 km² is a 10 km square, beyond any multirotor
+# battery (30 min at 15 m/s ≈ 27 km of track); a bigger one is a wrong file or a unit slip.
+MAX_GEO_AREA_KM2 = 100.0
+# ... and lies within this of the mission's origin (m): the local flat frame and its
+# waypoint export are metres off beyond (see MAX_COORDINATE); 100 km also catches most
+# lat/lon swaps, which land thousands of km away.
+MAX_GEO_DISTANCE = 100_000.0
+# A vector file (GeoJSON, KML, .plan) or points file is at most this (bytes): a field
+# boundary is a few kB; 16 MiB is a country's outline.
+MAX_GEO_FILE_BYTES = 16 * 2**20
+# A probability raster has at most this many cells (8000²; 2000² fits in seconds) and
+# the fit works on at most FIT_MAX_CELLS cells after block aggregation (bench_map_fit.py).
+MAX_RASTER_CELLS = 64_000_000
+FIT_MAX_CELLS = 16_384
+# Weighted points / sightings in one file: each is an EM sample at every iteration.
+MAX_MAP_POINTS = 100_000
+# Gaussian components a fitted map may have (map.max_components); default 8.
+MAX_FIT_COMPONENTS = 50
+DEFAULT_FIT_COMPONENTS = 8
+# Last known position: at most a week elapsed, at most 100 km/h (a vehicle, not a walker).
+MAX_LKP_ELAPSED_MIN = 7 * 24 * 60.0
+MAX_LKP_SPEED_KMH = 100.0
+
 # YAML nodes in one mission or airframe file: PyYAML composes ~20,000 nodes a second; a
 # mission with 200 components needs ~3,000. Longer files are refused at the first node
 # too many, before the rest is parsed.
@@ -322,6 +346,16 @@ LIMITS: tuple[LimitInfo, ...] = (
               "files", "PyYAML composes ~20,000 nodes a second; a mission with 200 "
               "components has ~3,000; a longer list or file is refused at its first node "
               "too many, before the rest is read"),
+    LimitInfo("geographic inputs", f"polygon ≤ {MAX_GEO_AREA_KM2:g} km², within "
+              f"{MAX_GEO_DISTANCE / 1000:g} km of the origin; file ≤ "
+              f"{MAX_GEO_FILE_BYTES // 2**20} MiB; raster ≤ {MAX_RASTER_CELLS:g} cells; ≤ "
+              f"{MAX_MAP_POINTS} points; ≤ {MAX_FIT_COMPONENTS} fitted components; "
+              f"elapsed ≤ {MAX_LKP_ELAPSED_MIN:g} min, speed ≤ {MAX_LKP_SPEED_KMH:g} km/h",
+              "km², km, count", "`area.file`, `area.lonlat`, `no_fly[i].file`, "
+              "`map.raster`, `map.points`, `map.lkp`, `map.max_components`",
+              "100 km² is beyond any multirotor battery and the flat local frame is metres "
+              "off 100 km out (a lat/lon swap lands farther); the fit aggregates a raster "
+              f"to ≤ {FIT_MAX_CELLS} cells (2000² in seconds, bench/bench_map_fit.py)"),
     LimitInfo("airframe file", f"≤ 1 MiB, ≤ 32 levels, no aliases or tags, regular file, "
               f"≤ {MAX_ROTORS} rotors",
               "—", "`simulation.airframe`",

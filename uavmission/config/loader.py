@@ -24,7 +24,7 @@ import types
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 from pydantic import BaseModel, ValidationError
@@ -32,6 +32,9 @@ from pydantic import BaseModel, ValidationError
 from uavmission.config.limits import MAX_YAML_NODES, Limits, current_limits, yaml_list_limits
 from uavmission.config.model import FieldProblemError, Mission
 from uavmission.errors import InputError, Problem
+
+if TYPE_CHECKING:
+    from uavmission.geo.resolve import GeoResolution
 
 MAX_BYTES = 1024 * 1024  # 1 MiB: a mission file is a few kB; anything larger is a mistake.
 MAX_DEPTH = 32  # nesting levels; a mission needs about 6
@@ -46,13 +49,16 @@ class LoadedMission:
 
     ``text`` is the file's exact content (``text.encode("utf-8")`` gives back its bytes,
     so a run folder can hold a byte-for-byte copy). ``notes`` are remarks that are not
-    errors, e.g. that the weights were normalised.
+    errors, e.g. that the weights were normalised. ``geo`` says where the geographic
+    sections (an area from a GeoJSON file, a map fitted to a raster ...) came from, None
+    when the file has none (:mod:`uavmission.geo.resolve`).
     """
 
     mission: Mission
     path: Path
     text: str
     notes: list[str] = field(default_factory=list)
+    geo: GeoResolution | None = None
 
 
 # ----------------------------------------------------------------------------- file checks
@@ -523,15 +529,32 @@ def _notes(mission: Mission) -> list[str]:
 
 
 def load_mission_text(
-    text: str, file: str = "<string>", path: Path | None = None, *, limits: Limits | None = None
+    text: str, file: str = "<string>", path: Path | None = None, *, limits: Limits | None = None,
+    allow_any_geo: bool = False,
 ) -> LoadedMission:
     """Validate mission YAML ``text``; ``file`` names it in problems. Raises InputError.
 
     ``limits``: the size limits to check against (default: :func:`current_limits`, the
-    defaults with this process's ``UAVMISSION_LIMIT_*`` overrides)."""
+    defaults with this process's ``UAVMISSION_LIMIT_*`` overrides). Geographic files are
+    read relative to ``path``'s folder (default: the working folder) and must lie inside
+    it unless ``allow_any_geo``."""
     limits = limits or current_limits()
     tree = parse_yaml(text, file, list_limits=yaml_list_limits(limits))
     problems = list(tree.problems)
+    geo = None
+    if not problems:
+        from uavmission.geo.resolve import is_geographic
+
+        if is_geographic(tree.data):
+            # Geographic sections (files, lon/lat) become their local forms first.
+            from uavmission.geo.resolve import resolve_geo
+
+            base = path.parent if path is not None else Path.cwd()
+            data, geo, geo_problems = resolve_geo(tree.data, file=file, base=base,
+                                                  lines=tree.lines, allow_any=allow_any_geo)
+            if geo_problems:
+                raise InputError(geo_problems)
+            tree = _Tree(data=data, lines=tree.lines, problems=tree.problems)
     mission: Mission | None = None
     try:
         # JSON mode + strict: "4" is not a number, but [x, y] lists are fine for tuples.
@@ -548,7 +571,19 @@ def load_mission_text(
     if problems or mission is None:
         problems.sort(key=lambda p: (p.line is None, p.line or 0))
         raise InputError(problems)
-    return LoadedMission(mission=mission, path=path or Path(file), text=text, notes=_notes(mission))
+    notes = _notes(mission)
+    if geo is not None:
+        notes += _geo_notes(geo)
+    return LoadedMission(mission=mission, path=path or Path(file), text=text, notes=notes,
+                         geo=geo)
+
+
+def _geo_notes(geo: GeoResolution) -> list[str]:
+    notes = []
+    if geo.origin_chosen:
+        notes.append(f"origin chosen at the area's centroid: lat {geo.origin.lat:.8f}°, "
+                     f"lon {geo.origin.lon:.8f}°, alt {geo.origin.alt:g} m")
+    return notes
 
 
 def load_mission(path: str | Path, *, limits: Limits | None = None) -> LoadedMission:
