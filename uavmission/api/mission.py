@@ -9,7 +9,7 @@ from uavmission.config.loader import LoadedMission, load_mission
 from uavmission.runner.summary import MISSION_COPY_NAME
 from uavmission.util.atomic import atomic_write_bytes
 
-__all__ = ["MISSION_COPY_NAME", "LoadedMission", "copy_mission", "open_mission"]
+__all__ = ["MISSION_COPY_NAME", "LoadedMission", "copy_mission", "copy_sources", "open_mission"]
 
 
 def open_mission(path: str | Path) -> LoadedMission:
@@ -57,4 +57,39 @@ def copy_mission(loaded: LoadedMission, outdir: str | Path) -> Path:
     # The loader decodes strict UTF-8 without newline translation, so this is the
     # exact original content.
     atomic_write_bytes(target, loaded.text.encode("utf-8"))
+    copy_sources(loaded, outdir)
     return target
+
+
+def copy_sources(loaded: LoadedMission, outdir: str | Path) -> list[Path]:
+    """Copy the geographic files a mission names (an area's GeoJSON, a map's raster ...)
+    into ``outdir`` at the same paths relative to it as to the mission, so the folder's
+    ``mission.yaml`` (and the log's copy) load there as they did beside the original.
+
+    Parameters
+    ----------
+    loaded : LoadedMission
+        The mission as read by :func:`open_mission`.
+    outdir : str or pathlib.Path
+        The run folder (it must exist).
+
+    Returns
+    -------
+    list of pathlib.Path
+        The copies written (none for a mission without geographic files).
+
+    Raises
+    ------
+    OSError
+        When a copy cannot be written.
+    """
+    if loaded.geo is None:
+        return []
+    folder = loaded.path.parent
+    out = []
+    for rel in loaded.geo.sources:
+        target = Path(outdir) / rel
+        target.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_bytes(target, (folder / rel).read_bytes())
+        out.append(target)
+    return out
