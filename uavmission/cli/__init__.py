@@ -19,6 +19,7 @@ import typer  # noqa: E402
 
 from uavmission import __version__  # noqa: E402
 from uavmission.cli import export as _export  # noqa: E402
+from uavmission.cli import mission as _mission  # noqa: E402
 from uavmission.cli import plan as _plan  # noqa: E402
 from uavmission.cli import report as _report  # noqa: E402
 from uavmission.cli import simulate as _simulate  # noqa: E402
@@ -51,7 +52,7 @@ def _root(
     """Plan, simulate, export and report UAV surveillance missions."""
 
 
-for _module in (_validate, _plan, _simulate, _export, _report, _sweep):
+for _module in (_validate, _mission, _plan, _simulate, _export, _report, _sweep):
     _module.register(app)
 
 
