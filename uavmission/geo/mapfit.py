@@ -19,6 +19,7 @@ from uavmission.geo.points import read_points
 from uavmission.geo.rasters import GridDensity, read_raster
 
 KMH = 1000.0 / 3600.0  # m/s per km/h
+POINTS_ON_GRID = 5000  # up to this many points are fitted through their gridded density
 
 
 @dataclass(frozen=True)
@@ -74,7 +75,7 @@ def _clip(grid: GridDensity, area: np.ndarray | None) -> tuple[GridDensity, floa
 
 
 def _points_grid(xy: np.ndarray, w: np.ndarray, r: np.ndarray, area: np.ndarray | None,
-                 cells: int = 96) -> GridDensity:
+                 cells: int = 128) -> GridDensity:
     """The sightings' own density Σ w_i N(x; x_i, r_i² I) on a grid over the area (or the
     points' 3σ box)."""
     if area is not None:
@@ -145,10 +146,17 @@ def fit_map(spec: GeoMap, origin: GeoOrigin, area: np.ndarray | None, base: Path
         inside = np.ones(len(xy), bool) if area is None else points_in_polygon(xy, area)
         clipped = 1.0 - float(pts.weights[inside].sum() / pts.weights.sum())
         x, w, r = xy[inside], pts.weights[inside], pts.radius[inside]
-        point_cov, n_eff = r**2, None
         if len(x) == 0:
             raise GeoFileError(shown, "no point lies inside the area")
         grid, _ = _clip(_points_grid(x, w, r, area), area)
+        if len(x) <= POINTS_ON_GRID:
+            # Few sightings: fit their density on the grid (BIC over a handful of points
+            # would always say one component); many: the points themselves, spread.
+            keep = grid.masses > 0
+            x, w, point_cov = grid.centres[keep], grid.masses[keep], grid.spread
+        else:
+            point_cov = r**2
+        n_eff = None
         source = f"{len(pts.weights)} point(s) of {shown}"
         label = shown
     else:

@@ -410,8 +410,9 @@ def _no_fly(r: _Resolver, spec: GeoNoFly, origin: GeoOrigin, i: int, lines: list
         shapes, source = [shape], "lonlat"
     out: list[dict[str, Any]] = []
     for k, shape in enumerate(shapes):
+        default = shape.name or f"{Path(source).name} {shape.label}"
         name = spec.name if spec.name and len(shapes) == 1 else (
-            f"{spec.name} {k}" if spec.name else (shape.name or f"{Path(source).name} {shape.label}"))
+            f"{spec.name} {k}" if spec.name else default)
         what = f"no-fly zone from {source} ({shape.label})"
         if shape.circle is not None:
             lon, lat, radius = shape.circle
