@@ -45,6 +45,7 @@ MODULES = [
     "uavmission.sweep.*",
     "uavmission.runner.*",
     "uavmission.vehicles.*",
+    "uavmission.geo.*",
 ]
 
 PARAMETER_SECTIONS = ("Parameters", "Other Parameters")
