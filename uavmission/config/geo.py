@@ -24,7 +24,7 @@ and must lie inside its folder (a run folder keeps a copy of them beside its mis
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
@@ -126,3 +126,27 @@ class GeoMap(_Strict):
 
 GEO_AREA_KEYS = ("file", "lonlat")
 GEO_MAP_KEYS = ("raster", "points", "lkp")
+
+
+def is_geographic(data: Any) -> bool:
+    """Whether a parsed mission uses any geographic form.
+
+    Parameters
+    ----------
+    data : Any
+        The parsed YAML document.
+
+    Returns
+    -------
+    bool
+    """
+    if not isinstance(data, dict):
+        return False
+    area, start, mp = data.get("area"), data.get("start"), data.get("map")
+    no_fly = data.get("no_fly") if isinstance(data.get("no_fly"), list) else []
+    return bool(
+        (isinstance(area, dict) and any(k in area for k in GEO_AREA_KEYS))
+        or any(isinstance(z, dict) and any(k in z for k in GEO_AREA_KEYS) for z in no_fly)
+        or (isinstance(mp, dict) and any(k in mp for k in GEO_MAP_KEYS))
+        or (isinstance(start, dict) and "lonlat" in start)
+    )

@@ -543,7 +543,7 @@ def load_mission_text(
     problems = list(tree.problems)
     geo = None
     if not problems:
-        from uavmission.geo.resolve import is_geographic
+        from uavmission.config.geo import is_geographic
 
         if is_geographic(tree.data):
             # Geographic sections (files, lon/lat) become their local forms first.

@@ -21,7 +21,15 @@ import numpy as np
 from pydantic import BaseModel, ValidationError
 
 from uavmission.config import limits as lim
-from uavmission.config.geo import GEO_AREA_KEYS, GEO_MAP_KEYS, GeoArea, GeoMap, GeoNoFly, GeoStart
+from uavmission.config.geo import (
+    GEO_AREA_KEYS,
+    GEO_MAP_KEYS,
+    GeoArea,
+    GeoMap,
+    GeoNoFly,
+    GeoStart,
+    is_geographic,
+)
 from uavmission.core import geometry
 from uavmission.errors import Problem
 from uavmission.geo.errors import GeoFileError
@@ -89,30 +97,6 @@ def _fmt_loc(loc: Loc) -> str:
     for part in loc:
         out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
     return out
-
-
-def is_geographic(data: Any) -> bool:
-    """Whether a parsed mission uses any geographic form.
-
-    Parameters
-    ----------
-    data : Any
-        The parsed YAML document.
-
-    Returns
-    -------
-    bool
-    """
-    if not isinstance(data, dict):
-        return False
-    area, start, mp = data.get("area"), data.get("start"), data.get("map")
-    no_fly = data.get("no_fly") if isinstance(data.get("no_fly"), list) else []
-    return bool(
-        (isinstance(area, dict) and any(k in area for k in GEO_AREA_KEYS))
-        or any(isinstance(z, dict) and any(k in z for k in GEO_AREA_KEYS) for z in no_fly)
-        or (isinstance(mp, dict) and any(k in mp for k in GEO_MAP_KEYS))
-        or (isinstance(start, dict) and "lonlat" in start)
-    )
 
 
 class _Resolver:

@@ -1,0 +1,41 @@
+"""The bundled field example: make_example.py reproduces the committed files, and the
+mission that names them validates with its area and fit."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from uavmission.cli import app
+
+FIELDS = Path(__file__).resolve().parents[2] / "missions" / "fields"
+
+
+def test_make_example_reproduces_the_committed_files(tmp_path: Path, monkeypatch) -> None:
+    rasterio = pytest.importorskip("rasterio")
+    spec = importlib.util.spec_from_file_location("make_example", FIELDS / "make_example.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    monkeypatch.setattr(module, "HERE", tmp_path)
+    module.main()
+    for name in ("field.geojson", "powerline.geojson", "field.plan"):
+        assert json.loads((tmp_path / name).read_text()) == json.loads(
+            (FIELDS / name).read_text()), name
+    with rasterio.open(tmp_path / "fire-risk.tif") as a, \
+            rasterio.open(FIELDS / "fire-risk.tif") as b:
+        assert a.transform == b.transform and a.crs == b.crs
+        np.testing.assert_array_equal(a.read(1), b.read(1))
+
+
+def test_the_field_mission_validates_with_its_area_and_fit() -> None:
+    pytest.importorskip("rasterio")
+    result = CliRunner().invoke(app, ["validate", str(FIELDS / "field-mission.yaml")])
+    assert result.exit_code == 0, result.stderr
+    assert 'geo area  from field.geojson (feature 0 "North field"): 75,337 m² (7.534 ha)' \
+        in result.output
+    assert "map fit   " in result.output and "from raster fire-risk.tif" in result.output
