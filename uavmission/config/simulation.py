@@ -28,7 +28,7 @@ from uavmission.disturbances.gps import PROFILES, GpsProfile
 
 _BARO = BaroProfile()
 # k of the navigation margin k·σ_h (docs/benchmarks.md, "Navigation-error margin").
-DEFAULT_MARGIN_SIGMAS = 2.5
+DEFAULT_MARGIN_SIGMAS = 3.0
 
 
 class _Strict(BaseModel):
