@@ -135,6 +135,21 @@ def _details(logs: Sequence[RunLog]) -> list[RunDetails]:
     ]
 
 
+def _write_maps(logs: Sequence[RunLog], out: Path, say: Callable[[str], None]
+                ) -> list[tuple[str, str]]:
+    """One interactive map page per run with an origin: (link text, file name) each."""
+    from uavmission.report.map_page import MAP_NAME, write_map_page
+
+    links = []
+    for i, log in enumerate(logs):
+        name = MAP_NAME if len(logs) == 1 else f"map-{i + 1}.html"
+        label = log.label
+        if write_map_page(log, out, label, name) is not None:
+            say(f"wrote {out / name}")
+            links.append((f"map of {label} (OpenStreetMap)", name))
+    return links
+
+
 def build_report(
     runs: Sequence[str | os.PathLike[str]],
     outdir: str | os.PathLike[str],
@@ -196,7 +211,9 @@ def build_report(
     embedded, written = _write_figures(logs, out, fmt, say)
     missions = sorted({log.mission_name for log in logs})
     title = "uavmission report — " + ", ".join(missions)
-    page = render(title, summaries, embedded, [str(log.path) for log in logs], _details(logs))
+    maps = _write_maps(logs, out, say)
+    page = render(title, summaries, embedded, [str(log.path) for log in logs], _details(logs),
+                  links=maps)
     html_path = out / HTML_NAME
     atomic_write_text(html_path, page)
     return ReportResult(out, html_path, written, summaries)

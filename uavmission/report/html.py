@@ -172,8 +172,9 @@ def render(
     figures: Sequence[EmbeddedFigure],
     sources: Sequence[str],
     details: Sequence[RunDetails] = (),
+    links: Sequence[tuple[str, str]] = (),
 ) -> str:
-    """The report page."""
+    """The report page; ``links`` are (text, file) of pages beside it (the map pages)."""
     parts = [
         "<!DOCTYPE html>",
         '<html lang="en"><head><meta charset="utf-8">',
@@ -186,6 +187,8 @@ def render(
         "T is the mission duration.</p>",
         "<h2>Summary</h2>",
         summary_table(rows),
+        *([("<p>" + " · ".join(f'<a href="{html.escape(f)}">{html.escape(t)}</a>'
+                              for t, f in links) + "</p>")] if links else []),
         "<h2>Figures</h2>",
     ]
     for f in figures:
