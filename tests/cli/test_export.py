@@ -52,7 +52,11 @@ def test_writes_every_requested_format_and_reports(tmp_path: Path) -> None:
     head = re.match(r"(\d+) waypoints \(every 0.5 s\), (\d+) mission items; largest deviation "
                     r"from the planned path ([\d.]+) m", result.stdout)
     assert head, result.stdout
-    assert int(head[1]) == 61 and int(head[2]) == 61 + 2
+    speeds = re.search(r"in (\d+) speed change\(s\)", result.stdout)
+    assert speeds, result.stdout
+    # takeoff + the waypoints after it + the end action, plus one DO_CHANGE_SPEED per change
+    assert int(head[1]) == 61 and int(head[2]) == 61 + 1 + int(speeds[1])
+    assert int(speeds[1]) >= 1
     # Chord sag over 0.5 s on a 30 m semi-axis ellipse (0.05 rad): a (1 - cos 0.025).
     assert 0 < float(head[3]) <= 30 * (1 - np.cos(0.025)) + 5e-4
     wrote = [ln.removeprefix("wrote ") for ln in result.stdout.splitlines()
