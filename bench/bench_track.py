@@ -86,12 +86,58 @@ def run_one(path: Path, seed: int, duration: float | None, max_components: int |
     fig["search_mpc_ms"] = float(np.median([solve_ms(st) for st in search])) if search \
         else float("nan")
     fig["found"] = fig["first_detection_s"] is not None
+    fig["du_rms_tracking"] = du_rms_tracking(steps)
     fig["kept"] = fig["found"] and fig["in_view_fraction"] >= 0.95
     # Could anyone have kept this target? The oracle pursuer on this seed's true path.
     fig["keepable"] = fig["found"] and bool(oracle_pursuit(
         np.array([st.target.truth[:2] for st in steps[len(search):]])[None], setup.radius,
         setup.max_speed, setup.Ts)[0] >= 0.95)
     return fig
+
+
+def du_rms_tracking(steps) -> float:
+    """RMS of ‖u_k − u_{k−1}‖ (m/s²) per sample while tracking: from the first detection on
+    (NaN if never detected). The commanded acceleration (the double integrator's) or the
+    realised one (flown)."""
+    det = [i for i, st in enumerate(steps) if st.target.detected]
+    if not det:
+        return float("nan")
+    u = np.array([st.accel for st in steps[det[0]:]], float)
+    if len(u) < 2:
+        return float("nan")
+    return float(np.sqrt(np.mean(np.sum(np.diff(u, axis=0) ** 2, axis=1))))
+
+
+def smoothness_table(examples: list[str], seeds: list[int], weights: list[float],
+                     duration: float | None, overrides: dict) -> None:
+    """Issue 19 item 3: Δu RMS while tracking and the in-view fraction, per control-change
+    weight ρ_Δ, on the same seeds in the same run (the first weight is the reference)."""
+    print(f"\n# Smooth tracking: RMS of Δu per sample while tracking and in-view fraction, "
+          f"{len(seeds)} seeds per example, ρ_Δ = {weights}, other overrides "
+          f"{overrides or 'none'}\n")
+    print("| example | ρ_Δ | found | Δu RMS while tracking (median over found seeds) | "
+          "ratio to the first ρ_Δ | in view (median) | kept in view ≥ 95 % |")
+    print("|---|---|---|---|---|---|---|")
+    for name in examples:
+        base = None
+        for wgt in weights:
+            rows = []
+            for s in seeds:
+                rows.append(run_one(ROOT / "missions" / name, s, duration,
+                                    mpc={**overrides, "control_change_weight": wgt}))
+                r = rows[-1]
+                print(f"<!-- {name} ρ_Δ {wgt} seed {s}: first {r['first_detection_s']} "
+                      f"in view {r['in_view_fraction']} Δu RMS {r['du_rms_tracking']:.3f} -->",
+                      flush=True)
+            found = [r for r in rows if r["found"]]
+            du = float(np.median([r["du_rms_tracking"] for r in found])) if found \
+                else float("nan")
+            inview = float(np.median([r["in_view_fraction"] for r in found])) if found \
+                else float("nan")
+            base = du if base is None else base
+            print(f"| {name} | {wgt:g} | {len(found)}/{len(rows)} | {du:.3f} | "
+                  f"{du / base:.2f} | {inview:.3f} | {sum(r['kept'] for r in rows)} |",
+                  flush=True)
 
 
 def oracle_pursuit(paths: np.ndarray, radius: float, max_speed: float, Ts: float
@@ -255,9 +301,16 @@ def main() -> None:
     ap.add_argument("--scaling-duration", type=float, default=15.0)
     ap.add_argument("--scaling", default="50,100,200,400", help="max_components values")
     ap.add_argument("--examples", default=",".join(EXAMPLES))
+    ap.add_argument("--smoothness", default=None, metavar="RHO,RHO,...",
+                    help="only the smooth-tracking table for these control-change weights")
     args = ap.parse_args()
     seeds = list(range(1, args.seeds + 1))
     overrides = dict(kv.split("=", 1) for kv in args.mpc)
+    if args.smoothness is not None:
+        smoothness_table([e for e in args.examples.split(",") if e], seeds,
+                         [float(v) for v in args.smoothness.split(",")], args.duration,
+                         overrides)
+        return
 
     span = "the mission's duration" if args.duration is None else f"{args.duration:g} s"
     if not seeds:

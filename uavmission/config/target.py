@@ -221,6 +221,11 @@ class TrackingMPC(_Strict):
         "and kept 16 (κ_v 0.5) and 17 (κ_v 1, which lost two targets for good right after "
         "detection) against 14, prior-drawn P(found) unchanged."
     )
+    control_change_weight: NonNegativeFloat = Field(
+        0.0, description="ρ_Δ (beyond the thesis): weight of the control-change penalty "
+        "ρ_Δ·Σ_j‖u_j − u_{j−1}‖²/N over the horizon, u_{−1} the last command, against "
+        "bang-bang chatter between ±a_max; 0 = off ((m/s²)⁻²)."
+    )
     attractor_gain: NonNegativeFloat = Field(
         3.0, description="Pull of the last predicted position toward the smoothed belief's "
         "best mode while the density where the UAV is stays below 1/m² (per m); 0 = off."

@@ -84,6 +84,7 @@ _EDGE_MIN_SIGMA = 0.02  # m: floor of the edge scale, so a fresh fix does not ma
 _LOG_ZERO = -1.0e4  # log-weight of an unused slot: exp underflows to exactly 0
 _PER_SLOT = 7  # log w, μx, μy, Λxx, Λxy, Λyy, log-normaliser
 _ROWS = 6  # constraint rows per stage: dynamics (4), speed, accel
+_SMOOTH = 3  # u_{−1} (x, y) and ρ_Δ of the control-change penalty, before the attractor
 
 
 @dataclass(frozen=True)
@@ -113,6 +114,10 @@ class TrackingProblem:
     # κ_v: while searching a detection at speed v counts exp(−κ_v v²/v_max²) (braking from
     # v takes v²/(2 a_max) > r beyond 2.8 m/s at the thesis' limits: the target is lost).
     detection_speed_penalty: float = 0.0
+    # ρ_Δ of ρ_Δ Σ_j ‖u_j − u_{j−1}‖²/N (u_{−1} the last command; (m/s²)⁻², per stage):
+    # a penalty on control changes against bang-bang chatter (beyond the thesis); 0 = off
+    # (the NLP is then built without it).
+    control_change_weight: float = 0.0
     tol: float = 1e-6
     max_iter: int = 100
     first_max_iter: int = 500
@@ -154,7 +159,8 @@ class TrackingProblem:
                    guidance_sigma=float(mpc.guidance_sigma),
                    attractor_gain=float(mpc.attractor_gain), attractor_level=1.0,
                    effort_weight=float(mpc.effort_weight),
-                   detection_speed_penalty=float(mpc.detection_speed_penalty))
+                   detection_speed_penalty=float(mpc.detection_speed_penalty),
+                   control_change_weight=float(getattr(mpc, "control_change_weight", 0.0)))
 
 
 @dataclass
@@ -341,16 +347,18 @@ class TrackingMPC:
     # ------------------------------------------------------------------ NLP, built once
     def _build(self) -> None:
         n, k = self.N, self.K
+        pr = self.problem
         w = ca.SX.sym("w", 6 * n)  # [u_0..u_{N-1}, x_1..x_N]
         ks = self.Ks
-        p = ca.SX.sym("p", 4 + n * k * _PER_SLOT + ks * _PER_SLOT + 4)
+        p = ca.SX.sym("p", 4 + n * k * _PER_SLOT + ks * _PER_SLOT + _SMOOTH + 4)
         U = ca.reshape(w[: 2 * n], 2, n)
         X = ca.reshape(w[2 * n :], 4, n)
         x0 = p[:4]
         slots = ca.reshape(p[4 : 4 + n * k * _PER_SLOT], _PER_SLOT, n * k)  # column j*K + c
         off = 4 + n * k * _PER_SLOT
         gslots = ca.reshape(p[off : off + ks * _PER_SLOT], _PER_SLOT, ks)
-        attr = p[off + ks * _PER_SLOT :]  # [gain, ax, ay, κ_v]
+        smooth = p[off + ks * _PER_SLOT : off + ks * _PER_SLOT + _SMOOTH]  # [u_{−1}, ρ_Δ]
+        attr = p[off + ks * _PER_SLOT + _SMOOTH :]  # [gain, ax, ay, κ_v]
         A, B = ca.DM(self.A), ca.DM(self.B)
         vmax2 = float(self.problem.max_speed) ** 2
         terms = []
@@ -385,7 +393,6 @@ class TrackingMPC:
         z = ca.vertcat(*terms)
         zg = ca.vertcat(*gterms)
         inf = np.inf
-        pr = self.problem
         lbg = np.tile([0, 0, 0, 0, -inf, -inf], n).astype(float)
         ubg = np.tile([0, 0, 0, 0, pr.max_speed**2, pr.max_accel**2], n).astype(float)
         self.lbg, self.ubg = lbg, ubg
@@ -394,6 +401,12 @@ class TrackingMPC:
         self._f_funs: dict[str, ca.Function] = {}
         ze = ca.vertcat(*edge_terms)
         effort = ca.sumsqr(U) / n
+        # Control changes Σ_j ‖u_j − u_{j−1}‖²/N from the last command u_{−1}: only built
+        # when the penalty is on, so ρ_Δ = 0 is the NLP without it, exactly.
+        change = 0
+        if pr.control_change_weight > 0:
+            dU = U - ca.horzcat(smooth[:2], U[:, : n - 1])
+            change = smooth[2] * ca.sumsqr(dU) / n
         for form in self._forms():
             extra = 0
             if form == "edge":
@@ -408,7 +421,7 @@ class TrackingMPC:
                 logj = _lse(ca.vertcat(z, zg))
             # Attractor: gain·√(‖φ_N − a‖² + 1), a smooth distance to the best remaining mass.
             f = -logj + attr[0] * ca.sqrt((prev[0] - attr[1]) ** 2 + (prev[1] - attr[2]) ** 2
-                                          + 1) + extra
+                                          + 1) + extra + change
             nlp = {"x": w, "p": p, "f": f, "g": ca.vertcat(*g)}
             self._f_funs[form] = ca.Function("f", [w, p], [f])  # tests: the NLP's objective
             for kind in ("cold", "warm"):
@@ -442,6 +455,7 @@ class TrackingMPC:
         self._last: _Solution | None = None
         self.failures = 0
         self.last_params: np.ndarray | None = None
+        self._u_prev = np.zeros(2)  # the last command u_{−1} (the UAV starts unaccelerated)
 
     # ------------------------------------------------------------------ helpers
     def split(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -474,8 +488,9 @@ class TrackingMPC:
             slot = slot_parameters(stages, self.K, kind, pr.radius)
             guide, attr = guidance_parameters(stages[-1], self.Ks, self.N, pr, slot,
                                               np.asarray(state, float))
+        smooth = np.array([*self._u_prev, pr.control_change_weight])
         return np.concatenate([np.asarray(state, float), slot.reshape(-1), guide.reshape(-1),
-                               attr])
+                               smooth, attr])
 
     def log_objective(self, U: np.ndarray, state: np.ndarray, params: np.ndarray) -> float:
         """log J of controls U (N, 2) from ``state`` (numpy twin of the NLP's objective)."""
@@ -537,6 +552,7 @@ class TrackingMPC:
             self.failures += 1
             res = self._fallback(x, status, it)
         res.solve_time_s = time.perf_counter() - t0
+        self._u_prev = np.asarray(res.control, float).copy()
         return res
 
     def _call(self, form: str, kind: str, guess: np.ndarray, params: np.ndarray,
