@@ -134,6 +134,10 @@ class Truth(_Strict):
 
     state: Vec4 | None = Field(None, description="Initial state [x, y, vx, vy] (m, m/s).")
     sample: bool = Field(False, description="Draw the initial state from the prior.")
+    turn_rate: float | None = Field(
+        None, ge=-3.0, le=3.0, description="Initial turn rate ω (rad/s) of a "
+        "`coordinated-turn` target; default: drawn from the turn-rate prior with `sample`, "
+        "else the prior's mean.")
 
     @model_validator(mode="after")
     def _one(self) -> Truth:
@@ -232,10 +236,31 @@ class TrackingMPC(_Strict):
     )
 
 
+class TurnRate(_Strict):
+    """The turn rate ω of a ``coordinated-turn`` target (beyond the thesis, 3.4.1's
+    nonlinear model): its prior, independent of [x, y, vx, vy] in every component, and its
+    random walk ω⁺ = ω + n, n ~ N(0, noise²) per sample."""
+
+    prior_mean: float = Field(0.0, ge=-3.0, le=3.0, description="Prior mean of ω (rad/s).")
+    prior_std: PositiveFloat = Field(
+        0.3, le=3.0, description="Prior standard deviation of ω (rad/s).")
+    noise: NonNegativeFloat = Field(
+        0.02, le=1.0, description="Standard deviation of ω's change per sample (rad/s).")
+
+
 class Target(_Strict):
     """The ``target`` section of a mission."""
 
     prior: Prior
+    model: Literal["constant-velocity", "coordinated-turn"] = Field(
+        "constant-velocity", description="`constant-velocity`: the linear model (3.41) "
+        "(the thesis); `coordinated-turn`: the nearly-constant-turn model over "
+        "[x, y, vx, vy, ω], predicted through its Jacobian (3.28)–(3.29) (beyond the "
+        "thesis: its open direction, nonlinear targets).")
+    turn_rate: TurnRate = Field(default_factory=TurnRate)
+    head_start_s: NonNegativeFloat = Field(
+        0.0, le=600.0, description="Late arrival: the target moves this long (s) before "
+        "the UAV starts, and the prior is predicted forward by as much (rounded to samples).")
     motion: Motion = Field(default_factory=Motion)
     truth: Truth
     measurement_noise: Mat2 = Field(
@@ -259,6 +284,27 @@ class Target(_Strict):
         w = normalise_weights([c.weight for c in comps])
         return (w, np.array([c.mean for c in comps], float),
                 np.stack([c.cov() for c in comps]))
+
+    def state_prior_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The filter's prior over its state: :meth:`prior_arrays`, with ω appended
+        (independent, N(prior_mean, prior_std²)) for a ``coordinated-turn`` target."""
+        w, mu, P = self.prior_arrays()
+        if self.model != "coordinated-turn":
+            return w, mu, P
+        from uavmission.estimators.motion import augment_turn_rate
+
+        tr = self.turn_rate
+        return augment_turn_rate(w, mu, P, tr.prior_mean, tr.prior_std ** 2)
+
+    def state_noise_arrays(self, sample_time: float
+                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`noise_arrays` over the filter's state (ω's noise appended for a turn)."""
+        w, mu, Q = self.noise_arrays(sample_time)
+        if self.model != "coordinated-turn":
+            return w, mu, Q
+        from uavmission.estimators.motion import augment_turn_rate
+
+        return augment_turn_rate(w, mu, Q, 0.0, self.turn_rate.noise ** 2)
 
     def noise_arrays(self, sample_time: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(β normalised (K,), w̄ (K, 4) incl. B_e u, Q (K, 4, 4)) on sample time Ts."""

@@ -1131,6 +1131,9 @@ class GMFilter:
         Settings of the not-seen grid (3.33).
     reduction : ReductionSettings, optional
         Settings of the reduction (Algorithm 1).
+    motion : uavmission.estimators.motion.TargetMotion, optional
+        A nonlinear target model predicted by (3.28)–(3.29) instead of A (the coordinated
+        turn); None: the linear model A.
     """
 
     A: np.ndarray
@@ -1138,6 +1141,7 @@ class GMFilter:
     R: np.ndarray  # measurement noise R_v (2, 2) (3.31)
     not_seen: NotSeenModel
     reduction: ReductionSettings = ReductionSettings()
+    motion: Any = None
 
     @classmethod
     def from_settings(cls, target: Any, *, radius: float, sample_time: float,
@@ -1163,18 +1167,23 @@ class GMFilter:
         -------
         GMFilter
         """
-        A, _ = constant_velocity_matrices(sample_time)
+        from uavmission.estimators.motion import TargetMotion
+
+        motion = TargetMotion(getattr(target, "model", "constant-velocity"), sample_time)
         red, ns = target.reduction, target.not_seen
         cap = int(max_components or red.max_components)
+        noise = (target.state_noise_arrays(sample_time) if hasattr(target, "state_noise_arrays")
+                 else target.noise_arrays(sample_time))
         return cls(
-            A, ProcessNoise(*target.noise_arrays(sample_time)), target.measurement_cov(),
+            motion.matrix, ProcessNoise(*noise), target.measurement_cov(),
             NotSeenModel(radius=float(radius), cell_size=ns.cell_size,
                          inscribed_mass=ns.inscribed_mass, confidence=ns.confidence),
             ReductionSettings(max_components=cap,
                               min_components=min(red.min_components,
                                                  int(max_components or 10**9)),
                               threshold=float(red.threshold if threshold is None
-                                              else threshold)))
+                                              else threshold)),
+            motion=motion if motion.dim != 4 else None)
 
     def update(self, belief: GaussianMixture, sensor_position: np.ndarray,
                measurement: np.ndarray | None) -> GaussianMixture:
@@ -1222,7 +1231,8 @@ class GMFilter:
             prune_weight=r.prune_weight))
 
     def predict(self, belief: GaussianMixture) -> GaussianMixture:
-        """The prediction (3.21) through A and the process-noise mixture.
+        """The prediction (3.21) through A and the process-noise mixture ((3.28)–(3.29)
+        with a nonlinear ``motion``).
 
         Parameters
         ----------
@@ -1234,4 +1244,29 @@ class GMFilter:
         GaussianMixture
             The predicted belief.
         """
+        if self.motion is not None:
+            return GaussianMixture(*self.motion.predict_arrays(
+                belief.weights, belief.means, belief.covs, self.noise))
         return predict_linear(belief, self.A, self.noise)
+
+    def predict_arrays(self, weights: np.ndarray, means: np.ndarray, covs: np.ndarray
+                       ) -> Components:
+        """:meth:`predict` on arrays (the tracking MPC's horizon, unreduced).
+
+        Parameters
+        ----------
+        weights : numpy.ndarray
+            (M,) weights.
+        means : numpy.ndarray
+            (M, d) means.
+        covs : numpy.ndarray
+            (M, d, d) covariances.
+
+        Returns
+        -------
+        Components
+            The M·K predicted components.
+        """
+        if self.motion is not None:
+            return self.motion.predict_arrays(weights, means, covs, self.noise)
+        return predict_linear_arrays(weights, means, covs, self.A, self.noise)

@@ -118,6 +118,9 @@ class TrackingProblem:
     # a penalty on control changes against bang-bang chatter (beyond the thesis); 0 = off
     # (the NLP is then built without it).
     control_change_weight: float = 0.0
+    # A nonlinear target model for the horizon's prediction (3.28)–(3.29) (the coordinated
+    # turn, :class:`uavmission.estimators.motion.TargetMotion`); None: A_e (3.21).
+    motion: Any = None
     tol: float = 1e-6
     max_iter: int = 100
     first_max_iter: int = 500
@@ -125,7 +128,7 @@ class TrackingProblem:
     @classmethod
     def from_settings(cls, mpc: Any, *, radius: float, max_speed: float, max_accel: float,
                       sample_time: float, horizon: int, target_matrix: np.ndarray,
-                      noise: ProcessNoise) -> TrackingProblem:
+                      noise: ProcessNoise, motion: Any = None) -> TrackingProblem:
         """The problem from a mission's ``target.mpc`` section and the UAV's numbers.
 
         Parameters
@@ -146,6 +149,8 @@ class TrackingProblem:
             (4, 4) A_e (3.41).
         noise : ProcessNoise
             The target's process noise (3.25).
+        motion : TargetMotion, optional
+            A nonlinear target model (the coordinated turn); None: ``target_matrix``.
 
         Returns
         -------
@@ -160,7 +165,8 @@ class TrackingProblem:
                    attractor_gain=float(mpc.attractor_gain), attractor_level=1.0,
                    effort_weight=float(mpc.effort_weight),
                    detection_speed_penalty=float(mpc.detection_speed_penalty),
-                   control_change_weight=float(getattr(mpc, "control_change_weight", 0.0)))
+                   control_change_weight=float(getattr(mpc, "control_change_weight", 0.0)),
+                   motion=motion)
 
 
 @dataclass
@@ -171,17 +177,21 @@ class _Solution:
 
 
 def horizon_beliefs(belief: GaussianMixture, A: np.ndarray, noise: ProcessNoise, n: int,
-                    slots: int) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+                    slots: int, motion: Any = None
+                    ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """Position marginals of p(x_{k+j} | Y_k), j = 1..N, each with at most ``slots`` parts.
 
     Each stage predicts the (reduced) previous one (3.21) and reduces it to ``slots``
     components by Runnalls (threshold 0: only the hard limit), so a multi-component noise
     (M → M·K per step) stays tractable over the horizon (the thesis' open problem, 4.2).
+    ``motion``: a nonlinear model predicted by its linearisation (3.28)–(3.29).
     """
     w, mu, P = belief.weights, belief.means, belief.covs
     out = []
     for _ in range(n):
-        w, mu, P = _limit(*predict_linear_arrays(w, mu, P, A, noise), slots)
+        pred = (predict_linear_arrays(w, mu, P, A, noise) if motion is None
+                else motion.predict_arrays(w, mu, P, noise))
+        w, mu, P = _limit(*pred, slots)
         out.append((w / w.sum(), mu[:, :2].copy(), P[:, :2, :2].copy()))
     return out
 
@@ -477,7 +487,8 @@ class TrackingMPC:
         """The NLP's parameter vector: x_k and the horizon's slot parameters (``in_view``:
         the target was detected at this sample, which picks the "auto" objective's form)."""
         pr = self.problem
-        stages = horizon_beliefs(belief, pr.target_matrix, pr.noise, self.N, self.K)
+        stages = horizon_beliefs(belief, pr.target_matrix, pr.noise, self.N, self.K,
+                                 pr.motion)
         kind = self._mode(in_view)[0]
         if kind == "edge":
             # The target is in view: no beyond-horizon guidance, no attractor (nothing lost).

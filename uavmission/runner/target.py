@@ -11,6 +11,7 @@ predicted (3.21) and the target moves.
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 
@@ -100,14 +101,17 @@ class TargetScenario:
         The region test's own stream (so it cannot change the run).
     timing : bool
         Keep the filter's wall time (False: NaN).
+    motion : TargetMotion, optional
+        A nonlinear true motion (the coordinated turn, state [x, y, vx, vy, ω]); None: A.
     """
 
     def __init__(self, truth: np.ndarray, A: np.ndarray, noise: ProcessNoise, R: np.ndarray,
                  filt: GMFilter, prior: GaussianMixture, radius: float,
                  rng: np.random.Generator, region_rng: np.random.Generator,
-                 timing: bool = True) -> None:
+                 timing: bool = True, motion: Any = None) -> None:
         self.truth = np.asarray(truth, float)
         self.A, self.noise, self.R = A, noise, R
+        self.motion = motion
         self.filt = filt
         self.belief = prior
         self.radius = float(radius)
@@ -135,7 +139,7 @@ class TargetScenario:
         t0 = time.perf_counter()
         self.belief = self.filt.reduce(self.filt.update(self.belief, estimate[:2], y))
         f_ms = 1000.0 * (time.perf_counter() - t0) if self.timing else float("nan")
-        return TargetStep(truth.copy(), y, self.belief, f_ms,
+        return TargetStep(truth[:4].copy(), y, self.belief, f_ms,
                           in_hpd_region(self.belief, truth[:2], self.region_rng))
 
     def final(self) -> TargetStep:
@@ -145,10 +149,36 @@ class TargetScenario:
         -------
         TargetStep
         """
-        return TargetStep(self.truth.copy(), None, self.belief, float("nan"),
+        return TargetStep(self.truth[:4].copy(), None, self.belief, float("nan"),
                           in_hpd_region(self.belief, self.truth[:2], self.region_rng))
 
     def advance(self) -> None:
         """Predict the belief (3.21) and move the target (3.39) one sample."""
         self.belief = self.filt.predict(self.belief)
-        self.truth = self.A @ self.truth + sample_noise(self.noise, self.rng)
+        self.truth = move_truth(self.truth, self.A, self.noise, self.rng, self.motion)
+
+
+def move_truth(truth: np.ndarray, A: np.ndarray, noise: ProcessNoise,
+               rng: np.random.Generator, motion: Any = None) -> np.ndarray:
+    """The true target one sample on: A x + w (3.39), or f(x) + w for a nonlinear model.
+
+    Parameters
+    ----------
+    truth : numpy.ndarray
+        (d,) true state.
+    A : numpy.ndarray
+        (d, d) A_e (3.41).
+    noise : ProcessNoise
+        The disturbance mixture (3.25) over the same state.
+    rng : numpy.random.Generator
+        The target's stream.
+    motion : TargetMotion, optional
+        The nonlinear model (None: A).
+
+    Returns
+    -------
+    numpy.ndarray
+        (d,) the next state.
+    """
+    nxt = A @ truth if motion is None else motion.step(truth)
+    return nxt + sample_noise(noise, rng)

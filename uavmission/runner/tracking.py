@@ -25,7 +25,7 @@ from uavmission.runner.pilots import LoopCounts, TrackingPilot
 from uavmission.runner.record import StepRecord
 from uavmission.runner.sinks import RecordList, distance
 from uavmission.runner.summary import quantiles
-from uavmission.runner.target import TargetScenario
+from uavmission.runner.target import TargetScenario, move_truth
 from uavmission.vehicles import DoubleIntegratorVehicle
 
 
@@ -52,8 +52,8 @@ class TrackParts:
 
     @property
     def prior(self) -> GaussianMixture:
-        """The initial belief p(x_0)."""
-        return GaussianMixture(*self.target.prior_arrays())
+        """The initial belief p(x_0) over the filter's state (ω appended for a turn)."""
+        return GaussianMixture(*self.target.state_prior_arrays())
 
     def mpc(self) -> TrackingMPC:
         """A fresh tracking MPC (3.43).
@@ -66,7 +66,7 @@ class TrackParts:
         return TrackingMPC(TrackingProblem.from_settings(
             self.target.mpc, radius=p.radius, max_speed=p.max_speed, max_accel=p.max_accel,
             sample_time=p.sample_time, horizon=self.horizon, target_matrix=self.filter.A,
-            noise=self.filter.noise))
+            noise=self.filter.noise, motion=self.filter.motion))
 
 
 def initial_truth(target: Target, prior: GaussianMixture, rng: np.random.Generator
@@ -85,12 +85,55 @@ def initial_truth(target: Target, prior: GaussianMixture, rng: np.random.Generat
     Returns
     -------
     numpy.ndarray
-        (4,) state.
+        (4,) state, or (5,) [x, y, vx, vy, ω] for a ``coordinated-turn`` target (ω given,
+        else drawn from its prior with ``sample``, else the prior's mean).
     """
+    turn = getattr(target, "model", "constant-velocity") == "coordinated-turn"
     if target.truth.state is not None:
-        return np.asarray(target.truth.state, float)
-    m = int(rng.choice(prior.n_components, p=prior.weights / prior.weights.sum()))
-    return rng.multivariate_normal(prior.means[m], prior.covs[m])
+        x = np.asarray(target.truth.state, float)
+    else:
+        m = int(rng.choice(prior.n_components, p=prior.weights / prior.weights.sum()))
+        x = rng.multivariate_normal(prior.means[m][:4], prior.covs[m][:4, :4])
+    if not turn:
+        return x
+    tr, omega = target.turn_rate, target.truth.turn_rate
+    if omega is None:
+        omega = (rng.normal(tr.prior_mean, tr.prior_std) if target.truth.sample
+                 else tr.prior_mean)
+    return np.append(x, float(omega))
+
+
+def head_start(parts: TrackParts, prior: GaussianMixture, truth: np.ndarray,
+               rng: np.random.Generator) -> tuple[GaussianMixture, np.ndarray]:
+    """Late arrival: the target moves ``target.head_start_s`` before the UAV starts.
+
+    The truth moves by its model with the run's target stream; the prior is predicted
+    (3.21) (or (3.28)–(3.29)) and reduced (Algorithm 1) once per sample, as the filter
+    does between looks, with no look taken.
+
+    Parameters
+    ----------
+    parts : TrackParts
+        The components.
+    prior : GaussianMixture
+        p(x) when the target starts.
+    truth : numpy.ndarray
+        The true initial state.
+    rng : numpy.random.Generator
+        The run's target stream.
+
+    Returns
+    -------
+    tuple
+        (the belief when the UAV starts, the true state then).
+    """
+    n = int(round(float(getattr(parts.target, "head_start_s", 0.0))
+                  / parts.problem.sample_time))
+    f = parts.filter
+    for _ in range(n):
+        prior = f.reduce(f.predict(prior))
+        truth = move_truth(truth, f.A, f.noise, rng, f.motion)
+    return prior, truth
 
 
 def tracking_loop(parts: TrackParts, seed: int, sinks: list[Any], *, timing: bool = True,
@@ -131,9 +174,11 @@ def tracking_loop(parts: TrackParts, seed: int, sinks: list[Any], *, timing: boo
     rng = np.random.default_rng(seed)
     prior = parts.prior
     truth = initial_truth(parts.target, prior, rng)
+    prior, truth = head_start(parts, prior, truth, rng)
     scenario = TargetScenario(truth, parts.filter.A, parts.filter.noise, parts.filter.R,
                               parts.filter, prior, p.radius, rng,
-                              np.random.default_rng([seed, 1]), timing)
+                              np.random.default_rng([seed, 1]), timing,
+                              motion=parts.filter.motion)
     counts = counts or LoopCounts()
     loop: ClosedLoop
     pilot = TrackingPilot(parts.mpc() if build_mpc else None, p.envelope, counts,
