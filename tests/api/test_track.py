@@ -107,7 +107,7 @@ def test_run_folder_has_tracking_figures_and_topics(tmp_path: Path) -> None:
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 TRACK = ["track-example-1.yaml", "track-example-2.yaml", "track-disturbed.yaml",
-         "track-three-noise.yaml"]
+         "track-three-noise.yaml", "track-turning.yaml"]
 
 
 def test_bundled_track_missions_are_exactly_these() -> None:

@@ -35,6 +35,7 @@ from uavmission.runner.pilots import LoopCounts
 from uavmission.runner.record import StepRecord
 from uavmission.runner.sinks import CsvSink, McapSink, RecordList, csv_columns
 from uavmission.runner.tracking import (  # noqa: F401 - the library's names for them
+    FlightParts,
     TrackParts,
     initial_truth,
     track_figures,
@@ -137,10 +138,14 @@ class TrackRun:
 def run_track(loaded: LoadedMission, outdir: str | Path, *, seed: int | None = None,
               duration: float | None = None, timing: bool = True, record: bool = True,
               snapshot_period: float = 0.5, progress: Progress | None = None,
-              force: bool = False) -> TrackRun:
+              force: bool = False, simulation: Any = None) -> TrackRun:
     """Simulate the search and track of ``loaded``'s target; write the run folder.
 
-    The UAV flies the planning model (3.40) exactly (no wind or GPS error on this path).
+    Without ``simulation`` the UAV flies the planning model (3.40) exactly. With it, the
+    vehicle of ``simulation.plant`` (the quadrotor behind the PX4-like cascade) flies in
+    its wind with its GPS error: the estimate drives the filter's footprint and the
+    planner, the true position decides the detections (3.3), and trajectory.csv gains the
+    flown columns (estimate, reference, attitude, motors, wind).
 
     Parameters
     ----------
@@ -162,6 +167,8 @@ def run_track(loaded: LoadedMission, outdir: str | Path, *, seed: int | None = N
         ``progress(done, total)``.
     force : bool
         Replace ``outdir`` even if it is a non-empty folder that is not a run folder.
+    simulation : Simulation, optional
+        Fly this vehicle, wind and navigation error (its seed is the run's).
 
     Returns
     -------
@@ -182,19 +189,30 @@ def run_track(loaded: LoadedMission, outdir: str | Path, *, seed: int | None = N
     seed = int(seed if seed is not None else getattr(sim, "seed", 0) or 0)
     parts = track_parts(mission, target, duration=duration)
     problem = parts.problem
+    flight = None
+    if simulation is not None:
+        simulation = simulation.model_copy(update={"seed": seed})
+        parts, flight = _flight_parts(loaded, parts, simulation)
+    settings: dict[str, Any] = {"seed": seed, "target": target.model_dump(mode="json")}
+    if simulation is not None:
+        settings["simulation"] = simulation.model_dump(mode="json")
     writer = RunWriter(loaded, outdir, problem=problem, record=record, timing=timing,
                        force=force, metadata={"planner": "track_mpc", "mode": "simulate",
-                                 "settings": json.dumps({"seed": seed, "target": target.model_dump(
-                                     mode="json")})})
+                                              "settings": json.dumps(settings)})
     writer.open()
     counts, records = LoopCounts(), RecordList()
-    csv = CsvSink(csv_columns(flown=False, target=True))
+    csv = CsvSink(csv_columns(flown=flight is not None, target=True,
+                              n_motors=0 if flight is None else flight.vehicle.n_motors))
     loop = tracking_loop(parts, seed, [records, csv], timing=timing, counts=counts,
-                         progress=progress, build_mpc=False)
+                         progress=progress, build_mpc=False, flight=flight)
 
     def summarise(reason: str) -> tuple[str, dict[str, Any]]:
-        return csv.text(), _summary(loaded, target, seed, problem, records, counts, writer,
-                                    timing, reason)
+        summary = _summary(loaded, target, seed, problem, records, counts, writer, timing,
+                           reason)
+        if flight is not None:
+            summary = clean_json({**summary, **_flown_figures(
+                simulation, flight, records, counts, loaded, problem, parts.problem)})
+        return csv.text(), summary
 
     def setup() -> None:
         loop.pilot.mpc = parts.mpc()  # the solver build, where a stop can be honoured
@@ -226,12 +244,78 @@ def _summary(loaded: LoadedMission, target: Target, seed: int, problem: Any,
     return clean_json(summary)
 
 
+def _flight_parts(loaded: LoadedMission, parts: TrackParts, sim: Any
+                  ) -> tuple[TrackParts, FlightParts]:
+    """The flown vehicle, its navigation error and wind (``api.simulate``'s), and the
+    parts planned on the keep-in shapes shrunk by the navigation margin."""
+    from dataclasses import replace
+
+    from uavmission.api.simulate import _feed_forward, _vehicle
+    from uavmission.planners.problem import keep_in_problem, mission_envelope
+    from uavmission.runner.loop import Navigation
+    from uavmission.vehicles import Reference
+
+    flown = parts.problem
+    problem = keep_in_problem(flown, sim.gps.margin())
+    altitude = float(loaded.mission.vehicle.altitude)
+    vehicle, nav_error, wind = _vehicle(sim, problem, loaded, altitude)
+    ref = Reference(altitude, problem.sample_time, _feed_forward(sim, vehicle),
+                    sim.controller.to_gains())
+    return replace(parts, problem=problem), FlightParts(
+        vehicle, Navigation(nav_error), wind, ref, mission_envelope(flown, loaded.mission))
+
+
+def _flown_figures(sim: Any, flight: FlightParts, records: RecordList, counts: LoopCounts,
+                   loaded: LoadedMission, flown: Any, planned: Any) -> dict[str, Any]:
+    """The flown run's figures, as ``simulate``'s summary has them."""
+    import math
+
+    import numpy as np
+
+    errs = flight.navigation.horizontal_errors
+    zs = [r.vehicle.z for r in records.records if r.vehicle is not None]
+    return {
+        "plant": sim.plant, "command": "setpoint", "simulation": sim.model_dump(mode="json"),
+        **flight.vehicle.stats.figures(),
+        "max_horizontal_accel_available": flight.vehicle.max_horizontal_accel,
+        "inner_step_s": flight.vehicle.dt,
+        "area_violations": counts.area_violations,
+        "violations": counts.violations.figures(),
+        "altitude_band_m": list(flight.truth_envelope.altitude_band or ()),
+        "min_altitude_m": min(zs) if zs else None,
+        "navigation_margin_m": sim.gps.margin(),
+        "navigation_error_m": {
+            "rms": math.sqrt(float(np.mean(np.square(errs)))) if errs else 0.0,
+            "max": max(errs, default=0.0)},
+    }
+
+
+def flies_a_vehicle(sim: Any) -> bool:
+    """Whether ``simulation`` asks for more than the planning model flown exactly.
+
+    Parameters
+    ----------
+    sim : Simulation
+        The resolved ``simulation`` settings.
+
+    Returns
+    -------
+    bool
+        A plant other than the double integrator, wind, turbulence, gusts or GPS error.
+    """
+    return (sim.plant != "double-integrator" or sim.wind.speed > 0
+            or sim.wind.turbulence != "none" or bool(sim.wind.gusts)
+            or sim.gps.profile != "none")
+
+
 def run_track_for_simulate(loaded: LoadedMission, outdir: str | Path, options: Any = None, *,
                            progress: Progress | None = None) -> TrackRun:
     """``simulate``'s entry for a mission with a ``target``.
 
-    This path flies the planning model; asking for what it does not model (the quadrotor
-    plant, wind, turbulence, GPS error) is a bad input rather than silently ignored.
+    With the double integrator and no wind or GPS error (the mission's ``simulation``
+    section, by default the double integrator, with the options applied) the UAV flies
+    the planning model exactly, as :func:`run_track`; otherwise it flies that vehicle in
+    that wind with that error.
 
     Parameters
     ----------
@@ -251,27 +335,32 @@ def run_track_for_simulate(loaded: LoadedMission, outdir: str | Path, options: A
     Raises
     ------
     InputError
-        An option this path does not model.
+        A bad option, or a command mode other than ``setpoint`` for a flown vehicle.
     """
-    problems = [
-        Problem("command line", f"not supported with a 'target' mission yet (got {value!r})",
-                flag)
-        for flag, value, neutral in (
-            ("--plant", getattr(options, "plant", None), (None, "double-integrator")),
-            ("--wind", getattr(options, "wind_speed", None), (None, 0.0)),
-            ("--turbulence", getattr(options, "turbulence", None), (None, "none")),
-            ("--gps", getattr(options, "gps", None), (None, "none")))
-        if value not in neutral
-    ]
-    if problems:
-        raise InputError(problems)
-    return run_track(loaded, outdir, seed=getattr(options, "seed", None),
-                     duration=getattr(options, "duration", None),
-                     timing=bool(getattr(options, "timing", True)),
-                     record=bool(getattr(options, "record", True)), progress=progress,
-                     force=bool(getattr(options, "force", False)))
+    from dataclasses import replace
+
+    from uavmission.api.simulate import SimulateOptions, simulation_settings
+    from uavmission.config.simulation import Simulation
+
+    options = options or SimulateOptions()
+    if options.simulation is None and "simulation" not in loaded.mission.model_fields_set:
+        # A target mission without a simulation section flies the planning model unless
+        # the command line asks for a plant, wind or GPS error.
+        options = replace(options, simulation=Simulation(plant="double-integrator"))
+    sim = simulation_settings(loaded, options)
+    flown = flies_a_vehicle(sim)
+    if flown and sim.command != "setpoint":
+        raise InputError(Problem("command line", "a 'target' mission is flown with the "
+                                 f"setpoint command only (got {sim.command!r})", "--command"))
+    if flown:
+        check_cli_limits(wind=options.wind_speed, rate_hz=sim.rates.rate_hz,
+                         sample_time=loaded.mission.planner.sample_time)
+    return run_track(loaded, outdir, seed=options.seed, duration=options.duration,
+                     timing=bool(options.timing), record=bool(options.record),
+                     progress=progress, force=bool(options.force),
+                     simulation=sim if flown else None)
 
 
-__all__ = ["TrackParts", "TrackRun", "initial_truth", "run_track",
+__all__ = ["FlightParts", "TrackParts", "TrackRun", "flies_a_vehicle", "initial_truth", "run_track",
            "run_track_for_simulate", "target_settings", "track_figures", "track_loop",
            "track_parts", "tracking_loop"]

@@ -499,6 +499,10 @@ class TrajectoryPilot(_FlightPilot):
 class TrackingPilot(_Checked):
     """Search and track: the tracking MPC (3.43) plans on the target part's belief.
 
+    On the ideal model the first planned control is applied; on a flown vehicle
+    (``reference`` given) the planned path from the estimate is the controller's reference
+    (position, velocity and acceleration feed-forward), as the ``setpoint`` command.
+
     Parameters
     ----------
     mpc : TrackingMPC
@@ -511,15 +515,19 @@ class TrackingPilot(_Checked):
         ``emit(t, level, message)``.
     timing : bool
         Keep solve times (False: NaN, for byte-identical reruns).
+    reference : Reference, optional
+        The flown vehicle's reference (kept current here); None: the ideal model.
     """
 
-    reference = None
-
     def __init__(self, mpc: Any, envelope: FlightEnvelope, counts: LoopCounts, emit: Emit,
-                 timing: bool = True) -> None:
+                 timing: bool = True, reference: Reference | None = None) -> None:
         super().__init__(envelope, counts, emit)
         self.mpc = mpc
         self.timing = timing
+        self.reference = reference
+        self.Ts = envelope.sample_time
+        self.lead_steps = (2 + int(math.ceil(reference.ff.lead / self.Ts))
+                           if reference is not None else 0)
 
     def decide(self, k: int, t: float, state: np.ndarray, estimate: np.ndarray,
                target: TargetStep | None) -> Decision:
@@ -553,7 +561,15 @@ class TrackingPilot(_Checked):
             self.counts.limit_fallbacks += 1
             u = self.envelope.braking(estimate)
             self.emit(t, "warning", f"t={t:.2f} s: control rejected ({why}); braking")
-        return Decision(u, res, np.asarray(res.predicted, float), why is not None)
+        pred = np.asarray(res.predicted, float)
+        if self.reference is not None:
+            if why is None:
+                n = self.lead_steps
+                self.reference.set_path(t, [estimate, *pred[1:n]],
+                                        [u, *path_controls(pred[:n + 1], self.Ts)[1:]])
+            else:
+                self.reference.set(t, estimate[:2], estimate[2:], u)
+        return Decision(u, res, pred, why is not None)
 
 
 COMMANDS: dict[str, type[_FlightPilot]] = {

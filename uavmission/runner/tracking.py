@@ -20,7 +20,7 @@ from uavmission.core.mixture import GaussianMixture
 from uavmission.estimators.gm_filter import GMFilter
 from uavmission.planners.base import CoverageProblem
 from uavmission.planners.tracking_mpc import TrackingMPC, TrackingProblem
-from uavmission.runner.loop import ClosedLoop, Progress
+from uavmission.runner.loop import ClosedLoop, Navigation, Progress
 from uavmission.runner.pilots import LoopCounts, TrackingPilot
 from uavmission.runner.record import StepRecord
 from uavmission.runner.sinks import RecordList, distance
@@ -67,6 +67,31 @@ class TrackParts:
             self.target.mpc, radius=p.radius, max_speed=p.max_speed, max_accel=p.max_accel,
             sample_time=p.sample_time, horizon=self.horizon, target_matrix=self.filter.A,
             noise=self.filter.noise, motion=self.filter.motion))
+
+
+@dataclass(frozen=True)
+class FlightParts:
+    """A flown vehicle for a search-and-track loop (``simulate --plant/--wind/--gps``).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        What is flown (the quadrotor behind the PX4-like cascade, or the double integrator).
+    navigation : Navigation
+        The estimate's source (GPS error).
+    wind : Disturbance or None
+        The wind (logged with each row).
+    reference : Reference
+        The controller's reference, kept current by the pilot.
+    truth_envelope : FlightEnvelope
+        The mission's own shapes and band the true path is judged against.
+    """
+
+    vehicle: Any
+    navigation: Navigation
+    wind: Any
+    reference: Any
+    truth_envelope: Any
 
 
 def initial_truth(target: Target, prior: GaussianMixture, rng: np.random.Generator
@@ -138,7 +163,8 @@ def head_start(parts: TrackParts, prior: GaussianMixture, truth: np.ndarray,
 
 def tracking_loop(parts: TrackParts, seed: int, sinks: list[Any], *, timing: bool = True,
                   counts: LoopCounts | None = None, stop: Any = None,
-                  progress: Progress | None = None, build_mpc: bool = True) -> ClosedLoop:
+                  progress: Progress | None = None, build_mpc: bool = True,
+                  flight: FlightParts | None = None) -> ClosedLoop:
     """The closed loop of a search-and-track run.
 
     Random streams (``seed``): the initial truth (if sampled), the target's disturbance
@@ -165,6 +191,10 @@ def tracking_loop(parts: TrackParts, seed: int, sinks: list[Any], *, timing: boo
         Build the tracking MPC now; False: the caller sets ``loop.pilot.mpc`` before
         running (so the build can be interrupted, :func:`uavmission.util.signals.
         interruptible`).
+    flight : FlightParts, optional
+        A flown vehicle (the quadrotor, wind, navigation error): the estimate drives the
+        filter's footprint and the planner, the truth decides the detections; None: the
+        planning model (3.40) flown exactly.
 
     Returns
     -------
@@ -181,13 +211,19 @@ def tracking_loop(parts: TrackParts, seed: int, sinks: list[Any], *, timing: boo
                               motion=parts.filter.motion)
     counts = counts or LoopCounts()
     loop: ClosedLoop
+    f = flight
     pilot = TrackingPilot(parts.mpc() if build_mpc else None, p.envelope, counts,
-                          lambda *e: loop.emit(*e), timing)
+                          lambda *e: loop.emit(*e), timing,
+                          reference=None if f is None else f.reference)
     loop = ClosedLoop(
-        pilot=pilot, vehicle=DoubleIntegratorVehicle(p.start, p.sample_time, 0.0, None),
-        grid=CoverageGrid(p.mixture, p.bounds, p.cell_size, p.radius), envelope=p.envelope,
+        pilot=pilot,
+        vehicle=(DoubleIntegratorVehicle(p.start, p.sample_time, 0.0, None) if f is None
+                 else f.vehicle),
+        grid=CoverageGrid(p.mixture, p.bounds, p.cell_size, p.radius),
+        envelope=p.envelope if f is None else f.truth_envelope,
         steps=p.steps, counts=counts, sinks=sinks, target=scenario, stop=stop,
-        progress=progress)
+        progress=progress, navigation=None if f is None else f.navigation,
+        wind=None if f is None else f.wind)
     return loop
 
 
