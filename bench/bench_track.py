@@ -140,6 +140,68 @@ def smoothness_table(examples: list[str], seeds: list[int], weights: list[float]
                   flush=True)
 
 
+def flown_in_view(path: Path, seed: int, duration: float | None, plant: str = "quadrotor"
+                  ) -> dict:
+    """One search-and-track run flown on ``plant`` in calm air without GPS error."""
+    from uavmission.api.track import _flight_parts, tracking_loop
+    from uavmission.config.simulation import Simulation
+    from uavmission.runner.sinks import RecordList
+
+    loaded = load_mission(path)
+    mission = loaded.mission
+    parts = track_parts(mission, target_settings(mission), duration=duration)
+    parts, flight = _flight_parts(loaded, parts, Simulation(plant=plant, seed=seed))
+    rows = RecordList()
+    outcome = tracking_loop(parts, seed, [rows], flight=flight).run()
+    if outcome.failure is not None:
+        raise outcome.failure
+    fig = track_figures(rows.records[:-1], parts.problem.radius)
+    fig["found"] = fig["first_detection_s"] is not None
+    fig["du_rms_tracking"] = du_rms_tracking(rows.records[:-1])
+    return fig
+
+
+def flown_table(examples: list[str], seeds: list[int], duration: float | None) -> None:
+    """Issue 19 item 4: in-view fraction on the quadrotor in calm air against the double
+    integrator (the planning model), same seeds, same run."""
+    print(f"\n# Flown: in-view fraction, double integrator vs quadrotor (calm, no GPS "
+          f"error), {len(seeds)} seeds per example\n")
+    print("| example | found DI / quad | in view DI (median) | in view quad (median) | "
+          "difference (goal ≤ 0.02) |")
+    print("|---|---|---|---|---|")
+    for name in examples:
+        di, qd = [], []
+        for s in seeds:
+            di.append(run_one(ROOT / "missions" / name, s, duration))
+            qd.append(flown_in_view(ROOT / "missions" / name, s, duration))
+            print(f"<!-- {name} seed {s}: DI first {di[-1]['first_detection_s']} in view "
+                  f"{di[-1]['in_view_fraction']}; quad first {qd[-1]['first_detection_s']} "
+                  f"in view {qd[-1]['in_view_fraction']} -->", flush=True)
+        a = [r["in_view_fraction"] for r in di if r["found"]]
+        b = [r["in_view_fraction"] for r in qd if r["found"]]
+        ma = float(np.median(a)) if a else float("nan")
+        mb = float(np.median(b)) if b else float("nan")
+        print(f"| {name} | {len(a)} / {len(b)} of {len(seeds)} | {ma:.3f} | {mb:.3f} | "
+              f"{abs(ma - mb):.3f} |", flush=True)
+
+
+def turning_table(seeds: list[int], duration: float | None) -> None:
+    """Issue 19 item 5: the turning-target mission's truth inside the 95 % region."""
+    name = "track-turning.yaml"
+    print(f"\n# Turning target ({name}, coordinated-turn filter, 3 s head start), "
+          f"{len(seeds)} seeds\n")
+    print("| seed | first detection s | in view | truth in 95 % region |")
+    print("|---|---|---|---|")
+    region = []
+    for s in seeds:
+        r = run_one(ROOT / "missions" / name, s, duration)
+        region.append(r["truth_in_region_fraction"])
+        print(f"| {s} | {r['first_detection_s']} | {r['in_view_fraction']} | "
+              f"{region[-1]:.3f} |", flush=True)
+    print(f"| all | | | mean {np.mean(region):.3f}, min {np.min(region):.3f} "
+          "(goal ≥ 0.90) |")
+
+
 def oracle_pursuit(paths: np.ndarray, radius: float, max_speed: float, Ts: float
                    ) -> np.ndarray:
     """In-view fraction (P,) of an oracle pursuer on target paths (P, K, 2): it starts on
@@ -303,9 +365,19 @@ def main() -> None:
     ap.add_argument("--examples", default=",".join(EXAMPLES))
     ap.add_argument("--smoothness", default=None, metavar="RHO,RHO,...",
                     help="only the smooth-tracking table for these control-change weights")
+    ap.add_argument("--flown", action="store_true",
+                    help="only the double integrator vs quadrotor (calm) in-view table")
+    ap.add_argument("--turning", action="store_true",
+                    help="only the turning-target mission's region table")
     args = ap.parse_args()
     seeds = list(range(1, args.seeds + 1))
     overrides = dict(kv.split("=", 1) for kv in args.mpc)
+    if args.flown or args.turning:
+        if args.flown:
+            flown_table([e for e in args.examples.split(",") if e], seeds, args.duration)
+        if args.turning:
+            turning_table(seeds, args.duration)
+        return
     if args.smoothness is not None:
         smoothness_table([e for e in args.examples.split(",") if e], seeds,
                          [float(v) for v in args.smoothness.split(",")], args.duration,

@@ -156,14 +156,16 @@ def test_reruns_without_timing_are_byte_identical(tmp_path: Path) -> None:
 
 
 def test_simulate_entry_uses_the_options_and_rejects_unmodelled_ones(tmp_path: Path) -> None:
+    # (the quadrotor, wind and GPS error are flown since issue 19: test_track_flown.py)
     from uavmission.api.simulate import SimulateOptions
     from uavmission.api.track import run_track_for_simulate
 
     run = run_track_for_simulate(loaded(4.0), tmp_path / "s",
                                  SimulateOptions(seed=2, duration=0.5, timing=False))
     assert run.summary["seed"] == 2 and run.summary["steps"] == 5
-    with pytest.raises(InputError, match="--plant"):
-        run_track_for_simulate(loaded(4.0), tmp_path / "q", SimulateOptions(plant="quadrotor"))
+    with pytest.raises(InputError, match="--command"):
+        run_track_for_simulate(loaded(4.0), tmp_path / "q", SimulateOptions(
+            plant="quadrotor", command="waypoint-slice"))
 
 
 def test_target_mission_without_a_map_runs_and_its_map_is_the_prior_marginal(
