@@ -20,12 +20,12 @@ from uavmission.core.mixture import GaussianMixture
 from uavmission.estimators.gm_filter import GMFilter
 from uavmission.planners.base import CoverageProblem
 from uavmission.planners.tracking_mpc import TrackingMPC, TrackingProblem
-from uavmission.runner.loop import ClosedLoop, Progress
+from uavmission.runner.loop import ClosedLoop, Navigation, Progress
 from uavmission.runner.pilots import LoopCounts, TrackingPilot
 from uavmission.runner.record import StepRecord
 from uavmission.runner.sinks import RecordList, distance
 from uavmission.runner.summary import quantiles
-from uavmission.runner.target import TargetScenario
+from uavmission.runner.target import TargetScenario, move_truth
 from uavmission.vehicles import DoubleIntegratorVehicle
 
 
@@ -52,8 +52,8 @@ class TrackParts:
 
     @property
     def prior(self) -> GaussianMixture:
-        """The initial belief p(x_0)."""
-        return GaussianMixture(*self.target.prior_arrays())
+        """The initial belief p(x_0) over the filter's state (ω appended for a turn)."""
+        return GaussianMixture(*self.target.state_prior_arrays())
 
     def mpc(self) -> TrackingMPC:
         """A fresh tracking MPC (3.43).
@@ -66,7 +66,32 @@ class TrackParts:
         return TrackingMPC(TrackingProblem.from_settings(
             self.target.mpc, radius=p.radius, max_speed=p.max_speed, max_accel=p.max_accel,
             sample_time=p.sample_time, horizon=self.horizon, target_matrix=self.filter.A,
-            noise=self.filter.noise))
+            noise=self.filter.noise, motion=self.filter.motion))
+
+
+@dataclass(frozen=True)
+class FlightParts:
+    """A flown vehicle for a search-and-track loop (``simulate --plant/--wind/--gps``).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        What is flown (the quadrotor behind the PX4-like cascade, or the double integrator).
+    navigation : Navigation
+        The estimate's source (GPS error).
+    wind : Disturbance or None
+        The wind (logged with each row).
+    reference : Reference
+        The controller's reference, kept current by the pilot.
+    truth_envelope : FlightEnvelope
+        The mission's own shapes and band the true path is judged against.
+    """
+
+    vehicle: Any
+    navigation: Navigation
+    wind: Any
+    reference: Any
+    truth_envelope: Any
 
 
 def initial_truth(target: Target, prior: GaussianMixture, rng: np.random.Generator
@@ -85,17 +110,61 @@ def initial_truth(target: Target, prior: GaussianMixture, rng: np.random.Generat
     Returns
     -------
     numpy.ndarray
-        (4,) state.
+        (4,) state, or (5,) [x, y, vx, vy, ω] for a ``coordinated-turn`` target (ω given,
+        else drawn from its prior with ``sample``, else the prior's mean).
     """
+    turn = getattr(target, "model", "constant-velocity") == "coordinated-turn"
     if target.truth.state is not None:
-        return np.asarray(target.truth.state, float)
-    m = int(rng.choice(prior.n_components, p=prior.weights / prior.weights.sum()))
-    return rng.multivariate_normal(prior.means[m], prior.covs[m])
+        x = np.asarray(target.truth.state, float)
+    else:
+        m = int(rng.choice(prior.n_components, p=prior.weights / prior.weights.sum()))
+        x = rng.multivariate_normal(prior.means[m][:4], prior.covs[m][:4, :4])
+    if not turn:
+        return x
+    tr, omega = target.turn_rate, target.truth.turn_rate
+    if omega is None:
+        omega = (rng.normal(tr.prior_mean, tr.prior_std) if target.truth.sample
+                 else tr.prior_mean)
+    return np.append(x, float(omega))
+
+
+def head_start(parts: TrackParts, prior: GaussianMixture, truth: np.ndarray,
+               rng: np.random.Generator) -> tuple[GaussianMixture, np.ndarray]:
+    """Late arrival: the target moves ``target.head_start_s`` before the UAV starts.
+
+    The truth moves by its model with the run's target stream; the prior is predicted
+    (3.21) (or (3.28)–(3.29)) and reduced (Algorithm 1) once per sample, as the filter
+    does between looks, with no look taken.
+
+    Parameters
+    ----------
+    parts : TrackParts
+        The components.
+    prior : GaussianMixture
+        p(x) when the target starts.
+    truth : numpy.ndarray
+        The true initial state.
+    rng : numpy.random.Generator
+        The run's target stream.
+
+    Returns
+    -------
+    tuple
+        (the belief when the UAV starts, the true state then).
+    """
+    n = int(round(float(getattr(parts.target, "head_start_s", 0.0))
+                  / parts.problem.sample_time))
+    f = parts.filter
+    for _ in range(n):
+        prior = f.reduce(f.predict(prior))
+        truth = move_truth(truth, f.A, f.noise, rng, f.motion)
+    return prior, truth
 
 
 def tracking_loop(parts: TrackParts, seed: int, sinks: list[Any], *, timing: bool = True,
                   counts: LoopCounts | None = None, stop: Any = None,
-                  progress: Progress | None = None, build_mpc: bool = True) -> ClosedLoop:
+                  progress: Progress | None = None, build_mpc: bool = True,
+                  flight: FlightParts | None = None) -> ClosedLoop:
     """The closed loop of a search-and-track run.
 
     Random streams (``seed``): the initial truth (if sampled), the target's disturbance
@@ -122,6 +191,10 @@ def tracking_loop(parts: TrackParts, seed: int, sinks: list[Any], *, timing: boo
         Build the tracking MPC now; False: the caller sets ``loop.pilot.mpc`` before
         running (so the build can be interrupted, :func:`uavmission.util.signals.
         interruptible`).
+    flight : FlightParts, optional
+        A flown vehicle (the quadrotor, wind, navigation error): the estimate drives the
+        filter's footprint and the planner, the truth decides the detections; None: the
+        planning model (3.40) flown exactly.
 
     Returns
     -------
@@ -131,18 +204,26 @@ def tracking_loop(parts: TrackParts, seed: int, sinks: list[Any], *, timing: boo
     rng = np.random.default_rng(seed)
     prior = parts.prior
     truth = initial_truth(parts.target, prior, rng)
+    prior, truth = head_start(parts, prior, truth, rng)
     scenario = TargetScenario(truth, parts.filter.A, parts.filter.noise, parts.filter.R,
                               parts.filter, prior, p.radius, rng,
-                              np.random.default_rng([seed, 1]), timing)
+                              np.random.default_rng([seed, 1]), timing,
+                              motion=parts.filter.motion)
     counts = counts or LoopCounts()
     loop: ClosedLoop
+    f = flight
     pilot = TrackingPilot(parts.mpc() if build_mpc else None, p.envelope, counts,
-                          lambda *e: loop.emit(*e), timing)
+                          lambda *e: loop.emit(*e), timing,
+                          reference=None if f is None else f.reference)
     loop = ClosedLoop(
-        pilot=pilot, vehicle=DoubleIntegratorVehicle(p.start, p.sample_time, 0.0, None),
-        grid=CoverageGrid(p.mixture, p.bounds, p.cell_size, p.radius), envelope=p.envelope,
+        pilot=pilot,
+        vehicle=(DoubleIntegratorVehicle(p.start, p.sample_time, 0.0, None) if f is None
+                 else f.vehicle),
+        grid=CoverageGrid(p.mixture, p.bounds, p.cell_size, p.radius),
+        envelope=p.envelope if f is None else f.truth_envelope,
         steps=p.steps, counts=counts, sinks=sinks, target=scenario, stop=stop,
-        progress=progress)
+        progress=progress, navigation=None if f is None else f.navigation,
+        wind=None if f is None else f.wind)
     return loop
 
 
