@@ -33,7 +33,7 @@ from uavmission.exporters.build import (
     output_paths,
     require_origin,
 )
-from uavmission.exporters.flown import smooth_and_retime
+from uavmission.exporters.flown import retime_reference, smooth_and_retime
 from uavmission.exporters.items import mission_items
 from uavmission.exporters.readback import (
     MISSION_COPY,
@@ -325,7 +325,12 @@ def _folder_trajectory(run: Path, source: str, mission: Any, fallback: Trajector
         _only_planned(source, f"{run} (a plan run)")
         return fallback, "run folder"
     if source == "planned":
-        return read_reference_csv(table), "run folder, planned reference"
+        ref, added = retime_reference(read_reference_csv(table),
+                                      float(mission.vehicle.max_speed))
+        what = "run folder, planned reference"
+        if added > 0.0:
+            what += f" (re-timed +{added:.2f} s where it restarts from the estimate)"
+        return ref, what
     return (smooth_and_retime(fallback, float(mission.vehicle.max_speed)),
             "run folder, flown path (smoothed, re-timed)")
 

@@ -43,11 +43,65 @@ def smooth_and_retime(traj: Trajectory, max_speed: float) -> Trajectory:
     if len(pos) > window >= 3:
         pos = savgol_filter(pos, window, 2, axis=0, mode="interp")
         pos[0], pos[-1] = traj.positions[0], traj.positions[-1]  # keep the ends where flown
-    dist = np.linalg.norm(np.diff(pos, axis=0), axis=1)
-    steps = np.maximum(np.diff(t), dist / max_speed)
-    new_t = float(t[0]) + np.concatenate([[0.0], np.cumsum(steps)])
+    new_t = retimed(t, pos, max_speed)
     vel = np.gradient(pos, new_t, axis=0)
     speed = np.linalg.norm(vel, axis=1)
     vel *= np.minimum(1.0, max_speed / np.maximum(speed, 1e-12))[:, None]
     acc = np.gradient(vel, new_t, axis=0)
     return Trajectory(t=new_t, states=np.hstack([pos, vel]), controls=acc)
+
+
+def retimed(t: np.ndarray, positions: np.ndarray, max_speed: float) -> np.ndarray:
+    """Times of ``positions`` with every interval stretched (never shrunk) so that no
+    interval needs more than ``max_speed``.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        (n,) increasing times (s).
+    positions : numpy.ndarray
+        (n, 2) positions (m).
+    max_speed : float
+        The speed limit (m/s).
+
+    Returns
+    -------
+    numpy.ndarray
+        (n,) times, starting at ``t[0]``.
+    """
+    dist = np.linalg.norm(np.diff(np.asarray(positions, float), axis=0), axis=1)
+    steps = np.maximum(np.diff(np.asarray(t, float)), dist / max_speed)
+    return float(t[0]) + np.concatenate([[0.0], np.cumsum(steps)])
+
+
+def retime_reference(traj: Trajectory, max_speed: float) -> tuple[Trajectory, float]:
+    """A simulate run's planned reference re-timed within ``max_speed``.
+
+    The reference restarts from the estimate at every new plan (each slice of
+    ``waypoint-slice``, each sample of ``setpoint``), so it can jump by the tracking
+    error between two samples; flown on time, such a jump would need more than v_max.
+    The interval is stretched instead; the positions are the planned ones.
+
+    Parameters
+    ----------
+    traj : Trajectory
+        The reference (times, positions, velocities).
+    max_speed : float
+        The speed limit (m/s).
+
+    Returns
+    -------
+    tuple of (Trajectory, float)
+        The re-timed reference and the time added (s).
+    """
+    t = np.asarray(traj.t, dtype=float)
+    new_t = retimed(t, traj.positions, max_speed * (1.0 - 1e-9))
+    added = float((new_t[-1] - new_t[0]) - (t[-1] - t[0]))
+    if added <= 0.0:
+        return traj, 0.0
+    vel = np.asarray(traj.velocities, dtype=float)
+    speed = np.linalg.norm(vel, axis=1)
+    vel = vel * np.minimum(1.0, max_speed / np.maximum(speed, 1e-12))[:, None]
+    return Trajectory(t=new_t, states=np.hstack([traj.positions, vel]),
+                      controls=np.asarray(traj.controls, dtype=float),
+                      coverage=traj.coverage), added

@@ -118,12 +118,16 @@ def within_margin(xy: np.ndarray, area: Zone | None, no_fly: list[Zone],
     if margin <= 0.0 or len(xy) < 2:
         return 0
     p = np.asarray(xy, dtype=float)[1:]
-    depth = np.full(len(p), -np.inf)
-    if area is not None:
-        depth = np.maximum(depth, point_depth(p, area, outside=True))
-    for zone in no_fly:
-        depth = np.maximum(depth, point_depth(p, zone, outside=False))
-    return int(np.count_nonzero((depth > -margin + TOLERANCE_M) & (depth <= TOLERANCE_M)))
+    clear = np.full(len(p), np.inf)  # distance to the nearest boundary, on the allowed side
+    zones = ([area] if area is not None else []) + list(no_fly)
+    for zone in zones:
+        if zone.vertices is None:
+            d = np.linalg.norm(p - zone.center, axis=1) - zone.radius
+        else:
+            d = _boundary_distance(p, np.asarray(zone.vertices, dtype=float))
+        clear = np.minimum(clear, d)
+    allowed = points_clear(np.asarray(xy, dtype=float), area, no_fly)[1:]
+    return int(np.count_nonzero(allowed & (clear < margin - TOLERANCE_M)))
 
 
 def _where(xy: np.ndarray, i: int, latlon: np.ndarray | None) -> str:
