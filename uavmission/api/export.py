@@ -103,13 +103,23 @@ def source_figures(source: RunInput, run: str) -> dict[str, Any]:
         ``run``, ``source``, ``duration_s``, ``coverage_final``, ``coverage_mean``.
     """
     traj = source.trajectory
-    duration = float(source.loaded.mission.planner.duration)
+    duration = _run_duration(Path(run), float(source.loaded.mission.planner.duration))
     coverage = traj.coverage
     if len(coverage) != len(traj) or not np.all(np.isfinite(coverage)):
         coverage = trajectory_coverage(source.loaded.mission, traj.positions)
     final, mean = coverage_over(traj.t - traj.t[0], coverage, duration)
     return {"run": run, "source": source.source, "mission": source.loaded.mission.name,
             "duration_s": duration, "coverage_final": final, "coverage_mean": mean}
+
+
+def _run_duration(run: Path, default: float) -> float:
+    """T the run was made with (its summary's, a ``--duration`` override included)."""
+    summary = (run if run.is_dir() else run.parent) / "summary.json"
+    try:
+        value = json.loads(summary.read_text(encoding="utf-8"))["coverage_at_t"]["T"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return default
+    return float(value) if isinstance(value, int | float) and value > 0 else default
 
 
 def coverage_over(t: np.ndarray, coverage: np.ndarray, duration: float) -> tuple[float, float]:

@@ -134,7 +134,11 @@ def run_simulate_plan(
     enu = geodetic_to_enu(fp.lat, fp.lon, origin.alt + fp.alt, origin)
     xy = enu[:, :2]
     planned = _planned(fp, plan_file, Path(plan_run) if plan_run is not None else None)
-    problem = coverage_problem(mission, duration=options.duration)
+    duration = options.duration
+    if duration is None and planned is not None and planned.get("duration_s"):
+        duration = float(planned["duration_s"])  # fly the T the plan was made for
+        check_simulate_cost(mission, duration=duration)
+    problem = coverage_problem(mission, duration=duration)
     problem = dataclasses.replace(problem, start=np.array([xy[0, 0], xy[0, 1], 0.0, 0.0]))
     altitude = float(np.mean(fp.alt))
     vehicle, nav_error, wind = _vehicle(sim, problem, loaded, altitude)
