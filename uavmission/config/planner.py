@@ -310,6 +310,13 @@ class PlannerSettings(_Strict):
         description="Clearance kept from no-fly zones on top of the chord sag between "
         "samples (m).",
     )
+    density_components: PositiveInt = Field(
+        8, le=256,
+        description="Map components the MPC's NLP sees per solve (count): a map with more "
+        "has the components of highest peak density within the horizon's reach chosen "
+        "every solve, so set-up and per-step time stop growing with the map's size; a map "
+        "with at most this many is built into the NLP exactly.",
+    )
     past: PastPenaltySettings = Field(default_factory=PastPenaltySettings)
     solver: SolverSettings = Field(default_factory=SolverSettings)
     terminal: TerminalSettings = Field(default_factory=TerminalSettings)

@@ -83,6 +83,10 @@ class GaussianMixture:
             object.__setattr__(self, name, arr)
         chol.setflags(write=False)
         object.__setattr__(self, "_chol", chol)
+        # L⁻¹ once: the Mahalanobis distances below are then one product, not M solves
+        chol_inv = np.linalg.inv(chol)
+        chol_inv.setflags(write=False)
+        object.__setattr__(self, "_chol_inv", chol_inv)
         log_det = 2.0 * np.sum(np.log(np.diagonal(chol, axis1=-2, axis2=-1)), axis=-1)
         object.__setattr__(self, "_log_norm", -0.5 * (d * _LOG_2PI + log_det))
 
@@ -143,8 +147,8 @@ class GaussianMixture:
         batch = p.shape[:-1]
         flat = p.reshape(-1, self.dim)
         diff = flat[None, :, :] - self.means[:, None, :]  # (M, P, d)
-        # Solve L z = diff^T per component: Mahalanobis distance without explicit inverses.
-        z = np.linalg.solve(self._chol, np.swapaxes(diff, 1, 2))  # (M, d, P)
+        # z = L⁻¹ diffᵀ per component (Σ = L Lᵀ): |z|² is the Mahalanobis distance.
+        z = np.matmul(self._chol_inv, np.swapaxes(diff, 1, 2))  # (M, d, P)
         maha = np.sum(z * z, axis=1)  # (M, P)
         with np.errstate(divide="ignore"):
             log_w = np.log(self.weights)
@@ -340,18 +344,23 @@ def covariance_from_sigma(sigma: tuple[float, float], angle_deg: float) -> np.nd
     return 0.5 * (cov + cov.T)
 
 
-def max_density(mixture: GaussianMixture) -> tuple[float, np.ndarray]:
+def max_density(mixture: GaussianMixture, max_starts: int = 32) -> tuple[float, np.ndarray]:
     """Global maximum of the mixture density and where it is attained.
 
-    Runs a local optimiser (BFGS on −log h, analytic gradient) from every mean and keeps the
+    Runs a local optimiser (BFGS on −log h, analytic gradient) from the means and keeps the
     best point found (the means themselves included).  The highest mode of a mixture sits at
     or near a component's peak, or where overlapping components merge, and ascent from the
-    means reaches those; this is a multistart local search, not a certificate.
+    means reaches those; this is a multistart local search, not a certificate.  With more
+    than ``max_starts`` components the ascents start from the ``max_starts`` means where h
+    itself is highest (overlaps included): the other means sit lower, and an ascent from
+    each would make the set-up of a 1,000-component map cost minutes.
 
     Parameters
     ----------
     mixture : GaussianMixture
         The density h.
+    max_starts : int
+        Most ascents run.
 
     Returns
     -------
@@ -370,7 +379,11 @@ def max_density(mixture: GaussianMixture) -> tuple[float, np.ndarray]:
 
     best_val = -np.inf
     best_x = mixture.means[0].copy()
-    for start in mixture.means:
+    starts = mixture.means
+    if len(starts) > max_starts:
+        at_means = mixture.pdf(starts)
+        starts = starts[np.argsort(-at_means, kind="stable")[:max_starts]]
+    for start in starts:
         res = minimize(fun, start, jac=True, method="BFGS", options={"gtol": 1e-10})
         candidates = (np.asarray(res.x, dtype=float), start)
         for x in candidates:

@@ -56,6 +56,11 @@ class NLPSpec:
     # than constraint rows: IPOPT treats a bound with no slack and no row of the KKT system
     # (the RTI step needs rows, so it keeps them).
     area_bounds: bool = False
+    # Map components the NLP sees per solve, as parameters: 0 = the whole mixture built
+    # into the expression (exact); K > 0 = K slots filled every solve with the components
+    # of highest peak density within reach (:func:`density_slots`), so the NLP's size and
+    # its per-step cost stop growing with the map's component count.
+    density_slots: int = 0
 
     @property
     def slot_offsets(self) -> list[tuple[int, int]]:
@@ -111,6 +116,7 @@ class Layout:
     p_term_w: slice
     p_att_xy: slice
     p_att_w: slice
+    p_dens: slice  # (6 per density slot) [norm, μx, μy, Pxx, Pxy, Pyy]
     # constraint blocks: name -> (offset, rows per stage); every block has N stages
     g_blocks: dict[str, tuple[int, int]]
     g_extra: slice  # non-stage rows (terminal braking), not shifted
@@ -146,6 +152,7 @@ def make_layout(spec: NLPSpec) -> Layout:
     p_term_w = take(ne)
     p_att_xy = take(2 * ne)
     p_att_w = take(ne)
+    p_dens = take(DENSITY_FIELDS * spec.density_slots)
     n_p = off
 
     blocks: dict[str, tuple[int, int]] = {}
@@ -175,10 +182,86 @@ def make_layout(spec: NLPSpec) -> Layout:
         p_term_w=p_term_w,
         p_att_xy=p_att_xy,
         p_att_w=p_att_w,
+        p_dens=p_dens,
         g_blocks=blocks,
         g_extra=g_extra,
         n_g=goff,
     )
+
+
+DENSITY_FIELDS = 6  # per density slot: norm, μx, μy, Pxx, Pxy, Pyy (P = Σ⁻¹)
+
+
+def density_tables(mix: GaussianMixture) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per component: w_i / (2π √det Σ_i) (its peak), Σ_i⁻¹ (2, 2) and its largest
+    standard deviation √λ_max(Σ_i) (for the reach test of :func:`density_slots`)."""
+    prec = np.linalg.inv(mix.covs)
+    norm = mix.weights / (2.0 * np.pi * np.sqrt(np.linalg.det(mix.covs)))
+    spread = np.sqrt(np.linalg.eigvalsh(mix.covs)[:, -1])
+    return norm, prec, spread
+
+
+def density_slots(mix: GaussianMixture, tables: tuple[np.ndarray, np.ndarray, np.ndarray],
+                  position: np.ndarray, reach: float, slots: int) -> np.ndarray:
+    r"""The density parameters of one solve: the ``slots`` components whose density can
+    matter within ``reach`` of ``position``.
+
+    Each component is scored by an upper bound of its density on the reachable disc,
+
+    .. math:: s_i = \frac{w_i}{2\pi\sqrt{|\Sigma_i|}}
+              \exp\!\Big(-\frac{\max(0, \|\mu_i - p\| - R)^2}{2\lambda_{max}(\Sigma_i)}\Big),
+
+    and the highest ``slots`` fill the slots (ties by index); unused slots get norm 0.
+
+    Parameters
+    ----------
+    mix : GaussianMixture
+        The map h (2.1).
+    tables : tuple of numpy.ndarray
+        :func:`density_tables` of ``mix``.
+    position : numpy.ndarray
+        (2,) where the horizon starts (m).
+    reach : float
+        Radius R the horizon can reach (m).
+    slots : int
+        K.
+
+    Returns
+    -------
+    numpy.ndarray
+        (DENSITY_FIELDS · K,) parameter values.
+    """
+    norm, prec, spread = tables
+    gap = np.maximum(np.linalg.norm(mix.means - position[None, :2], axis=1) - reach, 0.0)
+    score = norm * np.exp(-0.5 * (gap / spread) ** 2)
+    pick = np.argsort(-score, kind="stable")[:slots]
+    out = np.zeros((slots, DENSITY_FIELDS))
+    out[: len(pick), 0] = norm[pick]
+    out[: len(pick), 1:3] = mix.means[pick]
+    out[: len(pick), 3] = prec[pick, 0, 0]
+    out[: len(pick), 4] = prec[pick, 0, 1]
+    out[: len(pick), 5] = prec[pick, 1, 1]
+    return out.ravel()
+
+
+def _slot_density_sx(p_dens: ca.SX, slots: int, p: ca.SX) -> ca.SX:
+    """Σ over the density slots of norm · exp(−½ (p − μ)ᵀ P (p − μ)) as an SX expression."""
+    out = 0
+    for k in range(slots):
+        c = p_dens[DENSITY_FIELDS * k: DENSITY_FIELDS * (k + 1)]
+        dx = p[0] - c[1]
+        dy = p[1] - c[2]
+        out = out + c[0] * ca.exp(-0.5 * (c[3] * dx * dx + 2.0 * c[4] * dx * dy
+                                          + c[5] * dy * dy))
+    return out
+
+
+def _slot_density_numpy(values: np.ndarray, pos: np.ndarray) -> np.ndarray:
+    """:func:`_slot_density_sx` for positions (n, 2)."""
+    c = np.asarray(values, float).reshape(-1, DENSITY_FIELDS)
+    d = pos[:, None, :] - c[None, :, 1:3]
+    q = c[:, 3] * d[..., 0] ** 2 + 2.0 * c[:, 4] * d[..., 0] * d[..., 1] + c[:, 5] * d[..., 1] ** 2
+    return np.sum(c[:, 0] * np.exp(-0.5 * q), axis=1)
 
 
 def _mixture_density_sx(mix: GaussianMixture, p: ca.SX) -> ca.SX:
@@ -220,7 +303,12 @@ def build_nlp(spec: NLPSpec) -> tuple[dict, Layout, np.ndarray, np.ndarray]:
     r = spec.radius
 
     pos = [X[0:2, j] for j in range(n)]  # φ_1 .. φ_N
-    dens = [_mixture_density_sx(spec.mixture, pos[j]) / spec.h_max for j in range(n)]
+    if spec.density_slots:
+        pd = p[lay.p_dens]
+        dens = [_slot_density_sx(pd, spec.density_slots, pos[j]) / spec.h_max
+                for j in range(n)]
+    else:
+        dens = [_mixture_density_sx(spec.mixture, pos[j]) / spec.h_max for j in range(n)]
     g_over = spec.gamma / (r * r)
     # Offsets δ_j = φ_j − φ_k from the measured position: the slot and bump exponents are
     # affine in δ_j plus one shared quadratic (see encode_past), so each slot costs one
@@ -446,7 +534,10 @@ def objective_numpy(spec: NLPSpec, lay: Layout, X: np.ndarray, p: np.ndarray) ->
     """J (maximised) of the predicted states x_1..x_N (N, 4) under parameters p."""
     pos = np.asarray(X, float)[:, :2]
     r = spec.radius
-    dens = spec.mixture.pdf(pos) / spec.h_max
+    if spec.density_slots:
+        dens = _slot_density_numpy(p[lay.p_dens], pos) / spec.h_max
+    else:
+        dens = spec.mixture.pdf(pos) / spec.h_max
     past_xy, past_w = decode_past(spec, lay, p)
     J = 0.0
     for j, (first, count) in enumerate(spec.slot_offsets):

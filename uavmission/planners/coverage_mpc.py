@@ -39,6 +39,8 @@ from uavmission.planners._mpc_field import (
 from uavmission.planners._mpc_nlp import (
     NLPSpec,
     build_nlp,
+    density_slots,
+    density_tables,
     encode_bumps,
     encode_past,
     objective_numpy,
@@ -140,7 +142,7 @@ class CoverageMPC:
         self.N = int(s.horizon)
         self.A, self.B = double_integrator(self.Ts)
         self.extended = s.formulation == "extended"
-        h_max, _ = max_density(problem.mixture)
+        h_max, self._h_argmax = max_density(problem.mixture)
         halfplanes, self.circles = constraint_geometry(problem, s)
         self.halfplanes = halfplanes
         self._zones = [tuple(c) for c in problem.no_fly_circles]
@@ -188,7 +190,12 @@ class CoverageMPC:
             circles=self.circles,
             field_weights=self._field_weights(),
             area_bounds=s.solver.backend == "ipopt" and self.area_as_bounds,
+            density_slots=(int(s.density_components)
+                           if problem.mixture.n_components > s.density_components else 0),
         )
+        self._density_tables = density_tables(problem.mixture)
+        # what the horizon can reach, plus a footprint: the density slots' window
+        self._density_reach = problem.max_speed * self.N * self.Ts + problem.radius
         nlp, self.layout, self.lbg, self.ubg = build_nlp(self.spec)
         self.lbx, self.ubx = variable_bounds(self.spec, self.layout)
         self._f_fun = ca.Function("f", [nlp["x"], nlp["p"]], [nlp["f"]])
@@ -211,7 +218,6 @@ class CoverageMPC:
             self.field = UncoveredField(self.grid, problem.mixture,
                                         s.terminal.sigma * problem.radius,
                                         s.terminal.bumps)
-        self._h_argmax = max_density(problem.mixture)[1]
         self._dist_scale = s.attractor.distance_scale * problem.radius
         # Uncovered mass of a full-speed pass over the horizon at unit density: the
         # reference the attractor's gate compares the plan's gain with.
@@ -301,6 +307,9 @@ class CoverageMPC:
         lay, s = self.layout, self.settings
         p = np.zeros(lay.n_p)
         p[lay.p_x0] = x
+        if self.spec.density_slots:
+            p[lay.p_dens] = density_slots(self.problem.mixture, self._density_tables, x[:2],
+                                          self._density_reach, self.spec.density_slots)
         if self.spec.stage_slots:
             centres = x[None, :2] + self._reach_t[:, None] * x[None, 2:]
             near_to = None
