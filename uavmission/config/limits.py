@@ -104,6 +104,9 @@ MAX_NO_FLY_ZONES = 100
 MAX_YAML_NODES = 30_000
 # Rotors of an airframe: 16 is a coaxial octocopter.
 MAX_ROTORS = 16
+# Vehicles of a fleet: each solves its own NLP every sample with every other vehicle's
+# horizon as parameters (a row per pair and stage), so the cost grows with n².
+MAX_FLEET_VEHICLES = 8
 # Export: a waypoint at least every sample (Ts) of the trajectory (finer only repeats
 # the plan's own points); `--tolerance` > 0 and ≤ MAX_COORDINATE.
 MIN_TOLERANCE = 1e-6
@@ -322,6 +325,9 @@ LIMITS: tuple[LimitInfo, ...] = (
               "files", "PyYAML composes ~20,000 nodes a second; a mission with 200 "
               "components has ~3,000; a longer list or file is refused at its first node "
               "too many, before the rest is read"),
+    LimitInfo("fleet vehicles", f"≤ {MAX_FLEET_VEHICLES}", "count", "`fleet.vehicles`",
+              "each vehicle solves its own NLP every sample with a separation row per "
+              "other vehicle and stage: the cost grows with the square of the count"),
     LimitInfo("airframe file", f"≤ 1 MiB, ≤ 32 levels, no aliases or tags, regular file, "
               f"≤ {MAX_ROTORS} rotors",
               "—", "`simulation.airframe`",
@@ -367,6 +373,7 @@ def yaml_list_limits(limits: Limits) -> dict[tuple[str | int, ...], tuple[int, s
         ("area", "polygon"): rule(MAX_POLYGON_VERTICES, "vertices"),
         ("no_fly",): rule(MAX_NO_FLY_ZONES, "zones"),
         ("no_fly", "*", "polygon"): rule(MAX_POLYGON_VERTICES, "vertices"),
+        ("fleet", "vehicles"): rule(MAX_FLEET_VEHICLES, "vehicles"),
     }
 
 

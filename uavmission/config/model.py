@@ -27,6 +27,7 @@ from pydantic import (
 )
 
 from uavmission.config import limits as lim
+from uavmission.config.fleet import Fleet, fleet_items
 from uavmission.config.planner import PlannerSettings
 from uavmission.config.simulation import Simulation
 from uavmission.config.target import Target
@@ -462,6 +463,8 @@ class Mission(_Strict):
         description="How `uavmission simulate` flies the mission: plant, commanding, "
         "disturbances, PX4 gains (all optional).",
     )
+    fleet: Fleet | None = Field(
+        None, description="Several vehicles covering the map together (optional).")
 
     @model_validator(mode="after")
     def _cross_checks(self, info: ValidationInfo) -> Mission:
@@ -504,6 +507,7 @@ class Mission(_Strict):
                         f"inside no-fly zone {zone.label(i)!r}",
                     )
                 )
+        items += fleet_items(self)
         if not items:
             # The limits table (uavmission.config.limits): sizes, ranges that need more
             # than one field, and the set-up cost estimate.
