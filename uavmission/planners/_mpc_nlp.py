@@ -56,6 +56,12 @@ class NLPSpec:
     # than constraint rows: IPOPT treats a bound with no slack and no row of the KKT system
     # (the RTI step needs rows, so it keeps them).
     area_bounds: bool = False
+    # Fleet: slots for the other vehicles' predicted horizons (0: a single vehicle, the
+    # NLP is exactly the single-vehicle one). Each other vehicle o has N predicted
+    # positions q_{o,1..N}; their footprints enter every stage's overlap sum (so two
+    # vehicles do not plan to cover the same ground) and stage j keeps
+    # ‖φ_j − q_{o,j}‖² ≥ s_o (the squared separation, a parameter; 0 disables it).
+    others: int = 0
 
     @property
     def slot_offsets(self) -> list[tuple[int, int]]:
@@ -111,6 +117,9 @@ class Layout:
     p_term_w: slice
     p_att_xy: slice
     p_att_w: slice
+    p_oth_xy: slice  # (2 N per other vehicle) predicted positions, stage-major per vehicle
+    p_oth_c: slice  # (1 per other) exponent constant of its footprints' overlap terms
+    p_oth_sep: slice  # (1 per other) squared separation, 0 = none
     # constraint blocks: name -> (offset, rows per stage); every block has N stages
     g_blocks: dict[str, tuple[int, int]]
     g_extra: slice  # non-stage rows (terminal braking), not shifted
@@ -146,6 +155,9 @@ def make_layout(spec: NLPSpec) -> Layout:
     p_term_w = take(ne)
     p_att_xy = take(2 * ne)
     p_att_w = take(ne)
+    p_oth_xy = take(2 * n * spec.others)
+    p_oth_c = take(spec.others)
+    p_oth_sep = take(spec.others)
     n_p = off
 
     blocks: dict[str, tuple[int, int]] = {}
@@ -156,6 +168,7 @@ def make_layout(spec: NLPSpec) -> Layout:
         ("accel", 1),
         ("area", len(spec.row_halfplanes)),
         ("nofly", spec.n_circles),
+        ("sep", spec.others),
     ):
         if rows:
             blocks[name] = (goff, rows)
@@ -175,6 +188,9 @@ def make_layout(spec: NLPSpec) -> Layout:
         p_term_w=p_term_w,
         p_att_xy=p_att_xy,
         p_att_w=p_att_w,
+        p_oth_xy=p_oth_xy,
+        p_oth_c=p_oth_c,
+        p_oth_sep=p_oth_sep,
         g_blocks=blocks,
         g_extra=g_extra,
         n_g=goff,
@@ -245,9 +261,21 @@ def build_nlp(spec: NLPSpec) -> tuple[dict, Layout, np.ndarray, np.ndarray]:
         c = pc[first : first + count]
         return ca.sum1(ca.exp(c + a * dlt[j][0] + b * dlt[j][1] - g_over * d2[j]))
 
+    if spec.others:
+        oxy = p[lay.p_oth_xy]
+        ocx = ca.vertcat(*[oxy[2 * (o * n + lj)] for o in range(spec.others)
+                           for lj in range(n)])
+        ocy = ca.vertcat(*[oxy[2 * (o * n + lj) + 1] for o in range(spec.others)
+                           for lj in range(n)])
+        occ = ca.vertcat(*[p[lay.p_oth_c][o] for o in range(spec.others) for _ in range(n)])
+
     J = 0
     for j in range(n):
         ob = past(j)  # P^B (2.14) terms (+ weights)
+        if spec.others:
+            # The other vehicles' predicted footprints: exp(c_o − γ/r² |φ_j − q|²).
+            dd = (pos[j][0] - ocx) ** 2 + (pos[j][1] - ocy) ** 2
+            ob = ob + ca.sum1(ca.exp(occ - g_over * dd))
         # P^H (2.15) terms: pairs i < j inside the horizon.
         oh = ca.sum1(overlaps(j, X[0, :j].T, X[1, :j].T)) if j else 0
         if spec.extended:
@@ -263,7 +291,7 @@ def build_nlp(spec: NLPSpec) -> tuple[dict, Layout, np.ndarray, np.ndarray]:
 
     if spec.extended:
         J = J + _field_and_attractor(spec, lay, p, pos, dlt, d2)
-    g, lbg, ubg = _constraints(spec, lay, X, U, x0)
+    g, lbg, ubg = _constraints(spec, lay, X, U, x0, p)
     nlp = {"x": w, "p": p, "f": -J, "g": ca.vertcat(*g) if g else ca.SX(0, 1)}
     return nlp, lay, lbg, ubg
 
@@ -292,8 +320,8 @@ def _field_and_attractor(spec: NLPSpec, lay: Layout, p: ca.SX, pos: list, dlt: l
     return p[lay.p_term_w][0] * field_val - p[lay.p_att_w][0] * rho
 
 
-def _constraints(spec: NLPSpec, lay: Layout, X: ca.SX, U: ca.SX, x0: ca.SX
-                 ) -> tuple[list, np.ndarray, np.ndarray]:
+def _constraints(spec: NLPSpec, lay: Layout, X: ca.SX, U: ca.SX, x0: ca.SX,
+                 p: ca.SX | None = None) -> tuple[list, np.ndarray, np.ndarray]:
     """g and its bounds: the dynamics (2.29), ‖v‖² ≤ v_max², ‖u‖² ≤ a_max², the area's
     half-planes, the no-fly circles and the terminal braking room."""
     n = spec.horizon
@@ -336,6 +364,12 @@ def _constraints(spec: NLPSpec, lay: Layout, X: ca.SX, U: ca.SX, x0: ca.SX
                 g[off + j * rows + k] = e
                 lbg[off + j * rows + k] = spec.circles[k, 2] ** 2
                 ubg[off + j * rows + k] = inf
+        if spec.others and p is not None:
+            oxy = p[lay.p_oth_xy]
+            sep = p[lay.p_oth_sep]
+            exprs = [(xn[0] - oxy[2 * (o * n + j)]) ** 2 + (xn[1] - oxy[2 * (o * n + j) + 1]) ** 2
+                     - sep[o] for o in range(spec.others)]
+            put("sep", j, exprs, 0.0, inf)
         prev = xn
     if spec.n_area:
         # Terminal braking room: the normal velocity toward each edge can be cancelled at
@@ -449,9 +483,16 @@ def objective_numpy(spec: NLPSpec, lay: Layout, X: np.ndarray, p: np.ndarray) ->
     dens = spec.mixture.pdf(pos) / spec.h_max
     past_xy, past_w = decode_past(spec, lay, p)
     J = 0.0
+    n = spec.horizon
+    if spec.others:
+        oq = np.asarray(p[lay.p_oth_xy], float).reshape(spec.others * n, 2)
+        oc = np.repeat(np.asarray(p[lay.p_oth_c], float), n)
     for j, (first, count) in enumerate(spec.slot_offsets):
         q, wq = past_xy[first : first + count], past_w[first : first + count]
         ob = float(np.sum(wq * (penalty_numpy(pos[j], q, r, spec.gamma) + 1.0)))
+        if spec.others:
+            d2o = np.sum((pos[j] - oq) ** 2, axis=1)
+            ob += float(np.sum(np.exp(oc - spec.gamma / (r * r) * d2o)))
         oh = float(np.sum(penalty_numpy(pos[j], pos[:j], r, spec.gamma) + 1.0))
         if spec.extended:
             z = 1.0 - spec.lam * (ob + oh)

@@ -120,6 +120,7 @@ class CoverageMPC:
 
     name = "mpc"
     area_as_bounds = True  # the IPOPT backend imposes axis-aligned area edges as bounds
+    fleet_others = 0  # other vehicles' horizons the NLP takes (planners/fleet.py sets it)
 
     def __init__(self, settings: PlannerSettings | None = None) -> None:
         self.settings = settings if settings is not None else PlannerSettings()
@@ -188,8 +189,9 @@ class CoverageMPC:
             circles=self.circles,
             field_weights=self._field_weights(),
             area_bounds=s.solver.backend == "ipopt" and self.area_as_bounds,
+            others=int(self.fleet_others),
         )
-        nlp, self.layout, self.lbg, self.ubg = build_nlp(self.spec)
+        nlp, self.layout, self.lbg, self.ubg = self._build_nlp(self.spec)
         self.lbx, self.ubx = variable_bounds(self.spec, self.layout)
         self._f_fun = ca.Function("f", [nlp["x"], nlp["p"]], [nlp["f"]])
         self._nlp = nlp
@@ -223,6 +225,10 @@ class CoverageMPC:
         self._bump_xy = np.full((self.spec.bumps, 2), FAR)
         self._bump_a = np.zeros(self.spec.bumps)
         self.last_params: np.ndarray | None = None
+
+    def _build_nlp(self, spec: NLPSpec) -> tuple[dict, object, np.ndarray, np.ndarray]:
+        """The NLP of ``spec`` (a fleet planner shares one per vehicle type)."""
+        return build_nlp(spec)
 
     def _field_weights(self) -> tuple[float, ...]:
         n = self.N

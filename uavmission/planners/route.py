@@ -143,6 +143,8 @@ class RoutePlanner:
         self.density_max = float(flat_mass.max()) / cell_area if flat_mass.size else 0.0
         # Candidate levels: geometric between half the densest cell and 1e-3 of it.
         self.levels = self.density_max * np.geomspace(0.5, 1e-3, self.n_levels)
+        # Regions a route may visit (None: all); a fleet assigns each vehicle its own.
+        self.allowed: frozenset[int] | None = None
 
     # ------------------------------------------------------------------ state of regions
     def uncovered(self, region: int) -> np.ndarray:
@@ -161,6 +163,8 @@ class RoutePlanner:
         level, the entry point (densest uncovered cells' centroid) and its radius."""
         active, G, IG, tau, centre, size = [], [], [], [], [], []
         for i in range(self.n_regions):
+            if self.allowed is not None and i not in self.allowed:
+                continue
             unc = self.uncovered(i)
             m = np.where(unc, self.cell_mass[i], 0.0)
             left = float(m.sum())
