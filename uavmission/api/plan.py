@@ -200,6 +200,12 @@ def run_plan(
     sim = getattr(loaded.mission, "simulation", None)
     margin = sim.gps.margin() if sim is not None else 0.0
     problem = keep_in_problem(mission_problem, margin)
+    if getattr(loaded.mission, "fleet", None) is not None and planner is None:
+        from uavmission.api.fleet import run_fleet_plan  # several vehicles (issue #18)
+
+        return run_fleet_plan(loaded, outdir, settings=settings, mission_problem=mission_problem,
+                              problem=problem, mode=mode, start=start, progress=progress,
+                              record=record, remaining_period=remaining_period, force=force)
     label = settings.kind if planner is None else str(getattr(planner, "name", settings.kind))
     writer = RunWriter(loaded, outdir, problem=mission_problem, record=record, force=force,
                        remaining_period=remaining_period, metadata={

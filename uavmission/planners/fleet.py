@@ -507,8 +507,7 @@ class FleetPlanner:
         exhausted = any(a is not None and not any(
             routers[0].remaining_mass(g) > routers[0].min_share * routers[0].total
             for g in a) for a in self.assignments)
-        if k < self._next_auction_k and not exhausted and all(
-                a is not None for a in self.assignments):
+        if k < self._next_auction_k and not exhausted:
             return
         self._auction(k)
 

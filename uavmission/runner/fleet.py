@@ -135,6 +135,92 @@ def segment_distance(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndar
     return float(np.hypot(*(d0 + s * dd)))
 
 
+class FleetMcapSink:
+    """run.mcap of a fleet: per sample, every vehicle's ``/uav/<name>/pose`` and
+    ``/plan/<name>/horizon`` (its footprint and predicted horizon), the fleet's
+    ``/fleet/metrics`` (coverage, least distance) and the remaining map at its period.
+
+    Parameters
+    ----------
+    recorder : RunRecorder
+        The open log.
+    grid : CoverageGrid
+        The fleet's coverage grid.
+    names : list of str
+        Vehicle names.
+    radii : list of float
+        Their footprint radii (m).
+    altitudes : list of float
+        Their altitudes (m).
+    """
+
+    def __init__(self, recorder: Any, grid: CoverageGrid, names: list[str],
+                 radii: list[float], altitudes: list[float]) -> None:
+        self.rec, self.grid = recorder, grid
+        self.names, self.radii, self.altitudes = names, radii, altitudes
+
+    def fleet_step(self, t: float, states: list[np.ndarray],
+                   predicted: list[np.ndarray | None], coverage: float,
+                   final: bool = False) -> None:
+        """Log one sample of every vehicle.
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        states : list of numpy.ndarray
+            (4,) states.
+        predicted : list
+            (N + 1, 4) horizons or None.
+        coverage : float
+            The fleet's H at t.
+        final : bool
+            The closing row.
+        """
+        from uavmission.recording import messages as msg
+
+        for name, x, pred, r, z in zip(self.names, states, predicted, self.radii,
+                                       self.altitudes, strict=True):
+            yaw = math.atan2(x[3], x[2]) if math.hypot(x[2], x[3]) > 1e-6 else 0.0
+            pose = msg.pose(float(x[0]), float(x[1]), z, msg.yaw_quat(yaw))
+            self.rec.log_message(f"/uav/{name}/pose", t, "foxglove.PoseInFrame",
+                                 msg.pose_in_frame(t, msg.WORLD_FRAME, pose))
+            ents = [msg.scene_entity(t, "footprint", cylinders=[
+                msg.disc(float(x[0]), float(x[1]), 0.0, r, msg.color(0.2, 0.6, 1.0, 0.4))])]
+            if pred is not None:
+                ents.append(msg.scene_entity(t, "horizon", lines=[
+                    msg.line_strip(np.asarray(pred)[:, :2], z, msg.color(1.0, 0.5, 0.0, 1.0))]))
+            self.rec.log_message(f"/plan/{name}/horizon", t, "foxglove.SceneUpdate",
+                                 msg.scene_update(ents))
+        gaps = [float(np.hypot(*(a[:2] - b[:2]))) for j, a in enumerate(states)
+                for b in states[:j]]
+        self.rec.log_message("/fleet/metrics", t, "uavmission.FleetMetrics", {
+            "timestamp": msg.stamp(t), "t": float(t), "coverage": float(coverage),
+            "min_distance": min(gaps) if gaps else None, "final": bool(final)})
+        self.rec.log_remaining(t, self.grid.remaining(), force=final)
+
+    def step(self, record: StepRecord) -> None:
+        """Unused (the fleet loop calls :meth:`fleet_step`).
+
+        Parameters
+        ----------
+        record : StepRecord
+        """
+
+    def event(self, t: float, level: str, message: str) -> None:
+        """Log one event.
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        level : str
+            info, warning or error.
+        message : str
+        """
+        self.rec.log_event(t, level, message)
+
+
 class _Resolver:
     """A planner view whose ``step`` plans again at the same sample (Jacobi conflicts)."""
 
@@ -259,6 +345,7 @@ class FleetLoop:
             for i, x in enumerate(self.states):
                 self.records[i].step(StepRecord(self.steps_done, t, x, np.zeros(2),
                                                 self.coverage, final=True))
+            self._log(t, self.states, [None] * self.n, final=True)
             self.finished = True
 
     # ------------------------------------------------------------------ one sample
@@ -311,6 +398,7 @@ class FleetLoop:
                 self.records[i].step(StepRecord(k, t, x, d.control, self.coverage, d.solve,
                                                 d.predicted, d.fallback))
             self._measure_predicted(decisions)
+            self._log(t, self.states, [d.predicted for d in decisions])
             self._measure_flown(new, self.states)
             for i, x in enumerate(new):
                 self.coverage_grid.add(i, x[:2])
@@ -321,6 +409,12 @@ class FleetLoop:
             self.steps_done = k + 1
         if self.progress is not None:
             self.progress(k + 1, self.K)
+
+    def _log(self, t: float, states: list[np.ndarray], predicted: list[Any],
+             final: bool = False) -> None:
+        for sink in self.sinks:
+            if isinstance(sink, FleetMcapSink):
+                sink.fleet_step(t, states, predicted, self.coverage, final)
 
     def _measure_flown(self, new: list[np.ndarray], old: list[np.ndarray] | None) -> None:
         s, sep = self.sep, self.separation
@@ -349,4 +443,4 @@ class FleetLoop:
                     s.predicted_violations += 1
 
 
-__all__ = ["FleetCoverage", "FleetLoop", "Separation", "segment_distance"]
+__all__ = ["FleetCoverage", "FleetLoop", "FleetMcapSink", "Separation", "segment_distance"]
