@@ -291,6 +291,9 @@ def run_simulate(
     """
     options = options or SimulateOptions()
     mission = loaded.mission
+    if getattr(mission, "fleet", None) is not None:  # issue #18: plan only, for now
+        raise InputError(Problem(str(loaded.path), "simulate does not fly a fleet yet; "
+                                 "plan it with `uavmission plan`", "fleet"))
     if getattr(mission, "target", None) is not None:
         from uavmission.api.track import run_track_for_simulate
 
