@@ -429,6 +429,11 @@ def export_waypoints(
     check_selection(options.every, options.tolerance)
     check_flight_options(options.speed_tolerance, options.acceptance)
     _check_source(options.source)
+    from uavmission.api.fleet import export_fleet  # a fleet: one file per vehicle (#18)
+
+    fleet = export_fleet(Path(run), options, list(formats), progress)
+    if fleet is not None:
+        return fleet
     source = read_run_input(Path(run), progress, options.source)
     export = build_export(
         source.loaded.mission, source.trajectory, file=source.mission_file,

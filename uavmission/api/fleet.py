@@ -318,3 +318,251 @@ def run_fleet_plan(loaded: LoadedMission, outdir: Any, *, settings: PlannerSetti
     summary = writer.summary
     return PlanRun(trajs[0], summary, paths, interrupted=summary["status"] == "interrupted",
                    stop_reason=reason)
+
+
+# ----------------------------------------------------------------------------- export
+def read_fleet_csv(path: Any) -> dict[str, Trajectory]:
+    """A fleet run's trajectory.csv, one :class:`Trajectory` per vehicle (file order).
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The CSV file (header ``vehicle,t,x,y,vx,vy,ax,ay,coverage``).
+
+    Returns
+    -------
+    dict of str to Trajectory
+
+    Raises
+    ------
+    InputError
+        A missing column, a cell that is not a finite number, a vehicle whose times do not
+        increase, or fewer than two rows of a vehicle.
+    """
+    import csv
+    from pathlib import Path
+
+    name = str(path)
+    with Path(path).open(encoding="utf-8", newline="") as fh:
+        rows = list(csv.reader(fh))
+    if not rows or tuple(rows[0][: len(FLEET_COLUMNS)]) != FLEET_COLUMNS:
+        raise InputError(Problem(name, "not a fleet trajectory (expected the header "
+                                 f"{','.join(FLEET_COLUMNS)})"))
+    per: dict[str, list[list[float]]] = {}
+    for line, row in enumerate(rows[1:], start=2):
+        try:
+            values = [float(v) for v in row[1: len(FLEET_COLUMNS)]]
+        except ValueError:
+            raise InputError(Problem(name, "a cell is not a number", line=line)) from None
+        if len(values) != len(FLEET_COLUMNS) - 1 or not all(math.isfinite(v) for v in values):
+            raise InputError(Problem(name, "expected finite numbers in every column",
+                                     line=line))
+        per.setdefault(row[0], []).append(values)
+    out = {}
+    for vehicle, data in per.items():
+        a = np.array(data)
+        if len(a) < 2 or np.any(np.diff(a[:, 0]) <= 0):
+            raise InputError(Problem(name, f"vehicle {vehicle!r}: need at least 2 rows with "
+                                     "increasing times", "t"))
+        out[vehicle] = Trajectory(t=a[:, 0], states=a[:, 1:5], controls=a[:, 5:7],
+                                  coverage=a[:, 7])
+    return out
+
+
+def polyline_gap(ta: np.ndarray, pa: np.ndarray, tb: np.ndarray, pb: np.ndarray
+                 ) -> tuple[float, float]:
+    """Least distance between two timed polylines flown at the same time, and when.
+
+    Each vehicle moves straight between its waypoints at the planned times and holds its
+    last one after its last time (before its first time, its first one).
+
+    Parameters
+    ----------
+    ta, tb : numpy.ndarray
+        Waypoint times (s), increasing.
+    pa, pb : numpy.ndarray
+        Waypoint positions (n, 2) (m).
+
+    Returns
+    -------
+    tuple of float
+        (distance (m), time (s) of the interval it occurs in).
+    """
+    from uavmission.runner.fleet import segment_distance
+
+    grid = np.union1d(ta, tb)
+
+    def at(t: np.ndarray, tt: np.ndarray, pp: np.ndarray) -> np.ndarray:
+        return np.stack([np.interp(t, tt, pp[:, 0]), np.interp(t, tt, pp[:, 1])], axis=1)
+
+    a, b = at(grid, ta, pa), at(grid, tb, pb)
+    best, when = float(np.hypot(*(a[0] - b[0]))), float(grid[0])
+    for k in range(len(grid) - 1):
+        d = segment_distance(a[k], a[k + 1], b[k], b[k + 1])
+        if d < best:
+            best, when = d, float(grid[k])
+    return best, when
+
+
+def vehicle_mission(mission: Any, member: Any) -> Any:
+    """The mission as one vehicle flies it: its limits, radius, altitude and start.
+
+    Parameters
+    ----------
+    mission : Mission
+        The fleet mission.
+    member : FleetMember
+        The vehicle.
+
+    Returns
+    -------
+    Mission
+        An unvalidated copy without ``fleet``.
+    """
+    veh = mission.vehicle.model_copy(update={"max_speed": member.max_speed,
+                                             "max_accel": member.max_accel,
+                                             "altitude": member.altitude})
+    sensor = mission.sensor.model_copy(update={"footprint_radius": member.radius})
+    start = mission.start.model_copy(update={"position": tuple(member.start[:2]),
+                                              "velocity": tuple(member.start[2:])})
+    return mission.model_copy(update={"vehicle": veh, "sensor": sensor, "start": start,
+                                      "fleet": None})
+
+
+def fleet_run_source(run: Any) -> tuple[LoadedMission, dict[str, Trajectory], Any] | None:
+    """A fleet run folder's mission and trajectories (None when RUN is not a fleet run).
+
+    Parameters
+    ----------
+    run : pathlib.Path
+        A run folder or a mission file.
+
+    Returns
+    -------
+    tuple or None
+        (mission, trajectories by vehicle, default BASE).
+    """
+    from pathlib import Path
+
+    from uavmission.config.loader import load_mission
+
+    run = Path(run)
+    if run.is_dir() and (run / "mission.yaml").is_file() and (run / "trajectory.csv").is_file():
+        with (run / "trajectory.csv").open(encoding="utf-8") as fh:
+            head = fh.readline()
+        if not head.startswith("vehicle,"):
+            return None
+        loaded = load_mission(run / "mission.yaml")
+        return loaded, read_fleet_csv(run / "trajectory.csv"), run / "mission"
+    if run.is_file() and run.suffix.lower() in (".yaml", ".yml"):
+        loaded = load_mission(run)
+        if getattr(loaded.mission, "fleet", None) is None:
+            return None
+        import tempfile
+
+        from uavmission.api.plan import run_plan
+
+        with tempfile.TemporaryDirectory(prefix="uavmission-export-") as tmp:
+            run_plan(loaded, Path(tmp) / "run", record=False)
+            trajs = read_fleet_csv(Path(tmp) / "run" / "trajectory.csv")
+        return loaded, trajs, Path.cwd() / run.stem
+    return None
+
+
+def export_fleet(run: Any, options: Any, formats: list[str],
+                 progress: Any = None) -> Any:
+    """export-waypoints of a fleet run: ``BASE-<name>.<ext>`` per vehicle, each checked as
+    a single vehicle's export (area, no-fly zones, limits) and, segment by segment in
+    time, against every other vehicle's exported path (the fleet's separation).
+
+    Parameters
+    ----------
+    run : pathlib.Path
+        A fleet run folder or a fleet mission file.
+    options : ExportOptions
+        As for :func:`uavmission.api.export.export_waypoints`.
+    formats : list of str
+        Checked format names.
+    progress : callable, optional
+        Called with a line of text.
+
+    Returns
+    -------
+    ExportResult or None
+        None when RUN is not a fleet run.
+
+    Raises
+    ------
+    InputError
+        A vehicle's export fails its checks, or two exported paths come closer than the
+        separation.
+    """
+    from pathlib import Path
+
+    from uavmission.api.export import ExportResult
+    from uavmission.exporters import EXPORTERS
+    from uavmission.exporters.build import build_export, describe_selection, output_paths
+    from uavmission.exporters.items import mission_items
+    from uavmission.util.atomic import atomic_write_text
+    from uavmission.util.run_folder import refuse_run_files
+
+    found = fleet_run_source(run)
+    if found is None:
+        return None
+    loaded, trajs, default_base = found
+    mission = loaded.mission
+    members = {m.name: m for m in fleet_members(mission)}
+    base = Path(options.base) if options.base else default_base
+    suffixes = {cls.suffix for cls in EXPORTERS.values()}
+    if base.suffix in suffixes:
+        base = base.with_suffix("")
+    exports, paths = {}, {}
+    for name, traj in trajs.items():
+        if name not in members:
+            raise InputError(Problem(str(run), f"vehicle {name!r} of trajectory.csv is not "
+                                     "in the mission's fleet"))
+        if progress:
+            progress(f"building the waypoints of {name}")
+        exports[name] = build_export(
+            vehicle_mission(mission, members[name]), traj, file=str(loaded.path),
+            every=options.every, tolerance=options.tolerance, end=options.end,
+            firmware=options.firmware, speed_tolerance=options.speed_tolerance,
+            acceptance=options.acceptance)
+        paths[name] = output_paths(Path(f"{base}-{name}"), formats)
+    sep = float(mission.fleet.separation)
+    names = list(exports)
+    problems = []
+    for j, b in enumerate(names):
+        for a in names[:j]:
+            wa, wb = exports[a].waypoints, exports[b].waypoints
+            d, when = polyline_gap(wa.t, wa.xy, wb.t, wb.xy)
+            if d < sep * (1.0 - 1e-9):
+                problems.append(Problem(str(paths[b][0]), f"its path comes within {d:.3g} m "
+                                        f"of {a!r}'s near t = {when:.2f} s, closer than the "
+                                        f"separation {sep:g} m (export with a smaller "
+                                        "--every or --tolerance)", "fleet.separation"))
+    if problems:
+        raise InputError(problems)
+    texts = {n: [EXPORTERS[f]().render(exports[n]) for f in formats] for n in names}
+    written = []
+    for n in names:
+        for path, text in zip(paths[n], texts[n], strict=True):
+            refuse_run_files(path, "--output")
+            try:
+                atomic_write_text(path, text)
+            except OSError as exc:
+                from uavmission.errors import RunError
+
+                raise RunError(f"cannot write {path}: {exc.strerror or exc}") from None
+            written.append(path)
+    all_items = [mission_items(e) for e in exports.values()]
+    return ExportResult(
+        files=written, count=sum(len(e.waypoints) for e in exports.values()),
+        items=sum(len(i) for i in all_items),
+        max_deviation=max(e.max_deviation for e in exports.values()),
+        selection=describe_selection(options.every, options.tolerance),
+        cruise_speed=max(e.cruise_speed for e in exports.values()),
+        mission_name=mission.name, source=f"fleet of {len(names)}",
+        notes=list(loaded.notes) + [f"one file per vehicle: {', '.join(names)}"],
+        speed_items=sum(1 for i in all_items for it in i if it.command == 178),
+        acceptance_radius=min(e.acceptance_radius for e in exports.values()))
