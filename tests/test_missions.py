@@ -18,6 +18,8 @@ GAZEBO = [f"gazebo-experiment-{i}.yaml" for i in range(1, 4)]
 ALL = [*CHAPTER2, *GAZEBO, "coverage-nofly.yaml"]
 # Missions of our own where the route across the map matters (not from the thesis).
 ROUTE = ["coverage-scattered.yaml", "coverage-river.yaml", "coverage-ring.yaml"]
+# Coverage example 4 flown by fleets (issue #18).
+FLEET = ["fleet-example-4-2.yaml", "fleet-example-4-3.yaml"]
 
 
 def load(name: str):
@@ -27,14 +29,25 @@ def load(name: str):
 def test_bundled_coverage_files_are_exactly_these() -> None:
     # Search-and-track missions (track-*.yaml) have their own tests.
     coverage = [p.name for p in MISSIONS.glob("*.yaml") if not p.name.startswith("track-")]
-    assert sorted(coverage) == sorted(ALL + ROUTE)
+    assert sorted(coverage) == sorted(ALL + ROUTE + FLEET)
 
 
 def test_cli_validates_every_bundled_mission() -> None:
-    names = ALL + ROUTE
+    names = ALL + ROUTE + FLEET
     result = CliRunner().invoke(app, ["validate", *(str(MISSIONS / n) for n in names)])
     assert result.exit_code == 0, result.stderr
     assert result.stdout.count(": ok — ") == len(names)
+
+
+@pytest.mark.parametrize("name", FLEET)
+def test_fleet_missions_are_example_4_with_a_fleet(name: str) -> None:
+    base = load("coverage-example-4.yaml").mission
+    m = load(name).mission
+    assert m.fleet is not None and len(m.fleet.vehicles) == int(name[-6])
+    same = m.model_dump(exclude={"name", "fleet"}) == base.model_dump(exclude={"name", "fleet"})
+    assert same and m.fleet.vehicles[0].start.position == base.start.position
+    if len(m.fleet.vehicles) == 3:  # one fleet mixes footprint radii
+        assert len({v.footprint_radius for v in m.fleet.vehicles}) == 3
 
 
 @pytest.mark.parametrize("name", ALL)
