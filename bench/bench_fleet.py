@@ -1,0 +1,160 @@
+# ruff: noqa: E402  (BLAS threads are set before numpy is imported)
+"""Benchmark of fleets (issue #18; a script, not a test): prints a markdown table.
+
+    /work/main/.venv/bin/python bench/bench_fleet.py           # example 3 and 4 (~5 min)
+    /work/main/.venv/bin/python bench/bench_fleet.py --quick   # example 4 only
+
+Every run is the fleet loop of ``uavmission plan`` (``runner.fleet.FleetLoop``: the
+vehicles' planners on the nominal double integrator, the fleet's coverage H_k on the
+mission's grid). The single vehicle is the same loop with a fleet of one (it equals the
+single-vehicle ``plan`` run, tests/fleet). Per map and fleet size (starts [1, 1],
+[19, 1], [10, 19]; separation 2 m; r = 1, 1.5, 1.25 m for a, b, c as in
+missions/fleet-example-4-3.yaml, r = 1 for the fleet of 2) every figure is measured in
+this run:
+
+* t(H1) / T — the first time the fleet's H reaches the single vehicle's H(T), as a
+  fraction of T (targets ≤ 0.6 for 2, ≤ 0.45 for 3);
+* mean H — the area under H(t) / T of the distributed MPC (Gauss–Seidel and Jacobi), of
+  the strip-lawnmower fleet (equal-mass strips, a lawnmower each) and of the greedy fleet
+  on shared coverage; targets: MPC ≥ 1.5 × strips, MPC ≥ greedy + 0.02;
+* separation violations — flown samples (per pair) closer than the separation, and
+  predicted plans (per pair and sample) closer than it (target 0 for the MPC; the
+  baselines do not keep a separation);
+* solve — the per-vehicle median solve time over the single vehicle's median, same run
+  (target ≤ 1.5);
+* loss — mean H with 10 % of the plan messages lost over mean H without (target ≥ 0.95).
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from uavmission.api.fleet import fleet_planner
+from uavmission.config.loader import load_mission_text
+from uavmission.planners.problem import coverage_problem
+from uavmission.runner.fleet import FleetLoop
+
+MISSIONS = ROOT / "missions"
+VEHICLES = {
+    1: ["    - {name: a, start: {position: [1.0, 1.0]}}"],
+    2: ["    - {name: a, start: {position: [1.0, 1.0]}}",
+        "    - {name: b, start: {position: [19.0, 1.0]}}"],
+    3: ["    - {name: a, start: {position: [1.0, 1.0]}}",
+        "    - {name: b, start: {position: [19.0, 1.0]}, footprint_radius: 1.5}",
+        "    - {name: c, start: {position: [10.0, 19.0]}, footprint_radius: 1.25}"],
+}
+
+
+def fleet_text(base: str, n: int, coordination: str = "gauss-seidel", loss: float = 0.0
+               ) -> str:
+    """The mission ``base`` with a fleet of ``n`` appended."""
+    return (base + f"fleet:\n  separation: 2.0\n  coordination: {coordination}\n"
+            f"  comms: {{period: 0.1, loss: {loss}, seed: 1}}\n  vehicles:\n"
+            + "\n".join(VEHICLES[n]) + "\n")
+
+
+def run(text: str, kind: str = "mpc") -> dict:
+    """One fleet loop; its figures."""
+    mission = load_mission_text(text).mission
+    problem = coverage_problem(mission)
+    settings = mission.planner.model_copy(update={"kind": kind})
+    fleet = fleet_planner(mission, settings)
+    fleet.reset(problem)
+    loop = FleetLoop(fleet, problem, separation=mission.fleet.separation)
+    t0 = time.perf_counter()
+    out = loop.run()
+    wall = time.perf_counter() - t0
+    if out.failure is not None:
+        raise out.failure
+    t = np.array([r.t for r in loop.records[0].records])
+    h = np.array([r.coverage for r in loop.records[0].records])
+    T = problem.duration
+    med = [float(np.median(c.solve_ms)) if c.solve_ms else float("nan") for c in loop.counts]
+    return {"t": t, "H": h, "T": T, "mean": float(np.trapezoid(h, t)) / T, "HT": float(h[-1]),
+            "viol": loop.sep.violations, "pviol": loop.sep.predicted_violations,
+            "min_sep": loop.sep.flown, "solve_med": med, "wall": wall,
+            "fail": sum(c.solver_failures for c in loop.counts)}
+
+
+def reach_fraction(fleet: dict, target: float) -> float:
+    """First time the fleet's H reaches ``target``, over T (inf when it never does)."""
+    idx = np.flatnonzero(fleet["H"] >= target)
+    return float(fleet["t"][idx[0]] / fleet["T"]) if idx.size else float("inf")
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="coverage example 4 only")
+    args = parser.parse_args()
+    maps = ["coverage-example-4.yaml"] + ([] if args.quick else ["coverage-example-3.yaml"])
+    rows = []
+    for name in maps:
+        base = (MISSIONS / name).read_text()
+        single = run(fleet_text(base, 1))
+        print(f"{name}: single H(T) {single['HT']:.4f}, mean {single['mean']:.4f}, "
+              f"median solve {single['solve_med'][0]:.2f} ms", file=sys.stderr)
+        for n in (2, 3):
+            gs = run(fleet_text(base, n))
+            jac = run(fleet_text(base, n, "jacobi"))
+            lossy = run(fleet_text(base, n, loss=0.1))
+            strips = run(fleet_text(base, n), "lawnmower")
+            greedy = run(fleet_text(base, n), "greedy")
+            target = 0.6 if n == 2 else 0.45
+            solve = max(gs["solve_med"]) / single["solve_med"][0]
+            rows.append({
+                "map": name.removesuffix(".yaml"), "n": n,
+                "reach_gs": reach_fraction(gs, single["HT"]),
+                "reach_jac": reach_fraction(jac, single["HT"]), "reach_target": target,
+                "mean_single": single["mean"], "mean_gs": gs["mean"], "mean_jac": jac["mean"],
+                "mean_strips": strips["mean"], "mean_greedy": greedy["mean"],
+                "viol": gs["viol"] + jac["viol"] + lossy["viol"],
+                "pviol": gs["pviol"] + jac["pviol"] + lossy["pviol"],
+                "min_sep": min(gs["min_sep"], jac["min_sep"], lossy["min_sep"]),
+                "greedy_viol": greedy["viol"], "strips_viol": strips["viol"],
+                "solve": solve, "loss": lossy["mean"] / gs["mean"],
+                "fail": gs["fail"] + jac["fail"] + lossy["fail"],
+                "wall": (gs["wall"], jac["wall"]),
+            })
+            print(f"  fleet of {n} done", file=sys.stderr)
+
+    def ok(flag: bool) -> str:
+        return "yes" if flag else "**no**"
+
+    print("| map | n | t(H1)/T GS / Jacobi (target) | mean H single / GS / Jacobi | "
+          "strips | greedy | GS/strips (≥1.5) | GS−greedy (≥0.02) | sep. viol. flown / "
+          "predicted (min m) | baselines' flown viol. strips / greedy | solve med ratio "
+          "(≤1.5) | 10 % loss ratio (≥0.95) | solver failures | wall GS / Jacobi s |")
+    print("|" + "---|" * 14)
+    for r in rows:
+        print(f"| {r['map']} | {r['n']} | {r['reach_gs']:.3f} / {r['reach_jac']:.3f} "
+              f"(≤{r['reach_target']}) {ok(r['reach_gs'] <= r['reach_target'])} | "
+              f"{r['mean_single']:.4f} / {r['mean_gs']:.4f} / {r['mean_jac']:.4f} | "
+              f"{r['mean_strips']:.4f} | {r['mean_greedy']:.4f} | "
+              f"{r['mean_gs'] / r['mean_strips']:.2f} "
+              f"{ok(r['mean_gs'] >= 1.5 * r['mean_strips'])} | "
+              f"{r['mean_gs'] - r['mean_greedy']:+.4f} "
+              f"{ok(r['mean_gs'] >= r['mean_greedy'] + 0.02)} | "
+              f"{r['viol']} / {r['pviol']} ({r['min_sep']:.3f}) "
+              f"{ok(r['viol'] == 0 and r['pviol'] == 0)} | "
+              f"{r['strips_viol']} / {r['greedy_viol']} | "
+              f"{r['solve']:.2f} {ok(r['solve'] <= 1.5)} | {r['loss']:.3f} "
+              f"{ok(r['loss'] >= 0.95)} | {r['fail']} | "
+              f"{r['wall'][0]:.1f} / {r['wall'][1]:.1f} |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
