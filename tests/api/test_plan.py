@@ -242,15 +242,22 @@ def test_baselines_respect_every_limit_on_bundled_missions(tmp_path, path, kind)
     loaded = load_mission(path)
     m = loaded.mission
     result = run_plan(loaded, tmp_path, planner_kind=kind, record=False)
-    _, data = _read_csv(tmp_path / "trajectory.csv")
-    assert np.all(np.isfinite(data))
-    _assert_dynamics(data, m.planner.sample_time)
-    assert np.max(np.hypot(data[:, 5], data[:, 6])) <= m.vehicle.max_accel * (1 + 1e-9)
-    assert np.max(np.hypot(data[:, 3], data[:, 4])) <= m.vehicle.max_speed * (1 + 1e-9)
-    if m.area is not None:
-        assert np.all(m.area.contains(data[:, 1:3]))
-    for zone in m.no_fly:
-        assert not np.any(zone.contains(data[:, 1:3]))
+    if m.fleet is None:
+        tables = [_read_csv(tmp_path / "trajectory.csv")[1]]
+    else:  # one table per vehicle (the fleet's CSV has a vehicle column)
+        from uavmission.api.fleet import read_fleet_csv
+
+        tables = [np.column_stack([tr.t, tr.states, tr.controls, tr.coverage])
+                  for tr in read_fleet_csv(tmp_path / "trajectory.csv").values()]
+    for data in tables:
+        assert np.all(np.isfinite(data))
+        _assert_dynamics(data, m.planner.sample_time)
+        assert np.max(np.hypot(data[:, 5], data[:, 6])) <= m.vehicle.max_accel * (1 + 1e-9)
+        assert np.max(np.hypot(data[:, 3], data[:, 4])) <= m.vehicle.max_speed * (1 + 1e-9)
+        if m.area is not None:
+            assert np.all(m.area.contains(data[:, 1:3]))
+        for zone in m.no_fly:
+            assert not np.any(zone.contains(data[:, 1:3]))
     # The baselines are feasible by construction: the guard never had to step in.
     assert result.summary["limit_fallbacks"] == 0
     assert 0.0 < result.summary["coverage_final"] <= 1.0
