@@ -179,3 +179,14 @@ def test_simulate_refuses_a_fleet_in_one_line() -> None:
         run_simulate(loaded, "/nonexistent/never-written")
     (p,) = err.value.problems
     assert p.path == "fleet" and "plan" in p.message
+
+
+@pytest.mark.parametrize("kwargs, field", [({"mode": "offline"}, "mode"),
+                                           ({"start": (2.0, 2.0)}, "start")])
+def test_plan_refuses_what_a_fleet_does_not_support(tmp_path: Path, kwargs: dict,
+                                                    field: str) -> None:
+    loaded = load_mission_text((MISSIONS / "fleet-example-4-2.yaml").read_text(), "f.yaml")
+    with pytest.raises(InputError) as err:
+        run_plan(loaded, tmp_path / "run", **kwargs)
+    assert [p.path for p in err.value.problems] == [field]
+    assert not (tmp_path / "run").exists()
