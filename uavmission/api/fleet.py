@@ -460,6 +460,10 @@ def fleet_run_source(run: Any) -> tuple[LoadedMission, dict[str, Trajectory], An
             return None
         import tempfile
 
+        from uavmission.exporters.build import require_origin
+
+        require_origin(loaded.mission, str(run))  # fail before spending time planning
+
         from uavmission.api.plan import run_plan
 
         with tempfile.TemporaryDirectory(prefix="uavmission-export-") as tmp:
