@@ -81,3 +81,15 @@ def test_bad_values_name_their_field(field: str, value: str) -> None:
     found = _problems(_fleet("    - {name: a, start: {position: [1, 1]}}\n",
                              extra=f"  {field}: {value}\n"))
     assert len(found) == 1 and found[0][0].startswith(f"fleet.{field}")
+
+
+def test_validate_prints_the_fleet_line() -> None:
+    from typer.testing import CliRunner
+
+    from uavmission.cli import app
+
+    path = Path(__file__).parents[2] / "missions" / "fleet-example-4-3.yaml"
+    result = CliRunner().invoke(app, ["validate", str(path)])
+    assert result.exit_code == 0
+    assert ("  fleet     3 vehicle(s) (a, b, c), separation 2 m, gauss-seidel, plans every "
+            "0.1 s, loss 0") in result.stdout.splitlines()

@@ -190,3 +190,13 @@ def test_plan_refuses_what_a_fleet_does_not_support(tmp_path: Path, kwargs: dict
         run_plan(loaded, tmp_path / "run", **kwargs)
     assert [p.path for p in err.value.problems] == [field]
     assert not (tmp_path / "run").exists()
+
+
+def test_report_refuses_a_fleet_run_in_one_line(lossy_run, tmp_path: Path) -> None:
+    from uavmission.api.report import build_report
+
+    out, _ = lossy_run
+    with pytest.raises(InputError) as err:
+        build_report([out], tmp_path / "report")
+    (p,) = err.value.problems
+    assert "fleet" in p.message and not (tmp_path / "report").exists()

@@ -72,6 +72,7 @@ def format_summary(path: Path, summary: object, notes: list[str]) -> str:
         f"λ {_g(p.lambda_)}, γ {_g(p.gamma)}",
         f"  origin    {origin}",
         *([f"  target    {s.target}"] if s.target else []),
+        *([f"  fleet     {s.fleet}"] if getattr(s, "fleet", None) else []),
         f"  map       {len(s.components)} component(s), weights sum to {_g(s.weight_sum)} "
         "as written, normalised to 1:",
     ]

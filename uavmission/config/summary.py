@@ -57,6 +57,7 @@ class MissionSummary:
     planner: PlannerSummary
     origin: tuple[float, float, float] | None  # (lat deg, lon deg, alt m AMSL)
     target: str | None = None  # one line on the search-and-track target, if any
+    fleet: str | None = None  # one line on the fleet, if any
 
 
 def _g(v: float) -> str:
@@ -129,6 +130,12 @@ def summarise(mission: Mission) -> MissionSummary:
         target = (f"{len(t.prior.components)} prior component(s) over [x, y, vx, vy], "
                   f"{len(t.motion.noise)} process-noise component(s), {truth}, "
                   f"at most {t.reduction.max_components} belief components")
+    fleet = None
+    if getattr(mission, "fleet", None) is not None:
+        f = mission.fleet
+        fleet = (f"{len(f.vehicles)} vehicle(s) ({', '.join(v.name for v in f.vehicles)}), "
+                 f"separation {_g(f.separation)} m, {f.coordination}, plans every "
+                 f"{_g(f.comms.period)} s, loss {_g(f.comms.loss)}")
     return MissionSummary(
         name=mission.name,
         components=tuple(comps),
@@ -143,4 +150,5 @@ def summarise(mission: Mission) -> MissionSummary:
         planner=planner,
         origin=origin,
         target=target,
+        fleet=fleet,
     )
