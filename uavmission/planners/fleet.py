@@ -398,6 +398,13 @@ class FleetPlanner:
             order = np.argsort([m.start[0] for m in self.members], kind="stable")
             for strip_index, i in enumerate(order):
                 self.problems[i] = replace(self.problems[i], area=strips[strip_index])
+        from uavmission.planners.route import component_regions
+        from uavmission.planners.route_mpc import region_extent
+
+        # one labelling of the map's regions for every vehicle (a region depends on the
+        # footprint radius): the mission's radius
+        labels = component_regions(problem.mixture, problem.radius,
+                                   max_extent=region_extent(self.settings, problem))
         for m, prob in zip(self.members, self.problems, strict=True):
             if self.is_mpc:
                 planner = _fleet_mpc(self.settings)
@@ -406,6 +413,8 @@ class FleetPlanner:
                 planner.type_key = m.kind
                 planner.neighbours = []
                 planner.name = self.settings.kind
+                if n > 1:
+                    planner.region_labels = labels
             else:
                 planner = make_planner(self.settings)
             planner.reset(prob)
@@ -523,13 +532,17 @@ class FleetPlanner:
         n = len(self.planners)
         owned: list[set[int]] = [set() for _ in range(n)]
         taken: set[int] = set()
-        # a vehicle keeps the region it is in
+        # a vehicle keeps the region it is in (between two routes: the first region of
+        # its assignment that has mass left)
         for i, p in enumerate(self.planners):
+            r = routers[i]
             cur = getattr(p, "current", None)
-            if cur is not None and cur not in taken and routers[i].remaining_mass(cur) > \
-                    routers[i].min_share * routers[i].total:
-                owned[i].add(cur)
-                taken.add(cur)
+            left_in = [g for g in ([cur] if cur is not None else [])
+                       + sorted(self.assignments[i] or ())
+                       if g not in taken and r.remaining_mass(g) > r.min_share * r.total]
+            if left_in:
+                owned[i].add(left_in[0])
+                taken.add(left_in[0])
         pos = [np.asarray(getattr(p, "_pos", m.start[:2]), float)[:2]
                for p, m in zip(self.planners, self.members, strict=True)]
         spent = np.zeros(n)

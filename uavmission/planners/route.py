@@ -101,7 +101,7 @@ class RoutePlanner:
     def __init__(self, grid: CoverageGrid, mixture: GaussianMixture, max_speed: float,
                  max_accel: float, efficiency: float = 0.6, exact_regions: int = 7,
                  levels: int = 8, min_share: float = 0.005, dt: float = 0.25,
-                 max_extent: float = math.inf) -> None:
+                 max_extent: float = math.inf, comp_region: np.ndarray | None = None) -> None:
         self.grid = grid
         self.max_speed = float(max_speed)
         self.max_accel = float(max_accel)
@@ -110,7 +110,8 @@ class RoutePlanner:
         self.n_levels = int(levels)
         self.min_share = float(min_share)
         self.dt = float(dt)
-        comp_region = component_regions(mixture, grid.radius, max_extent=max_extent)
+        if comp_region is None:  # a fleet gives every vehicle the same regions
+            comp_region = component_regions(mixture, grid.radius, max_extent=max_extent)
         self.comp_region = comp_region
         self.n_regions = int(comp_region.max()) + 1
         # Cell labels: the region of the component with the largest weighted density at

@@ -83,6 +83,7 @@ class RouteMPC(CoverageMPC):
     """Coverage MPC whose field and attractor follow a whole-map route (module docs)."""
 
     name = "mpc"
+    region_labels: np.ndarray | None = None  # a fleet's common regions (planners/fleet.py)
 
     def __init__(self, settings: PlannerSettings | None = None,
                  forced_order: list[int] | None = None) -> None:
@@ -105,7 +106,8 @@ class RouteMPC(CoverageMPC):
         self.router = RoutePlanner(self.grid, problem.mixture, problem.max_speed,
                                    problem.max_accel, efficiency=rs.sweep_efficiency,
                                    exact_regions=rs.exact_regions,
-                                   max_extent=region_extent(self.settings, problem))
+                                   max_extent=region_extent(self.settings, problem),
+                                   comp_region=self.region_labels)
         comp_region = self.router.comp_region
         old = self.field
         self.field = RouteField(self.grid, problem.mixture, old.sigma, old.n_bumps,
