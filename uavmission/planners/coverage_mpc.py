@@ -122,6 +122,7 @@ class CoverageMPC:
 
     name = "mpc"
     area_as_bounds = True  # the IPOPT backend imposes axis-aligned area edges as bounds
+    fleet_others = 0  # other vehicles' horizons the NLP takes (planners/fleet.py sets it)
 
     def __init__(self, settings: PlannerSettings | None = None) -> None:
         self.settings = settings if settings is not None else PlannerSettings()
@@ -192,11 +193,12 @@ class CoverageMPC:
             area_bounds=s.solver.backend == "ipopt" and self.area_as_bounds,
             density_slots=(int(s.density_components)
                            if problem.mixture.n_components > s.density_components else 0),
+            others=int(self.fleet_others),
         )
         self._density_tables = density_tables(problem.mixture)
         # what the horizon can reach, plus a footprint: the density slots' window
         self._density_reach = problem.max_speed * self.N * self.Ts + problem.radius
-        nlp, self.layout, self.lbg, self.ubg = build_nlp(self.spec)
+        nlp, self.layout, self.lbg, self.ubg = self._build_nlp(self.spec)
         self.lbx, self.ubx = variable_bounds(self.spec, self.layout)
         self._f_fun = ca.Function("f", [nlp["x"], nlp["p"]], [nlp["f"]])
         self._nlp = nlp
@@ -229,6 +231,10 @@ class CoverageMPC:
         self._bump_xy = np.full((self.spec.bumps, 2), FAR)
         self._bump_a = np.zeros(self.spec.bumps)
         self.last_params: np.ndarray | None = None
+
+    def _build_nlp(self, spec: NLPSpec) -> tuple[dict, object, np.ndarray, np.ndarray]:
+        """The NLP of ``spec`` (a fleet planner shares one per vehicle type)."""
+        return build_nlp(spec)
 
     def _field_weights(self) -> tuple[float, ...]:
         n = self.N

@@ -101,7 +101,7 @@ class RoutePlanner:
     def __init__(self, grid: CoverageGrid, mixture: GaussianMixture, max_speed: float,
                  max_accel: float, efficiency: float = 0.6, exact_regions: int = 7,
                  levels: int = 8, min_share: float = 0.005, dt: float = 0.25,
-                 max_extent: float = math.inf) -> None:
+                 max_extent: float = math.inf, comp_region: np.ndarray | None = None) -> None:
         self.grid = grid
         self.max_speed = float(max_speed)
         self.max_accel = float(max_accel)
@@ -110,7 +110,8 @@ class RoutePlanner:
         self.n_levels = int(levels)
         self.min_share = float(min_share)
         self.dt = float(dt)
-        comp_region = component_regions(mixture, grid.radius, max_extent=max_extent)
+        if comp_region is None:  # a fleet gives every vehicle the same regions
+            comp_region = component_regions(mixture, grid.radius, max_extent=max_extent)
         self.comp_region = comp_region
         self.n_regions = int(comp_region.max()) + 1
         # Cell labels: the region of the component with the largest weighted density at
@@ -143,6 +144,8 @@ class RoutePlanner:
         self.density_max = float(flat_mass.max()) / cell_area if flat_mass.size else 0.0
         # Candidate levels: geometric between half the densest cell and 1e-3 of it.
         self.levels = self.density_max * np.geomspace(0.5, 1e-3, self.n_levels)
+        # Regions a route may visit (None: all); a fleet assigns each vehicle its own.
+        self.allowed: frozenset[int] | None = None
 
     # ------------------------------------------------------------------ state of regions
     def uncovered(self, region: int) -> np.ndarray:
@@ -161,6 +164,8 @@ class RoutePlanner:
         level, the entry point (densest uncovered cells' centroid) and its radius."""
         active, G, IG, tau, centre, size = [], [], [], [], [], []
         for i in range(self.n_regions):
+            if self.allowed is not None and i not in self.allowed:
+                continue
             unc = self.uncovered(i)
             m = np.where(unc, self.cell_mass[i], 0.0)
             left = float(m.sum())
