@@ -146,10 +146,20 @@ class GaussianMixture:
         p = self._check_points(points)
         batch = p.shape[:-1]
         flat = p.reshape(-1, self.dim)
-        diff = flat[None, :, :] - self.means[:, None, :]  # (M, P, d)
-        # z = L⁻¹ diffᵀ per component (Σ = L Lᵀ): |z|² is the Mahalanobis distance.
-        z = np.matmul(self._chol_inv, np.swapaxes(diff, 1, 2))  # (M, d, P)
-        maha = np.sum(z * z, axis=1)  # (M, P)
+        if self.dim == 2:  # the maps: |z|² from the three entries of L⁻¹, no (M, P, d) array
+            li = self._chol_inv
+            dx = flat[None, :, 0] - self.means[:, 0, None]  # (M, P)
+            dy = flat[None, :, 1] - self.means[:, 1, None]
+            z0 = li[:, 0, 0, None] * dx
+            z1 = li[:, 1, 0, None] * dx
+            z1 += li[:, 1, 1, None] * dy
+            maha = z0 * z0
+            maha += z1 * z1  # (M, P)
+        else:
+            diff = flat[None, :, :] - self.means[:, None, :]  # (M, P, d)
+            # z = L⁻¹ diffᵀ per component (Σ = L Lᵀ): |z|² is the Mahalanobis distance.
+            z = np.matmul(self._chol_inv, np.swapaxes(diff, 1, 2))  # (M, d, P)
+            maha = np.sum(z * z, axis=1)  # (M, P)
         with np.errstate(divide="ignore"):
             log_w = np.log(self.weights)
         out = log_w[:, None] + self._log_norm[:, None] - 0.5 * maha  # (M, P)
