@@ -231,9 +231,11 @@ def test_the_summary_table_counts_the_flown_violations_the_run_counted(tmp_path:
     loaded = open_mission(mission)
     for seed in range(1, 7):  # the first seed whose GPS error takes the flown path out
         run = tmp_path / f"run-{seed}"
-        # a 5 m GPS bias: the planner keeps the estimate inside, the truth leaves
+        # a 5 m GPS bias and no navigation margin: the planner keeps the estimate inside,
+        # the truth leaves
         sim = Simulation(plant="double-integrator",
-                         gps=GpsSettings(profile="gps", bias_sigma=5.0), seed=seed)
+                         gps=GpsSettings(profile="gps", bias_sigma=5.0, margin_sigmas=0.0),
+                         seed=seed)
         run_simulate(loaded, run, SimulateOptions(simulation=sim, duration=12.0, timing=False),
                      planner=make_planner(loaded.mission.planner, "greedy"))
         counted = json.loads((run / "summary.json").read_text())["area_violations"]

@@ -119,6 +119,8 @@ def map_layers(run: RunLog) -> dict[str, list[dict[str, Any]]] | None:
     for poly in p.get("no_fly_polygons", []):
         layers["no-fly zones"].append({"kind": "polygon", "latlon": _latlon(poly, origin, up)})
     path = run.trajectory.positions
+    if len(path) == 0:  # stopped before its first sample: the shapes alone
+        return layers
     for rings in footprint_union(path, float(p["radius"])):
         layers["footprints"].append({"kind": "polygon", "latlon": _latlon(rings[0], origin, up),
                                      "holes": [_latlon(h, origin, up) for h in rings[1:]]})
@@ -187,7 +189,7 @@ def render_map_page(run: RunLog, title: str) -> str | None:
     if not available():
         return None
     layers = map_layers(run)
-    if layers is None:
+    if layers is None or not any(layers.values()):
         return None
     import folium
 
