@@ -23,6 +23,9 @@ def test_a_jump_in_the_reference_is_stretched_to_v_max() -> None:
     assert added == pytest.approx(1.6 / 2.0 - 0.5, rel=1e-6)
     same, none = retime_reference(Trajectory(t, states, np.zeros((6, 2))), 10.0)
     assert none == 0.0 and same.t is t
+    # planned at 1 m/s against a 0.8 m/s limit: a plan too fast, not a jump — unchanged
+    fast, none = retime_reference(Trajectory(t, states, np.zeros((6, 2))), 0.8)
+    assert none == 0.0 and fast.t is t
 
 
 def test_waypoints_within_the_margin_are_counted() -> None:

@@ -80,7 +80,9 @@ def retime_reference(traj: Trajectory, max_speed: float) -> tuple[Trajectory, fl
     The reference restarts from the estimate at every new plan (each slice of
     ``waypoint-slice``, each sample of ``setpoint``), so it can jump by the tracking
     error between two samples; flown on time, such a jump would need more than v_max.
-    The interval is stretched instead; the positions are the planned ones.
+    The interval is stretched instead; the positions are the planned ones.  A reference
+    whose own planned speed exceeds the limit is returned unchanged, for the export's
+    speed check to refuse.
 
     Parameters
     ----------
@@ -95,13 +97,15 @@ def retime_reference(traj: Trajectory, max_speed: float) -> tuple[Trajectory, fl
         The re-timed reference and the time added (s).
     """
     t = np.asarray(traj.t, dtype=float)
+    vel = np.asarray(traj.velocities, dtype=float)
+    speed = np.linalg.norm(vel, axis=1)
+    if np.any(speed > max_speed * (1.0 + 1e-6)):
+        # planned faster than the limit: not a restart's jump; the speed check refuses it
+        return traj, 0.0
     new_t = retimed(t, traj.positions, max_speed * (1.0 - 1e-9))
     added = float((new_t[-1] - new_t[0]) - (t[-1] - t[0]))
     if added <= 0.0:
         return traj, 0.0
-    vel = np.asarray(traj.velocities, dtype=float)
-    speed = np.linalg.norm(vel, axis=1)
-    vel = vel * np.minimum(1.0, max_speed / np.maximum(speed, 1e-12))[:, None]
     return Trajectory(t=new_t, states=np.hstack([traj.positions, vel]),
                       controls=np.asarray(traj.controls, dtype=float),
                       coverage=traj.coverage), added
