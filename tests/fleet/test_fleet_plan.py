@@ -192,11 +192,24 @@ def test_plan_refuses_what_a_fleet_does_not_support(tmp_path: Path, kwargs: dict
     assert not (tmp_path / "run").exists()
 
 
-def test_report_refuses_a_fleet_run_in_one_line(lossy_run, tmp_path: Path) -> None:
-    from uavmission.api.report import build_report
+def test_report_draws_every_vehicle_and_the_separation(lossy_run, tmp_path: Path) -> None:
+    import csv
 
-    out, _ = lossy_run
-    with pytest.raises(InputError) as err:
-        build_report([out], tmp_path / "report")
-    (p,) = err.value.problems
-    assert "fleet" in p.message and not (tmp_path / "report").exists()
+    from uavmission.api.report import build_report
+    from uavmission.recording.reader import read_run
+    from uavmission.report.fleet import vehicle_paths
+
+    out, summary = lossy_run
+    result = build_report([out], tmp_path / "report")
+    names = {p.stem for p in result.figures}
+    assert {"fleet_paths", "fleet_separation"} <= names
+    (row,) = result.runs
+    assert row.coverage_at["T"] == pytest.approx(summary["coverage_final"], abs=1e-9)
+    # the logged paths are trajectory.csv's rows, vehicle by vehicle
+    paths = vehicle_paths(read_run(out))
+    with (out / "trajectory.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert sorted(paths) == sorted({r["vehicle"] for r in rows})
+    for name, (_, xy) in paths.items():
+        mine = np.array([[float(r["x"]), float(r["y"])] for r in rows if r["vehicle"] == name])
+        np.testing.assert_allclose(xy, mine, atol=1e-9)

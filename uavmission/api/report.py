@@ -202,9 +202,6 @@ def build_report(
     for path in runs:
         say(f"reading {path}")
         logs.append(read_run(path, salvage=salvage))
-        if "fleet" in logs[-1].settings:  # issue #18: not drawn yet
-            raise InputError(Problem(str(path), "a fleet run: the report does not draw fleets "
-                                     "yet (see its summary.json and trajectory.csv)"))
     disambiguate_labels(logs)
     out = Path(outdir)
     refuse_run_files(out, "--output")  # a report never replaces a run's own files

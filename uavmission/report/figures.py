@@ -33,7 +33,8 @@ from uavmission.report.summary import violation_depths
 Scope = Literal["per_run", "overlay"]
 Builder = Callable[[Sequence[RunLog]], Figure | None]
 
-PLUGIN_MODULES = ("uavmission.report.simulate", "uavmission.report.tracking")
+PLUGIN_MODULES = ("uavmission.report.simulate", "uavmission.report.tracking",
+                  "uavmission.report.fleet")
 
 _FIGSIZE = (7.0, 5.5)
 _DPI = 120

@@ -118,13 +118,17 @@ def map_layers(run: RunLog) -> dict[str, list[dict[str, Any]]] | None:
         layers["no-fly zones"].append({"kind": "polygon", "latlon": _latlon(ring, origin, up)})
     for poly in p.get("no_fly_polygons", []):
         layers["no-fly zones"].append({"kind": "polygon", "latlon": _latlon(poly, origin, up)})
-    path = run.trajectory.positions
-    if len(path) == 0:  # stopped before its first sample: the shapes alone
-        return layers
-    for rings in footprint_union(path, float(p["radius"])):
-        layers["footprints"].append({"kind": "polygon", "latlon": _latlon(rings[0], origin, up),
-                                     "holes": [_latlon(h, origin, up) for h in rings[1:]]})
-    layers["path"].append({"kind": "line", "latlon": _latlon(path, origin, up)})
+    from uavmission.report.fleet import vehicle_paths
+
+    paths = [xy for _, xy in vehicle_paths(run).values()] or [run.trajectory.positions]
+    for path in paths:
+        if len(path) == 0:  # stopped before its first sample: the shapes alone
+            continue
+        for rings in footprint_union(path, float(p["radius"])):
+            layers["footprints"].append({"kind": "polygon",
+                                         "latlon": _latlon(rings[0], origin, up),
+                                         "holes": [_latlon(h, origin, up) for h in rings[1:]]})
+        layers["path"].append({"kind": "line", "latlon": _latlon(path, origin, up)})
     wps = _waypoints(run.path.parent if run.path.is_file() else run.path)
     if wps:
         layers["waypoints"].append({"kind": "points", "latlon": wps})

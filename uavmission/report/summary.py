@@ -56,6 +56,7 @@ def coverage_at(t: np.ndarray, h: np.ndarray, when: float, sample_time: float) -
 
 
 _TRUTH, _MEASUREMENT = "/target/truth", "/target/measurement"  # search and track topics
+_FLEET_METRICS = "/fleet/metrics"  # a fleet's H_k and closest approach per sample
 
 # The /metrics row a run logs after its last step: the final state, no control solved.
 _FINAL_STATUS = "final"
@@ -99,8 +100,14 @@ def summarise(run: RunLog) -> RunSummary:
     p = run.problem_json
     T = float(p["duration"])
     ts = float(p["sample_time"])
+    t_h, h = traj.t, traj.coverage
+    fleet = run.topic(_FLEET_METRICS)
+    if not steps and fleet:  # a fleet logs the fleet's H_k on its own topic
+        t_h = np.array([row[0] for row in fleet])
+        h = np.array([row[1].get("coverage", math.nan) for row in fleet], dtype=float)
+        steps = [row[1] for row in fleet if not row[1].get("final")]
     at = {
-        name: coverage_at(traj.t, traj.coverage, T * frac, ts)
+        name: coverage_at(t_h, h, T * frac, ts)
         for name, frac in (("T/4", 0.25), ("T/2", 0.5), ("T", 1.0))
     }
     ms = run.metric("solve_time_ms")
