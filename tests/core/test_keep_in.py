@@ -77,3 +77,15 @@ def test_intrusion_depths_against_brute_force(margin: float) -> None:
             assert hit[1] == pytest.approx(max(circle_depth, zone_depth))
         else:
             assert hit is None or hit[1] < 1e-6
+
+
+def test_the_way_back_in_never_enters_a_zone() -> None:
+    """From outside the area, a step that comes back in is allowed, but not one that lands
+    in a no-fly zone, even when it is less deep into it than the start was out."""
+    env = FlightEnvelope(4.0, 4.0, 0.1, area=box_polygon(0, 0, 10, 10),
+                         no_fly_circles=((1.0, 5.0, 1.0),))
+    x = np.array([-0.5, 8.0, 0.0, 0.0])  # 0.5 m outside, at rest
+    assert env.check(x, np.array([4.0, 0.0])) is None  # back toward the area: allowed
+    assert env.check(x, np.array([-4.0, 0.0])) is not None  # further out: refused
+    near = np.array([-0.05, 5.0, 3.0, 0.0])  # 5 cm outside, heading into the mast
+    assert env.check(near, np.array([0.0, 0.0])) is not None

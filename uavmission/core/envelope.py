@@ -219,6 +219,21 @@ class FlightEnvelope:
                 return f"inside no-fly polygon {i}"
         return None
 
+    def _depths(self, pos: np.ndarray) -> tuple[float, float]:
+        """(metres outside the area, metres inside the deepest zone), margin included;
+        0 where the boundary is kept."""
+        area = 0.0
+        if self.area is not None and not self.inside_area(pos):
+            d = float(distance_to_polygon_boundary(pos, self.area))
+            area = self.margin + (-d if bool(points_in_polygon(pos, self.area)) else d)
+        zone = 0.0
+        for cx, cy, rad in self.no_fly_circles:
+            zone = max(zone, rad + self.margin - math.hypot(pos[0] - cx, pos[1] - cy))
+        for poly in self.no_fly_polygons:
+            d = float(distance_to_polygon_boundary(pos, poly))
+            zone = max(zone, self.margin + (d if bool(points_in_polygon(pos, poly)) else -d))
+        return max(area, 0.0), max(zone, 0.0)
+
     def intrusion(self, pos: np.ndarray) -> tuple[str, float] | None:
         """Which boundary ``pos`` (2,) breaks and by how far, or None when allowed.
 
@@ -297,11 +312,12 @@ class FlightEnvelope:
         if v > self.max_speed * (1 + LIMIT_TOL):
             return f"|v| = {v:.6g} m/s would exceed v_max = {self.max_speed:g}"
         why = self.position_ok(nxt[:2])
-        if why is not None:
+        if why is not None and self.position_ok(x[:2]) is not None:
             # Outside already (a start outside a navigation margin, a gust): a step that
-            # comes back toward the allowed set is allowed, or the vehicle never returns.
-            now, then = self.intrusion(x[:2]), self.intrusion(nxt[:2])
-            if now is not None and then is not None and then[1] < now[1]:
+            # comes back toward the allowed set — no deeper into any boundary, less deep
+            # into one — is allowed, or the vehicle never returns.
+            now, then = self._depths(x[:2]), self._depths(nxt[:2])
+            if all(b <= a for a, b in zip(now, then, strict=True)) and then != now:
                 return None
         return why
 
