@@ -8,6 +8,7 @@ distance, and H(T) and the mean coverage next to those of k = 0 (no margin).
 
     python bench/nav_margin.py                      # k = 0, 2, 2.5, 3 on both missions
     python bench/nav_margin.py --k 0 2.5 --seeds 3  # quicker
+    python bench/nav_margin.py --gps rtk --k 0 3     # the RTK profile
 """
 
 from __future__ import annotations
@@ -27,11 +28,11 @@ from uavmission.api.simulate import SimulateOptions, run_simulate, simulation_se
 MISSIONS = ("gazebo-experiment-1", "coverage-nofly")
 
 
-def fly(name: str, k: float, seed: int, work: Path) -> dict:
+def fly(name: str, k: float, seed: int, work: Path, gps: str = "gps") -> dict:
     loaded = open_mission(str(ROOT / "missions" / f"{name}.yaml"))
     base = simulation_settings(loaded, SimulateOptions())
     sim = base.model_copy(update={"gps": base.gps.model_copy(update={"margin_sigmas": k})})
-    opts = SimulateOptions(plant="quadrotor", gps="gps", wind_speed=3.0,
+    opts = SimulateOptions(plant="quadrotor", gps=gps, wind_speed=3.0,
                            turbulence="moderate", seed=seed, simulation=sim, timing=False,
                            record=False)
     run = run_simulate(loaded, work / f"{name}-{k}-{seed}", opts)
@@ -43,6 +44,7 @@ def main() -> None:
     ap.add_argument("--k", type=float, nargs="+", default=[0.0, 2.0, 2.5, 3.0])
     ap.add_argument("--seeds", type=int, default=10, help="seeds 1..N")
     ap.add_argument("--missions", nargs="+", default=list(MISSIONS))
+    ap.add_argument("--gps", default="gps", choices=("gps", "rtk"), help="navigation profile")
     args = ap.parse_args()
     print(f"{'mission':22} {'k':>4} {'margin m':>8} {'out %':>7} {'worst m':>7} "
           f"{'H(T)':>6} {'mean':>6} {'H(T)/k0':>7} {'mean/k0':>7}")
@@ -54,7 +56,7 @@ def main() -> None:
                 worst = 0.0
                 finals, means, margin = [], [], 0.0
                 for seed in range(1, args.seeds + 1):
-                    s = fly(name, k, seed, Path(tmp))
+                    s = fly(name, k, seed, Path(tmp), args.gps)
                     v = s["violations"]
                     out += v["area"]["samples"] + v["no_fly"]["samples"]
                     worst = max(worst, v["area"]["worst_m"], v["no_fly"]["worst_m"])

@@ -23,10 +23,12 @@ GPS_RUN = dict(plant="quadrotor", gps="gps", seed=1, duration=30.0, timing=False
                record=False)
 
 
-def _fly(tmp_path: Path, k: float, name: str, **extra) -> dict:
+def _fly(tmp_path: Path, k: float, name: str, tracking: float | None = None,
+         **extra) -> dict:
     loaded = open_mission(GAZEBO)
     base = simulation_settings(loaded, SimulateOptions())
-    sim = base.model_copy(update={"gps": base.gps.model_copy(update={"margin_sigmas": k})})
+    sim = base.model_copy(update={"gps": base.gps.model_copy(update={"margin_sigmas": k}),
+                                  "tracking_margin": tracking})
     opts = SimulateOptions(**{**GPS_RUN, **extra}, simulation=sim)
     return run_simulate(loaded, tmp_path / name, opts).summary
 
@@ -35,7 +37,7 @@ def _fly(tmp_path: Path, k: float, name: str, **extra) -> dict:
 def runs(tmp_path_factory) -> dict[str, dict]:
     tmp = tmp_path_factory.mktemp("margin")
     # a 2.5 m GPS bias σ drifts the estimate; the planner hugs the map's edge-to-edge mass
-    return {"none": _fly(tmp, 0.0, "none", wind_speed=3.0),
+    return {"none": _fly(tmp, 0.0, "none", tracking=0.0, wind_speed=3.0),
             "margin": _fly(tmp, 2.5, "margin", wind_speed=3.0)}
 
 
@@ -46,7 +48,8 @@ def test_without_a_margin_the_true_path_leaves_the_area(runs) -> None:
 
 def test_with_the_margin_the_true_path_stays_inside(runs) -> None:
     s = runs["margin"]
-    assert s["navigation_margin_m"] == pytest.approx(2.5 * np.hypot(1.0, 0.05))
+    # k·σ_h of the gps profile and the quadrotor's 0.5 m tracking margin, in quadrature
+    assert s["navigation_margin_m"] == pytest.approx(np.hypot(2.5 * np.hypot(1.0, 0.05), 0.5))
     assert s["violations"]["area"]["samples"] == 0
     assert s["area_violations"] == 0
 
@@ -101,3 +104,22 @@ def test_strict_exits_1_on_a_violation_and_0_without(tmp_path) -> None:
     assert good.exit_code == 0, good.output
     summary = json.loads((tmp_path / "b" / "summary.json").read_text())
     assert sum(v["samples"] for v in summary["violations"].values()) == 0
+
+
+def test_the_keep_in_margin_adds_the_tracking_margin_in_quadrature() -> None:
+    from uavmission.config.simulation import (
+        QUADROTOR_TRACKING_MARGIN,
+        GpsSettings,
+        Simulation,
+        keep_in_margin,
+    )
+
+    gps = GpsSettings(profile="gps", margin_sigmas=3.0)
+    nav = 3.0 * np.hypot(1.0, 0.05)
+    assert keep_in_margin(Simulation(plant="double-integrator", gps=gps)) == pytest.approx(nav)
+    assert keep_in_margin(Simulation(plant="quadrotor", gps=gps)) == pytest.approx(
+        np.hypot(nav, QUADROTOR_TRACKING_MARGIN))
+    assert keep_in_margin(Simulation(plant="quadrotor", gps=gps, tracking_margin=0.0)) == \
+        pytest.approx(nav)
+    assert keep_in_margin(Simulation(plant="quadrotor")) == pytest.approx(
+        QUADROTOR_TRACKING_MARGIN)  # no GPS error: only the tracking margin

@@ -38,7 +38,7 @@ from uavmission.api.problem import coverage_problem
 from uavmission.api.run import RunWriter, base_summary, clean_json
 from uavmission.config.limits import check_cli_limits, check_setup_cost, check_simulate_cost
 from uavmission.config.loader import LoadedMission
-from uavmission.config.simulation import Simulation
+from uavmission.config.simulation import Simulation, keep_in_margin
 from uavmission.controllers.px4 import FeedForward, rotor_drag_per_speed
 from uavmission.core.coverage import CoverageGrid
 from uavmission.core.envelope import FlightEnvelope
@@ -304,7 +304,7 @@ def run_simulate(
     check_setup_cost(mission, duration=options.duration)
     check_simulate_cost(mission, duration=options.duration)
     flown_problem = coverage_problem(mission, duration=options.duration)
-    margin = sim.gps.margin()
+    margin = keep_in_margin(sim)
     # The planner and guard keep the estimate inside the shapes shrunk by the margin.
     problem = keep_in_problem(flown_problem, margin)
     settings = mission.planner.model_copy(update={"duration": problem.duration})

@@ -7,6 +7,7 @@ behind PX4's default gains in calm air with perfect navigation. The command-line
 
 from __future__ import annotations
 
+import math
 from dataclasses import fields, replace
 from typing import Literal
 
@@ -245,7 +246,39 @@ class Simulation(_Strict):
     wind: WindSettings = Field(default_factory=WindSettings)
     gps: GpsSettings = Field(default_factory=GpsSettings)
     height: HeightSettings = Field(default_factory=HeightSettings)
+    tracking_margin: NonNegativeFloat | None = Field(
+        None, le=lim.MAX_COORDINATE,
+        description="Distance (m) kept from every boundary for how far the vehicle strays "
+        "from its reference, combined with the navigation margin as √(nav² + track²): "
+        "null = 0 for the "
+        "double integrator (it flies its plan exactly) and 0.5 m for the quadrotor "
+        "(measured: up to 0.42 m in 3 m/s wind with moderate turbulence, "
+        "docs/benchmarks.md).",
+    )
     seed: int = Field(
         0, ge=0, le=lim.MAX_SEED,
         description="Seed of every random disturbance (0 … 2⁶⁴ − 1).",
     )
+
+
+QUADROTOR_TRACKING_MARGIN = 0.5  # m: the quadrotor's worst measured excursion (0.42 m), rounded up
+
+
+def keep_in_margin(sim: Simulation) -> float:
+    """What the planner and guard keep from every boundary in a flown run (m): the
+    navigation margin k·σ_h and the tracking margin combined as independent error-budget
+    terms, √(nav² + track²).
+
+    Parameters
+    ----------
+    sim : Simulation
+        The run's settings.
+
+    Returns
+    -------
+    float
+    """
+    track = sim.tracking_margin
+    if track is None:
+        track = QUADROTOR_TRACKING_MARGIN if sim.plant == "quadrotor" else 0.0
+    return math.hypot(sim.gps.margin(), float(track))
