@@ -157,7 +157,7 @@ def format_summary(s: dict[str, Any], outdir: Path | None = None) -> str:
                      f"v_max, {s.get('planner_area_clips', 0)} outside / unable to stop in "
                      "the area"))
     if s.get("navigation_margin_m"):
-        rows.append(("navigation margin (k·σ_h)", f"{s['navigation_margin_m']:.2f} m"))
+        rows.append(("keep-in margin √((k·σ_h)² + track²)", f"{s['navigation_margin_m']:.2f} m"))
     rows += violation_rows(s)  # the true (flown) path, not the estimate the planner saw
     rows.append(("steps", f"{s['steps']} of {s['planned_steps']}"))
     if s.get("status") == "failed":
