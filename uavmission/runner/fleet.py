@@ -31,7 +31,7 @@ from uavmission.planners.fleet import FleetPlanner, member_problem, min_pair_dis
 from uavmission.runner.loop import LoopOutcome, Progress, Sink, Stop
 from uavmission.runner.pilots import Decision, DirectPilot, LoopCounts
 from uavmission.runner.record import StepRecord
-from uavmission.runner.sinks import RecordList
+from uavmission.runner.sinks import IgnoringSink, RecordList
 from uavmission.util.signals import Terminated, active_request, shield, stop_reason
 from uavmission.vehicles import DoubleIntegratorVehicle
 
@@ -135,7 +135,7 @@ def segment_distance(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndar
     return float(np.hypot(*(d0 + s * dd)))
 
 
-class FleetMcapSink:
+class FleetMcapSink(IgnoringSink):
     """run.mcap of a fleet: per sample, every vehicle's ``/uav/<name>/pose`` and
     ``/plan/<name>/horizon`` (its footprint and predicted horizon), the fleet's
     ``/fleet/metrics`` (coverage, least distance) and the remaining map at its period.
@@ -199,13 +199,7 @@ class FleetMcapSink:
             "min_distance": min(gaps) if gaps else None, "final": bool(final)})
         self.rec.log_remaining(t, self.grid.remaining(), force=final)
 
-    def step(self, record: StepRecord) -> None:
-        """Unused (the fleet loop calls :meth:`fleet_step`).
-
-        Parameters
-        ----------
-        record : StepRecord
-        """
+    # step() is IgnoringSink's no-op: the fleet loop calls fleet_step() instead.
 
     def event(self, t: float, level: str, message: str) -> None:
         """Log one event.
