@@ -148,3 +148,81 @@ def test_reach_bound_equals_the_plain_one_from_the_peak_of_a_single_gaussian() -
     _, hb = coverage_bound(prob)
     _, hr = coverage_bound_reach(prob)
     np.testing.assert_allclose(hr, hb, atol=1e-3)
+
+
+def _chain_lp(mass, dist, a, r, L, shell):
+    """The travel bound's relaxation solved as a linear programme by scipy (independent of
+    the greedy): max Σ (m_i/a) x_i, 0 ≤ x_i ≤ a, Σ x_i ≤ π r² + 2 r L, and for every shell
+    radius ρ the area of the cells beyond ρ ≤ π r² + 2 r max(0, L − ρ + r); cells beyond
+    L + r take nothing."""
+    from scipy.optimize import linprog
+
+    full = math.pi * r * r + 2 * r * L
+    rows, rhs = [np.ones(len(mass))], [full]
+    rho = shell * np.arange(int(np.ceil(dist.max() / shell)) + 1)
+    for p in rho:
+        rows.append((dist > p).astype(float))
+        rhs.append(min(full, math.pi * r * r + 2 * r * max(0.0, L - p + r)))
+    ub = np.where(dist > L + r, 0.0, a)
+    res = linprog(-mass / a, A_ub=np.array(rows), b_ub=np.array(rhs),
+                  bounds=list(zip(np.zeros(len(mass)), ub, strict=True)), method="highs")
+    assert res.status == 0
+    return -res.fun
+
+
+def test_travel_bound_greedy_solves_its_linear_programme() -> None:
+    # The greedy in decreasing density is optimal under a chain of capacities (a
+    # polymatroid): compare with scipy's LP on random small instances.
+    from uavmission.core.bound import travel_bound_curve
+
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        n = 60
+        mass = rng.gamma(0.5, size=n)
+        dist = rng.uniform(0.0, 12.0, size=n)
+        L = np.array([0.5, 2.0, 5.0, 9.0, 20.0])
+        got = travel_bound_curve(mass, dist, 0.8, 0.7, L, shell=0.5, tail=0.0)
+        want = [_chain_lp(mass, dist, 0.8, 0.7, x, 0.5) for x in L]
+        np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9)
+
+
+def test_travel_bound_charges_the_flight_out_to_a_far_peak() -> None:
+    # All mass on one cell 10 m away: nothing is covered before L + r reaches it.
+    from uavmission.core.bound import travel_bound_curve
+
+    L = np.array([8.0, 8.99, 9.01, 12.0])
+    got = travel_bound_curve(np.array([1.0]), np.array([10.0]), 0.01, 1.0, L, tail=0.0)
+    np.testing.assert_allclose(got, [0.0, 0.0, 1.0, 1.0])
+    # A uniform ring 10–11 m away of area 20 m² (cells 0.5 m²): the ground beyond 10 m
+    # takes at most π r² + 2 r (L − 10 + r) once L + r ≥ 10.
+    n = 40
+    got = travel_bound_curve(np.full(n, 1.0 / n), np.full(n, 10.0), 0.5, 1.0,
+                             np.array([9.5, 10.0, 12.0]), shell=0.5, tail=0.0)
+    cap = math.pi + 2.0 * np.maximum(0.0, np.array([9.5, 10.0, 12.0]) - 9.5 + 1.0)
+    np.testing.assert_allclose(got, np.minimum(cap / 20.0, 1.0), rtol=1e-12)
+
+
+def test_travel_bound_holds_flown_paths_and_sits_below_the_reach_bound() -> None:
+    from uavmission.core.bound import coverage_bound_travel
+
+    mix = GaussianMixture([0.3, 0.7], [[-3.0, 2.0], [4.0, -1.0]],
+                          [np.eye(2) * 0.5, np.eye(2) * 1.5])
+    prob = _problem(mix, start=(-7.0, -6.0, 0.0, 0.0))
+    _, hr = coverage_bound_reach(prob)
+    t, ht = coverage_bound_travel(prob)
+    assert np.all(ht <= hr + 1e-12)
+    assert np.mean(ht) < 0.97 * np.mean(hr)  # the travel out costs something here
+    A, B = double_integrator(0.1)
+    for aim in ((-3.0, 2.0), (4.0, -1.0)):  # fly at full acceleration toward either peak
+        x = prob.start.copy()
+        grid = CoverageGrid(mix, prob.bounds, prob.cell_size, prob.radius)
+        H = [grid.add(x[:2])]
+        for _ in range(prob.steps):
+            d = np.array(aim) - x[:2]
+            u = 2.0 * d / max(np.linalg.norm(d), 1e-9)
+            v = x[2:] + 0.1 * u
+            if np.linalg.norm(v) > 2.0:
+                u = (v * 2.0 / np.linalg.norm(v) - x[2:]) / 0.1
+            x = A @ x + B @ u
+            H.append(H[-1] + grid.add(x[:2]))
+        assert np.all(np.array(H) <= ht + 1e-9)

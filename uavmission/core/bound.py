@@ -150,6 +150,116 @@ def coverage_bound_reach(problem) -> tuple[np.ndarray, np.ndarray]:
                                                    problem.max_accel, s0))
 
 
+def travel_bound_curve(cell_mass: np.ndarray, cell_dist: np.ndarray, cell_area: float,
+                       radius: float, path_length: np.ndarray, shell: float = 0.5,
+                       tail: float = 1e-7) -> np.ndarray:
+    r"""A bound that charges the travel out from the start: the most map mass a path of
+    length L from the start can cover, when mass far from the start costs the flight to it.
+
+    Every point of the path that lies farther than ρ − r from the start comes after the
+    path's first crossing of that circle, on a sub-path of length at most L − (ρ − r), so
+    the covered ground beyond ρ has area at most
+
+    .. math:: g(ρ) = π r² + 2 r \max(0, L − ρ + r)
+
+    (and none beyond L + r). With the plain bound's total area π r² + 2 r L this is a
+    chain of nested capacity constraints on the covered area of each cell; the most mass
+    under a chain of capacities is taken greedily in decreasing density (a polymatroid),
+    which is what this function does, every L at once.
+
+    Cells count at their nearest point to the start (``cell_dist``), and the capacities at
+    every ``shell`` metres of ρ, both of which only loosen the bound: it stays a true upper
+    bound. Cells lighter than ``tail`` of the total, lightest first, are not placed and
+    their mass is added instead (a bound again, at most ``tail`` above).
+
+    Parameters
+    ----------
+    cell_mass : array
+        Mass of each cell (any shape), ≥ 0.
+    cell_dist : array
+        Distance from the start to each cell's nearest point (m), the shape of ``cell_mass``.
+    cell_area : float
+        Area of one cell (m²).
+    radius : float
+        Footprint radius r (m).
+    path_length : array
+        Path lengths L (m), one per time.
+    shell : float
+        Spacing of the capacity radii ρ (m), > 0.
+    tail : float
+        Fraction of the total mass left unplaced (added to the bound), ≥ 0.
+
+    Returns
+    -------
+    array
+        Upper bound on the covered mass for each L, the shape of ``path_length``.
+    """
+    m = np.asarray(cell_mass, float).ravel()
+    dist = np.maximum(np.asarray(cell_dist, float).ravel(), 0.0)
+    L = np.maximum(np.asarray(path_length, float), 0.0)
+    order = np.argsort(m, kind="stable")[::-1]
+    m, dist = m[order], dist[order]
+    total = float(m.sum())
+    # The lightest cells whose mass sums to at most tail·total are added, not placed.
+    from_end = np.cumsum(m[::-1])[::-1]
+    keep = int(np.searchsorted(-from_end, -tail * total, side="left")) if total > 0 else 0
+    slack = float(from_end[keep]) if keep < len(m) else 0.0
+    r = float(radius)
+    # Row 0: the total area; row j ≥ 1: ground beyond ρ_j = (j − 1)·shell.
+    n_shell = int(np.ceil((float(dist[:keep].max(initial=0.0))) / shell)) + 1
+    rho = shell * np.arange(n_shell)
+    full = math.pi * r * r + 2.0 * r * L
+    cap = np.empty((n_shell + 1, len(L)))
+    cap[0] = full
+    cap[1:] = np.minimum(full[None, :], math.pi * r * r
+                         + 2.0 * r * np.maximum(0.0, L[None, :] - rho[:, None] + r))
+    # A cell lies in the sets ρ_j < its distance: rows 1 .. ceil(dist / shell).
+    rows = np.minimum(np.ceil(dist / shell).astype(np.int64), n_shell)
+    out = np.zeros(len(L))
+    a = float(cell_area)
+    for i in range(keep):
+        take = np.minimum(a, cap[: rows[i] + 1].min(axis=0))
+        take[dist[i] > L + r] = 0.0  # out of reach: no footprint gets there
+        np.maximum(take, 0.0, out=take)
+        cap[: rows[i] + 1] -= take
+        out += (m[i] / a) * take
+    return np.minimum(out + slack, total)
+
+
+def coverage_bound_travel(problem, shell: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+    """The bound with the travel out from the start charged (:func:`travel_bound_curve`),
+    at every sample of a coverage problem; never above :func:`coverage_bound_reach`.
+
+    Parameters
+    ----------
+    problem : CoverageProblem
+        As for :func:`coverage_bound`.
+    shell : float
+        Spacing of the capacity radii (m); smaller is tighter and slower.
+
+    Returns
+    -------
+    t : array
+        Sample times (s).
+    H_bound : array
+        Upper bound on H(t_k).
+    """
+    grid = CoverageGrid(problem.mixture, problem.bounds, problem.cell_size, problem.radius)
+    t = problem.sample_time * np.arange(problem.steps + 1)
+    s0 = float(np.hypot(problem.start[2], problem.start[3]))
+    gx, gy = np.meshgrid(grid.xs, grid.ys)
+    dist = np.hypot(gx - problem.start[0], gy - problem.start[1]) - grid.cell_size / math.sqrt(2.0)
+    # The bound is non-decreasing in t: evaluated every 0.5 s and held from the next
+    # evaluation back, it stays an upper bound at the samples in between.
+    stride = max(1, int(round(0.5 / problem.sample_time)))
+    idx = np.unique(np.concatenate([np.arange(0, len(t), stride), [len(t) - 1]]))
+    L = reach_distance(t[idx], problem.max_speed, problem.max_accel, s0)
+    coarse = travel_bound_curve(grid.mass, dist, grid.cell_size**2, grid.radius, L, shell)
+    held = coarse[np.searchsorted(idx, np.arange(len(t)), side="left")]
+    _, reach = coverage_bound_reach(problem)
+    return t, np.minimum(held, reach)
+
+
 def coverage_bound(problem) -> tuple[np.ndarray, np.ndarray]:
     """The bound on H at every sample of a coverage problem.
 
@@ -193,5 +303,5 @@ def coverage_bound_mean(problem) -> float:
 
 
 __all__ = ["coverage_bound", "coverage_bound_curve", "coverage_bound_mean",
-           "coverage_bound_reach",
+           "coverage_bound_reach", "coverage_bound_travel", "travel_bound_curve",
            "reach_distance", "top_mass"]
