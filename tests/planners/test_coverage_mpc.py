@@ -301,3 +301,27 @@ def test_rti_long_horizon_toward_an_edge_brakes_inside_the_area() -> None:
     A, B = double_integrator(prob.sample_time)
     np.testing.assert_allclose(xs[1:], xs[:-1] @ A.T + us @ B.T, atol=1e-12)
     assert sum(r.status.startswith("rti: step") for r in results) >= prob.steps // 2
+
+
+def test_reference_term_matches_its_numpy_twin_and_is_off_at_zero_weight() -> None:
+    prob = _problem(components=2)
+    mpc = CoverageMPC(_settings())
+    mpc.reset(prob)
+    x0 = prob.start
+    mpc.step(x0)
+    lay, n = mpc.layout, mpc.N
+    rng = np.random.default_rng(5)
+    U = rng.uniform(-2.0, 2.0, (n, 2))
+    X = rollout(mpc.A, mpc.B, x0, U)
+    w = lay.join_w(U, X)
+    p = mpc.last_params.copy()
+    base = float(mpc._f_fun(w, p))
+    p[lay.p_ref_xy] = rng.uniform(0.0, 12.0, 2 * n)
+    assert float(mpc._f_fun(w, p)) == pytest.approx(base, rel=1e-12)  # w_R = 0: no effect
+    p[lay.p_ref_w] = 3.0
+    ref = p[lay.p_ref_xy].reshape(n, 2)
+    # −w_R mean_j (√(1 + |φ_j − ref_j|² / r²) − 1), r = 1 m, computed here by hand.
+    track = np.mean(np.sqrt(1.0 + np.sum((X[:, :2] - ref) ** 2, axis=1) / 1.0) - 1.0)
+    assert -float(mpc._f_fun(w, p)) == pytest.approx(-base - 3.0 * track, rel=1e-9)
+    assert objective_numpy(mpc.spec, lay, X, p) == pytest.approx(-float(mpc._f_fun(w, p)),
+                                                                 rel=1e-9)

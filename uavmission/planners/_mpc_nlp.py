@@ -9,9 +9,11 @@ The objective is (2.11) divided by π r² max h (docs/formulation.md):
 
     J = Σ_{j=1..N} h(φ_j)/h_max − λ (P^B + P^H) + w_T F(φ_N) − w_A ρ(φ_N)
 
-with the penalty (2.18) p = exp(γ/r² (4r² − d²)) − 1 whose exponent is at most 4γ (no
-overflow is possible; far pairs underflow harmlessly to p = −1), squared norms in every
-constraint (no sqrt, so no NaN derivative at v = 0), F the smoothed uncovered-mass field
+(the extended form also subtracts w_R mean_j ρ_r(φ_j − ref_j), a pull toward a per-stage
+reference, w_R = 0 unless a sweep is followed: planners/sweep.py), with the penalty
+(2.18) p = exp(γ/r² (4r² − d²)) − 1 whose exponent is at most 4γ (no overflow is
+possible; far pairs underflow harmlessly to p = −1), squared norms in every constraint
+(no sqrt, so no NaN derivative at v = 0), F the smoothed uncovered-mass field
 (a sum of Gaussian bumps whose centres and heights are parameters) and ρ a pseudo-Huber
 pull toward a target point. ``objective_numpy`` is an independent numpy implementation
 of the same J used by the tests.
@@ -122,6 +124,8 @@ class Layout:
     p_term_w: slice
     p_att_xy: slice
     p_att_w: slice
+    p_ref_xy: slice  # (2 N, extended) a per-stage reference φ_j should follow (sweep.py)
+    p_ref_w: slice  # (1, extended) its weight, 0 = none
     p_dens: slice  # (6 per density slot) [norm, μx, μy, Pxx, Pxy, Pyy]
     p_oth_xy: slice  # (2 N per other vehicle) predicted positions, stage-major per vehicle
     p_oth_c: slice  # (1 per other) exponent constant of its footprints' overlap terms
@@ -161,6 +165,8 @@ def make_layout(spec: NLPSpec) -> Layout:
     p_term_w = take(ne)
     p_att_xy = take(2 * ne)
     p_att_w = take(ne)
+    p_ref_xy = take(2 * n * ne)
+    p_ref_w = take(ne)
     p_dens = take(DENSITY_FIELDS * spec.density_slots)
     p_oth_xy = take(2 * n * spec.others)
     p_oth_c = take(spec.others)
@@ -195,6 +201,8 @@ def make_layout(spec: NLPSpec) -> Layout:
         p_term_w=p_term_w,
         p_att_xy=p_att_xy,
         p_att_w=p_att_w,
+        p_ref_xy=p_ref_xy,
+        p_ref_w=p_ref_w,
         p_dens=p_dens,
         p_oth_xy=p_oth_xy,
         p_oth_c=p_oth_c,
@@ -405,7 +413,14 @@ def _field_and_attractor(spec: NLPSpec, lay: Layout, p: ca.SX, pos: list, dlt: l
         field_val = field_val + wj * fj
         dd = (q[0] - axy[0]) ** 2 + (q[1] - axy[1]) ** 2
         rho = rho + wj * (ca.sqrt(1.0 + dd / spec.attractor_scale**2) - 1.0)  # arg ≥ 1
-    return p[lay.p_term_w][0] * field_val - p[lay.p_att_w][0] * rho
+    # The per-stage reference: a pseudo-Huber of scale r on ‖φ_j − ref_j‖, mean over stages.
+    ref = p[lay.p_ref_xy]
+    track = 0
+    for j, q in enumerate(pos):
+        dd = (q[0] - ref[2 * j]) ** 2 + (q[1] - ref[2 * j + 1]) ** 2
+        track = track + (ca.sqrt(1.0 + dd / spec.radius**2) - 1.0) / len(pos)
+    return (p[lay.p_term_w][0] * field_val - p[lay.p_att_w][0] * rho
+            - p[lay.p_ref_w][0] * track)
 
 
 def _constraints(spec: NLPSpec, lay: Layout, X: ca.SX, U: ca.SX, x0: ca.SX,
@@ -600,4 +615,7 @@ def objective_numpy(spec: NLPSpec, lay: Layout, X: np.ndarray, p: np.ndarray) ->
         d2a = np.sum((pos - axy) ** 2, axis=1)
         rho = np.sqrt(1.0 + d2a / spec.attractor_scale**2) - 1.0
         J -= float(p[lay.p_att_w][0] * np.sum(wts * rho))
+        ref = np.asarray(p[lay.p_ref_xy], float).reshape(n, 2)
+        d2r = np.sum((pos - ref) ** 2, axis=1)
+        J -= float(p[lay.p_ref_w][0] * np.mean(np.sqrt(1.0 + d2r / r**2) - 1.0))
     return J
