@@ -172,3 +172,61 @@ def test_route_mpc_visits_both_regions_within_every_limit() -> None:
     # half the mass, so more than 0.7 needs well over half of each one).
     assert visited[0] == int(mpc.router.labels[int(3 / 0.05), int(3 / 0.05)])
     assert grid.covered_mass > 0.7 * grid.total_mass
+
+
+def test_a_closed_region_is_left_out_of_every_route() -> None:
+    mix, grid = _grid_map([[6, 6], [34, 8], [20, 30]], [0.3, 0.3, 0.4])
+    router = RoutePlanner(grid, mix, 4.0, 4.0, efficiency=0.3)
+    pos, T = np.array([2.0, 2.0]), 60.0
+    assert sorted(router.plan(pos, T).order) == [0, 1, 2]
+    router.closed = frozenset({0})
+    route = router.plan(pos, T)
+    assert route is not None and sorted(route.order) == [1, 2]
+    assert 0 not in router.best_rates(pos, T)
+    router.closed = frozenset({0, 1, 2})
+    assert router.plan(pos, T) is None
+
+
+def test_route_mpc_without_revisits_never_returns_to_a_closed_region() -> None:
+    prob = _problem()
+    s = PlannerSettings.model_validate({"route": {"revisit": False, "done_fraction": 0.2}})
+    mpc = RouteMPC(s)
+    mpc.reset(prob)
+    A, B = double_integrator(prob.sample_time)
+    x = prob.start.copy()
+    visited, closed_seen = [], set()
+    for _ in range(prob.steps):
+        res = mpc.step(x)
+        x = A @ x + B @ res.control
+        assert np.linalg.norm(x[2:]) <= prob.max_speed * (1 + 1e-9)
+        cur = int(res.extras["route_region"])
+        # Closed regions are never current (they reopen only when all are closed).
+        assert cur not in mpc.router.closed
+        closed_seen |= set(mpc.router.closed)
+        visited.append(cur)
+    assert closed_seen  # a region was finished and closed
+    assert {0, 1} <= set(visited)
+
+
+def test_route_mpc_follows_a_spiral_within_every_limit() -> None:
+    mix = GaussianMixture([1.0], [[6.0, 6.0]], np.array([np.eye(2) * 1.0]))
+    prob = CoverageProblem(mixture=mix, radius=0.5, max_speed=2.0, max_accel=2.0,
+                           sample_time=0.1, duration=12.0,
+                           start=np.array([1.0, 1.0, 0.0, 0.0]), bounds=(0.0, 0.0, 12.0, 12.0),
+                           cell_size=0.05, area=box_polygon(0.0, 0.0, 12.0, 12.0))
+    mpc = RouteMPC(PlannerSettings.model_validate({"route": {"sweep": "spiral"}}))
+    mpc.reset(prob)
+    A, B = double_integrator(prob.sample_time)
+    x = prob.start.copy()
+    grid = CoverageGrid(prob.mixture, prob.bounds, prob.cell_size, prob.radius)
+    swept = 0
+    for _ in range(prob.steps):
+        res = mpc.step(x)
+        assert np.linalg.norm(res.control) <= prob.max_accel * (1 + 1e-12)
+        x = A @ x + B @ res.control
+        assert np.linalg.norm(x[2:]) <= prob.max_speed * (1 + 1e-9)
+        assert np.all(x[:2] >= 0.0) and np.all(x[:2] <= 12.0)
+        grid.add(x[:2])
+        swept += int(res.extras.get("sweep", 0.0))
+    assert mpc.sweeps >= 1 and swept > 20  # the spiral was followed for 2 s or more
+    assert grid.covered_mass > 0.7 * grid.total_mass

@@ -268,6 +268,33 @@ class RouteSettings(_Strict):
     replan_period: PositiveFloat = Field(
         2.0, description="Re-plan the route at least this often (s)."
     )
+    revisit: bool = Field(
+        True,
+        description="Whether a region left as done may come back later in the route; "
+        "`false` closes it for good (unless nothing else is left). Measured (issue 15, "
+        "docs/benchmarks.md): with `done_fraction: 0.15`, `false` raised example 4's mean "
+        "coverage from all three starts (+0.01 to +0.03) but lowered coverage-scattered "
+        "(−0.05 to −0.12) and example 3 from (18.5, 18.5) (−0.05), so it is not the default.",
+    )
+    sweep: Literal["none", "spiral"] = Field(
+        "none",
+        description="Inside a region that is one component of spread ≥ r/2: `spiral` makes "
+        "the plan follow an outward spiral from its mean, timed within v_max and a_max "
+        "(planners/sweep.py), until the density falls to the route's level; `none` leaves "
+        "the sweep to the MPC's own terms (the default: measured on examples 3 and 4, the "
+        "spiral's slower tight lanes covered less per second than the MPC's fast loops, "
+        "mean coverage −0.01 to −0.03 on 5 of 6 runs; docs/benchmarks.md, issue 15).",
+    )
+    sweep_spacing: PositiveFloat = Field(
+        1.8, le=2.0,
+        description="`spiral`: largest distance between neighbouring lanes, in footprint "
+        "radii (dimensionless; ≤ 2 so that no gap is left between lanes).",
+    )
+    sweep_weight: NonNegativeFloat = Field(
+        5.0, le=1000.0,
+        description="`spiral`: weight of the pull toward the spiral's point for each stage, "
+        "relative to N h_c / max h (h_c the component's peak density; dimensionless).",
+    )
     switch_gain: NonNegativeFloat = Field(
         0.03,
         description="A re-planned route that leaves the current region unfinished must be "

@@ -146,6 +146,8 @@ class RoutePlanner:
         self.levels = self.density_max * np.geomspace(0.5, 1e-3, self.n_levels)
         # Regions a route may visit (None: all); a fleet assigns each vehicle its own.
         self.allowed: frozenset[int] | None = None
+        # Regions finished and left for good (the route does not come back to them).
+        self.closed: frozenset[int] = frozenset()
 
     # ------------------------------------------------------------------ state of regions
     def uncovered(self, region: int) -> np.ndarray:
@@ -165,6 +167,8 @@ class RoutePlanner:
         active, G, IG, tau, centre, size = [], [], [], [], [], []
         for i in range(self.n_regions):
             if self.allowed is not None and i not in self.allowed:
+                continue
+            if i in self.closed:
                 continue
             unc = self.uncovered(i)
             m = np.where(unc, self.cell_mass[i], 0.0)

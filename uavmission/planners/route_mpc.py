@@ -16,7 +16,13 @@ modelled area under H(t) over the remaining mission. Then:
   ``route.replan_period`` seconds, and when the time spent in the region exceeds the
   route's estimate by half (the covered mass departs from the model). A re-planned order
   that starts elsewhere replaces the current region only if it is worth
-  ``route.switch_gain`` more than the best order that finishes it first (hysteresis).
+  ``route.switch_gain`` more than the best order that finishes it first (hysteresis);
+* with ``route.revisit: false`` a region left as done is closed: later routes do not come
+  back to it (unless nothing else is left);
+* with ``route.sweep: spiral``, inside a region that is one component of spread ≥ r/2 the
+  plan follows an outward spiral from the component's mean (:mod:`.sweep`), timed within
+  v_max and a_max, through the NLP's per-stage reference term; the region is done when
+  the spiral ends (at the Mahalanobis radius where the density falls to the route's level).
 """
 
 from __future__ import annotations
@@ -32,6 +38,13 @@ from uavmission.planners._mpc_field import UncoveredField, union_gain
 from uavmission.planners.base import CoverageProblem, StepResult
 from uavmission.planners.coverage_mpc import CoverageMPC
 from uavmission.planners.route import Route, RoutePlanner
+from uavmission.planners.sweep import LATERAL_FRACTION, SweepPath, spiral_sweep
+
+# A spiral is flown in a component whose largest σ is at least this many footprint radii
+# (a narrower peak is covered by one pass through it).
+SWEEP_MIN_SIGMA = 0.5
+# Mahalanobis radii a spiral ends within (the route's level sets it in between).
+SWEEP_END = (1.0, 3.0)
 
 
 def region_extent(settings: PlannerSettings, problem: CoverageProblem) -> float:
@@ -121,6 +134,13 @@ class RouteMPC(CoverageMPC):
         self._entry_left: list[float] = []
         self._arrive_k = 0
         self._forced_left = list(self.forced_order) if self.forced_order is not None else None
+        self._sweep: SweepPath | None = None
+        self._sweep_region: int | None = None
+        self._sweep_s = 0.0
+        self._sweep_peak = 0.0
+        self._sweep_done = False
+        self._ref: np.ndarray | None = None
+        self.sweeps = 0
 
     # ------------------------------------------------------------------ route
     def _plan_route(self, x: np.ndarray, free: bool = True) -> None:
@@ -153,6 +173,9 @@ class RouteMPC(CoverageMPC):
 
     def _set_current(self, region: int | None) -> None:
         assert self.field is not None and isinstance(self.field, RouteField)
+        if region != self._sweep_region:
+            self._sweep, self._sweep_region, self._ref = None, None, None
+            self._sweep_done = False
         self.current = region
         self.field.current = region
         w = self.field.region_weight
@@ -193,7 +216,10 @@ class RouteMPC(CoverageMPC):
         # At least a second in a region before it counts as done: a re-chosen level can
         # make a region look finished at once, and the route must not flicker.
         dwell = (self.k - self._region_since_k) * self.Ts >= 1.0
-        if rs.leave == "level":
+        self._update_sweep(x)
+        if self._sweep is not None:
+            done = self._sweep_done
+        elif rs.leave == "level":
             done = dwell and self.router.remaining_mass(cur, level) <= rs.done_fraction * \
                 self._entry_left[self.route.level_index]
         else:
@@ -203,10 +229,77 @@ class RouteMPC(CoverageMPC):
         self._aim()
         if done and self._forced_left is not None and cur in self._forced_left:
             self._forced_left.remove(cur)
+        if done and not rs.revisit:
+            self.router.closed = self.router.closed | {cur}
+        if done and self._sweep is not None:
+            # The spiral is flown: a later visit (the route may come back) starts afresh.
+            self._sweep, self._sweep_region, self._ref = None, None, None
+            self._sweep_done = False
         if done or late:
             self._plan_route(x)
+            if self.route is None and self.router.closed:
+                # Nothing open is left: the closed regions' remainders are next.
+                self.router.closed = frozenset()
+                self._plan_route(x)
         elif self.k >= self._next_plan_k:
             self._plan_route(x, free=False)
+
+    # ------------------------------------------------------------------ sweep
+    def _sweep_component(self) -> int | None:
+        """The current region's component when the region is that one component and its
+        largest σ is at least ``SWEEP_MIN_SIGMA`` r; else None."""
+        if self.current is None or self.router is None or self.problem is None:
+            return None
+        comps = np.flatnonzero(self.router.comp_region == self.current)
+        if len(comps) != 1:
+            return None
+        cov = self.problem.mixture.covs[comps[0]]
+        if math.sqrt(float(np.max(np.linalg.eigvalsh(cov)))) < \
+                SWEEP_MIN_SIGMA * self.problem.radius:
+            return None
+        return int(comps[0])
+
+    def _update_sweep(self, x: np.ndarray) -> None:
+        """Start the current component's spiral once the vehicle is within braking distance
+        (to the first lane's speed) of its mean; then advance along it and set the
+        per-stage reference (the points the spiral reaches 1..N samples on)."""
+        rs = self.settings.route
+        p = self.problem
+        if rs.sweep == "none" or p is None or self.route is None:
+            return
+        if self._sweep is None:
+            comp = self._sweep_component()
+            if comp is None:
+                return
+            mean = p.mixture.means[comp]
+            speed = float(np.hypot(x[2], x[3]))
+            ring = 0.5 * rs.sweep_spacing * p.radius  # the first lane's radius (≈)
+            a_t = math.sqrt(1.0 - LATERAL_FRACTION**2) * p.max_accel
+            v1 = math.sqrt(LATERAL_FRACTION * p.max_accel * ring)
+            start = max(p.radius, max(speed**2 - v1**2, 0.0) / (2.0 * a_t) + ring)
+            dist = float(np.hypot(*(x[:2] - mean)))
+            if dist > start:
+                return
+            cov = p.mixture.covs[comp]
+            peak = float(p.mixture.weights[comp]) / (2.0 * math.pi *
+                                                     math.sqrt(np.linalg.det(cov)))
+            ratio = peak / max(self.route.level, 1e-300)
+            m_end = math.sqrt(2.0 * math.log(max(ratio, 1.0)))
+            m_end = min(max(m_end, SWEEP_END[0]), SWEEP_END[1])
+            far = dist > ring
+            self._sweep = spiral_sweep(mean, cov, rs.sweep_spacing * p.radius, m_end,
+                                       mean - x[:2] if far else x[2:], p.max_speed,
+                                       p.max_accel, v_start=speed,
+                                       approach_from=x[:2] if far else None)
+            self._sweep_region = self.current
+            self._sweep_s = 0.0
+            self._sweep_peak = peak
+            self.sweeps += 1
+        path = self._sweep
+        self._sweep_s = path.progress(x[:2], self._sweep_s, 2.0 * p.radius)
+        t_s = path.time_at(self._sweep_s)
+        self._ref = np.array([path.at_time(t_s + (j + 1) * self.Ts) for j in range(self.N)])
+        self._sweep_done = t_s >= path.duration - 3.0 * self.Ts
 
     def _rate_says_leave(self, x: np.ndarray) -> bool:
         """Marginal value rule on measured rates: leave when the mass gained over the
@@ -249,6 +342,16 @@ class RouteMPC(CoverageMPC):
 
     def _parameters(self, x: np.ndarray, guess: np.ndarray) -> tuple[np.ndarray, dict]:
         p, extras = super()._parameters(x, guess)
+        if self._ref is not None and not self._sweep_done:
+            # Follow the spiral: the reference replaces the attractor, weighted against the
+            # stage gains (N stages of at most h/h_max) at the component's peak density.
+            lay = self.layout
+            p[lay.p_att_w] = 0.0
+            p[lay.p_ref_xy] = self._ref.ravel()
+            p[lay.p_ref_w] = (self.settings.route.sweep_weight * self.N * self._sweep_peak
+                              / self.spec.h_max)
+            extras["sweep"] = 1.0
+            return p, extras
         if self.route is not None and self.current is not None:
             # In transit the pull must beat the local gain of what is left behind, whose
             # density is below the route's level c: the gain term sums N stages of
