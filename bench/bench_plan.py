@@ -51,7 +51,7 @@ sys.path.insert(0, str(ROOT))
 from uavmission.api.problem import coverage_problem  # noqa: E402
 from uavmission.config.loader import load_mission  # noqa: E402
 from uavmission.config.planner import PlannerSettings  # noqa: E402
-from uavmission.core.bound import coverage_bound_mean  # noqa: E402
+from uavmission.core.bound import coverage_bound_mean, coverage_bound_travel  # noqa: E402
 from uavmission.core.coverage import CoverageGrid, coverage_metric  # noqa: E402
 from uavmission.core.discretise import double_integrator  # noqa: E402
 from uavmission.core.geometry import points_in_polygon  # noqa: E402
@@ -358,18 +358,26 @@ def plan_run(name: str, kind: str, start: np.ndarray, mode: str = "receding") ->
     return run.summary
 
 
+def travel_bound_mean(problem) -> float:
+    """Mean over [0, T] of the bound that charges the travel out from the start."""
+    t, h = coverage_bound_travel(problem)
+    return float(np.trapezoid(h, t)) / float(problem.duration)
+
+
 def route_table(names: list[str], n_starts: int, offline: str) -> None:
     """Table 6 (see the module docstring); ``offline``: all | figure | none."""
     print("\n### 6. Route: new default MPC vs previous MPC, greedy, lawnmower, offline\n")
-    print("Mean = area under H(t) / T; eff. = mean / mean of the physical bound; ms = "
+    print("Mean = area under H(t) / T; eff. = mean / mean of the physical bound; eff. tr. = "
+          "mean / mean of the bound that also charges the travel out from the start "
+          "(`coverage_bound_travel`); ms = "
           "per-step solve time median / p95 / max (wall clock, this run). Figures: "
           "mean ≥ greedy + 0.02 and H(T/2) ≥ greedy; eff. ≥ 0.80; offline ≥ mpc + 0.02 on "
           "examples 3 and 4; chapter-2 maps median ≤ 5, p95 ≤ 15, max ≤ 100 ms; 0 "
           "violations.\n")
     kinds = ["mpc", "mpc-local", "greedy", "lawnmower"]
-    print("| mission | start | planner | mean | H(T/2) | H(T) | eff. | ms med / p95 / max | "
-          "fails | viol. |")
-    print("|" + "---|" * 10)
+    print("| mission | start | planner | mean | H(T/2) | H(T) | eff. | eff. tr. | "
+          "ms med / p95 / max | fails | viol. |")
+    print("|" + "---|" * 11)
     verdicts: list[str] = []
     for name in names:
         _, base = load(name)
@@ -377,6 +385,7 @@ def route_table(names: list[str], n_starts: int, offline: str) -> None:
         starts = [base.start] + other_starts(base)[: max(n_starts - 1, 0)]
         for si, st in enumerate(starts):
             bound_s = bound if si == 0 else coverage_bound_mean(replace(base, start=st))
+            travel_s = travel_bound_mean(replace(base, start=st))
             rows: dict[str, dict] = {}
             todo = list(kinds)
             if offline == "all" or (offline == "figure" and name in OFFLINE_FIGURE
@@ -395,7 +404,8 @@ def route_table(names: list[str], n_starts: int, offline: str) -> None:
                 print(f"| {name} | ({st[0]:.1f}, {st[1]:.1f}) | {kind} | "
                       f"{fmt(sm['coverage_mean'])} | {fmt(sm['coverage_at']['T/2'])} | "
                       f"{fmt(sm['coverage_at']['T'])} | "
-                      f"{fmt(sm['coverage_mean'] / bound_s, 2)} | {tm} | "
+                      f"{fmt(sm['coverage_mean'] / bound_s, 2)} | "
+                      f"{fmt(sm['coverage_mean'] / travel_s, 2)} | {tm} | "
                       f"{sm['solver_failures']} | {viol} |", flush=True)
             new, gr = rows["mpc"], rows["greedy"]
             where = f"{name} ({st[0]:.1f}, {st[1]:.1f})"
