@@ -105,12 +105,19 @@ class FleetRun:
         The fleet's planners.
     progress : callable, optional
         ``progress(done, total)``.
+    flown : list of FlownVehicle, optional
+        The vehicles' flown parts (``simulate``); without them the nominal model.
+    timing : bool
+        False: no wall-clock figures in the summary (byte-identical reruns).
     """
 
     def __init__(self, loaded: LoadedMission, problem: CoverageProblem,
-                 settings: PlannerSettings, fleet: FleetPlanner, progress: Any = None) -> None:
+                 settings: PlannerSettings, fleet: FleetPlanner, progress: Any = None, *,
+                 flown: list[Any] | None = None, timing: bool = True) -> None:
         self.loaded, self.problem, self.settings, self.fleet = loaded, problem, settings, fleet
-        self.loop = FleetLoop(fleet, problem, separation=fleet.separation, progress=progress)
+        self.loop = FleetLoop(fleet, problem, separation=fleet.separation, progress=progress,
+                              flown=flown)
+        self.timing = timing
         self.setup_s = 0.0
 
     def setup(self) -> None:
@@ -158,11 +165,11 @@ class FleetRun:
         summary = base_summary(self.loaded, mode=mode, planner=label, reason=reason,
                                traj=trajs[0], duration=self.problem.duration, counts=counts,
                                planned_steps=self.problem.steps, wall_s=writer.wall_s(),
-                               timing=True, recorded=writer.record)
+                               timing=self.timing, recorded=writer.record)
         summary["max_speed_used"] = max(float(np.max(np.hypot(*t.states[:, 2:].T)))
                                         for t in trajs)
         summary["max_accel_used"] = max(float(np.max(np.hypot(*t.controls.T))) for t in trajs)
-        summary["setup_s"] = self.setup_s
+        summary["setup_s"] = self.setup_s if self.timing else None
         sep = loop.sep
         comms = getattr(fleet, "comms", None)
         summary["fleet"] = {
@@ -173,6 +180,7 @@ class FleetRun:
             "min_separation_segments": _finite(sep.segments),
             "min_separation_predicted": _finite(sep.predicted),
             "separation_violations": sep.violations,
+            "first_separation_violation_s": sep.first_violation_s,
             "predicted_separation_violations": sep.predicted_violations,
             "comms": {"period": fleet.comms_period, "loss": fleet.comms_loss,
                       "seed": fleet.comms_seed,
@@ -189,7 +197,7 @@ class FleetRun:
             "coverage_contribution": loop.coverage_grid.contribution[i],
             "distance_m": loop.distance[i],
             "min_separation_m": _finite(sep.per_vehicle[i]),
-            "solve_time_ms": quantiles(loop.counts[i].solve_ms),
+            "solve_time_ms": quantiles(loop.counts[i].solve_ms if self.timing else []),
             "solver_failures": loop.counts[i].solver_failures,
             "limit_fallbacks": loop.counts[i].limit_fallbacks,
         } for i, m in enumerate(fleet.members)]
@@ -224,8 +232,8 @@ def check_fleet_options(mode: str, start: Any) -> None:
                                  "fleet.vehicles; --start is not supported", "start"))
 
 
-def fleet_metadata(label: str, mode: str, settings: PlannerSettings, fleet: FleetPlanner
-                   ) -> dict[str, str]:
+def fleet_metadata(label: str, mode: str, settings: PlannerSettings, fleet: FleetPlanner,
+                   simulation: Any = None) -> dict[str, str]:
     """The log's metadata of a fleet run.
 
     Parameters
@@ -238,17 +246,22 @@ def fleet_metadata(label: str, mode: str, settings: PlannerSettings, fleet: Flee
         Planner settings.
     fleet : FleetPlanner
         The fleet.
+    simulation : Simulation, optional
+        A flown fleet's simulation settings.
 
     Returns
     -------
     dict of str
     """
-    return {"planner": label, "mode": mode,
-            "settings": json.dumps({"planner": settings.model_dump(mode="json",
-                                                                   by_alias=True)}),
+    chosen: dict[str, Any] = {"planner": settings.model_dump(mode="json", by_alias=True)}
+    if simulation is not None:
+        chosen["simulation"] = simulation.model_dump(mode="json")
+    return {"planner": label, "mode": mode, "settings": json.dumps(chosen),
             "fleet": json.dumps({"vehicles": [m.name for m in fleet.members],
                                  "separation": fleet.separation,
-                                 "coordination": fleet.coordination})}
+                                 "coordination": fleet.coordination,
+                                 "radii": [m.radius for m in fleet.members],
+                                 "altitudes": [m.altitude for m in fleet.members]})}
 
 
 __all__ = ["FLEET_COLUMNS", "FleetRun", "check_fleet_options", "fleet_csv", "fleet_metadata",

@@ -211,21 +211,63 @@ def _nominal_plan(problem: CoverageProblem, planner: CoveragePlanner, counts: Lo
 
 
 def _vehicle(sim: Simulation, problem: CoverageProblem, loaded: LoadedMission,
-             altitude: float) -> tuple[Any, Any, Any]:
-    """The vehicle of ``simulation.plant`` with its navigation error and wind (seeded)."""
+             altitude: float, *, seed: int | None = None, max_accel: float | None = None
+             ) -> tuple[Any, Any, Any]:
+    """The vehicle of ``simulation.plant`` at ``problem.start`` with its navigation error
+    and wind, seeded with ``seed`` (default ``simulation.seed``); ``max_accel`` (default
+    the mission's) is checked against the airframe (2.27)."""
     Ts = problem.sample_time
+    seed = sim.seed if seed is None else seed
     nav_error = make_gps_error(problem.duration + Ts, None, sim.gps.error_profile(),
-                               seed=sim.seed, height=sim.height.profile())
+                               seed=seed, height=sim.height.profile())
+    a_max = float(loaded.mission.vehicle.max_accel) if max_accel is None else max_accel
     vehicle = VEHICLES[sim.plant](sim, problem.start, Ts, altitude, navigation=nav_error,
-                                  mission_path=Path(loaded.path),
-                                  max_accel=float(loaded.mission.vehicle.max_accel))
+                                  mission_path=Path(loaded.path), max_accel=a_max)
     vehicle.wind = make_wind(problem.duration + Ts, vehicle.dt, speed=sim.wind.speed,
                              direction_deg=sim.wind.direction_deg,
                              turbulence=sim.wind.turbulence, altitude=altitude,
                              airspeed=problem.max_speed, w20=sim.wind.w20,
                              gusts=tuple(Gust(**g.model_dump()) for g in sim.wind.gusts),
-                             seed=sim.seed)
+                             seed=seed)
     return vehicle, nav_error, vehicle.wind
+
+
+def pilot_factory(sim: Simulation, problem: CoverageProblem, vehicle: Any, horizon: int,
+                  altitude: float) -> Any:
+    """How the command mode's pilot of ``vehicle`` is made:
+    ``make(planner, envelope, counts, emit)`` (the fleet's loop calls it per vehicle).
+
+    Parameters
+    ----------
+    sim : Simulation
+        The settings (command, feed-forward, gains).
+    problem : CoverageProblem
+        The numbers the pilot plans in (its maximum acceleration, Ts).
+    vehicle : Vehicle
+        The vehicle it flies.
+    horizon : int
+        N, the planned samples shown by the ``trajectory`` pilot.
+    altitude : float
+        Flight altitude (m).
+
+    Returns
+    -------
+    callable
+    """
+    a_hard = vehicle.max_horizontal_accel or problem.max_accel
+
+    def make(planner: Any, envelope: FlightEnvelope, counts: LoopCounts, emit: Any) -> Any:
+        ref = Reference(altitude, problem.sample_time, _feed_forward(sim, vehicle),
+                        sim.controller.to_gains())
+        extra: dict[str, Any] = {}
+        if sim.command == "waypoint-slice":
+            extra = {"slice_steps": sim.slice_steps, "feed_forward": sim.waypoint_feed_forward}
+        elif sim.command == "trajectory":
+            extra = {"plan": None, "horizon": horizon}  # set once the planner is
+        return PILOTS[sim.command](planner, envelope, counts, emit, ref, ideal=vehicle.ideal,
+                                   a_hard=a_hard, **extra)
+
+    return make
 
 
 def _flight_loop(sim: Simulation, problem: CoverageProblem, vehicle: Any, planner: Any,
@@ -234,18 +276,9 @@ def _flight_loop(sim: Simulation, problem: CoverageProblem, vehicle: Any, planne
                  truth: FlightEnvelope) -> ClosedLoop:
     """The loop of a flown run: the command mode's pilot (on ``problem``, the keep-in
     shapes), the vehicle, the estimate; the true path is judged against ``truth``."""
-    env = problem.envelope
-    ref = Reference(altitude, problem.sample_time, _feed_forward(sim, vehicle),
-                    sim.controller.to_gains())
-    extra: dict[str, Any] = {}
-    if sim.command == "waypoint-slice":
-        extra = {"slice_steps": sim.slice_steps, "feed_forward": sim.waypoint_feed_forward}
-    elif sim.command == "trajectory":
-        extra = {"plan": None, "horizon": horizon}  # the plan is made once the planner is set
-    a_hard = vehicle.max_horizontal_accel or problem.max_accel
     loop: ClosedLoop
-    pilot = PILOTS[sim.command](planner, env, counts, lambda *e: loop.emit(*e), ref,
-                                ideal=vehicle.ideal, a_hard=a_hard, **extra)
+    pilot = pilot_factory(sim, problem, vehicle, horizon, altitude)(
+        planner, problem.envelope, counts, lambda *e: loop.emit(*e))
     loop = ClosedLoop(pilot=pilot, vehicle=vehicle,
                       grid=CoverageGrid(problem.mixture, problem.bounds, problem.cell_size,
                                         problem.radius),
@@ -291,9 +324,6 @@ def run_simulate(
     """
     options = options or SimulateOptions()
     mission = loaded.mission
-    if getattr(mission, "fleet", None) is not None:  # issue #18: plan only, for now
-        raise InputError(Problem(str(loaded.path), "simulate does not fly a fleet yet; "
-                                 "plan it with `uavmission plan`", "fleet"))
     if getattr(mission, "target", None) is not None:
         from uavmission.api.track import run_track_for_simulate
 
@@ -303,6 +333,11 @@ def run_simulate(
                      sample_time=mission.planner.sample_time, rate_hz=sim.rates.rate_hz)
     check_setup_cost(mission, duration=options.duration)
     check_simulate_cost(mission, duration=options.duration)
+    if getattr(mission, "fleet", None) is not None:  # every vehicle flown (issue #18)
+        from uavmission.api.fleet_simulate import run_fleet_simulate
+
+        return run_fleet_simulate(loaded, outdir, options, sim, progress=progress,
+                                  planner=planner)
     flown_problem = coverage_problem(mission, duration=options.duration)
     margin = keep_in_margin(sim)
     # The planner and guard keep the estimate inside the shapes shrunk by the margin.
@@ -389,4 +424,4 @@ def _summary(loaded: LoadedMission, label: str, sim: Simulation, problem: Covera
 
 
 __all__ = ["COMMANDS", "GPS", "PLANTS", "TURBULENCE", "SimulateOptions", "SimulateRun",
-           "check_acceleration_limit", "run_simulate", "simulation_settings"]
+           "check_acceleration_limit", "pilot_factory", "run_simulate", "simulation_settings"]

@@ -212,7 +212,8 @@ def violation_rows(summary: dict[str, Any]) -> list[tuple[str, str]]:
     block = summary.get("violations")
     if not block:
         return []
-    total = summary.get("steps", 0) + 1
+    # a fleet's block counts the samples of every vehicle
+    total = (summary.get("steps", 0) + 1) * max(1, len(summary.get("vehicles") or ()))
     rows = []
     for kind, label in _KIND_LABELS:
         v = block.get(kind)
@@ -237,7 +238,55 @@ def violation_total(summary: dict[str, Any]) -> int:
     -------
     int
     """
-    return sum(int(v["samples"]) for v in (summary.get("violations") or {}).values())
+    fleet = summary.get("fleet") or {}
+    return (sum(int(v["samples"]) for v in (summary.get("violations") or {}).values())
+            + int(fleet.get("separation_violations") or 0))
+
+
+def _m(value: Any) -> str:
+    return "—" if value is None else f"{float(value):.2f} m"
+
+
+def fleet_rows(summary: dict[str, Any]) -> list[tuple[str, str]]:
+    """Summary-table rows of a fleet run: the separation kept (true positions) and one
+    row per vehicle (coverage contribution, distance, closest approach; flown: navigation
+    and tracking error, samples of its true path outside the mission's limits).
+
+    Parameters
+    ----------
+    summary : dict
+        A fleet run's summary (without a ``fleet`` block: no rows).
+
+    Returns
+    -------
+    list of (label, value)
+    """
+    fleet = summary.get("fleet")
+    if not fleet:
+        return []
+    sep = float(fleet["separation"])
+    n = int(fleet.get("separation_violations") or 0)
+    text = f"closest {_m(fleet.get('min_separation_flown'))} (kept ≥ {sep:g} m)"
+    if n:
+        first = fleet.get("first_separation_violation_s")
+        text += (f", {n} pair-samples closer"
+                 + (f", first at {first:.1f} s" if first is not None else "")
+                 + "  <- VIOLATION")
+    rows = [("fleet", f"{fleet['vehicles']} vehicles, {fleet['coordination']}, comms "
+             f"{fleet['comms']['lost']} of {fleet['comms']['messages']} plans lost"),
+            ("separation (true positions)", text)]
+    for v in summary.get("vehicles") or ():
+        parts = [f"H {v['coverage_contribution']:.4f}", f"{v['distance_m']:.1f} m flown",
+                 f"closest {_m(v.get('min_separation_m'))}"]
+        if "navigation_error_m" in v:
+            parts.append(f"nav err rms {v['navigation_error_m']['rms']:.2f} m")
+        if "tracking_error_m" in v:
+            parts.append(f"tracking rms {v['tracking_error_m']['rms']:.2f} m")
+        if "violations" in v:
+            bad = sum(int(b["samples"]) for b in v["violations"].values())
+            parts.append(f"{bad} samples off limits" + ("  <- VIOLATION" if bad else ""))
+        rows.append((f"vehicle {v['name']}", ", ".join(parts)))
+    return rows
 
 
 def strict_failure(summary: dict[str, Any]) -> int:

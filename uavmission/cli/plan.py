@@ -22,6 +22,7 @@ from uavmission.cli._common import (
     STRICT_HELP,
     ProgressBar,
     err,
+    fleet_rows,
     guarded,
     print_json,
     strict_failure,
@@ -123,6 +124,7 @@ def format_summary(summary: dict[str, Any], outdir: Path | None = None) -> str:
     if summary.get("navigation_margin_m"):
         rows.append(("navigation margin (k·σ_h)", f"{summary['navigation_margin_m']:.2f} m"))
     rows += violation_rows(summary)
+    rows += fleet_rows(summary)
     rows.append(("steps", f"{summary['steps']} of {summary['planned_steps']}"))
     if summary.get("unsafe_steps"):
         rows.append(("steps even braking left the limits",

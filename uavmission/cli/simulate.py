@@ -20,6 +20,7 @@ from uavmission.cli._common import (
     STRICT_HELP,
     ProgressBar,
     err,
+    fleet_rows,
     guarded,
     print_json,
     strict_failure,
@@ -145,7 +146,8 @@ def format_summary(s: dict[str, Any], outdir: Path | None = None) -> str:
     rows = [("mission", s["mission"]), ("planner", s["planner"]),
             ("plant / command", f"{s['plant']} / {s['command']}")]
     rows += _tracking_rows(s) if track else _coverage_rows(s)
-    rows += _flight_rows(s)
+    # a fleet: its separation and one row per vehicle in place of the flight figures
+    rows += fleet_rows(s) if "fleet" in s else _flight_rows(s)
     rows.append(("solve time median / p95 / max",
                  f"{_num(st['median'], '.3f')} / {_num(st['p95'], '.3f')} / "
                  f"{_num(st['max'], '.3f')} ms"))

@@ -100,6 +100,27 @@ class Navigation:
         e = self.error.at(t)
         return np.array([x4[0] + e[0], x4[1] + e[1], x4[2] + e[3], x4[3] + e[4]])
 
+    def sample(self, t: float, x4: np.ndarray) -> np.ndarray:
+        """The estimate at ``t`` of a sample the planner is asked at; its horizontal error
+        is kept (``horizontal_errors``, the summary's navigation error).
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        x4 : numpy.ndarray
+            (4,) true state.
+
+        Returns
+        -------
+        numpy.ndarray
+            (4,) estimate.
+        """
+        est = self.estimate(t, x4)
+        e = self.error.at(t)
+        self.horizontal_errors.append(float(np.hypot(e[0], e[1])))
+        return est
+
 
 @dataclass(frozen=True)
 class LoopOutcome:
@@ -121,6 +142,42 @@ class LoopOutcome:
     reason: str
     failure: BaseException | None = None
     stopped: BaseException | None = None
+
+
+def check_truth(envelope: FlightEnvelope, counts: LoopCounts, t: float, x: np.ndarray,
+                z: float, emit: Callable[[float, str, str], None]) -> None:
+    """Count a true position outside the mission's shapes or altitude band (and log the
+    first sample of each kind).
+
+    Parameters
+    ----------
+    envelope : FlightEnvelope
+        The mission's own shapes and altitude band (no navigation margin).
+    counts : LoopCounts
+        Where the violations are counted (``area_violations``, ``violations``).
+    t : float
+        Time of the position (s).
+    x : numpy.ndarray
+        (4,) true state.
+    z : float
+        True altitude above home (m).
+    emit : callable
+        ``emit(t, level, message)`` for the log.
+    """
+    log = counts.violations
+    hit = envelope.intrusion(x[:2])
+    if hit is not None:
+        kind, depth = hit
+        counts.area_violations += 1
+        if log.add(kind, depth, t):
+            where = "outside the area" if kind == "area" else "inside a no-fly zone"
+            emit(t, "warning", f"t={t:.2f} s: the true position is {where} by "
+                 f"{depth:.2f} m (first such sample; see violations in the summary)")
+    if envelope.altitude_band is not None:
+        excess = envelope.altitude_excess(z)
+        if excess > 0.0 and log.add("altitude", excess, t):
+            emit(t, "warning", f"t={t:.2f} s: the true altitude is {excess:.2f} m "
+                 "outside the altitude band (first such sample)")
 
 
 class ClosedLoop:
@@ -229,9 +286,7 @@ class ClosedLoop:
         nav = self.navigation
         est = x
         if nav is not None:
-            est = nav.estimate(t, x)
-            e = nav.error.at(t)
-            nav.horizontal_errors.append(float(np.hypot(e[0], e[1])))
+            est = nav.sample(t, x)
         tgt = self.target.observe(x, est) if self.target is not None else None
         d = self.pilot.decide(k, t, x, est, tgt)
         req = self._stop()
@@ -271,20 +326,7 @@ class ClosedLoop:
 
     def _check_truth(self, t: float, x: np.ndarray) -> None:
         """Count a true position outside the mission's shapes or altitude band."""
-        env, log = self.envelope, self.counts.violations
-        hit = env.intrusion(x[:2])
-        if hit is not None:
-            kind, depth = hit
-            self.counts.area_violations += 1
-            if log.add(kind, depth, t):
-                where = "outside the area" if kind == "area" else "inside a no-fly zone"
-                self.emit(t, "warning", f"t={t:.2f} s: the true position is {where} by "
-                          f"{depth:.2f} m (first such sample; see violations in the summary)")
-        if env.altitude_band is not None:
-            excess = env.altitude_excess(self.vehicle.snapshot().z)
-            if excess > 0.0 and log.add("altitude", excess, t):
-                self.emit(t, "warning", f"t={t:.2f} s: the true altitude is {excess:.2f} m "
-                          "outside the altitude band (first such sample)")
+        check_truth(self.envelope, self.counts, t, x, self.vehicle.snapshot().z, self.emit)
 
     def _closing_row(self) -> StepRecord:
         t = self.n * self.Ts

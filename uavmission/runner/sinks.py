@@ -233,6 +233,86 @@ def belief_grid(belief: GaussianMixture, extra_points: np.ndarray, cells: int = 
     return pos.pdf(np.stack([X, Y], -1)), (float(lo[0]), float(lo[1])), cell
 
 
+def step_metrics(r: StepRecord, timing: bool) -> dict[str, Any]:
+    """The ``/metrics`` fields of ``r`` beyond the state and control: the solve, the
+    coverage, speed and acceleration, and on a flown row the true, estimated and commanded
+    altitude.
+
+    Parameters
+    ----------
+    r : StepRecord
+        The record.
+    timing : bool
+        Log the wall-clock solve time (False: null, for byte-identical reruns).
+
+    Returns
+    -------
+    dict
+    """
+    s = r.solve
+    solve_ms = None
+    if s is not None and timing and math.isfinite(float(s.solve_time_s)):
+        solve_ms = 1000.0 * float(s.solve_time_s)
+    status = "final" if r.final else ("observe" if s is None else str(s.status))
+    m: dict[str, Any] = {
+        "solve_time_ms": solve_ms,
+        "status": status,
+        "success": True if s is None else bool(s.success),
+        "iterations": 0 if s is None else int(s.iterations),
+        "objective": None if s is None else float(s.objective),
+        "coverage": float(r.coverage),
+        "speed": float(np.hypot(r.state[2], r.state[3])),
+        "accel": float(np.hypot(r.accel[0], r.accel[1])),
+        "fallback": bool(r.fallback),
+    }
+    if r.flown and r.vehicle is not None and r.reference is not None:
+        # true, estimated and commanded altitude (the report's altitude figure)
+        m.update({"z": float(r.vehicle.z),
+                  "est_z": float(r.vehicle.z if r.estimate_z is None else r.estimate_z),
+                  "ref_z": float(r.reference[0][2])})
+    if r.target is not None:
+        tg = r.target
+        m.update({
+            "filter_time_ms": tg.filter_ms if (timing and math.isfinite(tg.filter_ms))
+            else None,
+            "components": tg.belief.n_components, "detected": tg.detected,
+            "distance_m": distance(r), "truth_in_region": tg.in_region})
+    return m
+
+
+def log_flight(rec: Any, r: StepRecord, uav: str = "/uav", wind: str = "/wind") -> None:
+    """Log a flown row's attitude, reference, motors and wind.
+
+    Parameters
+    ----------
+    rec : RunRecorder
+        The open log.
+    r : StepRecord
+        A flown record.
+    uav : str
+        Topic prefix of the vehicle (``/uav``; a fleet's ``/uav/<name>``).
+    wind : str
+        The wind's topic.
+    """
+    t, snap = r.t, r.vehicle
+    q, eul = snap.q, _euler_deg(snap.q)
+    (px, py, pz), (vx, vy, _) = r.reference
+    ts = _stamp(t)
+    rec.log_message(f"{uav}/attitude", t, "uavmission.Attitude", {
+        "timestamp": ts, "q": list(q), "roll_deg": float(eul[0]),
+        "pitch_deg": float(eul[1]), "yaw_deg": float(eul[2]),
+        "tilt_deg": math.degrees(float(tilt_angle(np.array(q))))})
+    rec.log_message(f"{uav}/reference", t, "uavmission.Reference", {
+        "timestamp": ts, "x": px, "y": py, "z": pz, "vx": vx, "vy": vy,
+        "error_m": math.dist((r.state[0], r.state[1]), (px, py))})
+    rec.log_message(f"{uav}/motors", t, "uavmission.Motors", {
+        "timestamp": ts, "commands": [float(c) for c in snap.commands],
+        "speeds": [float(c) for c in snap.speeds], "saturated": bool(snap.saturated)})
+    w = r.wind
+    rec.log_message(wind, t, "uavmission.Wind", {"timestamp": ts, "x": w[0], "y": w[1],
+                                                 "z": w[2]})
+
+
 class McapSink:
     """run.mcap: the pose, horizon and metrics of every record, the remaining map at its
     period, the flown vehicle's attitude, reference, motors and wind, and the target's
@@ -273,35 +353,7 @@ class McapSink:
         -------
         dict
         """
-        s = r.solve
-        solve_ms = None
-        if s is not None and self.timing and math.isfinite(float(s.solve_time_s)):
-            solve_ms = 1000.0 * float(s.solve_time_s)
-        status = "final" if r.final else ("observe" if s is None else str(s.status))
-        m: dict[str, Any] = {
-            "solve_time_ms": solve_ms,
-            "status": status,
-            "success": True if s is None else bool(s.success),
-            "iterations": 0 if s is None else int(s.iterations),
-            "objective": None if s is None else float(s.objective),
-            "coverage": float(r.coverage),
-            "speed": float(np.hypot(r.state[2], r.state[3])),
-            "accel": float(np.hypot(r.accel[0], r.accel[1])),
-            "fallback": bool(r.fallback),
-        }
-        if r.flown and r.vehicle is not None and r.reference is not None:
-            # true, estimated and commanded altitude (the report's altitude figure)
-            m.update({"z": float(r.vehicle.z),
-                      "est_z": float(r.vehicle.z if r.estimate_z is None else r.estimate_z),
-                      "ref_z": float(r.reference[0][2])})
-        if r.target is not None:
-            tg = r.target
-            m.update({
-                "filter_time_ms": tg.filter_ms if (self.timing and math.isfinite(tg.filter_ms))
-                else None,
-                "components": tg.belief.n_components, "detected": tg.detected,
-                "distance_m": distance(r), "truth_in_region": tg.in_region})
-        return m
+        return step_metrics(r, self.timing)
 
     def step(self, r: StepRecord) -> None:
         """Log ``r``.
@@ -346,23 +398,7 @@ class McapSink:
         self.rec.log_event(t, level, message)
 
     def _log_flight(self, r: StepRecord) -> None:
-        rec, t, snap = self.rec, r.t, r.vehicle
-        q, eul = snap.q, _euler_deg(snap.q)
-        (px, py, pz), (vx, vy, _) = r.reference
-        ts = _stamp(t)
-        rec.log_message("/uav/attitude", t, "uavmission.Attitude", {
-            "timestamp": ts, "q": list(q), "roll_deg": float(eul[0]),
-            "pitch_deg": float(eul[1]), "yaw_deg": float(eul[2]),
-            "tilt_deg": math.degrees(float(tilt_angle(np.array(q))))})
-        rec.log_message("/uav/reference", t, "uavmission.Reference", {
-            "timestamp": ts, "x": px, "y": py, "z": pz, "vx": vx, "vy": vy,
-            "error_m": math.dist((r.state[0], r.state[1]), (px, py))})
-        rec.log_message("/uav/motors", t, "uavmission.Motors", {
-            "timestamp": ts, "commands": [float(c) for c in snap.commands],
-            "speeds": [float(c) for c in snap.speeds], "saturated": bool(snap.saturated)})
-        w = r.wind
-        rec.log_message("/wind", t, "uavmission.Wind", {"timestamp": ts, "x": w[0], "y": w[1],
-                                                        "z": w[2]})
+        log_flight(self.rec, r)
 
     def _log_target(self, r: StepRecord) -> None:
         from uavmission.recording import messages as msg
