@@ -118,13 +118,16 @@ def map_layers(run: RunLog) -> dict[str, list[dict[str, Any]]] | None:
         layers["no-fly zones"].append({"kind": "polygon", "latlon": _latlon(ring, origin, up)})
     for poly in p.get("no_fly_polygons", []):
         layers["no-fly zones"].append({"kind": "polygon", "latlon": _latlon(poly, origin, up)})
-    from uavmission.report.fleet import vehicle_paths
+    from uavmission.report.fleet import vehicle_paths, vehicle_radii
 
-    paths = [xy for _, xy in vehicle_paths(run).values()] or [run.trajectory.positions]
-    for path in paths:
+    radii = vehicle_radii(run)  # a fleet: each vehicle's own footprint radius
+    paths = ([(xy, radii.get(name, float(p["radius"])))
+              for name, (_, xy) in vehicle_paths(run).items()]
+             or [(run.trajectory.positions, float(p["radius"]))])
+    for path, radius in paths:
         if len(path) == 0:  # stopped before its first sample: the shapes alone
             continue
-        for rings in footprint_union(path, float(p["radius"])):
+        for rings in footprint_union(path, radius):
             layers["footprints"].append({"kind": "polygon",
                                          "latlon": _latlon(rings[0], origin, up),
                                          "holes": [_latlon(h, origin, up) for h in rings[1:]]})
