@@ -265,7 +265,7 @@ def fleet_metadata(label: str, mode: str, settings: PlannerSettings, fleet: Flee
 
 
 __all__ = ["FLEET_COLUMNS", "FleetRun", "check_fleet_options", "fleet_csv", "fleet_metadata",
-           "fleet_planner"]
+           "fleet_planner", "read_fleet_reference"]
 
 
 def run_fleet_plan(loaded: LoadedMission, outdir: Any, *, settings: PlannerSettings,
@@ -442,35 +442,123 @@ def vehicle_mission(mission: Any, member: Any) -> Any:
                                       "fleet": None})
 
 
-def fleet_run_source(run: Any) -> tuple[LoadedMission, dict[str, Trajectory], Any] | None:
+def read_fleet_reference(path: Any) -> dict[str, Trajectory]:
+    """A flown fleet's planned references: each vehicle's ``t, ref_x, ref_y, ref_vx,
+    ref_vy`` columns (accelerations from their velocities, as
+    :func:`~uavmission.exporters.readback.read_reference_csv` for one vehicle).
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        A fleet ``simulate`` run's trajectory.csv.
+
+    Returns
+    -------
+    dict of str to Trajectory
+
+    Raises
+    ------
+    InputError
+        A missing reference column, a cell that is not a finite number, or a vehicle
+        whose times do not increase.
+    """
+    import csv
+    from pathlib import Path
+
+    from uavmission.exporters.readback import REFERENCE_COLUMNS
+
+    name = str(path)
+    with Path(path).open(encoding="utf-8", newline="") as fh:
+        rows = list(csv.reader(fh))
+    header = [h.strip() for h in rows[0]] if rows else []
+    missing = [c for c in ("vehicle", *REFERENCE_COLUMNS) if c not in header]
+    if missing:
+        raise InputError(Problem(name, f"missing column(s) {', '.join(missing)}: not a flown "
+                                 "fleet's table", line=1))
+    cols = [header.index(c) for c in REFERENCE_COLUMNS]
+    per: dict[str, list[list[float]]] = {}
+    for line, row in enumerate(rows[1:], start=2):
+        try:
+            values = [float(row[c]) for c in cols]
+        except (ValueError, IndexError):
+            raise InputError(Problem(name, "a reference cell is not a number",
+                                     line=line)) from None
+        if not all(math.isfinite(v) for v in values):
+            raise InputError(Problem(name, "expected finite numbers in every reference "
+                                     "column", line=line))
+        per.setdefault(row[header.index("vehicle")], []).append(values)
+    out = {}
+    for vehicle, data in per.items():
+        a = np.array(data)
+        if len(a) < 2 or np.any(np.diff(a[:, 0]) <= 0):
+            raise InputError(Problem(name, f"vehicle {vehicle!r}: need at least 2 rows with "
+                                     "increasing times", "t"))
+        acc = np.diff(a[:, 3:5], axis=0) / np.diff(a[:, 0])[:, None]
+        out[vehicle] = Trajectory(t=a[:, 0], states=a[:, 1:5],
+                                  controls=np.vstack([acc, acc[-1:]]), coverage=np.zeros(0))
+    return out
+
+
+def fleet_run_source(run: Any, source: str = "planned"
+                     ) -> tuple[LoadedMission, dict[str, Trajectory], Any, float] | None:
     """A fleet run folder's mission and trajectories (None when RUN is not a fleet run).
+
+    A ``plan`` run's rows are its plan; of a ``simulate`` run, ``source`` picks the planned
+    reference each vehicle was told to fly (re-timed within its v_max where it restarts
+    from the estimate) or its flown path (smoothed and re-timed), as for one vehicle.
 
     Parameters
     ----------
     run : pathlib.Path
         A run folder or a mission file.
+    source : {"planned", "flown"}
+        Which trajectory of a simulate run.
 
     Returns
     -------
     tuple or None
-        (mission, trajectories by vehicle, default BASE).
+        (mission, trajectories by vehicle, default BASE, the run's keep-in margin (m)).
+
+    Raises
+    ------
+    InputError
+        ``--source flown`` of a run that was not flown, or a bad trajectory.csv.
     """
     from pathlib import Path
 
+    from uavmission.api.export import _navigation_margin, _only_planned
     from uavmission.config.loader import load_mission
+    from uavmission.exporters.flown import retime_reference, smooth_and_retime
 
     run = Path(run)
     if run.is_dir() and (run / "mission.yaml").is_file() and (run / "trajectory.csv").is_file():
-        with (run / "trajectory.csv").open(encoding="utf-8") as fh:
+        table = run / "trajectory.csv"
+        with table.open(encoding="utf-8") as fh:
             head = fh.readline()
         if not head.startswith("vehicle,"):
             return None
         loaded = load_mission(run / "mission.yaml")
-        return loaded, read_fleet_csv(run / "trajectory.csv"), run / "mission"
+        margin = _navigation_margin(run, loaded.mission)
+        trajs = read_fleet_csv(table)
+        if "ref_x" not in head.split(","):
+            _only_planned(source, f"{run} (a plan run)")
+            return loaded, trajs, run / "mission", margin
+        vmax = {m.name: m.max_speed for m in fleet_members(loaded.mission)}
+        for n in trajs:
+            if n not in vmax:
+                raise InputError(Problem(str(table), f"vehicle {n!r} of trajectory.csv is "
+                                         "not in the mission's fleet"))
+        if source == "flown":
+            trajs = {n: smooth_and_retime(tr, vmax[n]) for n, tr in trajs.items()}
+        else:
+            trajs = {n: retime_reference(tr, vmax[n])[0]
+                     for n, tr in read_fleet_reference(table).items()}
+        return loaded, trajs, run / "mission", margin
     if run.is_file() and run.suffix.lower() in (".yaml", ".yml"):
         loaded = load_mission(run)
         if getattr(loaded.mission, "fleet", None) is None:
             return None
+        _only_planned(source, f"{run} (a mission file, planned first)")
         import tempfile
 
         from uavmission.exporters.build import require_origin
@@ -482,7 +570,7 @@ def fleet_run_source(run: Any) -> tuple[LoadedMission, dict[str, Trajectory], An
         with tempfile.TemporaryDirectory(prefix="uavmission-export-") as tmp:
             run_plan(loaded, Path(tmp) / "run", record=False)
             trajs = read_fleet_csv(Path(tmp) / "run" / "trajectory.csv")
-        return loaded, trajs, Path.cwd() / run.stem
+        return loaded, trajs, Path.cwd() / run.stem, _navigation_margin(run, loaded.mission)
     return None
 
 
@@ -523,10 +611,10 @@ def export_fleet(run: Any, options: Any, formats: list[str],
     from uavmission.util.atomic import atomic_write_text
     from uavmission.util.run_folder import refuse_run_files
 
-    found = fleet_run_source(run)
+    found = fleet_run_source(run, getattr(options, "source", "planned"))
     if found is None:
         return None
-    loaded, trajs, default_base = found
+    loaded, trajs, default_base, margin = found
     mission = loaded.mission
     members = {m.name: m for m in fleet_members(mission)}
     base = Path(options.base) if options.base else default_base
@@ -544,7 +632,7 @@ def export_fleet(run: Any, options: Any, formats: list[str],
             vehicle_mission(mission, members[name]), traj, file=str(loaded.path),
             every=options.every, tolerance=options.tolerance, end=options.end,
             firmware=options.firmware, speed_tolerance=options.speed_tolerance,
-            acceptance=options.acceptance)
+            acceptance=options.acceptance, margin=margin)
         paths[name] = output_paths(Path(f"{base}-{name}"), formats)
     sep = float(mission.fleet.separation)
     names = list(exports)
