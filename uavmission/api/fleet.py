@@ -35,8 +35,8 @@ FLEET_COLUMNS = ("vehicle", *BASE_COLUMNS)
 
 
 def fleet_planner(mission: Any, settings: PlannerSettings, *,
-                  coordination: str | None = None, loss: float | None = None
-                  ) -> FleetPlanner:
+                  coordination: str | None = None, loss: float | None = None,
+                  widen: float = 0.0) -> FleetPlanner:
     """The mission's fleet planner (``coordination`` and ``loss`` override the file's).
 
     Parameters
@@ -49,13 +49,16 @@ def fleet_planner(mission: Any, settings: PlannerSettings, *,
         ``gauss-seidel`` or ``jacobi``.
     loss : float, optional
         Probability that a plan message is lost.
+    widen : float
+        Metres added to the separation the planners keep between their plans (a flown
+        fleet: √2 × the keep-in margin, so that the true positions keep the mission's).
 
     Returns
     -------
     FleetPlanner
     """
     f = mission.fleet
-    return FleetPlanner(settings, fleet_members(mission), separation=f.separation,
+    return FleetPlanner(settings, fleet_members(mission), separation=f.separation + widen,
                         coordination=coordination or f.coordination,
                         comms_period=f.comms.period,
                         comms_loss=f.comms.loss if loss is None else loss,
@@ -109,14 +112,17 @@ class FleetRun:
         The vehicles' flown parts (``simulate``); without them the nominal model.
     timing : bool
         False: no wall-clock figures in the summary (byte-identical reruns).
+    separation : float, optional
+        The separation the true positions are judged against (default: the planners').
     """
 
     def __init__(self, loaded: LoadedMission, problem: CoverageProblem,
                  settings: PlannerSettings, fleet: FleetPlanner, progress: Any = None, *,
-                 flown: list[Any] | None = None, timing: bool = True) -> None:
+                 flown: list[Any] | None = None, timing: bool = True,
+                 separation: float | None = None) -> None:
         self.loaded, self.problem, self.settings, self.fleet = loaded, problem, settings, fleet
-        self.loop = FleetLoop(fleet, problem, separation=fleet.separation, progress=progress,
-                              flown=flown)
+        sep = fleet.separation if separation is None else separation
+        self.loop = FleetLoop(fleet, problem, separation=sep, progress=progress, flown=flown)
         self.timing = timing
         self.setup_s = 0.0
 
@@ -174,7 +180,8 @@ class FleetRun:
         comms = getattr(fleet, "comms", None)
         summary["fleet"] = {
             "vehicles": len(fleet.members),
-            "separation": fleet.separation,
+            "separation": loop.separation,
+            "separation_planned": fleet.separation,
             "coordination": fleet.coordination,
             "min_separation_flown": _finite(sep.flown),
             "min_separation_segments": _finite(sep.segments),
@@ -233,7 +240,8 @@ def check_fleet_options(mode: str, start: Any) -> None:
 
 
 def fleet_metadata(label: str, mode: str, settings: PlannerSettings, fleet: FleetPlanner,
-                   simulation: Any = None) -> dict[str, str]:
+                   simulation: Any = None, separation: float | None = None
+                   ) -> dict[str, str]:
     """The log's metadata of a fleet run.
 
     Parameters
@@ -248,6 +256,8 @@ def fleet_metadata(label: str, mode: str, settings: PlannerSettings, fleet: Flee
         The fleet.
     simulation : Simulation, optional
         A flown fleet's simulation settings.
+    separation : float, optional
+        The mission's separation (default: the planners').
 
     Returns
     -------
@@ -258,7 +268,8 @@ def fleet_metadata(label: str, mode: str, settings: PlannerSettings, fleet: Flee
         chosen["simulation"] = simulation.model_dump(mode="json")
     return {"planner": label, "mode": mode, "settings": json.dumps(chosen),
             "fleet": json.dumps({"vehicles": [m.name for m in fleet.members],
-                                 "separation": fleet.separation,
+                                 "separation": (fleet.separation if separation is None
+                                                else float(separation)),
                                  "coordination": fleet.coordination,
                                  "radii": [m.radius for m in fleet.members],
                                  "altitudes": [m.altitude for m in fleet.members]})}

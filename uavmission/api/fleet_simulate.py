@@ -11,6 +11,15 @@ planner decides on its *estimate*, inside the keep-in margin of simulate
 separation and the violations of the area, the no-fly zones and each vehicle's altitude
 band are judged on the *true* positions.
 
+Separation: a true position lies within the keep-in margin m of where its planner
+believes it is (the same k·σ confidence the area's keep-in has); the difference of two
+vehicles' independent errors has √2 times their spread, so the planners keep
+``fleet.separation + √2 m`` between their plans (``fleet.separation_planned`` in the
+summary), and the true positions are judged against ``fleet.separation``. Starts closer
+than the widened separation are refused (exit 2). A vehicle whose estimate jumps closer to
+another's plan than that plans with the separation capped at what one sample of braking
+can keep (:func:`~uavmission.planners.fleet.reachable_gap`), so its NLP stays feasible.
+
 Seeds: with n vehicles and the run's seed s, the first vehicle (priority order) flies
 seed s itself — so a fleet of one is single-vehicle simulate, to the last digit — and
 vehicle i ≥ 1 flies ``numpy.random.SeedSequence(s).spawn(n)[i].generate_state(1)[0]``
@@ -44,6 +53,10 @@ from uavmission.runner.fleet import FleetLoop, FleetMcapSink, FlownVehicle
 from uavmission.runner.loop import Navigation, Progress
 from uavmission.runner.pilots import LoopCounts
 from uavmission.runner.sinks import CsvSink, RecordList, csv_columns
+
+# The separation between two flown vehicles' plans is widened by this times the keep-in
+# margin (√2: the spread of the difference of two independent position errors).
+SEPARATION_WIDENING = math.sqrt(2.0)
 
 
 def vehicle_seeds(seed: int, n: int) -> list[int]:
@@ -135,6 +148,44 @@ def _merge_violations(blocks: list[dict[str, dict[str, Any]]]) -> dict[str, dict
     return out
 
 
+def check_planned_starts(fleet: Any, separation: float, margin: float, file: str) -> None:
+    """Refuse starts closer than the separation the planners keep between estimates.
+
+    Parameters
+    ----------
+    file : str
+        The mission file, named in the problems.
+    fleet : FleetPlanner
+        The fleet (its ``separation`` is the widened one).
+    separation : float
+        The mission's separation (m).
+    margin : float
+        The keep-in margin (m).
+
+    Raises
+    ------
+    InputError
+        Naming the later vehicle's start, the distance and the separation kept.
+    """
+    from uavmission.errors import InputError, Problem
+
+    problems = []
+    members = fleet.members
+    for j, b in enumerate(members):
+        for i in range(j):
+            a = members[i]
+            d = float(np.hypot(*(a.start[:2] - b.start[:2])))
+            if fleet.separation > separation and d < fleet.separation:
+                problems.append(Problem(
+                    file, f"{d:.3g} m from {a.name!r}'s start: simulate keeps the "
+                    f"separation {separation:g} m plus √2 × the keep-in margin "
+                    f"{margin:.2f} m between the vehicles' estimates "
+                    f"({fleet.separation:.2f} m); move the starts apart or lower "
+                    "simulation.gps.margin_sigmas", f"fleet.vehicles[{j}].start.position"))
+    if problems:
+        raise InputError(problems)
+
+
 def _nominal_fleet_plan(fleet: Any, problem: Any, counts: list[LoopCounts]
                         ) -> list[Trajectory]:
     """The whole mission planned beforehand by the fleet on the nominal model (``plan``'s
@@ -197,7 +248,13 @@ def run_fleet_simulate(loaded: LoadedMission, outdir: Any, options: Any, sim: Si
     margin = keep_in_margin(sim)
     problem = keep_in_problem(flown_problem, margin)
     settings = mission.planner.model_copy(update={"duration": problem.duration})
-    fleet = fleet_planner(mission, settings)
+    # each true position lies within the margin of where its planner believes it is; two
+    # independent errors differ by √2 times their spread: the planners keep √2 m more
+    separation = float(mission.fleet.separation)
+    widen = SEPARATION_WIDENING * margin if separation > 0 else 0.0
+    fleet = fleet_planner(mission, settings, widen=widen)
+    check_planned_starts(fleet, separation, margin, str(loaded.path))
+    fleet.cap_separation = True  # estimates jump: keep every NLP feasible
     label = f"fleet-{settings.kind}"
     members = fleet.members
     seeds = vehicle_seeds(sim.seed, len(members))
@@ -211,9 +268,10 @@ def run_fleet_simulate(loaded: LoadedMission, outdir: Any, options: Any, sim: Si
                                   pilot_factory(sim, own, vehicle, settings.horizon,
                                                 m.altitude)))
     run = FleetRun(loaded, problem, settings, fleet, progress, flown=flown,
-                   timing=options.timing)
+                   timing=options.timing, separation=separation)
     loop: FleetLoop = run.loop
-    metadata = fleet_metadata(label, "simulate", settings, fleet, simulation=sim)
+    metadata = fleet_metadata(label, "simulate", settings, fleet, simulation=sim,
+                              separation=separation)
     writer = RunWriter(loaded, outdir, problem=flown_problem, record=options.record,
                        timing=options.timing, force=options.force, metadata=metadata)
     writer.open()
@@ -260,4 +318,5 @@ def run_fleet_simulate(loaded: LoadedMission, outdir: Any, options: Any, sim: Si
                        stop_reason=reason)
 
 
-__all__ = ["fleet_flown_csv", "run_fleet_simulate", "vehicle_seeds"]
+__all__ = ["SEPARATION_WIDENING", "check_planned_starts", "fleet_flown_csv",
+           "run_fleet_simulate", "vehicle_seeds"]

@@ -259,14 +259,47 @@ class _FleetParts:
         xy = np.tile(x[:2] + np.array([_FAR_OFFSET, 0.0]), (n_o, n, 1))
         c = np.full(n_o, -300.0)
         sep = np.zeros(n_o)
+        cap = bool(getattr(self, "cap_separation", False))
         for o, (q, radius, sep2) in enumerate(self.neighbours[:n_o]):
             xy[o] = q
             c[o] = gamma * (r + radius) ** 2 / (r * r)
+            if cap and len(q):
+                sep2 = min(sep2, reachable_gap(x, q[0], self.problem.max_accel,
+                                               self.Ts) ** 2)
             sep[o] = sep2
         p[lay.p_oth_xy] = xy.ravel()
         p[lay.p_oth_c] = c
         p[lay.p_oth_sep] = sep
         return p, extras
+
+
+def reachable_gap(x: np.ndarray, q1: np.ndarray, a_max: float, ts: float) -> float:
+    """A distance to another vehicle's next planned point that one sample of braking
+    from ``x`` can always keep: ‖x + v Ts − q₁‖ − a_max Ts²/2 (at least 0).
+
+    A flown vehicle plans from its estimate, which jumps with the navigation error; when
+    it lies closer to another's plan than the separation, the separation rows are capped
+    at this distance (``cap_separation``) so that the NLP stays feasible and the vehicle
+    moves apart again, instead of failing and holding.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        (4,) the planning start.
+    q1 : numpy.ndarray
+        (2,) the other's position at the first stage.
+    a_max : float
+        Acceleration limit (m/s²).
+    ts : float
+        Sample time (s).
+
+    Returns
+    -------
+    float
+    """
+    p1 = np.asarray(x, float)[:2] + np.asarray(x, float)[2:4] * ts
+    return max(float(np.hypot(*(p1 - np.asarray(q1, float)[:2]))) - 0.5 * a_max * ts * ts,
+               0.0)
 
 
 def _fleet_mpc(settings: PlannerSettings) -> Any:
@@ -362,6 +395,9 @@ class FleetPlanner:
         self.auctions = 0
         self.conflict_resolves = 0
         self._next_auction_k = 0
+        # flown (simulate): cap each separation row at what one sample of braking from the
+        # estimate can keep (:func:`reachable_gap`)
+        self.cap_separation = False
 
     @property
     def is_mpc(self) -> bool:
@@ -412,6 +448,7 @@ class FleetPlanner:
                 planner.nlp_cache = cache
                 planner.type_key = m.kind
                 planner.neighbours = []
+                planner.cap_separation = self.cap_separation
                 planner.name = self.settings.kind
                 if n > 1:
                     planner.region_labels = labels
@@ -610,4 +647,4 @@ def min_pair_distance(a: np.ndarray, b: np.ndarray) -> float:
 
 
 __all__ = ["REAUCTION_PERIOD", "FleetPlanner", "PlanComms", "Received", "equal_mass_strips",
-           "member_problem", "min_pair_distance", "separation_radius"]
+           "member_problem", "min_pair_distance", "reachable_gap", "separation_radius"]

@@ -308,7 +308,8 @@ class FleetLoop:
     problem : CoverageProblem
         The mission's numbers (with the navigation margin, as the planners see them).
     separation : float
-        The fleet's separation (m).
+        The fleet's separation (m): the true positions are judged against it (the plans
+        against the planners' own, ``fleet.separation``).
     sinks : list of Sink
         Fleet-wide outputs (log events; records are kept per vehicle).
     progress : callable, optional
@@ -485,9 +486,12 @@ class FleetLoop:
         return [d for d in out if d is not None]
 
     def _conflict(self, a: Decision, b: Decision) -> bool:
-        if a.predicted is None or b.predicted is None or self.separation <= 0.0:
+        # plans are compared with the separation the planners keep (flown: widened by
+        # the keep-in margins), the true positions with the mission's
+        sep = self.fleet.separation
+        if a.predicted is None or b.predicted is None or sep <= 0.0:
             return False
-        return min_pair_distance(a.predicted[1:], b.predicted[1:]) < self.separation
+        return min_pair_distance(a.predicted[1:], b.predicted[1:]) < sep
 
     def _step(self, k: int) -> None:
         t = k * self.Ts
@@ -574,7 +578,7 @@ class FleetLoop:
                                                                   new[j]))
 
     def _measure_predicted(self, decisions: list[Decision]) -> None:
-        s, sep = self.sep, self.separation
+        s, sep = self.sep, self.fleet.separation
         for j in range(self.n):
             for i in range(j):
                 a, b = decisions[i].predicted, decisions[j].predicted
