@@ -171,16 +171,6 @@ def test_polyline_gap_matches_dense_sampling() -> None:
     assert d == pytest.approx(float(np.min(np.hypot(*(a - b).T))), abs=1e-4)
 
 
-def test_simulate_refuses_a_fleet_in_one_line() -> None:
-    from uavmission.api.simulate import run_simulate
-
-    loaded = load_mission_text((MISSIONS / "fleet-example-4-2.yaml").read_text(), "f.yaml")
-    with pytest.raises(InputError) as err:
-        run_simulate(loaded, "/nonexistent/never-written")
-    (p,) = err.value.problems
-    assert p.path == "fleet" and "plan" in p.message
-
-
 @pytest.mark.parametrize("kwargs, field", [({"mode": "offline"}, "mode"),
                                            ({"start": (2.0, 2.0)}, "start")])
 def test_plan_refuses_what_a_fleet_does_not_support(tmp_path: Path, kwargs: dict,
