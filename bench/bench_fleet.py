@@ -1,8 +1,9 @@
 # ruff: noqa: E402  (BLAS threads are set before numpy is imported)
 """Benchmark of fleets (issue #18; a script, not a test): prints a markdown table.
 
-    /work/main/.venv/bin/python bench/bench_fleet.py           # example 3 and 4 (~5 min)
-    /work/main/.venv/bin/python bench/bench_fleet.py --quick   # example 4 only
+    /work/main/.venv/bin/python bench/bench_fleet.py             # example 3 and 4 (~5 min)
+    /work/main/.venv/bin/python bench/bench_fleet.py --quick     # example 4 only
+    /work/main/.venv/bin/python bench/bench_fleet.py --simulate  # the flown table (~3 min)
 
 Every run is the fleet loop of ``uavmission plan`` (``runner.fleet.FleetLoop``: the
 vehicles' planners on the nominal double integrator, the fleet's coverage H_k on the
@@ -23,6 +24,12 @@ this run:
 * solve — the per-vehicle median solve time over the single vehicle's median, same run
   (target ≤ 1.5);
 * loss — mean H with 10 % of the plan messages lost over mean H without (target ≥ 0.95).
+
+``--simulate``: the bundled fleet missions (fleet-example-4-2, -3) flown by
+``uavmission simulate`` on the quadrotor in 3 m/s wind with the ``gps`` profile, seeds
+1–3: flown H(T) against the planned H(T) (``plan`` of the same mission), the closest
+true approach against the separation, separation violations and true samples outside the
+area, in a no-fly zone or off the altitude band, solver failures and hold steps.
 """
 
 from __future__ import annotations
@@ -89,6 +96,40 @@ def run(text: str, kind: str = "mpc") -> dict:
             "fail": sum(c.solver_failures for c in loop.counts)}
 
 
+def simulate_table(seeds: tuple[int, ...] = (1, 2, 3)) -> None:
+    """The flown fleets (``--simulate``): one row per mission and seed, printed."""
+    import tempfile
+
+    from uavmission.api.plan import run_plan
+    from uavmission.api.simulate import SimulateOptions, run_simulate
+    from uavmission.config.loader import load_mission
+
+    print("| mission | seed | H(T) planned | H(T) flown | flown / planned | closest true "
+          "approach (m; separation 2) | separation viol. | area / no-fly / altitude viol. | "
+          "solver failures | hold steps | planned separation (m) | wall s |")
+    print("|" + "---|" * 12)
+    for name in ("fleet-example-4-2.yaml", "fleet-example-4-3.yaml"):
+        loaded = load_mission(MISSIONS / name)
+        with tempfile.TemporaryDirectory() as tmp:
+            planned = run_plan(loaded, Path(tmp) / "plan", record=False).summary
+            for seed in seeds:
+                t0 = time.perf_counter()
+                opts = SimulateOptions(plant="quadrotor", wind_speed=3.0, gps="gps",
+                                       seed=seed, record=False)
+                s = run_simulate(loaded, Path(tmp) / f"sim-{seed}", opts).summary
+                wall = time.perf_counter() - t0
+                v = s["violations"]
+                f = s["fleet"]
+                print(f"| {name.removesuffix('.yaml')} | {seed} | "
+                      f"{planned['coverage_final']:.4f} | {s['coverage_final']:.4f} | "
+                      f"{s['coverage_final'] / planned['coverage_final']:.3f} | "
+                      f"{f['min_separation_flown']:.2f} | {f['separation_violations']} | "
+                      f"{v['area']['samples']} / {v['no_fly']['samples']} / "
+                      f"{v['altitude']['samples']} | {s['solver_failures']} | "
+                      f"{s['hold_steps']} | {f['separation_planned']:.2f} | {wall:.0f} |",
+                      flush=True)
+
+
 def reach_fraction(fleet: dict, target: float) -> float:
     """First time the fleet's H reaches ``target``, over T (inf when it never does)."""
     idx = np.flatnonzero(fleet["H"] >= target)
@@ -98,7 +139,12 @@ def reach_fraction(fleet: dict, target: float) -> float:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="coverage example 4 only")
+    parser.add_argument("--simulate", action="store_true",
+                        help="the fleets flown (quadrotor, wind 3 m/s, GPS, seeds 1-3) only")
     args = parser.parse_args()
+    if args.simulate:
+        simulate_table()
+        return 0
     maps = ["coverage-example-4.yaml"] + ([] if args.quick else ["coverage-example-3.yaml"])
     rows = []
     for name in maps:

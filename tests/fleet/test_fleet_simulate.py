@@ -173,13 +173,13 @@ def test_each_vehicle_has_its_own_reproducible_gps_stream(contest, tmp_path: Pat
     # the two streams differ (not one error shared by the fleet)
     assert np.max(np.abs(errors["a"] - errors["b"])) > 0.1
     # the same mission and seed fly the same again (here on the double integrator, cheap)
-    di = SimulateOptions(plant="double-integrator", gps="gps", seed=7, timing=False,
+    di = SimulateOptions(plant="double-integrator", gps="rtk", seed=7, timing=False,
                          record=False, duration=2.0)
     for name in ("r1", "r2"):
         run_simulate(load_mission_text(CONTEST), tmp_path / name, di)
     assert ((tmp_path / "r1" / "trajectory.csv").read_bytes()
             == (tmp_path / "r2" / "trajectory.csv").read_bytes())
-    other = SimulateOptions(plant="double-integrator", gps="gps", seed=8, timing=False,
+    other = SimulateOptions(plant="double-integrator", gps="rtk", seed=8, timing=False,
                             record=False, duration=2.0)
     run_simulate(load_mission_text(CONTEST), tmp_path / "r3", other)
     assert ((tmp_path / "r1" / "trajectory.csv").read_bytes()
@@ -289,3 +289,49 @@ def test_starts_closer_than_the_widened_separation_are_refused(tmp_path: Path) -
                          record=False, duration=2.0)
     run = run_simulate(load_mission_text(close, "close.yaml"), tmp_path / "di", di)
     assert run.summary["fleet"]["separation_planned"] == 2.0
+
+
+def test_a_flown_pair_below_the_separation_is_shown_not_only_counted() -> None:
+    from uavmission.api.fleet import fleet_planner
+    from uavmission.cli._common import fleet_rows, strict_failure
+    from uavmission.runner.fleet import FleetLoop
+    from uavmission.runner.sinks import EventList
+
+    mission = load_mission_text(CONTEST).mission
+    problem = coverage_problem(mission)
+    fleet = fleet_planner(mission, mission.planner)
+    events = EventList()
+    loop = FleetLoop(fleet, problem, separation=2.0, sinks=[events])
+    far = [np.array([5.0, 4.0, 0.0, 0.0]), np.array([15.0, 4.0, 0.0, 0.0])]
+    near = [np.array([5.0, 4.0, 0.0, 0.0]), np.array([6.5, 4.0, 0.0, 0.0])]
+    loop._measure_flown(near, far, 1.5)
+    loop._measure_flown(near, near, 1.6)
+    assert loop.sep.violations == 2 and loop.sep.first_violation_s == 1.5
+    (event,) = events.events  # the first sample of the pair is logged, with the distance
+    assert event[1] == "warning" and "a and b are 1.50 m apart" in event[2]
+    summary = {"fleet": {"vehicles": 2, "separation": 2.0, "coordination": "gauss-seidel",
+                         "comms": {"lost": 0, "messages": 10}, "min_separation_flown": 1.5,
+                         "separation_violations": 2, "first_separation_violation_s": 1.5},
+               "vehicles": [{"name": "a", "coverage_contribution": 0.1, "distance_m": 1.0,
+                             "min_separation_m": 1.5}]}
+    rows = dict(fleet_rows(summary))
+    assert "1.50 m" in rows["separation (true positions)"]
+    assert rows["separation (true positions)"].endswith("first at 1.5 s  <- VIOLATION")
+    assert strict_failure(summary) == 1  # --strict fails on it, as on the area's
+
+
+def test_cli_simulate_prints_the_fleet(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from uavmission.cli import app
+
+    mission = tmp_path / "contest.yaml"
+    mission.write_text(CONTEST)
+    res = CliRunner().invoke(app, ["simulate", str(mission), "-o", str(tmp_path / "run"),
+                                   "--plant", "double-integrator", "--gps", "rtk",
+                                   "--duration", "2", "--strict", "--no-timing"])
+    assert res.exit_code == 0, res.output
+    assert "separation (true positions)" in res.output
+    assert "vehicle a" in res.output and "vehicle b" in res.output
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["fleet"]["separation_violations"] == 0

@@ -82,8 +82,9 @@ class Fleet(_Strict):
     """Several vehicles covering one map with a distributed MPC."""
 
     separation: Annotated[float, Field(ge=0.0, le=lim.MAX_COORDINATE)] = Field(
-        2.0, description="Least horizontal distance between any two vehicles at every "
-        "sample (m).")
+        2.0, description="Least horizontal distance between any two vehicles' true "
+        "positions at every sample (m); simulate's planners keep √2 × the keep-in margin "
+        "more between the vehicles' estimates.")
     coordination: Literal["gauss-seidel", "jacobi"] = Field(
         "gauss-seidel", description="gauss-seidel: the vehicles plan one after the other "
         "each sample, each seeing the plans just made; jacobi: all plan at once from the "
