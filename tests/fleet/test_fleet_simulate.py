@@ -231,6 +231,9 @@ def test_report_of_a_fleet_simulate_run(contest, tmp_path: Path) -> None:
     assert {"fleet_paths", "fleet_footprints", "fleet_separation", "fleet_errors"} <= names
     (row,) = result.runs
     assert row.coverage_at["T"] == pytest.approx(summary["coverage_final"], abs=1e-9)
+    # the summary row counts every vehicle's solves and true positions
+    assert row.solver_failures == summary["solver_failures"]
+    assert row.violations == summary["area_violations"]
     log = read_run(out)
     assert vehicle_radii(log) == {"a": 1.0, "b": 1.5}
     if not available():

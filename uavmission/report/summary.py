@@ -102,15 +102,27 @@ def summarise(run: RunLog) -> RunSummary:
     ts = float(p["sample_time"])
     t_h, h = traj.t, traj.coverage
     fleet = run.topic(_FLEET_METRICS)
+    ms = run.metric("solve_time_ms")
+    solves = steps
+    positions = None
     if not steps and fleet:  # a fleet logs the fleet's H_k on its own topic
         t_h = np.array([row[0] for row in fleet])
         h = np.array([row[1].get("coverage", math.nan) for row in fleet], dtype=float)
         steps = [row[1] for row in fleet if not row[1].get("final")]
+        # every vehicle's solves and true positions (its own topics)
+        from uavmission.report.fleet import vehicle_paths
+
+        names = list(vehicle_paths(run))
+        solves = [m for n in names for _, m in run.topic(f"/uav/{n}/metrics")
+                  if m.get("status") != _FINAL_STATUS]
+        ms = np.array([np.nan if m.get("solve_time_ms") is None else m["solve_time_ms"]
+                       for m in solves], dtype=float)
+        positions = np.vstack([xy for _, xy in vehicle_paths(run).values()] or
+                              [np.zeros((0, 2))])
     at = {
         name: coverage_at(t_h, h, T * frac, ts)
         for name, frac in (("T/4", 0.25), ("T/2", 0.5), ("T", 1.0))
     }
-    ms = run.metric("solve_time_ms")
     ms = ms[np.isfinite(ms)]
     stats = (
         (float(np.median(ms)), float(np.percentile(ms, 95)), float(np.max(ms)))
@@ -118,7 +130,7 @@ def summarise(run: RunLog) -> RunSummary:
         else (math.nan,) * 3
     )
     settings = {k: v for k, v in run.settings.items() if k != "planner"}
-    depths = violation_depths(run)
+    depths = violation_depths(run, positions)
     return RunSummary(
         label=run.label,
         mission=run.mission_name,
@@ -134,8 +146,8 @@ def summarise(run: RunLog) -> RunSummary:
         solve_ms_median=stats[0],
         solve_ms_p95=stats[1],
         solve_ms_max=stats[2],
-        solver_failures=_count_solver_failures(steps),
-        limit_fallbacks=_count_limit_fallbacks(steps),
+        solver_failures=_count_solver_failures(solves),
+        limit_fallbacks=_count_limit_fallbacks(solves),
         wall_s=run.wall_s,
         violations=int(np.isfinite(depths).sum()),
         violation_worst_m=float(np.nanmax(depths)) if np.isfinite(depths).any() else math.nan,
@@ -150,7 +162,7 @@ def _boundary_distance(p: np.ndarray, poly: np.ndarray) -> float:
     return float(np.min(distance_point_to_segment(p, v, np.roll(v, -1, axis=0))))
 
 
-def violation_depths(run: RunLog) -> np.ndarray:
+def violation_depths(run: RunLog, positions: np.ndarray | None = None) -> np.ndarray:
     """How far each logged (true, flown) position is outside the area or inside a no-fly
     zone, checked against the flight envelope rebuilt from the log's own problem record.
 
@@ -163,6 +175,8 @@ def violation_depths(run: RunLog) -> np.ndarray:
     ----------
     run : RunLog
         The decoded run log.
+    positions : numpy.ndarray, optional
+        (K, 2) positions to check in place of the logged path (a fleet's vehicles).
 
     Returns
     -------
@@ -170,7 +184,7 @@ def violation_depths(run: RunLog) -> np.ndarray:
         (K,) distances (m), NaN where the position is allowed.
     """
     env = run.problem.envelope
-    pos = run.trajectory.positions
+    pos = run.trajectory.positions if positions is None else np.asarray(positions, float)
     out = np.full(len(pos), np.nan)
     for k, p in enumerate(pos):
         if env.position_ok(p) is None:
