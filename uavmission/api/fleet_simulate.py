@@ -153,14 +153,14 @@ def check_planned_starts(fleet: Any, separation: float, margin: float, file: str
 
     Parameters
     ----------
-    file : str
-        The mission file, named in the problems.
     fleet : FleetPlanner
         The fleet (its ``separation`` is the widened one).
     separation : float
         The mission's separation (m).
     margin : float
         The keep-in margin (m).
+    file : str
+        The mission file, named in the problems.
 
     Raises
     ------
