@@ -338,3 +338,20 @@ def test_cli_simulate_prints_the_fleet(tmp_path: Path) -> None:
     assert "vehicle a" in res.output and "vehicle b" in res.output
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["fleet"]["separation_violations"] == 0
+
+
+def test_a_fleet_stopped_during_setup_still_writes_its_folder(tmp_path: Path,
+                                                              monkeypatch) -> None:
+    from uavmission.planners.fleet import FleetPlanner
+
+    def interrupted(self, problem):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(FleetPlanner, "reset", interrupted)
+    run = run_simulate(load_mission_text(CONTEST, "c.yaml"), tmp_path / "run", QUAD)
+    assert run.interrupted and run.summary["status"] == "interrupted"
+    per = _by_vehicle(tmp_path / "run" / "trajectory.csv")
+    assert sorted(per) == ["a", "b"]
+    for name, start in (("a", (5.0, 4.0)), ("b", (15.0, 4.0))):
+        (row,) = per[name]  # the closing row: the start, held
+        assert (row["x"], row["y"]) == start and (row["ref_x"], row["ref_y"]) == start

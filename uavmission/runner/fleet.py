@@ -451,10 +451,12 @@ class FleetLoop:
         f = self.flown[i]
         ref = self.pilots[i].reference if self.pilots else None
         snap = f.vehicle.snapshot()
+        # stopped before the pilots were made (during setup): the reference is the start
+        held = ((float(x[0]), float(x[1]), float(snap.z)), (0.0, 0.0, 0.0))
         return StepRecord(
             self.steps_done, t, x, np.zeros(2), self.coverage,
             estimate=f.navigation.estimate(t, x),
-            reference=ref.at(t)[:2] if ref is not None else None,
+            reference=ref.at(t)[:2] if ref is not None else held,
             estimate_z=float(snap.z + f.navigation.error.at(t)[2]), vehicle=snap,
             wind=f.wind.at(t) if f.wind else None, final=True)
 
