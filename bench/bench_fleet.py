@@ -3,7 +3,7 @@
 
     /work/main/.venv/bin/python bench/bench_fleet.py             # example 3 and 4 (~5 min)
     /work/main/.venv/bin/python bench/bench_fleet.py --quick     # example 4 only
-    /work/main/.venv/bin/python bench/bench_fleet.py --simulate  # the flown table (~3 min)
+    /work/main/.venv/bin/python bench/bench_fleet.py --simulate  # the flown table (~6-12 min)
 
 Every run is the fleet loop of ``uavmission plan`` (``runner.fleet.FleetLoop``: the
 vehicles' planners on the nominal double integrator, the fleet's coverage H_k on the
