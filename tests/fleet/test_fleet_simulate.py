@@ -355,3 +355,24 @@ def test_a_fleet_stopped_during_setup_still_writes_its_folder(tmp_path: Path,
     for name, start in (("a", (5.0, 4.0)), ("b", (15.0, 4.0))):
         (row,) = per[name]  # the closing row: the start, held
         assert (row["x"], row["y"]) == start and (row["ref_x"], row["ref_y"]) == start
+
+
+def test_the_capped_separation_is_always_reachable_at_the_first_stage() -> None:
+    from uavmission.planners.fleet import reachable_gap
+
+    rng = np.random.default_rng(3)
+    a_max, ts = 4.0, 0.1
+    for _ in range(200):
+        x = np.concatenate([rng.uniform(-5, 5, 2), rng.uniform(-4, 4, 2)])
+        q1 = rng.uniform(-5, 5, 2)
+        gap = reachable_gap(x, q1, a_max, ts)
+        p1 = x[:2] + x[2:] * ts
+        away = (p1 - q1) / max(float(np.hypot(*(p1 - q1))), 1e-12)
+        # full acceleration away from the other's point keeps at least the capped gap
+        reached = float(np.hypot(*(p1 + 0.5 * a_max * ts * ts * away - q1)))
+        assert reached >= gap - 1e-12
+        # and no control of at most a_max gets closer than it
+        u = rng.normal(size=(64, 2))
+        u *= a_max * rng.uniform(0, 1, (64, 1)) / np.hypot(*u.T)[:, None]
+        nearest = np.min(np.hypot(*(p1 + 0.5 * u * ts * ts - q1).T))
+        assert nearest >= gap - 1e-12
