@@ -55,22 +55,28 @@ from uavmission.planners.problem import coverage_problem
 from uavmission.runner.fleet import FleetLoop
 
 MISSIONS = ROOT / "missions"
-VEHICLES = {
-    1: ["    - {name: a, start: {position: [1.0, 1.0]}}"],
-    2: ["    - {name: a, start: {position: [1.0, 1.0]}}",
-        "    - {name: b, start: {position: [19.0, 1.0]}}"],
-    3: ["    - {name: a, start: {position: [1.0, 1.0]}}",
-        "    - {name: b, start: {position: [19.0, 1.0]}, footprint_radius: 1.5}",
-        "    - {name: c, start: {position: [10.0, 19.0]}, footprint_radius: 1.25}"],
-}
+# Starts as fractions of the area's box ([1, 1], [19, 1], [10, 19] on the 20 m maps) and
+# footprint radii as multiples of the mission's (1, 1.5, 1.25 for a, b, c).
+STARTS = {1: [(0.05, 0.05)], 2: [(0.05, 0.05), (0.95, 0.05)],
+          3: [(0.05, 0.05), (0.95, 0.05), (0.5, 0.95)]}
+RADII = {1: [None], 2: [None, None], 3: [None, 1.5, 1.25]}
 
 
 def fleet_text(base: str, n: int, coordination: str = "gauss-seidel", loss: float = 0.0
                ) -> str:
-    """The mission ``base`` with a fleet of ``n`` appended."""
+    """The mission ``base`` with a fleet of ``n`` appended (starts at fixed fractions of
+    its area's box, footprint radii scaled from the mission's)."""
+    mission = load_mission_text(base).mission
+    x0, y0, x1, y1 = mission.area.bounds()
+    r = float(mission.sensor.footprint_radius)
+    lines = []
+    for name, (fx, fy), scale in zip("abc", STARTS[n], RADII[n], strict=False):
+        px, py = x0 + fx * (x1 - x0), y0 + fy * (y1 - y0)
+        extra = "" if scale is None else f", footprint_radius: {scale * r:g}"
+        lines.append(f"    - {{name: {name}, start: {{position: [{px:g}, {py:g}]}}{extra}}}")
     return (base + f"fleet:\n  separation: 2.0\n  coordination: {coordination}\n"
             f"  comms: {{period: 0.1, loss: {loss}, seed: 1}}\n  vehicles:\n"
-            + "\n".join(VEHICLES[n]) + "\n")
+            + "\n".join(lines) + "\n")
 
 
 def run(text: str, kind: str = "mpc") -> dict:
@@ -139,13 +145,16 @@ def reach_fraction(fleet: dict, target: float) -> float:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="coverage example 4 only")
+    parser.add_argument("--maps", default="coverage-example-4,coverage-example-3",
+                        help="comma-separated bundled missions (default: examples 4 and 3)")
     parser.add_argument("--simulate", action="store_true",
                         help="the fleets flown (quadrotor, wind 3 m/s, GPS, seeds 1-3) only")
     args = parser.parse_args()
     if args.simulate:
         simulate_table()
         return 0
-    maps = ["coverage-example-4.yaml"] + ([] if args.quick else ["coverage-example-3.yaml"])
+    maps = ["coverage-example-4.yaml"] if args.quick else [
+        f"{m.strip()}.yaml" for m in args.maps.split(",") if m.strip()]
     rows = []
     for name in maps:
         base = (MISSIONS / name).read_text()

@@ -19,7 +19,11 @@ ALL = [*CHAPTER2, *GAZEBO, "coverage-nofly.yaml"]
 # Missions of our own where the route across the map matters (not from the thesis).
 ROUTE = ["coverage-scattered.yaml", "coverage-river.yaml", "coverage-ring.yaml"]
 # Coverage example 4 flown by fleets (issue #18).
-FLEET = ["fleet-example-4-2.yaml", "fleet-example-4-3.yaml"]
+FLEET = ["fleet-example-4-2.yaml", "fleet-example-4-3.yaml", "fleet-scattered-2.yaml",
+         "fleet-scattered-3.yaml"]
+# The single-vehicle mission each fleet mission adds its fleet to.
+FLEET_BASE = {"fleet-example-4": "coverage-example-4.yaml",
+              "fleet-scattered": "coverage-scattered.yaml"}
 
 
 def load(name: str):
@@ -40,12 +44,15 @@ def test_cli_validates_every_bundled_mission() -> None:
 
 
 @pytest.mark.parametrize("name", FLEET)
-def test_fleet_missions_are_example_4_with_a_fleet(name: str) -> None:
-    base = load("coverage-example-4.yaml").mission
+def test_fleet_missions_are_their_base_mission_with_a_fleet(name: str) -> None:
+    base = load(FLEET_BASE[name[:-7]]).mission
     m = load(name).mission
     assert m.fleet is not None and len(m.fleet.vehicles) == int(name[-6])
     same = m.model_dump(exclude={"name", "fleet"}) == base.model_dump(exclude={"name", "fleet"})
-    assert same and m.fleet.vehicles[0].start.position == base.start.position
+    assert same
+    # The first vehicle starts at (or, on the wide map, within 1.5 m of) the mission start.
+    gap = np.hypot(*(np.subtract(m.fleet.vehicles[0].start.position, base.start.position)))
+    assert gap <= 1.5
     if len(m.fleet.vehicles) == 3:  # one fleet mixes footprint radii
         assert len({v.footprint_radius for v in m.fleet.vehicles}) == 3
 
