@@ -236,6 +236,46 @@ class TrackingMPC(_Strict):
     )
 
 
+class Search(_Strict):
+    """How the UAV searches while the target is not in view (issue 19, item 2).
+
+    `mpc`: the tracking MPC's own search — (3.37) over its 1.5 s horizon with the
+    beyond-horizon guidance and attractor of ``target.mpc``. `route`: candidate routes
+    (expanding spirals around the predicted belief's mean and heaviest components, each
+    drifting with its mean velocity, flown within v_max and a_max) scored by the
+    probability of first detection over ``lookahead`` seconds on particles drawn from the
+    belief and moved by the motion model, re-planned every ``replan_period``; the MPC
+    follows the best route's points (docs/formulation.md, "Route search").
+    """
+
+    planner: Literal["mpc", "route"] = Field(
+        "mpc", description="`mpc` (default) the tracking MPC's own search; `route` the "
+        "route search over the predicted belief (bench/bench_track.py measures both).")
+    lookahead: float = Field(
+        8.0, ge=1.0, le=60.0, description="Length of a candidate route (s).")
+    replan_period: float = Field(
+        2.0, ge=0.1, le=30.0, description="Time between re-plans while searching (s).")
+    particles: int = Field(
+        1000, ge=100, le=20000, description="Particles drawn from the belief per plan "
+        "(count; the plan's cost grows linearly with it).")
+    spacings: tuple[Annotated[float, Field(ge=0.5, le=10.0)], ...] = Field(
+        (1.5, 2.0, 3.0), min_length=1, max_length=8, description="Spiral lane spacings "
+        "tried, in footprint radii.")
+    radii: tuple[Annotated[float, Field(ge=0.0, le=20.0)], ...] = Field(
+        (0.5, 1.5, 3.0), min_length=1, max_length=8, description="Initial spiral radii "
+        "tried, in footprint radii.")
+    angles: int = Field(8, ge=1, le=36, description="Entry angles tried (count, equally "
+                        "spaced).")
+    datums: int = Field(4, ge=1, le=8, description="Spiral centres tried: the belief's "
+                        "mean and the means of its datums − 1 heaviest components (count).")
+    tolerance: float = Field(
+        0.25, gt=0.0, le=5.0, description="How close the MPC keeps each predicted "
+        "position to the route's point of the same sample (m): the radius of the edge "
+        "form it tracks the route with.")
+    seed: int = Field(0, ge=0, le=2**31 - 1, description="The route planner's own "
+                      "random stream: the search does not depend on the run's seed.")
+
+
 class TurnRate(_Strict):
     """The turn rate ω of a ``coordinated-turn`` target (beyond the thesis, 3.4.1's
     nonlinear model): its prior, independent of [x, y, vx, vy] in every component, and its
@@ -269,6 +309,7 @@ class Target(_Strict):
     not_seen: NotSeen = Field(default_factory=NotSeen)
     reduction: Reduction = Field(default_factory=Reduction)
     mpc: TrackingMPC = Field(default_factory=TrackingMPC)
+    search: Search = Field(default_factory=Search)
 
     @model_validator(mode="after")
     def _checks(self) -> Target:

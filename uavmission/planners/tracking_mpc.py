@@ -121,6 +121,10 @@ class TrackingProblem:
     # A nonlinear target model for the horizon's prediction (3.28)–(3.29) (the coordinated
     # turn, :class:`uavmission.estimators.motion.TargetMotion`); None: A_e (3.21).
     motion: Any = None
+    # The route search (``target.search.planner: route``): a
+    # :class:`~uavmission.planners.search_route.RouteSettings`; None: the MPC's own search.
+    search: Any = None
+    search_tolerance: float = 0.25  # m: edge radius of the route's points while following
     tol: float = 1e-6
     max_iter: int = 100
     first_max_iter: int = 500
@@ -128,7 +132,8 @@ class TrackingProblem:
     @classmethod
     def from_settings(cls, mpc: Any, *, radius: float, max_speed: float, max_accel: float,
                       sample_time: float, horizon: int, target_matrix: np.ndarray,
-                      noise: ProcessNoise, motion: Any = None) -> TrackingProblem:
+                      noise: ProcessNoise, motion: Any = None,
+                      search: Any = None) -> TrackingProblem:
         """The problem from a mission's ``target.mpc`` section and the UAV's numbers.
 
         Parameters
@@ -151,11 +156,25 @@ class TrackingProblem:
             The target's process noise (3.25).
         motion : TargetMotion, optional
             A nonlinear target model (the coordinated turn); None: ``target_matrix``.
+        search : uavmission.config.target.Search, optional
+            The mission's ``target.search`` section; ``planner: route`` makes the MPC
+            follow the route search while the target is not in view.
 
         Returns
         -------
         TrackingProblem
         """
+        route = None
+        tolerance = 0.25
+        if search is not None and search.planner == "route":
+            from uavmission.planners.search_route import RouteSettings
+
+            route = RouteSettings(
+                lookahead=float(search.lookahead), replan_period=float(search.replan_period),
+                particles=int(search.particles), spacings=tuple(search.spacings),
+                radii=tuple(search.radii), angles=int(search.angles),
+                datums=int(search.datums), seed=int(search.seed))
+            tolerance = float(search.tolerance)
         return cls(radius=float(radius), max_speed=float(max_speed),
                    max_accel=float(max_accel), sample_time=float(sample_time),
                    horizon=int(horizon), target_matrix=target_matrix, noise=noise,
@@ -166,7 +185,7 @@ class TrackingProblem:
                    effort_weight=float(mpc.effort_weight),
                    detection_speed_penalty=float(mpc.detection_speed_penalty),
                    control_change_weight=float(getattr(mpc, "control_change_weight", 0.0)),
-                   motion=motion)
+                   motion=motion, search=route, search_tolerance=tolerance)
 
 
 @dataclass
@@ -256,6 +275,22 @@ def edge_parameters(stages: list[tuple[np.ndarray, np.ndarray, np.ndarray]], slo
         out[j, :m, 0] = np.log(np.maximum(w, 1e-300))
         out[j, :m, 1:3] = mu
         out[j, :m, 3] = 1.0 / s
+    return out
+
+
+def route_parameters(points: np.ndarray, slots: int, tolerance: float) -> np.ndarray:
+    """(N, K, 7) edge slots that keep stage j within ``tolerance`` of route point j.
+
+    One slot per stage, the route's point as its mean, the edge radius ``tolerance`` and
+    the edge scale ``tolerance``/4: inside that disc the stage's term is flat, outside it
+    falls steeply, so the MPC follows the route without fighting its own sampling.
+    """
+    pts = np.asarray(points, float)
+    out = _blank_slots(len(pts), slots)
+    out[:, :, 4] = tolerance
+    out[:, 0, 0] = 0.0
+    out[:, 0, 1:3] = pts
+    out[:, 0, 3] = _LOGISTIC_PROBIT / max(0.25 * tolerance, _EDGE_MIN_SIGMA)
     return out
 
 
@@ -351,6 +386,16 @@ class TrackingMPC:
         self.Ks = max(1, int(problem.guidance_slots))
         self.Ts = float(problem.sample_time)
         self.A, self.B = double_integrator(self.Ts)
+        self.route = None
+        if problem.search is not None:
+            from uavmission.planners.search_route import RoutePlanner
+
+            self.route = RoutePlanner(problem.search, radius=problem.radius,
+                                      max_speed=problem.max_speed,
+                                      max_accel=problem.max_accel,
+                                      sample_time=problem.sample_time,
+                                      target_matrix=problem.target_matrix,
+                                      noise=problem.noise)
         self._build()
         self.reset()
 
@@ -453,11 +498,16 @@ class TrackingMPC:
         self._f_fun = self._f_funs[self._mode(False)[1]]
 
     def _forms(self) -> list[str]:
-        """The NLP forms this objective needs (both for "auto")."""
-        return list(dict.fromkeys(form for _, form in _MODES[self.problem.objective]))
+        """The NLP forms this objective needs (both for "auto"; "edge" for the route)."""
+        forms = [form for _, form in _MODES[self.problem.objective]]
+        if self.problem.search is not None:
+            forms.append("edge")
+        return list(dict.fromkeys(forms))
 
     def _mode(self, in_view: bool) -> tuple[str, str]:
         """(slot parameters, NLP form) at a sample with or without the target in view."""
+        if not in_view and self.problem.search is not None:
+            return "route", "edge"
         return _MODES[self.problem.objective][int(in_view)]
 
     def reset(self) -> None:
@@ -466,6 +516,8 @@ class TrackingMPC:
         self.failures = 0
         self.last_params: np.ndarray | None = None
         self._u_prev = np.zeros(2)  # the last command u_{−1} (the UAV starts unaccelerated)
+        if self.route is not None:
+            self.route.reset()
 
     # ------------------------------------------------------------------ helpers
     def split(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -487,10 +539,20 @@ class TrackingMPC:
         """The NLP's parameter vector: x_k and the horizon's slot parameters (``in_view``:
         the target was detected at this sample, which picks the "auto" objective's form)."""
         pr = self.problem
-        stages = horizon_beliefs(belief, pr.target_matrix, pr.noise, self.N, self.K,
-                                 pr.motion)
         kind = self._mode(in_view)[0]
-        if kind == "edge":
+        stages = [] if kind == "route" else horizon_beliefs(
+            belief, pr.target_matrix, pr.noise, self.N, self.K, pr.motion)
+        if self.route is not None and in_view:
+            self.route.reset()  # a search after a loss re-plans from the belief then
+        if kind == "route":
+            # Follow the route search: every stage kept within the tolerance of the
+            # route's point of the same sample (the edge form, one slot per stage).
+            ref = self.route.reference(max(self.k, 0), np.asarray(state, float), belief,
+                                       self.N)
+            slot = route_parameters(ref, self.K, pr.search_tolerance)
+            guide = _blank_slots(1, self.Ks)[0]
+            attr = np.zeros(4)
+        elif kind == "edge":
             # The target is in view: no beyond-horizon guidance, no attractor (nothing lost).
             slot = edge_parameters(stages, self.K, pr.radius)
             guide = _blank_slots(1, self.Ks)[0]

@@ -66,7 +66,8 @@ class TrackParts:
         return TrackingMPC(TrackingProblem.from_settings(
             self.target.mpc, radius=p.radius, max_speed=p.max_speed, max_accel=p.max_accel,
             sample_time=p.sample_time, horizon=self.horizon, target_matrix=self.filter.A,
-            noise=self.filter.noise, motion=self.filter.motion))
+            noise=self.filter.noise, motion=self.filter.motion,
+            search=getattr(self.target, "search", None)))
 
 
 @dataclass(frozen=True)
