@@ -52,6 +52,7 @@ class Setup:
         p = parts.problem
         self.parts = parts
         self.Ts, self.radius, self.max_speed = p.sample_time, p.radius, p.max_speed
+        self.max_accel = p.max_accel
         self.start, self.prior = p.start, parts.prior
         self.noise, self.A = parts.filter.noise, parts.filter.A
 
@@ -288,6 +289,66 @@ def drifting_spiral_path(setup: Setup, duration: float, spacing: float) -> np.nd
     return np.array(out)
 
 
+def particle_lookahead_path(setup: Setup, duration: float, particles: int = 3000,
+                            segment: float = 1.0, segments: int = 3,
+                            turns: tuple[float, ...] = (0.0, 0.5236, -0.5236, 1.0472,
+                                                        -1.0472, 1.5708, -1.5708),
+                            seed: int = 1, flyable: bool = False) -> np.ndarray:
+    """A particle look-ahead planner for comparison (bench only): bootstrap ``particles``
+    from the prior, every ``segment`` seconds score the 7³ = 343 paths of ``segments``
+    straight legs at v_max (each leg's heading the previous one's turned by one of
+    ``turns`` rad; the first from the current heading, toward the prior's mean at the
+    start) by the probability of first detection along them on the surviving particles
+    (exact disc), fly the best one's first leg, drop the particles it saw (the exact
+    not-seen update) and move the rest by the motion model. It ignores a_max, as the
+    spiral does (an optimistic baseline), unless ``flyable``: then each candidate is the
+    legs flown from the UAV's state within v_max and a_max by the route search's pursuit
+    law (``search_route.pursue``). Its particles come from their own stream."""
+    from uavmission.planners.search_route import (
+        detection_probability,
+        propagate,
+        pursue,
+        sample_belief,
+    )
+
+    rng = np.random.default_rng(seed)
+    Ts, vmax, r = setup.Ts, setup.max_speed, setup.radius
+    steps, seg = int(round(duration / Ts)), int(round(segment / Ts))
+    x = sample_belief(setup.prior, particles, rng)
+    pos = setup.start[:2].astype(float).copy()
+    vel0 = np.asarray(setup.start[2:4], float).copy() if len(setup.start) >= 4 else np.zeros(2)
+    d = setup.prior.mean()[:2] - pos
+    heading = float(np.arctan2(d[1], d[0]))
+    grid = np.array(np.meshgrid(*[turns] * segments, indexing="ij")).reshape(segments, -1).T
+    out = []
+    advance = target_step(setup)
+    while len(out) < steps:
+        head = heading + np.cumsum(grid, axis=1)  # (C, segments)
+        vel = vmax * np.stack([np.cos(head), np.sin(head)], -1)  # (C, segments, 2)
+        vel = np.repeat(vel, seg, axis=1)  # (C, segments·seg, 2)
+        cand = pos + Ts * np.cumsum(vel, axis=1)
+        if flyable:
+            flown = pursue(np.concatenate([pos, vel0]), cand, Ts, vmax, setup.max_accel)
+            cand = flown[:, :, :2]
+        # the UAV at samples k+0..k+L−1 sees the particles of the same samples
+        cand0 = np.concatenate([np.repeat(pos[None, None], len(cand), 0), cand[:, :-1]], 1)
+        fut = np.concatenate([x[None, :, :2], propagate(x, setup.A, setup.noise,
+                                                        cand0.shape[1] - 1, rng)], 0)
+        best = int(np.argmax(detection_probability(cand0, fut, r)))
+        for j in range(seg):
+            if len(out) >= steps:
+                break
+            out.append(pos.copy())
+            seen = np.hypot(*(x[:, :2] - pos).T) < r
+            x = x[~seen] if (~seen).sum() > 10 else x
+            x = advance(x, rng)
+            pos = cand[best, j].copy()
+            if flyable:
+                vel0 = flown[best, j, 2:].copy()
+        heading = float(head[best, 0])
+    return np.array(out)
+
+
 def target_step(setup: Setup):
     """x_{k+1} = A x_k + w_k (3.39) for a batch of target states (P, 4), w_k drawn from the
     process-noise mixture: a function (x, rng) -> next x."""
@@ -349,6 +410,121 @@ def search_detection_probability(path: Path, duration: float, draws: int = 20000
     return out
 
 
+def prior_drawn_paths(setup: Setup, draws: int, steps: int, seed: int = 0) -> np.ndarray:
+    """``draws`` target position paths (steps, draws, 2) from the motion model (3.39),
+    initial states drawn from the prior (the same stream as :func:`detection_statistics`
+    with a prior-drawn truth, so the figures agree draw for draw)."""
+    rng = np.random.default_rng(seed)
+    pr = setup.prior
+    comp = rng.choice(pr.n_components, size=draws, p=pr.weights / pr.weights.sum())
+    L = np.linalg.cholesky(pr.covs)
+    x = pr.means[comp] + np.einsum("nij,nj->ni", L[comp], rng.standard_normal((draws, 4)))
+    advance = target_step(setup)
+    out = np.empty((steps, draws, 2))
+    for k in range(steps):
+        out[k] = x[:, :2]
+        x = advance(x, rng)
+    return out
+
+
+def first_detection(paths: np.ndarray, uav: np.ndarray, radius: float) -> np.ndarray:
+    """Sample index of the first detection (draws,) of a search path ``uav`` (K, 2)
+    against target paths (K, draws, 2); a huge number where never seen."""
+    K = min(len(uav), len(paths))
+    seen = np.zeros((K, paths.shape[1]), bool)
+    for k in range(K):
+        seen[k] = np.hypot(*(paths[k] - uav[k]).T) < radius
+    return np.where(seen.any(0), seen.argmax(0), 10 ** 9)
+
+
+def oracle_intercept(paths: np.ndarray, start: np.ndarray, max_speed: float, radius: float
+                     ) -> np.ndarray:
+    """First sample at which a UAV that knows the target's whole path could be on it:
+    ‖x_k − start‖ ≤ v_max·k·Ts + r (flying straight at v_max, no a_max) — the bound no
+    search can beat. Ts is folded into ``max_speed`` (metres per sample)."""
+    k = np.arange(len(paths))[:, None]
+    reach = np.hypot(*(paths - start[:2]).transpose(2, 0, 1)) <= max_speed * k + radius
+    return np.where(reach.any(0), reach.argmax(0), 10 ** 9)
+
+
+def search_table(examples: list[str], draws: int, duration: float | None,
+                 overrides: dict) -> None:
+    """Issue 19 item 2: P(found by 5 / 10 / T s) of each search on ``draws`` prior-drawn
+    target paths, every search against the same paths, in one run: the MPC's own search
+    (the default), the route search, the drifting spiral, the particle look-ahead flown
+    within a_max and without it, and two bounds — the best of the route search's first
+    candidates scored on these very paths (in-sample: the best this route family can do)
+    and the oracle that knows each target's path."""
+    from uavmission.planners.search_route import RoutePlanner, RouteSettings
+
+    print(f"\n# Search, issue 19 second pass: P(found by t) over {draws} prior-drawn target "
+          "paths, the same paths for every search\n")
+    print("| example | search | flyable (a_max) | P(found by 5 s) | P(found by 10 s) | "
+          "P(found by T) | median first detection s | planning s (wall) |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name in examples:
+        mission = load_mission(ROOT / "missions" / name).mission
+        T = float(mission.planner.duration) if duration is None else duration
+        target = _with_mpc(target_settings(mission), overrides)
+        route_t = target.model_copy(update={"search": target.search.model_copy(
+            update={"planner": "route"})})
+        mpc_t = target.model_copy(update={"search": target.search.model_copy(
+            update={"planner": "mpc"})})
+        setup = make_setup(mission, mpc_t)
+        K = int(round(T / setup.Ts))
+        paths = prior_drawn_paths(setup, draws, K)
+        rows: list[tuple[str, str, np.ndarray, float]] = []
+        for label, tg in (("MPC (target.search.planner: mpc)", mpc_t),
+                          ("route search (target.search.planner: route)", route_t)):
+            t0 = time.perf_counter()
+            _, uav = search_path(mission, tg, T)
+            rows.append((label, "yes (flown by the MPC)", first_detection(paths, uav,
+                         setup.radius), time.perf_counter() - t0))
+        t0 = time.perf_counter()
+        uav = drifting_spiral_path(setup, T, 2.0 * setup.radius)
+        rows.append(("drifting spiral, 2r lanes", "no", first_detection(paths, uav,
+                     setup.radius), time.perf_counter() - t0))
+        for fly in (True, False):
+            t0 = time.perf_counter()
+            uav = particle_lookahead_path(setup, T, flyable=fly)
+            rows.append(("particle look-ahead (3000 particles, 343 three-second paths)",
+                         "yes (pursuit)" if fly else "no",
+                         first_detection(paths, uav, setup.radius),
+                         time.perf_counter() - t0))
+        # In-sample bound of the route family: its first plan's candidates, flown from the
+        # start to T, each scored on these same paths; the best one.
+        t0 = time.perf_counter()
+        s = route_t.search
+        rp = RoutePlanner(RouteSettings(lookahead=T, particles=s.particles,
+                                        spacings=s.spacings, radii=s.radii, angles=s.angles,
+                                        datums=s.datums, seed=s.seed),
+                          radius=setup.radius, max_speed=setup.max_speed,
+                          max_accel=setup.max_accel, sample_time=setup.Ts,
+                          target_matrix=setup.A, noise=setup.noise)
+        x0 = np.concatenate([setup.start[:2], setup.start[2:4] if len(setup.start) >= 4
+                             else np.zeros(2)])
+        _, flown = rp.candidates(x0, setup.prior, K)
+        best, best_first = -1.0, None
+        for f in flown:
+            uav = np.vstack([x0[None, :2], f[:-1, :2]])
+            fd = first_detection(paths, uav, setup.radius)
+            if np.mean(fd < K) > best:
+                best, best_first = float(np.mean(fd < K)), fd
+        rows.append((f"bound: best of the route family's {len(flown)} candidates scored on "
+                     "these paths (in-sample)", "yes (pursuit)", best_first,
+                     time.perf_counter() - t0))
+        rows.append(("bound: oracle that knows the path (straight at v_max)", "no",
+                     oracle_intercept(paths, x0, setup.max_speed * setup.Ts, setup.radius),
+                     0.0))
+        for label, fly, fd, wall in rows:
+            t = fd * setup.Ts
+            found = fd < K
+            med = float(np.median(t[found])) if found.any() else float("nan")
+            print(f"| {name} | {label} | {fly} | {np.mean(t <= 5.0 + 1e-9):.3f} | "
+                  f"{np.mean(t <= 10.0 + 1e-9):.3f} | {np.mean(found):.3f} (T = {T:g} s) | "
+                  f"{med:.1f} | {wall:.0f} |", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=20)
@@ -369,9 +545,16 @@ def main() -> None:
                     help="only the double integrator vs quadrotor (calm) in-view table")
     ap.add_argument("--turning", action="store_true",
                     help="only the turning-target mission's region table")
+    ap.add_argument("--search", action="store_true",
+                    help="only the issue-19 search table (MPC, route search, baselines, "
+                    "bounds) over --detection-draws prior-drawn paths")
     args = ap.parse_args()
     seeds = list(range(1, args.seeds + 1))
     overrides = dict(kv.split("=", 1) for kv in args.mpc)
+    if args.search:
+        search_table([e for e in args.examples.split(",") if e], args.detection_draws,
+                     args.duration, overrides)
+        return
     if args.flown or args.turning:
         if args.flown:
             flown_table([e for e in args.examples.split(",") if e], seeds, args.duration)

@@ -252,9 +252,14 @@ class Search(_Strict):
         "mpc", description="`mpc` (default) the tracking MPC's own search; `route` the "
         "route search over the predicted belief (bench/bench_track.py measures both).")
     lookahead: float = Field(
-        8.0, ge=1.0, le=60.0, description="Length of a candidate route (s).")
+        30.0, ge=1.0, le=120.0, description="Length of a candidate route (s). Until the "
+        "first detection every look is a not-seen look, known in advance along a route, "
+        "so one route over the whole search is as good as re-planning; the default covers "
+        "the thesis' 30 s (a 8 s look-ahead re-planned every 2 s measured P(found by 30 s) "
+        "0.321 / 0.612 on the thesis' examples against 0.346 / 0.625).")
     replan_period: float = Field(
-        2.0, ge=0.1, le=30.0, description="Time between re-plans while searching (s).")
+        30.0, ge=0.1, le=120.0, description="Time between re-plans while searching (s); a "
+        "route is also re-planned when it runs out and after the target was in view.")
     particles: int = Field(
         1000, ge=100, le=20000, description="Particles drawn from the belief per plan "
         "(count; the plan's cost grows linearly with it).")

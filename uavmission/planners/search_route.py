@@ -283,9 +283,9 @@ class RouteSettings:
         The planner's own stream (the route does not depend on the run's seed).
     """
 
-    lookahead: float = 10.0
-    replan_period: float = 2.0
-    particles: int = 2000
+    lookahead: float = 30.0
+    replan_period: float = 30.0
+    particles: int = 1000
     spacings: tuple[float, ...] = (1.5, 2.0, 3.0)
     radii: tuple[float, ...] = (0.5, 1.5, 3.0)
     angles: int = 8
