@@ -447,15 +447,75 @@ def oracle_intercept(paths: np.ndarray, start: np.ndarray, max_speed: float, rad
     return np.where(reach.any(0), reach.argmax(0), 10 ** 9)
 
 
+def fly_knots(state: np.ndarray, knots: np.ndarray, per_knot: int, Ts: float, vmax: float,
+              amax: float) -> np.ndarray:
+    """Positions (R, K, 2) at samples 1..K of the double integrator (3.40) flying R
+    piecewise-constant acceleration sequences (R, n, 2) (``per_knot`` samples each),
+    clipped to a_max and to v_max."""
+    U = np.repeat(np.asarray(knots, float), per_knot, axis=1)
+    U = U * np.minimum(1.0, amax / np.maximum(np.linalg.norm(U, axis=2, keepdims=True),
+                                              1e-12))
+    R, K = U.shape[:2]
+    x = np.repeat(np.asarray(state, float)[None, :2], R, 0)
+    v = np.repeat(np.asarray(state, float)[None, 2:4], R, 0)
+    out = np.empty((R, K, 2))
+    for k in range(K):
+        vn = v + Ts * U[:, k]
+        vn = vn * np.minimum(1.0, vmax / np.maximum(np.linalg.norm(vn, axis=1,
+                                                                    keepdims=True), 1e-12))
+        x = x + 0.5 * Ts * (v + vn)
+        v = vn
+        out[:, k] = x
+    return out
+
+
+def optimised_flyable_path(setup: Setup, paths: np.ndarray, init: np.ndarray,
+                           iterations: int, population: int = 200, per_knot: int = 5,
+                           seed: int = 3) -> np.ndarray:
+    """An upper-bound estimate for flyable open-loop searches: the cross-entropy method over
+    accelerations held for ``per_knot`` samples, started from ``init`` (K, 4) flown states,
+    scored *on the very target paths it is measured on* (in-sample, so optimistic); the
+    UAV path (K, 2) at samples 0..K−1."""
+    from uavmission.planners.search_route import detection_probability
+
+    rng = np.random.default_rng(seed)
+    Ts, K = setup.Ts, len(init)
+    x0 = np.concatenate([setup.start[:2], setup.start[2:4] if len(setup.start) >= 4
+                         else np.zeros(2)])
+    v = np.vstack([x0[None, 2:], init[:, 2:]])
+    n = K // per_knot
+    mu = (np.diff(v, axis=0) / Ts)[: n * per_knot].reshape(n, per_knot, 2).mean(1)
+    sig = np.full_like(mu, 1.5)
+    target = paths[1: n * per_knot + 1]  # UAV at samples 1.. against the same samples
+    best, best_knots = -1.0, mu
+    for _ in range(int(iterations)):
+        Z = mu[None] + sig[None] * rng.standard_normal((population, n, 2))
+        Z[0] = best_knots
+        score = detection_probability(fly_knots(x0, Z, per_knot, Ts, setup.max_speed,
+                                                setup.max_accel), target, setup.radius)
+        elite = np.argsort(-score)[: max(2, population // 10)]
+        if score[elite[0]] > best:
+            best, best_knots = float(score[elite[0]]), Z[elite[0]].copy()
+        mu = 0.3 * mu + 0.7 * Z[elite].mean(0)
+        sig = 0.3 * sig + 0.7 * Z[elite].std(0) + 0.05
+    flown = fly_knots(x0, best_knots[None], per_knot, Ts, setup.max_speed,
+                      setup.max_accel)[0]
+    return np.vstack([x0[None, :2], flown])[:K]
+
+
 def search_table(examples: list[str], draws: int, duration: float | None,
-                 overrides: dict) -> None:
+                 overrides: dict, cem_iterations: int = 40) -> None:
     """Issue 19 item 2: P(found by 5 / 10 / T s) of each search on ``draws`` prior-drawn
     target paths, every search against the same paths, in one run: the MPC's own search
     (the default), the route search, the drifting spiral, the particle look-ahead flown
     within a_max and without it, and two bounds — the best of the route search's first
     candidates scored on these very paths (in-sample: the best this route family can do)
     and the oracle that knows each target's path."""
-    from uavmission.planners.search_route import RoutePlanner, RouteSettings
+    from uavmission.planners.search_route import (
+        RoutePlanner,
+        RouteSettings,
+        detection_probability,
+    )
 
     print(f"\n# Search, issue 19 second pass: P(found by t) over {draws} prior-drawn target "
           "paths, the same paths for every search\n")
@@ -504,15 +564,21 @@ def search_table(examples: list[str], draws: int, duration: float | None,
         x0 = np.concatenate([setup.start[:2], setup.start[2:4] if len(setup.start) >= 4
                              else np.zeros(2)])
         _, flown = rp.candidates(x0, setup.prior, K)
-        best, best_first = -1.0, None
-        for f in flown:
-            uav = np.vstack([x0[None, :2], f[:-1, :2]])
-            fd = first_detection(paths, uav, setup.radius)
-            if np.mean(fd < K) > best:
-                best, best_first = float(np.mean(fd < K)), fd
+        routes = np.concatenate([np.repeat(x0[None, None, :2], len(flown), 0),
+                                 flown[:, :-1, :2]], 1)
+        scores = detection_probability(routes, paths, setup.radius)
+        top = int(np.argmax(scores))
+        best_first = first_detection(paths, routes[top], setup.radius)
         rows.append((f"bound: best of the route family's {len(flown)} candidates scored on "
                      "these paths (in-sample)", "yes (pursuit)", best_first,
                      time.perf_counter() - t0))
+        if cem_iterations:
+            t0 = time.perf_counter()
+            uav = optimised_flyable_path(setup, paths, flown[top], cem_iterations)
+            rows.append((f"bound: a flyable path optimised on these paths (cross-entropy, "
+                         f"{cem_iterations} × 200, in-sample)", "yes",
+                         first_detection(paths, uav, setup.radius),
+                         time.perf_counter() - t0))
         rows.append(("bound: oracle that knows the path (straight at v_max)", "no",
                      oracle_intercept(paths, x0, setup.max_speed * setup.Ts, setup.radius),
                      0.0))
@@ -548,12 +614,15 @@ def main() -> None:
     ap.add_argument("--search", action="store_true",
                     help="only the issue-19 search table (MPC, route search, baselines, "
                     "bounds) over --detection-draws prior-drawn paths")
+    ap.add_argument("--cem-iterations", type=int, default=40,
+                    help="iterations of the in-sample optimised flyable path of --search "
+                    "(0 = skip that bound)")
     args = ap.parse_args()
     seeds = list(range(1, args.seeds + 1))
     overrides = dict(kv.split("=", 1) for kv in args.mpc)
     if args.search:
         search_table([e for e in args.examples.split(",") if e], args.detection_draws,
-                     args.duration, overrides)
+                     args.duration, overrides, args.cem_iterations)
         return
     if args.flown or args.turning:
         if args.flown:
