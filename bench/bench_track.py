@@ -483,7 +483,7 @@ def optimised_flyable_path(setup: Setup, paths: np.ndarray, init: np.ndarray,
     x0 = np.concatenate([setup.start[:2], setup.start[2:4] if len(setup.start) >= 4
                          else np.zeros(2)])
     v = np.vstack([x0[None, 2:], init[:, 2:]])
-    n = K // per_knot
+    n = (K - 1) // per_knot
     mu = (np.diff(v, axis=0) / Ts)[: n * per_knot].reshape(n, per_knot, 2).mean(1)
     sig = np.full_like(mu, 1.5)
     target = paths[1: n * per_knot + 1]  # UAV at samples 1.. against the same samples
@@ -515,6 +515,7 @@ def search_table(examples: list[str], draws: int, duration: float | None,
         RoutePlanner,
         RouteSettings,
         detection_probability,
+        pursue,
     )
 
     print(f"\n# Search, issue 19 second pass: P(found by t) over {draws} prior-drawn target "
@@ -544,6 +545,12 @@ def search_table(examples: list[str], draws: int, duration: float | None,
         uav = drifting_spiral_path(setup, T, 2.0 * setup.radius)
         rows.append(("drifting spiral, 2r lanes", "no", first_detection(paths, uav,
                      setup.radius), time.perf_counter() - t0))
+        x0 = np.concatenate([setup.start[:2], setup.start[2:4] if len(setup.start) >= 4
+                             else np.zeros(2)])
+        flown_spiral = pursue(x0, uav[1:], setup.Ts, setup.max_speed, setup.max_accel)
+        rows.append(("drifting spiral, 2r lanes, flown within a_max (pursuit)", "yes",
+                     first_detection(paths, np.vstack([x0[None, :2], flown_spiral[:, :2]]),
+                                     setup.radius), 0.0))
         for fly in (True, False):
             t0 = time.perf_counter()
             uav = particle_lookahead_path(setup, T, flyable=fly)
@@ -561,8 +568,6 @@ def search_table(examples: list[str], draws: int, duration: float | None,
                           radius=setup.radius, max_speed=setup.max_speed,
                           max_accel=setup.max_accel, sample_time=setup.Ts,
                           target_matrix=setup.A, noise=setup.noise)
-        x0 = np.concatenate([setup.start[:2], setup.start[2:4] if len(setup.start) >= 4
-                             else np.zeros(2)])
         _, flown = rp.candidates(x0, setup.prior, K)
         routes = np.concatenate([np.repeat(x0[None, None, :2], len(flown), 0),
                                  flown[:, :-1, :2]], 1)
