@@ -67,9 +67,13 @@ def solve_ms(st) -> float:
 
 
 def run_one(path: Path, seed: int, duration: float | None, max_components: int | None = None,
-            objective: str | None = None, mpc: dict | None = None) -> dict:
+            objective: str | None = None, mpc: dict | None = None,
+            search_planner: str | None = None) -> dict:
     mission = load_mission(path).mission
     target = target_settings(mission)
+    if search_planner is not None:
+        target = target.model_copy(update={"search": target.search.model_copy(
+            update={"planner": search_planner})})
     update = dict(mpc or {})
     if objective is not None:
         update["objective"] = objective
@@ -619,6 +623,8 @@ def main() -> None:
     ap.add_argument("--search", action="store_true",
                     help="only the issue-19 search table (MPC, route search, baselines, "
                     "bounds) over --detection-draws prior-drawn paths")
+    ap.add_argument("--search-planner", choices=("mpc", "route"), default=None,
+                    help="override the missions' target.search.planner in the seed table")
     ap.add_argument("--cem-iterations", type=int, default=40,
                     help="iterations of the in-sample optimised flyable path of --search "
                     "(0 = skip that bound)")
@@ -645,7 +651,8 @@ def main() -> None:
     if not seeds:
         args.examples = ""
     print(f"# Search and track, {len(seeds)} seeds × {span} per example, objective "
-          f"{args.objective or 'as in the mission'}, overrides {overrides or 'none'}\n")
+          f"{args.objective or 'as in the mission'}, overrides {overrides or 'none'}, "
+          f"search {args.search_planner or 'as in the mission'}\n")
     print("| example | found | kept in view ≥95 % | found and keepable (oracle ≥ 95 %) "
           "| in view (median) | truth in 95 % region "
           "| filter ms (median) | filter ms while searching (median / worst seed) "
@@ -656,7 +663,8 @@ def main() -> None:
         rows = []
         for s in seeds:  # one progress line per seed, so a cut-short run still reports
             rows.append(run_one(ROOT / "missions" / name, s, args.duration,
-                                objective=args.objective, mpc=overrides))
+                                objective=args.objective, mpc=overrides,
+                                search_planner=args.search_planner))
             r = rows[-1]
             print(f"<!-- {name} seed {s}: found {r['found']} kept {r['kept']} first "
                   f"{r['first_detection_s']} in view {r['in_view_fraction']} keepable "
