@@ -167,3 +167,23 @@ def test_search_settings_are_strict() -> None:
     # The bundled missions load with it (default mpc).
     m = load_mission(REPO / "missions" / "track-example-2.yaml").mission
     assert target_settings(m).search.planner == "mpc"
+
+
+def test_a_route_plan_too_costly_is_refused_before_any_work() -> None:
+    from uavmission.config.limits import check_setup_cost, estimate_setup
+    from uavmission.errors import InputError
+
+    raw = yaml.safe_load(_route_mission(30.0))
+    default = load_mission_text(yaml.safe_dump({**raw, "target": {
+        **raw["target"], "search": {"planner": "route"}}}), "d.yaml").mission
+    # The default plan: 576 candidates × 1000 particles × 300 samples.
+    assert estimate_setup(default).route_evaluations == 576 * 1000 * 300
+    check_setup_cost(default)
+    raw["target"]["search"] = {"planner": "route", "particles": 20000, "lookahead": 120.0,
+                               "angles": 36}
+    # Refused when the mission is loaded, naming the field.
+    with pytest.raises(InputError, match="route-search plan") as err:
+        load_mission_text(yaml.safe_dump(raw), "big.yaml")
+    assert "target.search.particles" in str(err.value)
+    mpc = load_mission(REPO / "missions" / "track-example-1.yaml").mission
+    assert estimate_setup(mpc).route_evaluations == 0

@@ -181,6 +181,7 @@ class Limits:
     max_grid_evaluations: int = 2_000_000_000
     max_nlp_terms: int = 10_000
     max_not_seen_elements: int = 20_000_000
+    max_route_evaluations: int = 2_000_000_000
     max_waypoints: int = 2000
 
     @classmethod
@@ -322,6 +323,13 @@ LIMITS: tuple[LimitInfo, ...] = (
               "spread (at the start)",
               "every not-seen update holds a weight per component and cell (~50 B)",
               _env("max_not_seen_elements")),
+    LimitInfo("route search", f"candidates × particles × samples ≤ "
+              f"{_D.max_route_evaluations}", "count",
+              "`target.search` (`spacings`, `radii`, `angles`, `datums`, `particles`, "
+              "`lookahead`) with `planner: route`",
+              "one plan compares every candidate route with every particle at every sample "
+              "(the default, 576 × 1000 × 300 = 1.7e8, takes ≈ 1.3 s)",
+              _env("max_route_evaluations")),
     LimitInfo("seed", "0 ≤ seed ≤ 2⁶⁴ − 1", "—", "`simulation.seed`, `--seed`",
               "numpy's SeedSequence takes unsigned 64-bit integers"),
     LimitInfo("wind", f"≤ {MAX_WIND_SPEED:g}", "m/s",
@@ -551,6 +559,7 @@ class SetupEstimate:
     nlp_bytes: int  # estimated peak memory of building its solver
     nlp_seconds: float  # estimated set-up time on the reference machine
     not_seen_elements: int = 0  # components × not-seen grid cells (search and track)
+    route_evaluations: int = 0  # candidates × particles × samples of one route plan
 
     def problems(self, limits: Limits, file: str, *, horizon_field: str = "planner.horizon",
                  duration_field: str = "planner.duration") -> list[Problem]:
@@ -585,6 +594,14 @@ class SetupEstimate:
                                f"({_env('max_not_seen_elements')}); lower "
                                "target.reduction.max_components or raise "
                                "target.not_seen.cell_size", "target.reduction.max_components"))
+        if self.route_evaluations > limits.max_route_evaluations:
+            out.append(Problem(file, f"one route-search plan would make "
+                               f"{self.route_evaluations:.3g} candidate-particle-sample "
+                               f"comparisons, more than the limit of "
+                               f"{limits.max_route_evaluations:.3g} "
+                               f"({_env('max_route_evaluations')}); lower target.search."
+                               "particles, lookahead or the candidate counts",
+                               "target.search.particles"))
         return out
 
 
@@ -660,6 +677,19 @@ def _stage_slots(mission: Mission, horizon: int) -> int:
 
 def _steps(duration: float, sample_time: float) -> int:
     return int(round(duration / sample_time))
+
+
+def _route_evaluations(mission: Mission) -> int:
+    """Candidates × particles × samples of one route-search plan (0 without one)."""
+    target = mission.target
+    search = getattr(target, "search", None)
+    if target is None or search is None or search.planner != "route":
+        return 0
+    # The belief grows components as it is updated, so every datum counts (a bound).
+    candidates = (len(search.spacings) * len(search.radii) * 2 * int(search.angles)
+                  * int(search.datums))
+    samples = max(1, int(round(float(search.lookahead) / float(mission.planner.sample_time))))
+    return int(candidates * int(search.particles) * samples)
 
 
 def _not_seen_elements(mission: Mission) -> int:
@@ -749,6 +779,7 @@ def estimate_setup(
         nlp_bytes=(_NLP_BASE_BYTES + terms * _NLP_BYTES_PER_TERM) if terms else 0,
         nlp_seconds=_NLP_SECONDS_PER_TERM15 * terms**1.5,
         not_seen_elements=_not_seen_elements(mission),
+        route_evaluations=_route_evaluations(mission),
     )
 
 

@@ -245,40 +245,43 @@ class Search(_Strict):
     drifting with its mean velocity, flown within v_max and a_max) scored by the
     probability of first detection over ``lookahead`` seconds on particles drawn from the
     belief and moved by the motion model, re-planned every ``replan_period``; the MPC
-    follows the best route's points (docs/formulation.md, "Route search").
+    follows the best route's points (docs/formulation.md, "Search and track: the route
+    search"). One plan's cost, candidates × particles × samples, is limited (the "route
+    search" limit).
     """
 
     planner: Literal["mpc", "route"] = Field(
         "mpc", description="`mpc` (default) the tracking MPC's own search; `route` the "
         "route search over the predicted belief (bench/bench_track.py measures both).")
     lookahead: float = Field(
-        30.0, ge=1.0, le=120.0, description="Length of a candidate route (s). Until the "
+        30.0, ge=1.0, le=120.0, description="Length of a candidate route (s, 1–120). Until the "
         "first detection every look is a not-seen look, known in advance along a route, "
         "so one route over the whole search is as good as re-planning; the default covers "
         "the thesis' 30 s (a 8 s look-ahead re-planned every 2 s measured P(found by 30 s) "
         "0.321 / 0.612 on the thesis' examples against 0.346 / 0.625).")
     replan_period: float = Field(
-        30.0, ge=0.1, le=120.0, description="Time between re-plans while searching (s); a "
+        30.0, ge=0.1, le=120.0, description="Time between re-plans while searching (s, 0.1–120); a "
         "route is also re-planned when it runs out and after the target was in view.")
     particles: int = Field(
         1000, ge=100, le=20000, description="Particles drawn from the belief per plan "
-        "(count; the plan's cost grows linearly with it).")
+        "(count, 100–20000; the plan's cost grows linearly with it).")
     spacings: tuple[Annotated[float, Field(ge=0.5, le=10.0)], ...] = Field(
         (1.5, 2.0, 3.0), min_length=1, max_length=8, description="Spiral lane spacings "
-        "tried, in footprint radii.")
+        "tried, in footprint radii (1–8 values, each 0.5–10).")
     radii: tuple[Annotated[float, Field(ge=0.0, le=20.0)], ...] = Field(
         (0.5, 1.5, 3.0), min_length=1, max_length=8, description="Initial spiral radii "
-        "tried, in footprint radii.")
-    angles: int = Field(8, ge=1, le=36, description="Entry angles tried (count, equally "
-                        "spaced).")
+        "tried, in footprint radii (1–8 values, each 0–20).")
+    angles: int = Field(8, ge=1, le=36, description="Entry angles tried (count, 1–36, "
+                        "equally spaced).")
     datums: int = Field(4, ge=1, le=8, description="Spiral centres tried: the belief's "
-                        "mean and the means of its datums − 1 heaviest components (count).")
+                        "mean and the means of its datums − 1 heaviest components (count, 1–8).")
     tolerance: float = Field(
         0.25, gt=0.0, le=5.0, description="How close the MPC keeps each predicted "
         "position to the route's point of the same sample (m): the radius of the edge "
-        "form it tracks the route with.")
+        "form it tracks the route with (0–5 m).")
     seed: int = Field(0, ge=0, le=2**31 - 1, description="The route planner's own "
-                      "random stream: the search does not depend on the run's seed.")
+                      "random stream (0 ≤ seed < 2³¹): the search does not depend on the "
+                      "run's seed.")
 
 
 class TurnRate(_Strict):
