@@ -8,7 +8,8 @@ along them:
 1. **Particles from the belief.** ``particles`` states are drawn from the filter's current
    mixture (its not-seen updates already in it) with the planner's own fixed-seed stream,
    and moved by the target's motion model (3.39) — the same linear model and noise mixture
-   as the filter — over the look-ahead.
+   as the filter — over the look-ahead (a coordinated-turn target's particles move by the
+   model's first four rows and columns, the constant-velocity part).
 2. **Candidate routes.** Expanding spirals around the predicted belief's mean, which drifts
    with the belief's mean velocity (a moving datum): lane spacing, turn direction, the
    angle at which the spiral is entered and its initial radius are the parameters. Each
@@ -18,8 +19,10 @@ along them:
 3. **Score.** P(first detection within the look-ahead) = the share of particles that
    come within the footprint radius r of the flown route at the same sample (the exact
    disc likelihood (3.3), no grid): :func:`detection_probability`.
-4. **Receding.** The best route is kept and re-planned every ``replan_period`` from the
-   then-current belief; the tracking MPC follows its next N points (each stage pulled to
+4. **Receding.** The best route is kept and re-planned every ``replan_period`` (by
+   default once per 30 s: until the first detection every look is a not-seen look, known
+   along the route, so re-planning adds no information), when it runs out, and after the
+   target was in view; the tracking MPC follows its next N points (each stage pulled to
    the route point of the same sample, :meth:`RoutePlanner.reference`).
 
 Pure numpy; deterministic for a given belief and seed.
