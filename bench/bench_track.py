@@ -2,6 +2,7 @@
 
     /work/venv/bin/python bench/bench_track.py                 # the full table (slow)
     /work/venv/bin/python bench/bench_track.py --seeds 5 --duration 15 --scaling 50,200
+    /work/venv/bin/python bench/bench_track.py --search         # issue 19 search table
 
 Table 1, per thesis example and seed: did the UAV find the target, did it then keep it in
 view on ≥ 95 % of the steps, the fraction of steps whose 95 % region held the truth, and
@@ -14,6 +15,13 @@ Table 2: the search's detection statistics over 20000 target paths (the search p
 same for every seed until the first detection), against a drifting-spiral search pattern:
 from the mission's true initial state, and from initial states drawn from the prior (what
 the planner's belief says; no search can be lucky with one truth there).
+
+``--search`` (issue 19, item 2): P(found by 5 / 10 / T s) over ``--detection-draws``
+prior-drawn target paths, the same paths for every search: the MPC's own search, the route
+search (``target.search.planner: route``), the drifting spiral (drawn, and flown within
+a_max), the particle look-ahead (flown within a_max, and not), the best route-family
+candidate scored on these paths, a flyable path optimised on them (cross-entropy,
+``--cem-iterations``) and the oracle that knows each path.
 
 Table 3: how the filter and MPC times grow with max_components (50, 100, 200, 400) on a
 search of example 2 that never finds the target, with the mission's threshold and with
