@@ -152,7 +152,6 @@ def test_box_min_must_be_below_max() -> None:
         ("[[0, 0], [10, 0]]", "at least 3 vertices"),
         ("[[0, 0], [5, 5], [10, 10]]", "zero area"),
         ("[[0, 0], [10, 10], [10, 0], [0, 10]]", "self-intersecting"),  # bow tie
-        ("[[0, 0], [10, 0], [10, 10], [5, 3], [0, 10]]", "convex"),  # dent
     ],
 )
 def test_bad_area_polygons(polygon: str, needle: str) -> None:

@@ -276,7 +276,6 @@ def test_sightings_from_csv_and_a_lkp(tmp_path: Path) -> None:
 LINE_RE = re.compile(r"^error: (?P<file>[^:]+):(?P<line>\d+): (?P<path>[^:]+): (?P<rest>.+)$")
 
 SELF_X = [FIELD[0], FIELD[2], FIELD[1], FIELD[3]]  # a bow-tie
-NONCONVEX = [FIELD[0], FIELD[1], [LON0 + 160 / M_LON, LAT0 + 100 / M_LAT], FIELD[2], FIELD[4]]
 HUGE = [[LON0, LAT0], [LON0 + 0.2, LAT0], [LON0 + 0.2, LAT0 + 0.2], [LON0, LAT0 + 0.2]]
 
 
@@ -298,14 +297,6 @@ HUGE = [[LON0, LAT0], [LON0 + 0.2, LAT0], [LON0 + 0.2, LAT0 + 0.2], [LON0, LAT0 
      "area: {file: f.geojson}", r'feature 0 "north": vertex 0: latitude 98\.\d+.*out of range'),
     ({"f.geojson": collection(feature(HUGE, "county"))}, "area: {file: f.geojson}",
      r'area from f\.geojson \(feature 0 "county"\) covers 3\d\d km², more than the limit'),
-    ({"f.geojson": collection(feature(NONCONVEX, "L"))}, "area: {file: f.geojson}",
-     r'area from f\.geojson \(feature 0 "L"\) is not convex; non-convex areas are not '
-     r"supported yet —"),
-    ({"f.geojson": collection(feature(FIELD, "holed", coords=[
-        ring(FIELD), ring([[LON0 + 100 / M_LON, LAT0 + 100 / M_LAT],
-                           [LON0 + 150 / M_LON, LAT0 + 100 / M_LAT],
-                           [LON0 + 150 / M_LON, LAT0 + 150 / M_LAT]])]))},
-     "area: {file: f.geojson}", r"has 1 hole\(s\); areas with holes are not supported yet"),
     ({"f.geojson": collection(feature(FIELD), feature(LINE))}, "area: {file: f.geojson}",
      r"f\.geojson: has 2 polygons \(feature 0, feature 1\); one area is one polygon"),
     ({"l.geojson": collection(feature(SELF_X, "pylon"))},

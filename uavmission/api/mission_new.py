@@ -99,12 +99,17 @@ def _start(area: np.ndarray, zones: list[dict[str, Any]]) -> np.ndarray:
     return good[int(np.argmin(np.hypot(*(good - c).T)))]
 
 
-def _area_moments(area: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Mean and covariance of the uniform density over a polygon (on a fine grid)."""
+def _area_moments(area: np.ndarray, holes: Sequence[np.ndarray] = ()
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and covariance of the uniform density over a polygon minus its holes (on a
+    fine grid)."""
     lo, hi = area.min(axis=0), area.max(axis=0)
     gx, gy = np.meshgrid(np.linspace(lo[0], hi[0], 200), np.linspace(lo[1], hi[1], 200))
     pts = np.stack([gx.ravel(), gy.ravel()], axis=1)
-    pts = pts[geometry.points_in_polygon(pts, area)]
+    keep = geometry.points_in_polygon(pts, area)
+    for hole in holes:
+        keep &= ~geometry.points_in_polygon(pts, hole)
+    pts = pts[keep]
     return pts.mean(axis=0), np.cov(pts.T)
 
 
@@ -140,10 +145,19 @@ def _yaml(name: str, geo: GeoResolution, data: dict[str, Any], sources: dict[str
         "area:",
     ]
     if geo.area is not None:
+        shape = "convex" if geo.area.convex else "non-convex"
+        if geo.area.holes:
+            shape += f", {geo.area.holes} hole(s)"
         lines.append(f"  # from {geo.area.file} ({geo.area.feature}): {geo.area.area_m2:,.0f} "
-                     f"m² ({geo.area.area_m2 / 1e4:.4g} ha), convex")
+                     f"m² ({geo.area.area_m2 / 1e4:.4g} ha, holes removed), {shape}")
     lines.append("  polygon:   # m")
     lines += [f"    - {_xy(p)}" for p in area]
+    holes = data["area"].get("holes") or []
+    if holes:
+        lines.append("  holes:   # m, never flown over")
+        for ring in holes:
+            lines.append(f"    - - {_xy(ring[0])}")
+            lines += [f"      - {_xy(p)}" for p in ring[1:]]
     zones = data.get("no_fly") or []
     if zones:
         lines.append("no_fly:")
@@ -294,11 +308,12 @@ def new_mission(
         raise _problems_for_cli(problems)
     assert geo is not None
     area_xy = np.asarray(local["area"]["polygon"], dtype=float)
+    holes = [{"polygon": h} for h in local["area"].get("holes", [])]
     if "map" not in local:
-        mean, cov = _area_moments(area_xy)
+        mean, cov = _area_moments(area_xy, [np.asarray(h["polygon"], float) for h in holes])
         local["map"] = {"components": [{"weight": 1.0, "mean": mean.tolist(),
                                         "covariance": cov.tolist()}]}
-    local["start"] = {"position": np.round(_start(area_xy, local["no_fly"]), 3).tolist()}
+    local["start"] = {"position": np.round(_start(area_xy, local["no_fly"] + holes), 3).tolist()}
     sample_time = max(lim.MIN_SAMPLE_TIME, min(0.25, float(f"{radius / (2 * max_speed):.3g}")))
     lo, hi = area_xy.min(axis=0) - radius, area_xy.max(axis=0) + radius
     cells = float(np.prod(hi - lo)) / (radius / lim.DEFAULT_CELLS_PER_RADIUS) ** 2

@@ -53,7 +53,9 @@ def format_summary(path: Path, summary: object, notes: list[str], geo: object = 
     if s.area is not None:
         b = s.area.bounds
         area = (
-            f"{s.area.kind}, {s.area.vertices} vertices, [{_g(b[0])}, {_g(b[1])}] to "
+            f"{s.area.kind}, {s.area.vertices} vertices"
+            + (f", {s.area.holes} hole(s)" if s.area.holes else "")
+            + f", [{_g(b[0])}, {_g(b[1])}] to "
             f"[{_g(b[2])}, {_g(b[3])}] m, {_g(s.area.area_m2)} m² ({s.area.area_m2 / 1e4:.4g} ha)"
         )
     origin = "none (no waypoint export)"

@@ -98,6 +98,9 @@ MAX_SLOTS = 10_000
 # every pair of edges (V² / 2) and each zone is a constraint row in every NLP stage.
 MAX_POLYGON_VERTICES = 1000
 MAX_NO_FLY_ZONES = 100
+# Holes of the area (a wood, a pond): each is an obstacle the planners decompose into
+# convex pieces and check every sample against.
+MAX_AREA_HOLES = 50
 # Geographic inputs (uavmission.geo): a polygon read from GeoJSON / KML / .plan or given
 # as lon/lat covers at most this (km²): 100 km² is a 10 km square, beyond any multirotor
 # battery (30 min at 15 m/s ≈ 27 km of track); a bigger one is a wrong file or a unit slip.
@@ -341,10 +344,11 @@ LIMITS: tuple[LimitInfo, ...] = (
               "`export-waypoints --every`, `--tolerance`",
               "finer than Ts repeats the plan's own points; PX4 stores at most 2,000 "
               "mission items", _env("max_waypoints")),
-    LimitInfo("polygons, no-fly zones", f"≤ {MAX_POLYGON_VERTICES} vertices; ≤ "
-              f"{MAX_NO_FLY_ZONES} zones", "count", "`area.polygon`, `no_fly`, "
-              "`no_fly[i].polygon`", "the simplicity check compares every pair of edges; "
-              "each zone is a constraint row in every NLP stage"),
+    LimitInfo("polygons, no-fly zones, holes", f"≤ {MAX_POLYGON_VERTICES} vertices; ≤ "
+              f"{MAX_NO_FLY_ZONES} zones; ≤ {MAX_AREA_HOLES} holes", "count",
+              "`area.polygon`, `area.holes`, `no_fly`, `no_fly[i].polygon`",
+              "the simplicity check compares every pair of edges; each zone is a "
+              "constraint row in every NLP stage"),
     LimitInfo("YAML nodes", f"≤ {MAX_YAML_NODES} per file", "count", "mission and airframe "
               "files", "PyYAML composes ~20,000 nodes a second; a mission with 200 "
               "components has ~3,000; a longer list or file is refused at its first node "
@@ -405,6 +409,8 @@ def yaml_list_limits(limits: Limits) -> dict[tuple[str | int, ...], tuple[int, s
         ("target", "motion", "noise"): rule(limits.max_noise_components, "components",
                                             "max_noise_components"),
         ("area", "polygon"): rule(MAX_POLYGON_VERTICES, "vertices"),
+        ("area", "holes"): rule(MAX_AREA_HOLES, "holes"),
+        ("area", "holes", "*"): rule(MAX_POLYGON_VERTICES, "vertices"),
         ("no_fly",): rule(MAX_NO_FLY_ZONES, "zones"),
         ("no_fly", "*", "polygon"): rule(MAX_POLYGON_VERTICES, "vertices"),
         ("fleet", "vehicles"): rule(MAX_FLEET_VEHICLES, "vehicles"),
@@ -731,7 +737,8 @@ def estimate_setup(
     elif kind == "mpc":
         extended = p.formulation == "extended"
         bumps = int(p.terminal.bumps) if extended else 0
-        zones = len(mission.no_fly) + (len(mission.area.vertices()) if mission.area else 0)
+        zones = len(mission.no_fly) + (len(mission.area.vertices()) + len(mission.area.holes)
+                                       if mission.area else 0)
         terms = (N * (_TERMS_PER_COMPONENT * M + bumps + zones) + _stage_slots(mission, N)
                  + N * (N - 1) // 2)
         if mode == "offline":

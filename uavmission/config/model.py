@@ -138,6 +138,70 @@ def _segments_cross(vertices: np.ndarray) -> bool:
     return bool(np.any(proper | touch))
 
 
+def _rings_touch(a: np.ndarray, b: np.ndarray) -> bool:
+    """True if an edge of the closed ring ``a`` touches or crosses an edge of ring ``b``."""
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    p1, p2 = a[:, None, :], np.roll(a, -1, axis=0)[:, None, :]
+    q1, q2 = b[None, :, :], np.roll(b, -1, axis=0)[None, :, :]
+
+    def orient(p: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
+        return ((q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1])
+                - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0]))
+
+    scale = max(float(np.ptp(np.vstack([a, b]))), 1.0)
+    eps = 1e-12 * scale * scale
+    d1, d2 = orient(q1, q2, p1), orient(q1, q2, p2)
+    d3, d4 = orient(p1, p2, q1), orient(p1, p2, q2)
+    proper = (d1 * d2 < 0) & (d3 * d4 < 0)
+
+    def on(p: np.ndarray, q: np.ndarray, r: np.ndarray, d: np.ndarray) -> np.ndarray:
+        lo, hi = np.minimum(p, q), np.maximum(p, q)
+        inside = np.all((r >= lo - 1e-12 * scale) & (r <= hi + 1e-12 * scale), axis=-1)
+        return (np.abs(d) <= eps) & inside
+
+    shape = np.broadcast_shapes(d1.shape, d3.shape)
+    P1, P2 = np.broadcast_to(p1, (*shape, 2)), np.broadcast_to(p2, (*shape, 2))
+    Q1, Q2 = np.broadcast_to(q1, (*shape, 2)), np.broadcast_to(q2, (*shape, 2))
+    touch = on(Q1, Q2, P1, d1) | on(Q1, Q2, P2, d2) | on(P1, P2, Q1, d3) | on(P1, P2, Q2, d4)
+    return bool(np.any(proper | touch))
+
+
+def _hole_problems(exterior: np.ndarray, holes: list[list[Vec2]]) -> list[tuple[str, str]]:
+    """Problems of the area's holes: each a simple ring strictly inside the exterior,
+    none touching, overlapping or containing another."""
+    from uavmission.core import geometry
+
+    items: list[tuple[str, str]] = []
+    if len(holes) > lim.MAX_AREA_HOLES:
+        return [("holes", f"{len(holes)} holes, more than the limit of {lim.MAX_AREA_HOLES}")]
+    rings: list[np.ndarray | None] = []
+    for h, hole in enumerate(holes):
+        bad = _polygon_problems(hole, f"holes[{h}]", convex=False)
+        if bad:
+            items += bad
+            rings.append(None)
+            continue
+        ring = np.asarray(hole, dtype=float)
+        if not np.all(geometry.points_in_polygon(ring, exterior)) or _rings_touch(ring,
+                                                                                  exterior):
+            items.append((f"holes[{h}]", "hole is not inside the area (it crosses, touches "
+                          "or lies outside the area's boundary)"))
+            rings.append(None)
+            continue
+        rings.append(ring)
+    for i, a in enumerate(rings):
+        for j in range(i + 1, len(rings)):
+            b = rings[j]
+            if a is None or b is None:
+                continue
+            if (_rings_touch(a, b) or bool(geometry.points_in_polygon(a[:1], b)[0])
+                    or bool(geometry.points_in_polygon(b[:1], a)[0])):
+                items.append((f"holes[{j}]", f"hole overlaps, touches or contains hole {i} "
+                              "(merge them into one ring)"))
+    return items
+
+
 def _polygon_problems(vertices: list[Vec2], field: str, *, convex: bool) -> list[tuple[str, str]]:
     """Problems of a polygon given as a vertex list: count, area, simplicity, convexity."""
     from uavmission.core import geometry
@@ -231,11 +295,19 @@ class Box(_Strict):
 
 
 class Area(_Strict):
-    """The region the UAV must stay inside: exactly one of ``box`` or ``polygon``."""
+    """The region the UAV must stay inside: exactly one of ``box`` or ``polygon``, with
+    optional ``holes`` (a wood, a pond: ground inside the area never to be flown over)."""
 
     box: Box | None = Field(None, description="An axis-aligned rectangle (m).")
     polygon: list[Vec2] | None = Field(
-        None, description="Vertices [[x, y], ...] (m), convex for the MPC, ≥ 3, either order."
+        None, description="Vertices [[x, y], ...] (m), ≥ 3, either order, not "
+        "self-intersecting; may be non-convex (an L-shaped field)."
+    )
+    holes: list[list[Vec2]] = Field(
+        default_factory=list,
+        description="Rings [[[x, y], ...], ...] (m) inside the area that the UAV must not "
+        "enter: each ≥ 3 vertices, not self-intersecting, strictly inside the area, not "
+        "touching or overlapping another hole.",
     )
 
     @model_validator(mode="after")
@@ -243,16 +315,32 @@ class Area(_Strict):
         if (self.box is None) == (self.polygon is None):
             raise FieldProblemError([("", "give exactly one of 'box' or 'polygon'")])
         if self.polygon is not None:
-            _raise_if(_polygon_problems(self.polygon, "polygon", convex=True))
+            _raise_if(_polygon_problems(self.polygon, "polygon", convex=False))
+        if self.holes:
+            _raise_if(_hole_problems(self.vertices(), self.holes))
         return self
 
     def vertices(self) -> np.ndarray:
-        """The boundary as a (V, 2) array of vertices in counter-clockwise order (m)."""
+        """The outer boundary as a (V, 2) array of vertices in counter-clockwise order (m)."""
         from uavmission.core import geometry
 
         if self.box is not None:
             return geometry.box_polygon(*self.box.min, *self.box.max)
         return geometry.ensure_ccw(np.asarray(self.polygon, dtype=float))
+
+    def hole_vertices(self) -> list[np.ndarray]:
+        """Each hole as a (V, 2) array of vertices in counter-clockwise order (m)."""
+        from uavmission.core import geometry
+
+        return [geometry.ensure_ccw(np.asarray(h, dtype=float)) for h in self.holes]
+
+    def area_m2(self) -> float:
+        """The area's surface, holes removed (m²)."""
+        from uavmission.core import geometry
+
+        out = abs(float(geometry.polygon_signed_area(self.vertices())))
+        return out - sum(abs(float(geometry.polygon_signed_area(h)))
+                         for h in self.hole_vertices())
 
     def bounds(self) -> tuple[float, float, float, float]:
         """Bounding box (xmin, ymin, xmax, ymax) (m)."""
@@ -261,10 +349,14 @@ class Area(_Strict):
         return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
 
     def contains(self, points: np.ndarray) -> np.ndarray:
-        """Boolean mask: which of ``points`` (..., 2) lie inside the area."""
+        """Boolean mask: which of ``points`` (..., 2) lie inside the area and in no hole."""
         from uavmission.core import geometry
 
-        return geometry.points_in_polygon(np.asarray(points, dtype=float), self.vertices())
+        pts = np.asarray(points, dtype=float)
+        inside = geometry.points_in_polygon(pts, self.vertices())
+        for hole in self.hole_vertices():
+            inside = inside & ~geometry.points_in_polygon(pts, hole)
+        return inside
 
 
 class NoFlyZone(_Strict):

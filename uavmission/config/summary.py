@@ -27,7 +27,8 @@ class AreaSummary:
     kind: str  # "box" or "polygon"
     vertices: int
     bounds: tuple[float, float, float, float]  # (xmin, ymin, xmax, ymax) (m)
-    area_m2: float
+    area_m2: float  # holes removed
+    holes: int = 0
 
 
 @dataclass(frozen=True)
@@ -80,8 +81,6 @@ def _axes(cov: np.ndarray) -> tuple[float, float, float]:
 
 def summarise(mission: Mission) -> MissionSummary:
     """Collect the figures ``uavmission validate`` shows for ``mission``."""
-    from uavmission.core import geometry
-
     weights = mission.map.normalised_weights()
     comps = []
     for c, wn in zip(mission.map.components, weights, strict=True):
@@ -94,7 +93,8 @@ def summarise(mission: Mission) -> MissionSummary:
             kind="box" if mission.area.box is not None else "polygon",
             vertices=len(v),
             bounds=mission.area.bounds(),
-            area_m2=abs(geometry.polygon_signed_area(v)),
+            area_m2=mission.area.area_m2(),
+            holes=len(mission.area.holes),
         )
     no_fly = []
     for i, z in enumerate(mission.no_fly):

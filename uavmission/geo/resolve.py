@@ -51,12 +51,18 @@ class AreaSource:
     feature : str
         Which polygon of it.
     area_m2 : float
-        Its area (m²).
+        Its area (m²), holes removed.
+    holes : int
+        How many holes (inner rings) it has.
+    convex : bool
+        Whether its outer ring is convex.
     """
 
     file: str | None
     feature: str
     area_m2: float
+    holes: int = 0
+    convex: bool = True
 
 
 @dataclass(frozen=True)
@@ -277,27 +283,22 @@ def _resolve(r: _Resolver, out: dict[str, Any]) -> tuple[dict[str, Any], GeoReso
                 origin, chosen = GeoOrigin(round(lat, 8), round(lon, 8), 0.0), True
             centre = to_local(np.array([[lon, lat]]), origin)[0]
             area_xy = geometry.circle_polygon(centre, radius, 64)
+            holes_xy = []
         else:
-            if shape.holes:
-                raise r.fail(loc, f"{what} has {len(shape.holes)} hole(s); areas with holes "
-                                  "are not supported yet — give the outer ring as the area "
-                                  "and each hole as a no-fly zone")
             if origin is None:
                 assert shape.exterior is not None
                 origin, chosen = centroid_origin(shape.exterior), True
             assert shape.exterior is not None
             area_xy = r.local_ring(shape.exterior, origin, loc, what)
-            if not geometry.is_convex(geometry.ensure_ccw(area_xy)):
-                hull = geometry.convex_hull(area_xy)
-                extra = abs(geometry.polygon_signed_area(hull)) - abs(
-                    geometry.polygon_signed_area(area_xy))
-                raise r.fail(loc, f"{what} is not convex; non-convex areas are not supported "
-                                  "yet — the planners keep the UAV inside with linear "
-                                  f"constraints; use its convex hull ({extra:.0f} m² more) "
-                                  "or split it into convex fields")
-        area_m2 = abs(float(geometry.polygon_signed_area(area_xy)))
-        area_src = AreaSource(spec.file, shape.label, area_m2)
+            holes_xy = [r.local_ring(h, origin, loc, f"{what} hole {k}")
+                        for k, h in enumerate(shape.holes)]
+        area_m2 = abs(float(geometry.polygon_signed_area(area_xy))) - sum(
+            abs(float(geometry.polygon_signed_area(h))) for h in holes_xy)
+        area_src = AreaSource(spec.file, shape.label, area_m2, len(holes_xy),
+                              bool(geometry.is_convex(geometry.ensure_ccw(area_xy))))
         out["area"] = {"polygon": _xy_list(area_xy)}
+        if holes_xy:
+            out["area"]["holes"] = [_xy_list(h) for h in holes_xy]
     elif isinstance(area, dict):
         try:
             if "box" in area and isinstance(area["box"], dict):
