@@ -29,8 +29,10 @@ import numpy as np
 from uavmission.core.discretise import double_integrator
 from uavmission.core.geometry import (
     convex_halfplanes,
+    convex_hull,
     distance_to_polygon_boundary,
     is_convex,
+    nearest_boundary_point,
     points_in_circle,
     points_in_polygon,
 )
@@ -106,7 +108,12 @@ class StartAdjustments:
 
 @dataclass(frozen=True)
 class FlightEnvelope:
-    """Area, no-fly zones and limits of one mission, in local metres.
+    """Area, holes, no-fly zones and limits of one mission, in local metres.
+
+    The area may be non-convex and may have holes; a no-fly polygon may be non-convex.
+    Containment, distances and depths are computed on the true shapes (point in polygon,
+    distance to the nearest edge); the convex hull's half-planes are kept for the
+    planners that impose them as linear constraints.
 
     Parameters
     ----------
@@ -126,6 +133,9 @@ class FlightEnvelope:
         Extra distance (m) kept from every boundary (a navigation-error margin).
     altitude_band : tuple of float, optional
         ``(floor, ceiling)`` of the true altitude above home (m); None: not checked.
+    holes : tuple of numpy.ndarray
+        Holes of the area, each (V, 2): ground inside the area never to be entered
+        (judged like no-fly polygons).
     """
 
     max_speed: float
@@ -136,14 +146,21 @@ class FlightEnvelope:
     no_fly_polygons: tuple[np.ndarray, ...] = ()
     margin: float = 0.0
     altitude_band: tuple[float, float] | None = None
+    holes: tuple[np.ndarray, ...] = ()
     _convex: tuple[np.ndarray, np.ndarray] | None = field(default=None, init=False,
                                                          repr=False, compare=False)
+    _hull: tuple[np.ndarray, np.ndarray] | None = field(default=None, init=False,
+                                                       repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "_AB", double_integrator(self.sample_time))
-        if self.area is not None and is_convex(self.area):
-            normals, offsets = convex_halfplanes(self.area)
-            object.__setattr__(self, "_convex", (normals, offsets - self.margin))
+        if self.area is not None:
+            convex = is_convex(self.area)
+            hull = self.area if convex else convex_hull(self.area)
+            normals, offsets = convex_halfplanes(hull)
+            object.__setattr__(self, "_hull", (normals, offsets - self.margin))
+            if convex:
+                object.__setattr__(self, "_convex", (normals, offsets - self.margin))
 
     # ------------------------------------------------------------------ geometry
     @property
@@ -158,17 +175,39 @@ class FlightEnvelope:
         """
         return self._convex
 
+    @property
+    def convex(self) -> bool:
+        """Whether the area is absent or convex (then :attr:`halfplanes` is the area).
+
+        Returns
+        -------
+        bool
+        """
+        return self.area is None or self._convex is not None
+
     def planner_halfplanes(self) -> tuple[np.ndarray, np.ndarray] | None:
-        """The area as a planner must impose it: ``A p ≤ b − PLANNER_MARGIN``.
+        """The area's convex hull as a planner must impose it: ``A p ≤ b −
+        PLANNER_MARGIN`` (the area itself when it is convex).
 
         Returns
         -------
         tuple of numpy.ndarray or None
-            Normals (E, 2) and offsets (E,), or None without a convex area.
+            Normals (E, 2) and offsets (E,), or None without an area.
         """
-        if self._convex is None:
+        if self._hull is None:
             return None
-        return self._convex[0], self._convex[1] - PLANNER_MARGIN
+        return self._hull[0], self._hull[1] - PLANNER_MARGIN
+
+    def obstacles(self) -> list[tuple[str, np.ndarray]]:
+        """Every polygon never to be entered: the no-fly polygons, then the holes.
+
+        Returns
+        -------
+        list of (str, numpy.ndarray)
+            ``("no-fly polygon i", vertices)`` and ``("hole i", vertices)``.
+        """
+        out = [(f"no-fly polygon {i}", p) for i, p in enumerate(self.no_fly_polygons)]
+        return out + [(f"hole {i}", h) for i, h in enumerate(self.holes)]
 
     def _span(self) -> float:
         if self.area is None:
@@ -176,7 +215,8 @@ class FlightEnvelope:
         return max(float(np.max(np.ptp(self.area, axis=0))), 1.0)
 
     def inside_area(self, pos: np.ndarray) -> bool:
-        """Is ``pos`` (2,) inside the area (boundary included, ``BOUNDARY_TOL``)?
+        """Is ``pos`` (2,) inside the area's outer ring (boundary included,
+        ``BOUNDARY_TOL``; holes are not looked at)?
 
         Parameters
         ----------
@@ -192,7 +232,10 @@ class FlightEnvelope:
         if self._convex is not None:
             normals, offsets = self._convex
             return bool(np.all(normals @ pos <= offsets + BOUNDARY_TOL * self._span()))
-        return bool(points_in_polygon(pos, self.area))
+        d = float(distance_to_polygon_boundary(pos, self.area))
+        inside = bool(points_in_polygon(pos, self.area))
+        signed = d if inside else -d  # metres inside the ring
+        return signed >= self.margin - BOUNDARY_TOL * self._span()
 
     def position_ok(self, pos: np.ndarray) -> str | None:
         """Why ``pos`` (2,) is not allowed, or None when it is.
@@ -205,34 +248,42 @@ class FlightEnvelope:
         Returns
         -------
         str or None
-            "outside the area", "inside no-fly circle i", "inside no-fly polygon i" or None.
+            "outside the area", "inside no-fly circle i", "inside no-fly polygon i",
+            "inside hole i" or None.
         """
         if not self.inside_area(pos):
             return "outside the area"
         for i, (cx, cy, rad) in enumerate(self.no_fly_circles):
             if bool(points_in_circle(pos, np.array([cx, cy]), rad + self.margin)):
                 return f"inside no-fly circle {i}"
-        for i, poly in enumerate(self.no_fly_polygons):
+        for label, poly in self.obstacles():
             if bool(points_in_polygon(pos, poly)) or (
                     self.margin > 0 and float(distance_to_polygon_boundary(pos, poly))
                     < self.margin):
-                return f"inside no-fly polygon {i}"
+                return f"inside {label}"
         return None
 
-    def _depths(self, pos: np.ndarray) -> tuple[float, float]:
-        """(metres outside the area, metres inside the deepest zone), margin included;
-        0 where the boundary is kept."""
-        area = 0.0
+    def _depth_vector(self, pos: np.ndarray) -> tuple[float, ...]:
+        """Metres outside the area, then inside each circle, polygon and hole (margin
+        included, 0 where the boundary is kept): one entry per boundary."""
+        out = [0.0]
         if self.area is not None and not self.inside_area(pos):
             d = float(distance_to_polygon_boundary(pos, self.area))
-            area = self.margin + (-d if bool(points_in_polygon(pos, self.area)) else d)
-        zone = 0.0
+            out[0] = max(self.margin + (-d if bool(points_in_polygon(pos, self.area)) else d),
+                         0.0)
         for cx, cy, rad in self.no_fly_circles:
-            zone = max(zone, rad + self.margin - math.hypot(pos[0] - cx, pos[1] - cy))
-        for poly in self.no_fly_polygons:
+            out.append(max(rad + self.margin - math.hypot(pos[0] - cx, pos[1] - cy), 0.0))
+        for _, poly in self.obstacles():
             d = float(distance_to_polygon_boundary(pos, poly))
-            zone = max(zone, self.margin + (d if bool(points_in_polygon(pos, poly)) else -d))
-        return max(area, 0.0), max(zone, 0.0)
+            out.append(max(self.margin + (d if bool(points_in_polygon(pos, poly)) else -d),
+                           0.0))
+        return tuple(out)
+
+    def _depths(self, pos: np.ndarray) -> tuple[float, float]:
+        """(metres outside the area, metres inside the deepest zone or hole), margin
+        included; 0 where the boundary is kept."""
+        v = self._depth_vector(pos)
+        return v[0], max(v[1:], default=0.0)
 
     def intrusion(self, pos: np.ndarray) -> tuple[str, float] | None:
         """Which boundary ``pos`` (2,) breaks and by how far, or None when allowed.
@@ -246,7 +297,7 @@ class FlightEnvelope:
         -------
         tuple of (str, float) or None
             ``("area", metres outside)`` or ``("no_fly", metres inside the deepest
-            zone)`` (margin included), or None.
+            zone or hole)`` (margin included), or None.
         """
         why = self.position_ok(pos)
         if why is None:
@@ -255,14 +306,7 @@ class FlightEnvelope:
             d = float(distance_to_polygon_boundary(pos, self.area))
             inside = bool(points_in_polygon(pos, self.area))
             return "area", self.margin + (-d if inside else d)
-        depth = 0.0
-        for cx, cy, rad in self.no_fly_circles:
-            depth = max(depth, rad + self.margin - math.hypot(pos[0] - cx, pos[1] - cy))
-        for poly in self.no_fly_polygons:
-            d = float(distance_to_polygon_boundary(pos, poly))
-            depth = max(depth, self.margin + (d if bool(points_in_polygon(pos, poly))
-                                              else -d))
-        return "no_fly", depth
+        return "no_fly", self._depths(pos)[1]
 
     def altitude_excess(self, z: float) -> float:
         """How far altitude ``z`` lies outside :attr:`altitude_band` (m; 0 inside).
@@ -316,7 +360,7 @@ class FlightEnvelope:
             # Outside already (a start outside a navigation margin, a gust): a step that
             # comes back toward the allowed set — no deeper into any boundary, less deep
             # into one — is allowed, or the vehicle never returns.
-            now, then = self._depths(x[:2]), self._depths(nxt[:2])
+            now, then = self._depth_vector(x[:2]), self._depth_vector(nxt[:2])
             if all(b <= a for a, b in zip(now, then, strict=True)) and then != now:
                 return None
         return why
@@ -386,7 +430,9 @@ class FlightEnvelope:
         velocity v_n toward an edge at distance d is reduced to √(2 a_max d) when it is
         certainly infeasible, v_n²/(2 a_max) > d + a_max Ts²/8 (braking peaks between
         samples by at most a_max Ts²/8, so a state of the MPC's own plan is never
-        changed); a position inside a no-fly circle is pushed out radially.
+        changed); a position inside a no-fly circle is pushed out radially; a position
+        outside a non-convex area, or inside a hole or a no-fly polygon, is moved to the
+        nearest boundary point and ``START_MARGIN`` (plus the margin) beyond it.
 
         Parameters
         ----------
@@ -431,6 +477,7 @@ class FlightEnvelope:
                 if vn > 0.0 and vn * vn / (2.0 * a) > d + tol:
                     x[2:] -= (vn - math.sqrt(2.0 * a * (1.0 - 1e-6) * d)) * n
                     moved = True
+        moved |= self._off_boundaries(x)
         for cx, cy, r in self.no_fly_circles:
             r = r + self.margin
             dx, dy = x[0] - cx, x[1] - cy
@@ -439,4 +486,34 @@ class FlightEnvelope:
                 x[0] = cx + dx * (r + START_MARGIN) / dist
                 x[1] = cy + dy * (r + START_MARGIN) / dist
                 moved = True
+        return moved
+
+    def _off_boundaries(self, x: np.ndarray) -> bool:
+        """Move x[:2] into a non-convex area and out of every hole and no-fly polygon
+        (nearest boundary point, then the margin plus ``START_MARGIN`` beyond it)."""
+        moved = False
+        room = self.margin + PLANNER_MARGIN + START_MARGIN
+        if self.area is not None and self._convex is None and not self.inside_area(x[:2]):
+            q = nearest_boundary_point(x[:2], self.area)
+            d = x[:2] - q
+            dist = float(np.hypot(d[0], d[1]))
+            if dist > 0.0:
+                inward = -d / dist if not bool(points_in_polygon(x[:2], self.area)) \
+                    else d / dist
+                x[:2] = q + room * inward
+                moved = True
+        for _, poly in self.obstacles():
+            p = x[:2]
+            inside = bool(points_in_polygon(p, poly))
+            if not inside and float(distance_to_polygon_boundary(p, poly)) >= self.margin \
+                    + PLANNER_MARGIN:
+                continue
+            q = nearest_boundary_point(p, poly)
+            d = p - q
+            dist = float(np.hypot(d[0], d[1]))
+            if dist <= 0.0:
+                continue
+            outward = -d / dist if inside else d / dist
+            x[:2] = q + room * outward
+            moved = True
         return moved

@@ -615,3 +615,28 @@ def convex_hull(vertices: np.ndarray) -> np.ndarray:
 
     v = _as_polygon(vertices)
     return ensure_ccw(v[ConvexHull(v).vertices])
+
+
+def nearest_boundary_point(point: np.ndarray, vertices: np.ndarray) -> np.ndarray:
+    """The point of a polygon's boundary nearest to ``point``.
+
+    Parameters
+    ----------
+    point : numpy.ndarray
+        (2,) query point.
+    vertices : numpy.ndarray
+        Polygon vertices, shape (V ≥ 3, 2), either orientation.
+
+    Returns
+    -------
+    numpy.ndarray
+        (2,) nearest boundary point.
+    """
+    v = _as_polygon(vertices)
+    p = np.asarray(point, dtype=float).reshape(2)
+    a, b = v, np.roll(v, -1, axis=0)
+    ab = b - a
+    den = np.maximum(np.sum(ab * ab, axis=1), 1e-300)
+    t = np.clip(np.sum((p - a) * ab, axis=1) / den, 0.0, 1.0)
+    q = a + t[:, None] * ab
+    return q[int(np.argmin(np.sum((q - p) ** 2, axis=1)))]

@@ -49,6 +49,8 @@ class CoverageProblem:
         ``(cx, cy, radius)`` of each circular no-fly zone (m).
     no_fly_polygons : tuple of numpy.ndarray, optional
         Vertices (V, 2) of each polygonal no-fly zone.
+    holes : tuple of numpy.ndarray, optional
+        Vertices (V, 2) of each hole of the area (never entered, like a no-fly polygon).
     """
 
     mixture: GaussianMixture  # 2-D uncertainty map h (2.1), weights sum to 1
@@ -63,6 +65,7 @@ class CoverageProblem:
     area: np.ndarray | None = None  # (V, 2) polygon vertices (CCW) the UAV stays inside
     no_fly_circles: tuple[tuple[float, float, float], ...] = ()  # (cx, cy, radius)
     no_fly_polygons: tuple[np.ndarray, ...] = ()  # each (V, 2)
+    holes: tuple[np.ndarray, ...] = ()  # each (V, 2), inside the area, never entered
 
     @property
     def steps(self) -> int:
@@ -73,7 +76,14 @@ class CoverageProblem:
     def envelope(self) -> FlightEnvelope:
         """The flight envelope of these numbers: area, no-fly zones, limits, Ts."""
         return FlightEnvelope(self.max_speed, self.max_accel, self.sample_time, self.area,
-                              tuple(self.no_fly_circles), tuple(self.no_fly_polygons))
+                              tuple(self.no_fly_circles), tuple(self.no_fly_polygons),
+                              holes=tuple(self.holes))
+
+    @property
+    def convex(self) -> bool:
+        """True when the area (if any) is convex, has no holes and no zone is a polygon:
+        the shapes the planners' linear constraints and circles describe exactly."""
+        return self.envelope.convex and not self.holes and not self.no_fly_polygons
 
 
 @dataclass

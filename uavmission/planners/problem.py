@@ -17,7 +17,7 @@ import numpy as np
 from uavmission.config.model import Mission
 from uavmission.core.coverage import default_bounds
 from uavmission.core.envelope import FlightEnvelope
-from uavmission.core.geometry import convex_hull, inset_convex_polygon
+from uavmission.core.geometry import inset_convex_polygon, is_convex
 from uavmission.core.mixture import GaussianMixture
 from uavmission.errors import InputError, Problem
 from uavmission.planners.base import CoverageProblem
@@ -210,18 +210,20 @@ def coverage_problem(
         area=area,
         no_fly_circles=circles,
         no_fly_polygons=polygons,
+        holes=tuple(mission.area.hole_vertices()) if mission.area is not None else (),
     )
 
 
 def keep_in_problem(problem: CoverageProblem, margin: float,
                     field: str = "simulation.gps.margin_sigmas") -> CoverageProblem:
-    """``problem`` with its area shrunk and its no-fly zones grown by ``margin`` metres.
+    """``problem`` with its area shrunk and its holes and no-fly zones grown by ``margin``.
 
     What the planner, the safety guard and the exporters keep the *estimated* position
     inside, so that the true position, within ``margin`` of the estimate, stays inside the
-    mission's own shapes.  The area (convex) moves every edge inward; a circle grows its
-    radius; a polygon is replaced by its convex hull moved outward (the mitred offset
-    contains the round one, so this is conservative).
+    mission's own shapes.  A convex area without holes moves every edge inward (exact);
+    otherwise the area, its holes and every no-fly polygon are offset with Shapely's round
+    buffer (:func:`uavmission.planners.shapes.offset_shapes`: the exact Minkowski offset,
+    its chords kept outside the margin); a circle grows its radius.
 
     Parameters
     ----------
@@ -239,22 +241,32 @@ def keep_in_problem(problem: CoverageProblem, margin: float,
     Raises
     ------
     InputError
-        When the margin leaves no area to fly in.
+        When the margin leaves no area to fly in, or splits it into parts.
     """
     if margin <= 0.0:
         return problem
-    area = problem.area
-    if area is not None:
-        area = inset_convex_polygon(area, margin)
-        if area is None:
-            raise InputError(Problem("mission", f"a navigation margin of {margin:.3g} m "
-                                     "leaves nothing of the area (lower k, or choose a "
-                                     "more accurate navigation profile)", field))
+    area, holes = problem.area, problem.holes
     circles = tuple((cx, cy, rad + margin) for cx, cy, rad in problem.no_fly_circles)
-    polygons = tuple(inset_convex_polygon(convex_hull(p), -margin)
-                     for p in problem.no_fly_polygons)
-    return replace(problem, area=area, no_fly_circles=circles,
-                   no_fly_polygons=tuple(p for p in polygons if p is not None))
+    polygons: tuple[np.ndarray, ...] = ()
+    simple_area = area is None or (not holes and is_convex(area))
+    if simple_area and not problem.no_fly_polygons:
+        if area is not None:
+            area = inset_convex_polygon(area, margin)
+            if area is None:
+                raise InputError(Problem("mission", f"a navigation margin of {margin:.3g} m "
+                                         "leaves nothing of the area (lower k, or choose a "
+                                         "more accurate navigation profile)", field))
+    else:
+        from uavmission.planners.shapes import offset_shapes
+
+        area, holes, polygons, why = offset_shapes(area, holes, problem.no_fly_polygons,
+                                                   margin)
+        if why is not None:
+            raise InputError(Problem("mission", f"a navigation margin of {margin:.3g} m "
+                                     f"{why} (lower k, or choose a more accurate "
+                                     "navigation profile)", field))
+    return replace(problem, area=area, no_fly_circles=circles, no_fly_polygons=polygons,
+                   holes=holes)
 
 
 def mission_envelope(problem: CoverageProblem, mission: Mission) -> FlightEnvelope:

@@ -232,6 +232,7 @@ class RunLog:
             area=None if area is None else np.array(area, dtype=float),
             no_fly_circles=tuple(tuple(float(v) for v in c) for c in p["no_fly_circles"]),  # type: ignore[misc]
             no_fly_polygons=tuple(np.array(q, dtype=float) for q in p["no_fly_polygons"]),
+            holes=tuple(np.array(q, dtype=float) for q in p.get("holes", [])),
         )
 
 

@@ -135,6 +135,7 @@ def problem_to_json(
             "area": None if problem.area is None else problem.area,
             "no_fly_circles": [list(c) for c in problem.no_fly_circles],
             "no_fly_polygons": list(problem.no_fly_polygons),
+            "holes": list(problem.holes),
             "origin": None if origin is None else list(origin),
         }
     )
@@ -598,6 +599,8 @@ class RunRecorder:
             polygon(f"no-fly circle {k + 1}", circle, "#d62728")
         for k, poly in enumerate(p.no_fly_polygons):
             polygon(f"no-fly polygon {k + 1}", poly, "#d62728")
+        for k, poly in enumerate(p.holes):
+            polygon(f"hole {k + 1}", poly, "#8c564b")
         lat, lon, _ = self._geodetic(np.asarray(p.start[:2]).reshape(1, 2), 0.0)
         features.append(
             {

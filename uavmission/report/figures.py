@@ -270,6 +270,10 @@ def draw_zones(ax: Axes, run: RunLog) -> None:
         ax.add_patch(Polygon(np.array(poly), closed=True, label="no-fly" if first else None,
                              **style))  # fmt: skip
         first = False
+    hole = {"fc": (0.35, 0.55, 0.2, 0.35), "ec": "darkgreen", "hatch": "xx", "lw": 1.2}
+    for k, poly in enumerate(p.get("holes", [])):
+        ax.add_patch(Polygon(np.array(poly), closed=True, label="hole" if k == 0 else None,
+                             **hole))  # fmt: skip
 
 
 def draw_path(ax: Axes, run: RunLog, color: str = "tab:orange") -> None:

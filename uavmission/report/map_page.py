@@ -112,7 +112,8 @@ def map_layers(run: RunLog) -> dict[str, list[dict[str, Any]]] | None:
     up = 0.0
     layers: dict[str, list[dict[str, Any]]] = {name: [] for name in LAYERS}
     if p.get("area") is not None:
-        layers["area"].append({"kind": "polygon", "latlon": _latlon(p["area"], origin, up)})
+        layers["area"].append({"kind": "polygon", "latlon": _latlon(p["area"], origin, up),
+                               "holes": [_latlon(h, origin, up) for h in p.get("holes", [])]})
     for cx, cy, rad in p.get("no_fly_circles", []):
         ring = circle_polygon(np.array([cx, cy]), rad, 64)
         layers["no-fly zones"].append({"kind": "polygon", "latlon": _latlon(ring, origin, up)})
