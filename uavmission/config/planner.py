@@ -310,6 +310,13 @@ class PlannerSettings(_Strict):
         description="Clearance kept from no-fly zones on top of the chord sag between "
         "samples (m).",
     )
+    obstacle_slots: PositiveInt = Field(
+        6, le=32,
+        description="Obstacles (convex pieces of holes, no-fly polygons and the pockets of "
+        "a non-convex area) each MPC stage is kept out of per solve (count): the nearest "
+        "pieces the stage can reach each get a separating half-plane; a plan is still "
+        "checked against every piece.",
+    )
     density_components: PositiveInt = Field(
         8, le=256,
         description="Map components the MPC's NLP sees per solve (count): a map with more "

@@ -67,6 +67,12 @@ class NLPSpec:
     # vehicles do not plan to cover the same ground) and stage j keeps
     # ‖φ_j − q_{o,j}‖² ≥ s_o (the squared separation, a parameter; 0 disables it).
     others: int = 0
+    # Obstacle slots per stage (0: none): holes, no-fly polygons and the pockets of a
+    # non-convex area, as convex pieces; stage j's slot m is the separating half-plane
+    # a·φ_j ≥ b of one piece near it (a, b parameters set before each solve from the
+    # previous plan, so the NLP is built once; a = 0, b = −1 disables a slot), and the
+    # last stage also keeps the room to brake before each of its half-planes.
+    obstacle_slots: int = 0
 
     @property
     def slot_offsets(self) -> list[tuple[int, int]]:
@@ -126,9 +132,11 @@ class Layout:
     p_oth_xy: slice  # (2 N per other vehicle) predicted positions, stage-major per vehicle
     p_oth_c: slice  # (1 per other) exponent constant of its footprints' overlap terms
     p_oth_sep: slice  # (1 per other) squared separation, 0 = none
+    p_obs: slice  # (3 per stage and obstacle slot) [ax, ay, b] of a·φ_j ≥ b, stage-major
     # constraint blocks: name -> (offset, rows per stage); every block has N stages
     g_blocks: dict[str, tuple[int, int]]
     g_extra: slice  # non-stage rows (terminal braking), not shifted
+    g_obs_term: slice  # terminal braking room before the last stage's obstacle half-planes
     n_g: int
 
     def split_w(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -165,6 +173,7 @@ def make_layout(spec: NLPSpec) -> Layout:
     p_oth_xy = take(2 * n * spec.others)
     p_oth_c = take(spec.others)
     p_oth_sep = take(spec.others)
+    p_obs = take(3 * n * spec.obstacle_slots)
     n_p = off
 
     blocks: dict[str, tuple[int, int]] = {}
@@ -176,12 +185,15 @@ def make_layout(spec: NLPSpec) -> Layout:
         ("area", len(spec.row_halfplanes)),
         ("nofly", spec.n_circles),
         ("sep", spec.others),
+        ("obs", spec.obstacle_slots),
     ):
         if rows:
             blocks[name] = (goff, rows)
             goff += n * rows
     g_extra = slice(goff, goff + spec.n_area)
     goff += spec.n_area
+    g_obs_term = slice(goff, goff + spec.obstacle_slots)
+    goff += spec.obstacle_slots
     return Layout(
         N=n,
         n_w=6 * n,
@@ -199,8 +211,10 @@ def make_layout(spec: NLPSpec) -> Layout:
         p_oth_xy=p_oth_xy,
         p_oth_c=p_oth_c,
         p_oth_sep=p_oth_sep,
+        p_obs=p_obs,
         g_blocks=blocks,
         g_extra=g_extra,
+        g_obs_term=g_obs_term,
         n_g=goff,
     )
 
@@ -458,6 +472,12 @@ def _constraints(spec: NLPSpec, lay: Layout, X: ca.SX, U: ca.SX, x0: ca.SX,
             exprs = [(xn[0] - oxy[2 * (o * n + j)]) ** 2 + (xn[1] - oxy[2 * (o * n + j) + 1]) ** 2
                      - sep[o] for o in range(spec.others)]
             put("sep", j, exprs, 0.0, inf)
+        if spec.obstacle_slots and p is not None:
+            po = p[lay.p_obs]
+            base = 3 * spec.obstacle_slots * j
+            exprs = [po[base + 3 * m] * xn[0] + po[base + 3 * m + 1] * xn[1]
+                     - po[base + 3 * m + 2] for m in range(spec.obstacle_slots)]
+            put("obs", j, exprs, AREA_MARGIN, inf)
         prev = xn
     if spec.n_area:
         # Terminal braking room: the normal velocity toward each edge can be cancelled at
@@ -471,6 +491,18 @@ def _constraints(spec: NLPSpec, lay: Layout, X: ca.SX, U: ca.SX, x0: ca.SX,
             g[idx] = Ah[k, 0] * xn[0] + Ah[k, 1] * xn[1] + room
             lbg[idx] = -inf
             ubg[idx] = bh[k] - AREA_MARGIN
+    if spec.obstacle_slots and p is not None:
+        # The same braking room before each of the last stage's obstacle half-planes.
+        po = p[lay.p_obs]
+        xn = X[:, n - 1]
+        base = 3 * spec.obstacle_slots * (n - 1)
+        for m in range(spec.obstacle_slots):
+            ax, ay, b = po[base + 3 * m], po[base + 3 * m + 1], po[base + 3 * m + 2]
+            toward = ca.fmax(-(ax * xn[2] + ay * xn[3]), 0.0)
+            idx = lay.g_obs_term.start + m
+            g[idx] = ax * xn[0] + ay * xn[1] - b - toward**2 / (2.0 * spec.max_accel)
+            lbg[idx] = AREA_MARGIN
+            ubg[idx] = inf
     return g, lbg, ubg
 
 

@@ -105,6 +105,10 @@ class RTISolver:
             inner.append(slice(off, off + n * rows))
         for sl in inner:
             ubg[sl] -= BACKOFF
+        if "obs" in lay.g_blocks:
+            off, rows = lay.g_blocks["obs"]
+            lbg[off : off + n * rows] += BACKOFF
+        lbg[lay.g_obs_term] += BACKOFF
         if "nofly" in lay.g_blocks:
             off, rows = lay.g_blocks["nofly"]
             sl = slice(off, off + n * rows)

@@ -26,7 +26,7 @@ import numpy as np
 from uavmission.config.planner import PlannerSettings
 from uavmission.core.coverage import CoverageGrid
 from uavmission.core.discretise import double_integrator
-from uavmission.core.geometry import convex_halfplanes
+from uavmission.core.geometry import convex_halfplanes, convex_hull, is_convex
 from uavmission.core.mixture import max_density
 from uavmission.errors import RunError
 from uavmission.planners._mpc_field import (
@@ -47,6 +47,7 @@ from uavmission.planners._mpc_nlp import (
     rollout,
     variable_bounds,
 )
+from uavmission.planners._mpc_obstacles import ObstacleSet, reach_distances
 from uavmission.planners._mpc_rti import LINE_SEARCH, RTISolver
 from uavmission.planners._nlp_call import BufferedSolver
 from uavmission.planners.base import CoverageProblem, StepResult
@@ -95,26 +96,60 @@ def circumscribed_circle(vertices: np.ndarray) -> tuple[float, float, float]:
     return float(c[0]), float(c[1]), float(np.max(np.linalg.norm(v - c, axis=1)))
 
 
-def constraint_geometry(problem: CoverageProblem, settings: PlannerSettings
+def constraint_geometry(problem: CoverageProblem, settings: PlannerSettings,
+                        polygon_circles: bool = False
                         ) -> tuple[tuple[np.ndarray, np.ndarray] | None, np.ndarray]:
-    """The area's half-planes (A p ≤ b, unit rows) and the no-fly circles to keep out of.
+    """The area's (convex hull's) half-planes (A p ≤ b, unit rows) and the no-fly circles
+    to keep out of.
 
     Circles are (cx, cy, R_eff) with R_eff = R + margin + the sag of a chord of one
     sample's travel, so the straight path between two samples outside R_eff stays outside
-    R. A no-fly polygon is replaced by a circle around it (conservative, and smooth for
-    IPOPT, unlike the max of its half-planes).
+    R.  No-fly polygons, holes and the pockets of a non-convex area are not here: the
+    coverage MPC keeps out of them with per-solve separating half-planes
+    (:mod:`uavmission.planners._mpc_obstacles`).  ``polygon_circles`` replaces each
+    no-fly polygon by a circle around it instead (the offline planner's conservative
+    form).
     """
     halfplanes = None
     if problem.area is not None:
-        halfplanes = convex_halfplanes(np.asarray(problem.area, float))
+        area = np.asarray(problem.area, float)
+        halfplanes = convex_halfplanes(area if is_convex(area) else convex_hull(area))
     chord = problem.max_speed * problem.sample_time
     zones = [tuple(c) for c in problem.no_fly_circles]
-    zones += [circumscribed_circle(p) for p in problem.no_fly_polygons]
+    if polygon_circles:
+        zones += [circumscribed_circle(p) for p in problem.no_fly_polygons]
     eff = []
     for cx, cy, rad in zones:
         sag = rad - math.sqrt(max(rad * rad - (0.5 * chord) ** 2, 0.0))
         eff.append((cx, cy, rad + settings.no_fly_margin + sag))
     return halfplanes, np.array(eff, float).reshape(-1, 3)
+
+
+def mpc_obstacles(problem: CoverageProblem) -> ObstacleSet:
+    """The convex pieces the MPC keeps every predicted position out of: the pockets of a
+    non-convex area, its holes and the no-fly polygons.
+
+    Parameters
+    ----------
+    problem : CoverageProblem
+        The problem (its shapes after any navigation margin).
+
+    Returns
+    -------
+    ObstacleSet
+    """
+    if problem.area is not None and is_convex(np.asarray(problem.area, float)):
+        area = None
+    else:
+        area = problem.area
+    rings = list(problem.holes) + list(problem.no_fly_polygons)
+    if area is None and all(is_convex(np.asarray(r, float)) for r in rings):
+        from uavmission.core.geometry import ensure_ccw
+
+        return ObstacleSet([ensure_ccw(np.asarray(r, float)) for r in rings])
+    from uavmission.planners.shapes import obstacle_pieces
+
+    return ObstacleSet(obstacle_pieces(area, problem.holes, problem.no_fly_polygons))
 
 
 class CoverageMPC:
@@ -147,7 +182,8 @@ class CoverageMPC:
         halfplanes, self.circles = constraint_geometry(problem, s)
         self.halfplanes = halfplanes
         self._zones = [tuple(c) for c in problem.no_fly_circles]
-        self._zones += [circumscribed_circle(q) for q in problem.no_fly_polygons]
+        self.obstacles = mpc_obstacles(problem)
+        obstacle_slots = min(len(self.obstacles), int(s.obstacle_slots))
 
         reach = reach_radius(problem.max_speed, self.N, self.Ts, problem.radius)
         steps = problem.steps
@@ -194,6 +230,7 @@ class CoverageMPC:
             density_slots=(int(s.density_components)
                            if problem.mixture.n_components > s.density_components else 0),
             others=int(self.fleet_others),
+            obstacle_slots=obstacle_slots,
         )
         self._density_tables = density_tables(problem.mixture)
         # what the horizon can reach, plus a footprint: the density slots' window
@@ -332,6 +369,13 @@ class CoverageMPC:
         p[lay.p_past_wsum] = float(np.sum(pw)) * (1 if self.spec.stage_slots else self.N)
         extras: dict[str, float] = {"past_dropped": float(dropped),
                                     "past_kept": float(self.memory.count)}
+        if self.spec.obstacle_slots:
+            plan = lay.split_w(guess)[1][:, :2]
+            reach = reach_distances(x, self.problem.max_speed, self.problem.max_accel,
+                                    self._reach_t)
+            p[lay.p_obs], missed = self.obstacles.halfplanes(x, plan, reach,
+                                                             self.spec.obstacle_slots)
+            extras["obstacles_unslotted"] = float(missed)
         if self.extended:
             if self.field is None or self.grid is None:
                 raise RunError("CoverageMPC: the extended formulation has no coverage grid "
@@ -602,6 +646,8 @@ class CoverageMPC:
             Ah, bh = self.halfplanes
             if np.any(Ah @ nxt[:2] - bh > 0.0):
                 return False
+        if self.obstacles.any_inside(nxt[None, :2]):
+            return False
         return all(math.hypot(nxt[0] - cx, nxt[1] - cy) >= rad for cx, cy, rad in self._zones)
 
     def _result(self, x: np.ndarray, U: np.ndarray, X: np.ndarray, ok: bool, status: str,
@@ -657,7 +703,7 @@ class CoverageMPC:
         for cx, cy, rad in self.circles:
             if np.any((X[:, 0] - cx) ** 2 + (X[:, 1] - cy) ** 2 < rad * rad - tol):
                 return False
-        return True
+        return not self.obstacles.any_inside(X[:, :2], tol)
 
     # ------------------------------------------------------------------ for tests / bench
     def objective(self, U: np.ndarray, state: np.ndarray, params: np.ndarray | None = None

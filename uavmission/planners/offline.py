@@ -208,7 +208,11 @@ def polish(
 
     if M < 3:
         return keep_warm("too short to optimise")
-    halfplanes, circles = constraint_geometry(problem, settings)
+    if not problem.envelope.convex or problem.holes:
+        # The whole-mission NLP has only linear area rows: a non-convex area or one with
+        # holes keeps the warm start, which the receding-horizon MPC flew inside them.
+        return keep_warm("non-convex area or holes: the MPC's warm start is kept")
+    halfplanes, circles = constraint_geometry(problem, settings, polygon_circles=True)
     h_max, _ = max_density(problem.mixture)
     extended = settings.formulation == "extended"
     lam = settings.effective_lambda if settings.lambda_ is not None or extended \
