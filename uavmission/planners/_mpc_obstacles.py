@@ -15,9 +15,11 @@ the plan is checked against every piece afterwards.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
-from uavmission.core.geometry import convex_halfplanes
+from uavmission.core.geometry import convex_halfplanes, ensure_ccw, is_convex
 
 # A disabled slot: 0·φ − (−1) = 1 ≥ 0 always holds.
 _OFF = (0.0, 0.0, -1.0)
@@ -38,6 +40,42 @@ class ObstacleSet:
     def __init__(self, pieces: list[np.ndarray]) -> None:
         self.pieces = [np.asarray(p, dtype=float) for p in pieces]
         self._planes = [convex_halfplanes(p) for p in self.pieces]
+        self._lo = np.array([p.min(axis=0) for p in self.pieces]).reshape(-1, 2)
+        self._hi = np.array([p.max(axis=0) for p in self.pieces]).reshape(-1, 2)
+
+    def near(self, lo: np.ndarray, hi: np.ndarray, pad: float) -> np.ndarray:
+        """Indices of the pieces whose bounding box comes within ``pad`` of the box
+        [lo, hi] (the others are farther than ``pad`` from anything in it).
+
+        Parameters
+        ----------
+        lo, hi : numpy.ndarray
+            (2,) corners of the query box.
+        pad : float
+            Distance (m).
+
+        Returns
+        -------
+        numpy.ndarray
+            Piece indices.
+        """
+        ok = np.all((self._lo <= np.asarray(hi) + pad) & (self._hi >= np.asarray(lo) - pad),
+                    axis=1)
+        return np.flatnonzero(ok)
+
+    def subset(self, which: np.ndarray) -> ObstacleSet:
+        """The pieces ``which`` as their own set.
+
+        Parameters
+        ----------
+        which : numpy.ndarray
+            Piece indices.
+
+        Returns
+        -------
+        ObstacleSet
+        """
+        return ObstacleSet([self.pieces[int(k)] for k in which])
 
     def __len__(self) -> int:
         return len(self.pieces)
@@ -148,6 +186,31 @@ class ObstacleSet:
         return out.ravel(), dropped
 
 
+def mpc_obstacles(problem: Any) -> ObstacleSet:
+    """The convex pieces the MPC keeps every predicted position out of: the pockets of a
+    non-convex area, its holes and the no-fly polygons.
+
+    Parameters
+    ----------
+    problem : uavmission.planners.base.CoverageProblem
+        The problem (its shapes after any navigation margin).
+
+    Returns
+    -------
+    ObstacleSet
+    """
+    if problem.area is not None and is_convex(np.asarray(problem.area, float)):
+        area = None
+    else:
+        area = problem.area
+    rings = list(problem.holes) + list(problem.no_fly_polygons)
+    if area is None and all(is_convex(np.asarray(r, float)) for r in rings):
+        return ObstacleSet([ensure_ccw(np.asarray(r, float)) for r in rings])
+    from uavmission.planners.shapes import obstacle_pieces
+
+    return ObstacleSet(obstacle_pieces(area, problem.holes, problem.no_fly_polygons))
+
+
 def reach_distances(x0: np.ndarray, max_speed: float, max_accel: float,
                     times: np.ndarray) -> np.ndarray:
     """How far the position can be from x0 after each time t: min(v_max t, ‖v‖ t +
@@ -171,3 +234,50 @@ def reach_distances(x0: np.ndarray, max_speed: float, max_accel: float,
     """
     v = float(np.hypot(x0[2], x0[3]))
     return np.minimum(max_speed * times, v * times + 0.5 * max_accel * times**2) + 1e-3
+
+
+def segment_piece_distances(obstacles: ObstacleSet, a: np.ndarray, b: np.ndarray
+                            ) -> np.ndarray:
+    """Distance from the segment a–b to every piece (0 where they meet).
+
+    Parameters
+    ----------
+    obstacles : ObstacleSet
+        The pieces.
+    a, b : numpy.ndarray
+        (2,) segment ends.
+
+    Returns
+    -------
+    numpy.ndarray
+        (P,) distances (m).
+    """
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    d = b - a
+    out = np.empty(len(obstacles))
+    ends = obstacles.distances(np.stack([a, b]))  # (2, P)
+    for k, (piece, (normals, offsets)) in enumerate(zip(obstacles.pieces, obstacles._planes,
+                                                        strict=True)):
+        # Cyrus–Beck: the part of the segment inside every half-plane n·p ≤ c.
+        num = offsets - normals @ a
+        den = normals @ d
+        lo, hi = 0.0, 1.0
+        for nu, de in zip(num, den, strict=True):
+            if abs(de) < 1e-15:
+                if nu < 0.0:
+                    lo, hi = 1.0, 0.0
+                    break
+            elif de > 0.0:
+                hi = min(hi, nu / de)
+            else:
+                lo = max(lo, nu / de)
+        if lo <= hi:
+            out[k] = 0.0
+            continue
+        dd = float(d @ d)
+        t = np.clip(((piece - a) @ d) / dd, 0.0, 1.0) if dd > 0 else np.zeros(len(piece))
+        q = a[None] + t[:, None] * d[None]
+        out[k] = min(float(np.min(np.hypot(*(piece - q).T))), float(ends[0, k]),
+                     float(ends[1, k]))
+    return out

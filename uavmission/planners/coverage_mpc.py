@@ -47,7 +47,7 @@ from uavmission.planners._mpc_nlp import (
     rollout,
     variable_bounds,
 )
-from uavmission.planners._mpc_obstacles import ObstacleSet, reach_distances
+from uavmission.planners._mpc_obstacles import mpc_obstacles, reach_distances
 from uavmission.planners._mpc_rti import LINE_SEARCH, RTISolver
 from uavmission.planners._nlp_call import BufferedSolver
 from uavmission.planners.base import CoverageProblem, StepResult
@@ -123,33 +123,6 @@ def constraint_geometry(problem: CoverageProblem, settings: PlannerSettings,
         sag = rad - math.sqrt(max(rad * rad - (0.5 * chord) ** 2, 0.0))
         eff.append((cx, cy, rad + settings.no_fly_margin + sag))
     return halfplanes, np.array(eff, float).reshape(-1, 3)
-
-
-def mpc_obstacles(problem: CoverageProblem) -> ObstacleSet:
-    """The convex pieces the MPC keeps every predicted position out of: the pockets of a
-    non-convex area, its holes and the no-fly polygons.
-
-    Parameters
-    ----------
-    problem : CoverageProblem
-        The problem (its shapes after any navigation margin).
-
-    Returns
-    -------
-    ObstacleSet
-    """
-    if problem.area is not None and is_convex(np.asarray(problem.area, float)):
-        area = None
-    else:
-        area = problem.area
-    rings = list(problem.holes) + list(problem.no_fly_polygons)
-    if area is None and all(is_convex(np.asarray(r, float)) for r in rings):
-        from uavmission.core.geometry import ensure_ccw
-
-        return ObstacleSet([ensure_ccw(np.asarray(r, float)) for r in rings])
-    from uavmission.planners.shapes import obstacle_pieces
-
-    return ObstacleSet(obstacle_pieces(area, problem.holes, problem.no_fly_polygons))
 
 
 class CoverageMPC:

@@ -27,7 +27,8 @@ import numpy as np
 from scipy.signal import fftconvolve
 
 from uavmission.core.coverage import cell_masses
-from uavmission.core.geometry import convex_halfplanes, is_convex
+from uavmission.core.geometry import convex_halfplanes, convex_hull, is_convex
+from uavmission.planners._mpc_obstacles import mpc_obstacles, segment_piece_distances
 from uavmission.planners._tracking import DiscreteModel
 from uavmission.planners.base import CoverageProblem, StepResult
 from uavmission.planners.limits import braking_control, feasible_control
@@ -96,17 +97,15 @@ class GreedyPlanner:
         # Hard limits of the position (used by the braking check).
         if problem.area is not None:
             area = np.asarray(problem.area, dtype=float)
-            if not is_convex(area):
-                raise ValueError("the greedy planner needs a convex area")
-            self._normals, self._offsets = convex_halfplanes(area)
+            # A non-convex area: its convex hull here, its pockets among the obstacles.
+            self._normals, self._offsets = convex_halfplanes(
+                area if is_convex(area) else convex_hull(area))
         else:
             self._normals = np.zeros((0, 2))
             self._offsets = np.zeros(0)
         circles = [(np.array([cx, cy]), rad) for cx, cy, rad in problem.no_fly_circles]
-        for poly in problem.no_fly_polygons:  # conservatively: the enclosing circle
-            v = np.asarray(poly, dtype=float)
-            c = 0.5 * (v.min(axis=0) + v.max(axis=0))
-            circles.append((c, float(np.max(np.hypot(*(v - c).T)))))
+        # Holes, no-fly polygons and pockets: their true shapes, as convex pieces.
+        self._obstacles = mpc_obstacles(problem)
         self._circles = circles
         self._circles_py = [(float(c[0]), float(c[1]), float(rad)) for c, rad in circles]
         self._halfplanes_py = [((float(n[0]), float(n[1])), float(b))
@@ -128,6 +127,8 @@ class GreedyPlanner:
             ok &= np.all(pts @ self._normals.T <= self._offsets - margin, axis=1)
         for c, rad in self._circles:
             ok &= np.hypot(*(pts - c).T) >= rad + margin
+        if len(self._obstacles):
+            ok &= np.all(self._obstacles.distances(pts) >= margin, axis=1)
         return ok
 
     def _point_clear(self, x: float, y: float, m: float | None = None) -> bool:
@@ -137,7 +138,14 @@ class GreedyPlanner:
         for (nx, ny), b in self._halfplanes_py:
             if nx * x + ny * y > b - m:
                 return False
-        return all(math.hypot(x - cx, y - cy) >= rad + m for cx, cy, rad in self._circles_py)
+        if not all(math.hypot(x - cx, y - cy) >= rad + m for cx, cy, rad in self._circles_py):
+            return False
+        if not len(self._obstacles):
+            return True
+        pt = np.array([x, y])
+        which = self._obstacles.near(pt, pt, m)
+        return not len(which) or bool(np.all(
+            self._obstacles.subset(which).distances(pt[None])[0] >= m))
 
     def _segment_clear(self, a: np.ndarray, b: np.ndarray) -> bool:
         """Both ends inside the (convex) area and the segment clear of every zone.
@@ -153,6 +161,19 @@ class GreedyPlanner:
         for cx, cy, rad in self._circles_py:
             t = 0.0 if dd == 0 else min(max(((cx - ax) * dx + (cy - ay) * dy) / dd, 0.0), 1.0)
             if math.hypot(ax + t * dx - cx, ay + t * dy - cy) < rad + self._margin:
+                return False
+        if len(self._obstacles):
+            # The start may sit within the margin of a piece (it is only kept out of it).
+            pa, pb = np.asarray(a, float), np.asarray(b, float)
+            which = self._obstacles.near(np.minimum(pa, pb), np.maximum(pa, pb),
+                                         self._margin)
+            if not len(which):
+                return True
+            near_set = self._obstacles.subset(which)
+            near = segment_piece_distances(near_set, pa, pb)
+            start = near_set.distances(pa[None])[0]
+            need = np.where(start < self._margin, 0.0, self._margin)
+            if np.any(near < need) or np.any(near <= 0.0):
                 return False
         return True
 
@@ -198,8 +219,11 @@ class GreedyPlanner:
         t = rest_to_rest_time(d, p.max_speed, p.max_accel) + p.radius / p.max_speed
         score = np.where(self._goal_ok & ~self._blocked_cells, gain / t, -np.inf)
         # Try the best few: the first reachable along a straight, zone-free line wins.
+        # Holes, pockets and polygons hide more of the map behind them: there the search
+        # goes on down the ranking (up to 4,096 cells) before it gives up.
         flat_score = score.reshape(-1)
-        top = np.argpartition(flat_score, -min(64, flat_score.size))[-64:]
+        wide = 4096 if len(self._obstacles) else 64
+        top = np.argpartition(flat_score, -min(wide, flat_score.size))[-wide:]
         flat = top[np.argsort(flat_score[top])[::-1]]
         self.goal = None
         negligible = 1e-12 * max(float(np.sum(self.remaining)), 1e-300)
