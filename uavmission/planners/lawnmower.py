@@ -368,6 +368,8 @@ class LawnmowerPlanner:
         spacing_max = s.lane_spacing or default_lane_spacing(
             r, problem.max_speed, problem.sample_time
         )
+        if not problem.convex and problem.area is not None:
+            return self._build_cell_path(problem, rest, step, margin, spacing_max)
         region = sweep_region(problem, s.region)
         if not is_convex(region):
             raise ValueError("the lawnmower needs a convex area")
@@ -387,6 +389,104 @@ class LawnmowerPlanner:
         path = np.vstack([_densify(np.array([rest, sweep[0]]), step), sweep[1:]])
         path = self._avoid_no_fly(problem, path, step, margin)
         keep = np.concatenate([[True], np.hypot(*np.diff(path, axis=0).T) > 1e-9 * r])
+        return path[keep]
+
+    def _build_cell_path(self, problem: CoverageProblem, rest: np.ndarray, step: float,
+                         margin: float, spacing_max: float) -> np.ndarray:
+        """The sweep of a non-convex area, holes or no-fly polygons: boustrophedon cells
+        of the free space (:mod:`uavmission.planners._cells`), each swept with U-turns
+        where they fit, visited nearest-first and joined by shortest free paths."""
+        import shapely
+        import shapely.ops
+
+        from uavmission.planners._cells import FreeSpacePaths, boustrophedon_cells
+        from uavmission.planners.shapes import QUAD_SEGS, buffer_distance, free_space
+
+        area = np.asarray(problem.area, dtype=float)
+        span = np.ptp(area, axis=0)
+        swap = bool(span[1] > span[0])  # lanes along the longer side
+
+        def w(xy: np.ndarray) -> np.ndarray:
+            xy = np.asarray(xy, dtype=float)
+            return xy[..., ::-1] if swap else xy
+
+        circles = [(cy, cx, r) if swap else (cx, cy, r)
+                   for cx, cy, r in problem.no_fly_circles]
+        free0 = free_space(w(area), [w(h) for h in problem.holes], circles,
+                           [w(p) for p in problem.no_fly_polygons])
+        # The path's clearance, as a round offset whose chords stay outside it; the
+        # densified turns' chord sag (step/2 at most) on top.
+        clear = buffer_distance(margin + 0.5 * step)
+        free = free0.buffer(-clear, quad_segs=QUAD_SEGS)
+        if free.is_empty:
+            raise ValueError("the lawnmower's clearance leaves no free space to sweep")
+        cells, spacing = boustrophedon_cells(free, spacing_max)
+        self.lane_spacing = spacing
+        self.cells = [[(y, iv) for y, iv in c] for c in cells]
+        self.swapped = swap
+        paths = FreeSpacePaths(free)
+        self.free_space = free
+
+        def sweep(cell: list, d: int) -> np.ndarray:
+            pts: list[np.ndarray] = []
+            x_start = cell[0][1][0] if d > 0 else cell[0][1][1]
+            for k, (y, (a, b)) in enumerate(cell):
+                x_end = b if d > 0 else a
+                if k == len(cell) - 1:
+                    pts.append(_densify(np.array([[x_start, y], [x_end, y]]), step))
+                    break
+                y2, (a2, b2) = cell[k + 1]
+                rad = 0.5 * abs(y2 - y)
+                far = min(b, b2) if d > 0 else max(a, a2)
+                xc = far - d * rad
+                sgn = 1.0 if y2 > y else -1.0
+                th = np.linspace(-0.5 * np.pi, 0.5 * np.pi,
+                                 max(3, math.ceil(np.pi * rad / step) + 1))
+                turn = np.stack([xc + d * rad * np.cos(th),
+                                 0.5 * (y + y2) + sgn * rad * np.sin(th)], axis=1)
+                ok_turn = (d * (xc - x_start) >= 0.0 and bool(np.all(
+                    shapely.contains_xy(free0, turn[:, 0], turn[:, 1]))))
+                if ok_turn:
+                    pts.append(_densify(np.array([[x_start, y], [xc, y]]), step))
+                    pts.append(turn[1:])
+                    x_start = xc
+                else:
+                    pts.append(_densify(np.array([[x_start, y], [x_end, y]]), step))
+                    nxt = np.array([b2 if d > 0 else a2, y2])
+                    link = paths.path(np.array([x_end, y]), nxt)
+                    pts.append(_densify(link, step)[1:])
+                    x_start = float(nxt[0])
+                d = -d
+            return np.vstack(pts)
+
+        here = w(rest)
+        todo = list(range(len(cells)))
+        pieces = []
+        while todo:
+            options = []
+            for c in todo:
+                for rev in (False, True):
+                    lanes = cells[c][::-1] if rev else cells[c]
+                    for d in (1, -1):
+                        entry = np.array([lanes[0][1][0] if d > 0 else lanes[0][1][1],
+                                          lanes[0][0]])
+                        options.append((float(np.hypot(*(entry - here))), c, rev, d, entry))
+            _, c, rev, d, entry = min(options, key=lambda o: o[0])
+            if not paths.free.covers(shapely.Point(here)):
+                # The start lies in the clearance band: first to the nearest free point.
+                near = np.asarray(shapely.ops.nearest_points(paths.free,
+                                                             shapely.Point(here))[0].coords[0])
+                link = np.vstack([here[None], paths.path(near, entry)])
+            else:
+                link = paths.path(here, entry)
+            body = sweep(cells[c][::-1] if rev else cells[c], d)
+            pieces.append(_densify(link, step))
+            pieces.append(body[1:] if np.allclose(body[0], entry) else body)
+            here = body[-1]
+            todo.remove(c)
+        path = np.vstack(pieces)
+        path = path[:, ::-1] if swap else path
+        keep = np.concatenate([[True], np.hypot(*np.diff(path, axis=0).T) > 1e-9])
         return path[keep]
 
     def _margin(self, problem: CoverageProblem) -> float:
