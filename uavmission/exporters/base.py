@@ -69,6 +69,8 @@ class FenceZone:
         Circle centre ``(lat, lon)`` (deg).
     radius : float or None, optional
         Circle radius (m).
+    hole : bool, optional
+        An exclusion polygon that is a hole of the area (a wood, a pond).
     """
 
     name: str
@@ -76,6 +78,7 @@ class FenceZone:
     polygon: np.ndarray | None = None  # (V, 2) [lat, lon], counter-clockwise, not closed
     center: tuple[float, float] | None = None  # (lat, lon)
     radius: float | None = None  # m
+    hole: bool = False
 
 
 @dataclass(frozen=True)

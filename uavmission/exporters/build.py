@@ -253,16 +253,21 @@ def _zones(mission: Mission) -> tuple[Zone | None, list[Zone]]:
              vertices=None if z.is_circle else z.vertices())
         for i, z in enumerate(mission.no_fly)
     ]
+    if mission.area is not None:  # holes: never entered, checked like no-fly polygons
+        no_fly += [Zone(f"hole {i}", f"area.holes[{i}]", vertices=h)
+                   for i, h in enumerate(mission.area.hole_vertices())]
     return area, no_fly
 
 
 def _fence(area: Zone | None, no_fly: list[Zone], origin: GeoOrigin, up: float) -> list[FenceZone]:
-    """The zones in WGS84: the area as an inclusion fence, each no-fly zone an exclusion."""
+    """The zones in WGS84: the area as an inclusion fence (non-convex allowed), each hole
+    and no-fly zone an exclusion."""
     out = []
     for zone, inclusion in ([(area, True)] if area else []) + [(z, False) for z in no_fly]:
         if zone.vertices is not None:
             lat, lon, _ = enu_to_geodetic(zone.vertices, origin, up)
-            out.append(FenceZone(zone.label, inclusion, polygon=np.stack([lat, lon], axis=1)))
+            out.append(FenceZone(zone.label, inclusion, polygon=np.stack([lat, lon], axis=1),
+                                 hole=zone.field.startswith("area.holes")))
         else:
             lat, lon, _ = enu_to_geodetic(zone.center[None, :], origin, up)
             out.append(FenceZone(zone.label, inclusion, center=(float(lat[0]), float(lon[0])),

@@ -1,5 +1,6 @@
-"""GeoJSON (RFC 7946) for map and GIS tools: the planned path, the area, the no-fly
-zones and the waypoints, in [longitude, latitude] order as the RFC requires.
+"""GeoJSON (RFC 7946) for map and GIS tools: the planned path, the area (its holes as
+clockwise interior rings), the no-fly zones and the waypoints, in [longitude, latitude]
+order as the RFC requires.
 
 Circular no-fly zones become polygons circumscribing the circle (so the drawn zone is
 never smaller than the real one) and keep ``radius_m`` and ``center`` as properties.
@@ -56,8 +57,16 @@ def geojson_document(export: WaypointExport) -> dict[str, Any]:
             [float(x), float(y)] for x, y in zip(export.path_lon, export.path_lat, strict=True)
         ]},
     }]
+    holes = [z for z in export.fence if z.hole and z.polygon is not None]
     for zone in export.fence:
-        features.append(_zone_feature(zone, "area" if zone.inclusion else "no_fly"))
+        if zone.hole:
+            continue  # an interior ring of the area (RFC 7946: clockwise)
+        feature = _zone_feature(zone, "area" if zone.inclusion else "no_fly")
+        if zone.inclusion and holes:
+            feature["geometry"]["coordinates"] += [
+                _ring(h.polygon[::-1, 0], h.polygon[::-1, 1]) for h in holes]
+            feature["properties"]["holes"] = [h.name for h in holes]
+        features.append(feature)
     wp = export.waypoints
     for i in range(len(wp)):
         features.append({
