@@ -444,8 +444,12 @@ class LawnmowerPlanner:
                                  max(3, math.ceil(np.pi * rad / step) + 1))
                 turn = np.stack([xc + d * rad * np.cos(th),
                                  0.5 * (y + y2) + sgn * rad * np.sin(th)], axis=1)
-                ok_turn = (d * (xc - x_start) >= 0.0 and bool(np.all(
-                    shapely.contains_xy(free0, turn[:, 0], turn[:, 1]))))
+                # A U-turn shortens both lanes to the shorter one's end: only where the
+                # ends nearly agree (else the longer lane's end would be left uncovered).
+                ends = (b, b2) if d > 0 else (a, a2)
+                ok_turn = (abs(ends[0] - ends[1]) <= rad and d * (xc - x_start) >= 0.0
+                           and bool(np.all(shapely.contains_xy(free0, turn[:, 0],
+                                                               turn[:, 1]))))
                 if ok_turn:
                     pts.append(_densify(np.array([[x_start, y], [xc, y]]), step))
                     pts.append(turn[1:])
