@@ -2,10 +2,10 @@
 # local ENU metres around `origin` (WGS84), so exports go back through it.
 #   area:   lfield.geojson
 #   no-fly: powerline.geojson
-#   map:    lfield-fire-risk.tif
+#   map:    fire-risk.tif
 name: L-field fire-risk survey
 description: >
-  Generated from lfield.geojson with the map from lfield-fire-risk.tif.
+  Generated from lfield.geojson with the map from fire-risk.tif.
 vehicle:
   max_speed: 8      # m/s
   max_accel: 3      # m/s²
@@ -42,19 +42,25 @@ no_fly:
       - [-12.442356, 11.376202]
       - [-188.66699, 11.378421]
 map:
-  # Fitted by weighted EM to raster lfield-fire-risk.tif (70 × 80 cells fitted): 3 component(s)
-  # chosen by BIC (cap 8); L1 distance input/fit 0.150,
-  # mass of the fit outside the area 4.5%, input mass outside the area 9.3%.
+  # Fitted by weighted EM to raster fire-risk.tif (70 × 80 cells fitted): 5 component(s)
+  # chosen by BIC (cap 8); L1 distance input/fit 0.175,
+  # mass of the fit outside the area 4.6%, input mass outside the area 49.7%.
   components:
-    - weight: 0.4936391022
-      mean: [-54.9357597, 124.6714631]   # m
-      covariance: [[1721.234326, -11.21313922], [-11.21313922, 897.7021397]]   # m²
-    - weight: 0.3367228472
-      mean: [-56.99723869, -68.07200479]   # m
-      covariance: [[1323.428621, 78.31650241], [78.31650241, 1303.826484]]   # m²
-    - weight: 0.1696380506
-      mean: [88.9556779, -91.34053195]   # m
-      covariance: [[1560.043454, 811.4223035], [811.4223035, 1221.698441]]   # m²
+    - weight: 0.1369236494
+      mean: [34.42711919, 52.89832209]   # m
+      covariance: [[147.3185943, 15.09800629], [15.09800629, 1908.760748]]   # m²
+    - weight: 0.05215838825
+      mean: [126.2184747, -54.9663227]   # m
+      covariance: [[1635.297016, 390.2195881], [390.2195881, 2477.769168]]   # m²
+    - weight: 0.07573404738
+      mean: [-48.49948202, 84.79113308]   # m
+      covariance: [[2478.941995, -169.6608327], [-169.6608327, 3404.874041]]   # m²
+    - weight: 0.1402571657
+      mean: [22.39702436, -5.195657341]   # m
+      covariance: [[1251.497388, 265.3556585], [265.3556585, 351.3593978]]   # m²
+    - weight: 0.5949267492
+      mean: [-55.63654573, -71.16729929]   # m
+      covariance: [[1321.067449, 1.25971832], [1.25971832, 1079.868573]]   # m²
 planner:
   kind: mpc
   sample_time: 0.25   # s

@@ -5,8 +5,9 @@ Portugal; see ../coverage-nofly.yaml):
   and a small GeoTIFF fire-risk raster over it;
 - an L-shaped field with a wood inside it (a hole), as GeoJSON (a polygon with an interior
   ring) and as a QGC .plan (the L as the inclusion fence, the wood and the power line as
-  exclusion fences), a fire-risk raster over it, and the mission `uavmission mission new`
-  writes from them (lfield-mission.yaml).
+  exclusion fences), and the mission `uavmission mission new` writes from them with the
+  same fire-risk raster, which spans the L too (lfield-mission.yaml; about half of the
+  raster's risk lies north-east of the L's inner corner, outside it, and is clipped).
 
     python missions/fields/make_example.py      # needs the geo extra (rasterio)
 
@@ -118,18 +119,6 @@ def risk_raster() -> None:
     write_raster("fire-risk.tif", risk, (west, south, east, north))
 
 
-def lfield_raster() -> None:
-    west, south, east, north, E, N = _grid(140, 160)
-    # The convex field's risk pattern moved onto the L: dry scrub at the north end of the
-    # west arm, a hot spot in the south-west, a ridge toward the wood, a weak background.
-    risk = (1.0 * np.exp(-(((E - 230) / 45) ** 2 + ((N - 370) / 30) ** 2) / 2)
-            + 0.7 * np.exp(-(((E - 230) / 35) ** 2 + ((N - 170) / 35) ** 2) / 2)
-            + 0.5 * np.exp(-((((E - 360) + (N - 130)) / 80) ** 2
-                             + (((E - 360) - (N - 130)) / 25) ** 2) / 2)
-            + 0.02)
-    write_raster("lfield-fire-risk.tif", risk, (west, south, east, north))
-
-
 def lfield_mission() -> None:
     """The L-field's mission, written by `uavmission mission new` from the files."""
     import os
@@ -141,7 +130,7 @@ def lfield_mission() -> None:
     try:
         new_mission(Path("lfield.geojson"), Path("lfield-mission.yaml"),
                     no_fly=[Path("powerline.geojson")],
-                    map_source=Path("lfield-fire-risk.tif"), radius=15.0, max_speed=8.0,
+                    map_source=Path("fire-risk.tif"), radius=15.0, max_speed=8.0,
                     max_accel=3.0, duration=300.0, name="L-field fire-risk survey",
                     force=True)
         Path("lfield-mission.map.png").unlink(missing_ok=True)  # the fit's figure: not kept
@@ -160,7 +149,6 @@ def main() -> None:
         feature("L field", LFIELD_EN, (WOOD_EN,))]})
     write_json("lfield.plan", plan([fence(LFIELD_EN, True), fence(WOOD_EN, False),
                                     fence(LINE_EN, False)]))
-    lfield_raster()
     lfield_mission()
 
 
