@@ -3,12 +3,13 @@
 Plans ``missions/fields/lfield-mission.yaml`` (written by ``uavmission mission new`` from
 lfield.geojson, powerline.geojson and fire-risk.tif) with the MPC and with the lawnmower,
 and the convex field of similar size (``missions/fields/field-mission.yaml``, 7 ha against
-8 ha) with the MPC for the per-step cost, all over the same duration, as three ``plan``
-processes side by side.  Each run's trajectory.csv is then checked independently with
+8 ha) with the MPC for the per-step cost, all over the same duration, one ``plan``
+process after the other (``--parallel``: side by side, quicker, but the solve times then
+share the cores).  Each run's trajectory.csv is then checked independently with
 Shapely against the mission file's own shapes (read as plain YAML, not through the
 package): samples outside the L, inside the wood, inside the power-line corridor.
 
-    python bench/bench_lfield.py               # 300 s, about 3 minutes
+    python bench/bench_lfield.py               # 300 s, about 5 minutes
     python bench/bench_lfield.py --duration 120
 """
 
@@ -75,6 +76,7 @@ def _check(run: Path, shapes: bool) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=300.0, help="mission duration (s)")
+    ap.add_argument("--parallel", action="store_true", help="run the three plans at once")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
@@ -87,6 +89,8 @@ def main() -> None:
         for (field, planner), (mission, kind) in runs.items():
             out = work / f"{field.replace(' ', '-')}-{planner}"
             procs[(field, planner)] = (_plan(mission, kind, args.duration, out), out)
+            if not args.parallel:
+                procs[(field, planner)][0].wait()
         results = {}
         for key, (proc, out) in procs.items():
             _, err = proc.communicate()

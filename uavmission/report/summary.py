@@ -180,7 +180,7 @@ def violation_depths(run: RunLog) -> np.ndarray:
             depth = max(depth, _boundary_distance(p, env.area))
         for cx, cy, rad in env.no_fly_circles:
             depth = max(depth, rad + env.margin - math.hypot(p[0] - cx, p[1] - cy))
-        for poly in env.no_fly_polygons:
+        for _, poly in env.obstacles():  # no-fly polygons and the area's holes
             if bool(points_in_polygon(p, poly)):
                 depth = max(depth, _boundary_distance(p, poly))
         out[k] = depth
