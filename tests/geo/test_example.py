@@ -23,9 +23,13 @@ def test_make_example_reproduces_the_committed_files(tmp_path: Path, monkeypatch
     spec.loader.exec_module(module)
     monkeypatch.setattr(module, "HERE", tmp_path)
     module.main()
-    for name in ("field.geojson", "powerline.geojson", "field.plan"):
+    for name in ("field.geojson", "powerline.geojson", "field.plan", "lfield.geojson",
+                 "lfield.plan"):
         assert json.loads((tmp_path / name).read_text()) == json.loads(
             (FIELDS / name).read_text()), name
+    # The L-field's mission is what `mission new` writes from those files.
+    assert (tmp_path / "lfield-mission.yaml").read_text() == (
+        FIELDS / "lfield-mission.yaml").read_text()
     with rasterio.open(tmp_path / "fire-risk.tif") as a, \
             rasterio.open(FIELDS / "fire-risk.tif") as b:
         assert a.transform == b.transform and a.crs == b.crs
@@ -39,3 +43,20 @@ def test_the_field_mission_validates_with_its_area_and_fit() -> None:
     assert 'geo area  from field.geojson (feature 0 "North field"): 75,337 m² (7.534 ha)' \
         in result.output
     assert "map fit   " in result.output and "from raster fire-risk.tif" in result.output
+
+
+def test_the_l_field_mission_validates_with_its_hole(tmp_path: Path) -> None:
+    pytest.importorskip("rasterio")
+    result = CliRunner().invoke(app, ["validate", str(FIELDS / "lfield-mission.yaml")])
+    assert result.exit_code == 0, result.stderr
+    assert "area      polygon, 6 vertices, 1 hole(s)" in result.output
+    # The same field from the .plan: the L is the inclusion fence, the wood and the power
+    # line are exclusion fences (no-fly zones there).
+    out = tmp_path / "m.yaml"
+    result = CliRunner().invoke(app, ["mission", "new", "--area", str(FIELDS / "lfield.plan"),
+                                      "--no-fly", str(FIELDS / "lfield.plan"), "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    assert "non-convex" in result.output
+    result = CliRunner().invoke(app, ["validate", str(out)])
+    assert result.exit_code == 0, result.stderr
+    assert "no-fly" in result.output and result.output.count("polygon, ") >= 3

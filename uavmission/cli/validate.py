@@ -111,8 +111,11 @@ def geo_lines(geo: object) -> list[str]:
     out = []
     if geo.area is not None:
         src = f"{geo.area.file} ({geo.area.feature})" if geo.area.file else "lon/lat ring"
+        shape = "" if geo.area.convex else ", non-convex"
+        if geo.area.holes:
+            shape += f", {geo.area.holes} hole(s) removed"
         out.append(f"  geo area  from {src}: {geo.area.area_m2:,.0f} m² "
-                   f"({geo.area.area_m2 / 1e4:.4g} ha)")
+                   f"({geo.area.area_m2 / 1e4:.4g} ha{shape})")
     out += [f"  geo zone  {z}" for z in geo.no_fly]
     if geo.map_fit is not None:
         out.append(f"  map fit   {geo.map_fit.describe()}")
@@ -131,7 +134,8 @@ def geo_json(geo: object) -> dict[str, Any] | None:
         "origin_chosen": geo.origin_chosen,
         "area": None if geo.area is None else {
             "file": geo.area.file, "feature": geo.area.feature,
-            "area_m2": geo.area.area_m2, "area_ha": geo.area.area_m2 / 1e4},
+            "area_m2": geo.area.area_m2, "area_ha": geo.area.area_m2 / 1e4,
+            "holes": geo.area.holes, "convex": geo.area.convex},
         "no_fly": list(geo.no_fly),
         "map_fit": None if fit is None else {
             "source": fit.source, "components": fit.n_components,
