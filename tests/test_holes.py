@@ -89,6 +89,15 @@ def test_every_planner_keeps_samples_and_horizons_in_the_true_shapes(kind: str,
     samples, horizons = _fly(kind, steps)
     assert not np.any(_outside_true_shapes(samples))
     assert not np.any(_outside_true_shapes(np.vstack(horizons)))
+    # The straight chords between samples too (what an exported mission flies): none
+    # crosses the hole or the zone.
+    inner = [poly.buffer(-TOL) for poly in BLOCKED]
+    chords = shapely.linestrings(np.stack([samples[:-1], samples[1:]], axis=1))
+    assert not any(np.any(shapely.intersects(z, chords)) for z in inner)
+    if kind == "mpc":  # ... and those of every predicted horizon
+        for h in horizons:
+            line = shapely.LineString(h)
+            assert not any(z.intersects(line) for z in inner)
     # ... and it went somewhere: at least 2 m from the start.
     assert np.max(np.hypot(*(samples - samples[0]).T)) > 2.0
 

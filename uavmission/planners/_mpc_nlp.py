@@ -68,10 +68,12 @@ class NLPSpec:
     # ‖φ_j − q_{o,j}‖² ≥ s_o (the squared separation, a parameter; 0 disables it).
     others: int = 0
     # Obstacle slots per stage (0: none): holes, no-fly polygons and the pockets of a
-    # non-convex area, as convex pieces; stage j's slot m is the separating half-plane
-    # a·φ_j ≥ b of one piece near it (a, b parameters set before each solve from the
-    # previous plan, so the NLP is built once; a = 0, b = −1 disables a slot), and the
-    # last stage also keeps the room to brake before each of its half-planes.
+    # non-convex area, as convex pieces.  Half-plane set k (k = 0..N) holds M separating
+    # half-planes a·φ ≥ b of the pieces nearest the guess φ̂_k (φ̂_0 = the measured
+    # position; a, b parameters set before each solve, so the NLP is built once; a = 0,
+    # b = −1 disables a slot).  Stage j keeps φ_j in sets j−1 and j, so the chord
+    # φ_{j−1}φ_j lies in set j−1's half-planes and misses every piece; the last stage
+    # also keeps the room to brake before set N's half-planes.
     obstacle_slots: int = 0
 
     @property
@@ -132,7 +134,7 @@ class Layout:
     p_oth_xy: slice  # (2 N per other vehicle) predicted positions, stage-major per vehicle
     p_oth_c: slice  # (1 per other) exponent constant of its footprints' overlap terms
     p_oth_sep: slice  # (1 per other) squared separation, 0 = none
-    p_obs: slice  # (3 per stage and obstacle slot) [ax, ay, b] of a·φ_j ≥ b, stage-major
+    p_obs: slice  # (3 per set k = 0..N and slot) [ax, ay, b] of a·φ ≥ b, set-major
     # constraint blocks: name -> (offset, rows per stage); every block has N stages
     g_blocks: dict[str, tuple[int, int]]
     g_extra: slice  # non-stage rows (terminal braking), not shifted
@@ -173,7 +175,7 @@ def make_layout(spec: NLPSpec) -> Layout:
     p_oth_xy = take(2 * n * spec.others)
     p_oth_c = take(spec.others)
     p_oth_sep = take(spec.others)
-    p_obs = take(3 * n * spec.obstacle_slots)
+    p_obs = take(3 * (n + 1) * spec.obstacle_slots)
     n_p = off
 
     blocks: dict[str, tuple[int, int]] = {}
@@ -185,7 +187,7 @@ def make_layout(spec: NLPSpec) -> Layout:
         ("area", len(spec.row_halfplanes)),
         ("nofly", spec.n_circles),
         ("sep", spec.others),
-        ("obs", spec.obstacle_slots),
+        ("obs", 2 * spec.obstacle_slots),
     ):
         if rows:
             blocks[name] = (goff, rows)
@@ -473,10 +475,13 @@ def _constraints(spec: NLPSpec, lay: Layout, X: ca.SX, U: ca.SX, x0: ca.SX,
                      - sep[o] for o in range(spec.others)]
             put("sep", j, exprs, 0.0, inf)
         if spec.obstacle_slots and p is not None:
+            # xn = φ_{j+1}: in half-plane sets j (the chord from φ_j) and j + 1 (its own).
             po = p[lay.p_obs]
-            base = 3 * spec.obstacle_slots * j
-            exprs = [po[base + 3 * m] * xn[0] + po[base + 3 * m + 1] * xn[1]
-                     - po[base + 3 * m + 2] for m in range(spec.obstacle_slots)]
+            exprs = []
+            for k in (j, j + 1):
+                base = 3 * spec.obstacle_slots * k
+                exprs += [po[base + 3 * m] * xn[0] + po[base + 3 * m + 1] * xn[1]
+                          - po[base + 3 * m + 2] for m in range(spec.obstacle_slots)]
             put("obs", j, exprs, AREA_MARGIN, inf)
         prev = xn
     if spec.n_area:
@@ -495,7 +500,7 @@ def _constraints(spec: NLPSpec, lay: Layout, X: ca.SX, U: ca.SX, x0: ca.SX,
         # The same braking room before each of the last stage's obstacle half-planes.
         po = p[lay.p_obs]
         xn = X[:, n - 1]
-        base = 3 * spec.obstacle_slots * (n - 1)
+        base = 3 * spec.obstacle_slots * n
         for m in range(spec.obstacle_slots):
             ax, ay, b = po[base + 3 * m], po[base + 3 * m + 1], po[base + 3 * m + 2]
             toward = ca.fmax(-(ax * xn[2] + ay * xn[3]), 0.0)

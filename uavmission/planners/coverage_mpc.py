@@ -343,9 +343,10 @@ class CoverageMPC:
         extras: dict[str, float] = {"past_dropped": float(dropped),
                                     "past_kept": float(self.memory.count)}
         if self.spec.obstacle_slots:
-            plan = lay.split_w(guess)[1][:, :2]
+            # Set k at φ̂_k (k = 0: the measured position), reached by stage k + 1 at most.
+            plan = np.vstack([x[None, :2], lay.split_w(guess)[1][:, :2]])
             reach = reach_distances(x, self.problem.max_speed, self.problem.max_accel,
-                                    self._reach_t)
+                                    np.append(self._reach_t, self._reach_t[-1]))
             p[lay.p_obs], missed = self.obstacles.halfplanes(x, plan, reach,
                                                              self.spec.obstacle_slots)
             extras["obstacles_unslotted"] = float(missed)
