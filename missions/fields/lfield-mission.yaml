@@ -62,6 +62,12 @@ map:
       mean: [-55.63654573, -71.16729929]   # m
       covariance: [[1321.067449, 1.25971832], [1.25971832, 1079.868573]]   # m²
 planner:
+  attractor:
+    # Our choice for this field (default 0.3): engage the pull toward uncovered mass
+    # while the plan would still cover up to 0.8 of a full-speed pass over the densest
+    # uncovered ground. With r = 15 m the default kept the MPC circling its first peak
+    # (mean coverage 1.06x the lawnmower's; with 0.8, 2.36x).
+    threshold: 0.8
   kind: mpc
   sample_time: 0.25   # s
   horizon: 15        # steps
