@@ -80,6 +80,20 @@ def top_mass(cell_mass: np.ndarray, cell_area: float, areas: np.ndarray) -> np.n
     return np.interp(n, np.arange(len(cum), dtype=float), cum)
 
 
+def _setup(problem) -> tuple[CoverageGrid, np.ndarray, float]:
+    """The problem's metric grid, its sample times and its start speed."""
+    grid = CoverageGrid(problem.mixture, problem.bounds, problem.cell_size, problem.radius)
+    t = problem.sample_time * np.arange(problem.steps + 1)
+    return grid, t, float(np.hypot(problem.start[2], problem.start[3]))
+
+
+def _nearest_distance(grid: CoverageGrid, start: np.ndarray) -> np.ndarray:
+    """Distance from ``start`` to each cell's nearest point, at most (grid-shaped): the
+    centre's distance less half the cell's diagonal."""
+    gx, gy = np.meshgrid(grid.xs, grid.ys)
+    return np.hypot(gx - start[0], gy - start[1]) - grid.cell_size / math.sqrt(2.0)
+
+
 def coverage_bound_curve(grid: CoverageGrid, t: np.ndarray, max_speed: float,
                          max_accel: float, start_speed: float = 0.0) -> np.ndarray:
     """H_bound(t) = M(π r² + 2 r d(t)) on ``grid`` (its cell masses and footprint radius).
@@ -124,17 +138,13 @@ def coverage_bound_reach(problem) -> tuple[np.ndarray, np.ndarray]:
     H_bound : array
         Upper bound on H(t_k).
     """
-    grid = CoverageGrid(problem.mixture, problem.bounds, problem.cell_size, problem.radius)
-    t = problem.sample_time * np.arange(problem.steps + 1)
-    s0 = float(np.hypot(problem.start[2], problem.start[3]))
+    grid, t, s0 = _setup(problem)
     d = reach_distance(t, problem.max_speed, problem.max_accel, s0)
     r = grid.radius
     area = math.pi * r * r + 2.0 * r * d
     mass = grid.mass.ravel()
-    gx, gy = np.meshgrid(grid.xs, grid.ys)
     # A cell counts as reachable if any of it lies within d + r of the start.
-    dist = np.hypot(gx.ravel() - problem.start[0], gy.ravel() - problem.start[1])
-    dist = dist - grid.cell_size / math.sqrt(2.0)
+    dist = _nearest_distance(grid, problem.start).ravel()
     order = np.argsort(dist, kind="stable")
     dist, mass = dist[order], mass[order]
     out = np.empty(len(t))
@@ -244,11 +254,8 @@ def coverage_bound_travel(problem, shell: float = 0.5) -> tuple[np.ndarray, np.n
     H_bound : array
         Upper bound on H(t_k).
     """
-    grid = CoverageGrid(problem.mixture, problem.bounds, problem.cell_size, problem.radius)
-    t = problem.sample_time * np.arange(problem.steps + 1)
-    s0 = float(np.hypot(problem.start[2], problem.start[3]))
-    gx, gy = np.meshgrid(grid.xs, grid.ys)
-    dist = np.hypot(gx - problem.start[0], gy - problem.start[1]) - grid.cell_size / math.sqrt(2.0)
+    grid, t, s0 = _setup(problem)
+    dist = _nearest_distance(grid, problem.start)
     # The bound is non-decreasing in t: evaluated every 0.5 s and held from the next
     # evaluation back, it stays an upper bound at the samples in between.
     stride = max(1, int(round(0.5 / problem.sample_time)))
@@ -276,9 +283,7 @@ def coverage_bound(problem) -> tuple[np.ndarray, np.ndarray]:
     H_bound : array
         Upper bound on H(t_k) (map mass on the metric grid, the units of H).
     """
-    grid = CoverageGrid(problem.mixture, problem.bounds, problem.cell_size, problem.radius)
-    t = problem.sample_time * np.arange(problem.steps + 1)
-    s0 = float(np.hypot(problem.start[2], problem.start[3]))
+    grid, t, s0 = _setup(problem)
     return t, coverage_bound_curve(grid, t, problem.max_speed, problem.max_accel, s0)
 
 
