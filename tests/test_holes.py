@@ -312,3 +312,45 @@ def test_bad_holes_are_one_line_errors(tmp_path: Path, holes: str, where: str,
     lines = [ln for ln in result.output.splitlines() if ln.strip()]
     assert len(lines) == 1, lines
     assert str(path) in lines[0] and where in lines[0] and needle in lines[0]
+
+
+WALL = """\
+name: a wall between the start and the mass
+vehicle: {max_speed: 4.0, max_accel: 4.0, altitude: 10.0}
+sensor: {footprint_radius: 1.0}
+start: {position: [2.0, 10.0]}
+area:
+  polygon: [[0, 0], [20, 0], [20, 20], [0, 20]]
+  holes: [[[8, 2], [10, 2], [10, 18], [8, 18]]]
+map:
+  components:
+    - {weight: 1.0, mean: [15.0, 10.0], covariance: [[1.0, 0.0], [0.0, 1.0]]}
+planner: {kind: mpc, sample_time: 0.1, horizon: 15, duration: 15.0}
+origin: {lat: 38.6523, lon: -8.2185, alt: 240.0}
+"""
+
+
+@pytest.mark.parametrize("detour", [True, False])
+def test_the_mpc_goes_around_a_wall_to_the_mass_behind_it(tmp_path: Path, monkeypatch,
+                                                          detour: bool) -> None:
+    # All the mass lies behind a wall (a hole 16 m long). Pulled straight at it, the
+    # plan wedges against the wall; aimed at the first corner of the shortest free path
+    # (Shapely's geometry, the default), it goes round the wall's end and covers it.
+    from uavmission.api.plan import run_plan
+    from uavmission.planners import coverage_mpc
+
+    if not detour:
+        monkeypatch.setattr(coverage_mpc, "detour_paths", lambda problem: None)
+    result = run_plan(load_mission_text(WALL), tmp_path / "run", record=False)
+    with open(tmp_path / "run" / "trajectory.csv", encoding="utf-8") as f:
+        pts = np.array([[float(r["x"]), float(r["y"])] for r in csv.DictReader(f)])
+    wall = shapely.Polygon([[8, 2], [10, 2], [10, 18], [8, 18]])
+    assert not any(wall.contains(shapely.Point(p)) for p in pts)
+    behind = pts[:, 0] > 10.0
+    if detour:
+        assert behind.any() and result.summary["coverage_final"] > 0.9
+        # It passed the wall's end, not through it: above y = 18 or below y = 2.
+        crossing = pts[np.flatnonzero(behind)[0] - 1 : np.flatnonzero(behind)[0] + 1]
+        assert np.all((crossing[:, 1] > 18.0) | (crossing[:, 1] < 2.0))
+    else:
+        assert result.summary["coverage_final"] < 0.1

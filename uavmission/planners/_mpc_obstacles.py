@@ -211,6 +211,64 @@ def mpc_obstacles(problem: Any) -> ObstacleSet:
     return ObstacleSet(obstacle_pieces(area, problem.holes, problem.no_fly_polygons))
 
 
+def detour_paths(problem: Any) -> Any:
+    """Shortest paths around the obstacles, for the attractor: the free space (area less
+    holes and zones) shrunk by half a footprint radius so the corners it aims at keep
+    clear of the boundary (the unshrunk free space if that empties or splits it).
+
+    Parameters
+    ----------
+    problem : uavmission.planners.base.CoverageProblem
+        The problem (its shapes after any navigation margin).
+
+    Returns
+    -------
+    uavmission.planners._cells.FreeSpacePaths or None
+        None without an area.
+    """
+    if problem.area is None:
+        return None
+    from uavmission.planners._cells import FreeSpacePaths
+    from uavmission.planners.shapes import free_space
+
+    free = free_space(problem.area, problem.holes, problem.no_fly_circles,
+                      problem.no_fly_polygons)
+    inner = free.buffer(-0.5 * problem.radius)
+    if inner.is_empty or inner.geom_type != free.geom_type:
+        inner = free
+    return FreeSpacePaths(inner)
+
+
+def detour_target(paths: Any, position: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """The first corner of the shortest free path from ``position`` to ``target`` (the
+    target itself when it is in sight); either end outside the shrunk free space is
+    first moved to its nearest point.
+
+    Parameters
+    ----------
+    paths : uavmission.planners._cells.FreeSpacePaths
+        From :func:`detour_paths`.
+    position, target : numpy.ndarray
+        (2,) points (m).
+
+    Returns
+    -------
+    numpy.ndarray
+        (2,) the point to aim at.
+    """
+    import shapely
+    from shapely.ops import nearest_points
+
+    def inside(p: np.ndarray) -> np.ndarray:
+        pt = shapely.Point(p)
+        if paths.free.covers(pt):
+            return p
+        return np.asarray(nearest_points(paths.free, pt)[0].coords[0], float)
+
+    route = paths.path(inside(position), inside(target))
+    return route[1] if len(route) > 2 else target
+
+
 def reach_distances(x0: np.ndarray, max_speed: float, max_accel: float,
                     times: np.ndarray) -> np.ndarray:
     """How far the position can be from x0 after each time t: min(v_max t, ‖v‖ t +

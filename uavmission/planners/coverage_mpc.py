@@ -47,7 +47,12 @@ from uavmission.planners._mpc_nlp import (
     rollout,
     variable_bounds,
 )
-from uavmission.planners._mpc_obstacles import mpc_obstacles, reach_distances
+from uavmission.planners._mpc_obstacles import (
+    detour_paths,
+    detour_target,
+    mpc_obstacles,
+    reach_distances,
+)
 from uavmission.planners._mpc_rti import LINE_SEARCH, RTISolver
 from uavmission.planners._nlp_call import BufferedSolver
 from uavmission.planners.base import CoverageProblem, StepResult
@@ -157,6 +162,7 @@ class CoverageMPC:
         self._zones = [tuple(c) for c in problem.no_fly_circles]
         self.obstacles = mpc_obstacles(problem)
         obstacle_slots = min(len(self.obstacles), int(s.obstacle_slots))
+        self._detour = detour_paths(problem) if len(self.obstacles) else None
 
         reach = reach_radius(problem.max_speed, self.N, self.Ts, problem.radius)
         steps = problem.steps
@@ -372,6 +378,10 @@ class CoverageMPC:
             if target is None:
                 gate = 0.0
                 target = x[:2]
+            elif self._detour is not None:
+                # Around the obstacles: aim at the first corner of the shortest free path
+                # (a straight pull into a hole or a zone's side wedges the plan there).
+                target = detour_target(self._detour, x[:2], np.asarray(target, float))
             p[lay.p_att_xy] = target
             # In the units of the stage values: relative to the density there is to gain.
             rel = self.field.peak_density() / self.spec.h_max
