@@ -152,6 +152,32 @@ def lfield_mission() -> None:
         os.chdir(here)
 
 
+# A lost-person search over the convex field: last seen near its middle 3 minutes ago,
+# walking at 3 km/h (± 30 %) — a ring of about 150 m around the point (the ring model of
+# lost-person search, `mission new --lkp`).
+LKP_EN = (320, 270)
+
+
+def lkp_mission() -> None:
+    """The last-known-position search, written by `uavmission mission new --lkp`."""
+    import os
+
+    from uavmission.api.mission_new import new_mission
+
+    here = Path.cwd()
+    os.chdir(HERE)
+    try:
+        lon, lat = lonlat(*LKP_EN)
+        new_mission(Path("field.geojson"), Path("lkp-search.yaml"),
+                    no_fly=[Path("powerline.geojson")], lkp=(lat, lon), elapsed_min=3.0,
+                    lkp_speed_kmh=(3.0, 0.9), radius=10.0, max_speed=6.0, max_accel=3.0,
+                    duration=300.0, name="Lost-person search, last seen 3 min ago",
+                    force=True)
+        Path("lkp-search.map.png").unlink(missing_ok=True)  # the fit's figure: not kept
+    finally:
+        os.chdir(here)
+
+
 def main() -> None:
     write_json("field.geojson", {"type": "FeatureCollection",
                                  "features": [feature("North field", FIELD_EN)]})
@@ -164,6 +190,7 @@ def main() -> None:
     write_json("lfield.plan", plan([fence(LFIELD_EN, True), fence(WOOD_EN, False),
                                     fence(LINE_EN, False)]))
     lfield_mission()
+    lkp_mission()
 
 
 if __name__ == "__main__":
