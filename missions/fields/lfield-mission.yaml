@@ -62,13 +62,13 @@ map:
       mean: [-55.63654573, -71.16729929]   # m
       covariance: [[1321.067449, 1.25971832], [1.25971832, 1079.868573]]   # m²
 planner:
-  attractor:
-    # Our choice for this field (default 0.3): engage the pull toward uncovered mass
-    # while the plan would still cover up to 0.8 of a full-speed pass over the densest
-    # uncovered ground. With r = 15 m the default kept the MPC circling its first peak
-    # (mean coverage 1.06x the lawnmower's; with 0.8, 2.36x).
-    threshold: 0.8
   kind: mpc
   sample_time: 0.25   # s
   horizon: 15        # steps
   duration: 300   # s
+  attractor:
+    # Keep the pull toward uncovered mass beyond the horizon on (the default 0.3
+    # engages it only once the plan gains little): on a field many footprints
+    # wide the horizon sees little of the map, and with 0.3 the MPC circled its
+    # first peak (docs/benchmarks.md, the L-shaped field).
+    threshold: 5

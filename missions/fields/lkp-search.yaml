@@ -69,3 +69,9 @@ planner:
   sample_time: 0.25   # s
   horizon: 15        # steps
   duration: 300   # s
+  attractor:
+    # Keep the pull toward uncovered mass beyond the horizon on (the default 0.3
+    # engages it only once the plan gains little): on a field many footprints
+    # wide the horizon sees little of the map, and with 0.3 the MPC circled its
+    # first peak (docs/benchmarks.md, the L-shaped field).
+    threshold: 5

@@ -119,16 +119,6 @@ def risk_raster() -> None:
     write_raster("fire-risk.tif", risk, (west, south, east, north))
 
 
-LFIELD_PLANNER = """planner:
-  attractor:
-    # Our choice for this field (default 0.3): engage the pull toward uncovered mass
-    # while the plan would still cover up to 0.8 of a full-speed pass over the densest
-    # uncovered ground. With r = 15 m the default kept the MPC circling its first peak
-    # (mean coverage 1.06x the lawnmower's; with 0.8, 2.36x).
-    threshold: 0.8
-"""
-
-
 def lfield_mission() -> None:
     """The L-field's mission, written by `uavmission mission new` from the files."""
     import os
@@ -144,10 +134,6 @@ def lfield_mission() -> None:
                     max_accel=3.0, duration=300.0, name="L-field fire-risk survey",
                     force=True)
         Path("lfield-mission.map.png").unlink(missing_ok=True)  # the fit's figure: not kept
-        # One setting of our own on top of what `mission new` writes (docs/benchmarks.md,
-        # the L-shaped field): with the default gate the MPC parks at its first peak here.
-        mission = Path("lfield-mission.yaml")
-        mission.write_text(mission.read_text().replace("planner:\n", LFIELD_PLANNER, 1))
     finally:
         os.chdir(here)
 

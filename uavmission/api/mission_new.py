@@ -54,6 +54,10 @@ class NewMission:
     figure: Path | None
 
 
+# The attractor gate a written mission sets (planner.attractor.threshold; our choice,
+# measured on the bundled L field and lost-person search, docs/benchmarks.md).
+FIELD_ATTRACTOR_THRESHOLD = 5.0
+
 def _problems_for_cli(problems: list[Problem]) -> InputError:
     out = []
     for p in problems:
@@ -193,6 +197,12 @@ def _yaml(name: str, geo: GeoResolution, data: dict[str, Any], sources: dict[str
         f"  sample_time: {_num(sample_time)}   # s",
         "  horizon: 15        # steps",
         f"  duration: {_num(duration)}   # s",
+        "  attractor:",
+        "    # Keep the pull toward uncovered mass beyond the horizon on (the default 0.3",
+        "    # engages it only once the plan gains little): on a field many footprints",
+        "    # wide the horizon sees little of the map, and with 0.3 the MPC circled its",
+        "    # first peak (docs/benchmarks.md, the L-shaped field).",
+        f"    threshold: {_num(FIELD_ATTRACTOR_THRESHOLD)}",
         "",
     ]
     return "\n".join(lines)
