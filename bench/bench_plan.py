@@ -22,9 +22,11 @@ Tables:
 5. the thesis' formulation as written against the extended default;
 6. route (issue 15) — every multi-component mission from three starts through the
    ``uavmission plan`` closed loop (``api.plan.run_plan``, summary.json's figures): the new
-   default ``mpc`` (route-following), ``mpc-local`` (the previous MPC), greedy, lawnmower
-   and ``--mode offline`` — mean coverage, H(T/2), H(T), efficiency against the physical
-   bound (``core.bound``), per-step solve time median / p95 / max — and whether each
+   default ``mpc`` (the route MPC inside a rollout over the greedy), ``mpc-route`` (the
+   previous default: the route MPC alone), ``mpc-local`` (the MPC without the route),
+   greedy, lawnmower and ``--mode offline`` — mean coverage, H(T/2), H(T), efficiency
+   against the physical bound (``core.bound``), per-step solve time median / p95 / max —
+   and whether each
    figure of the issue is met.
 """
 
@@ -346,12 +348,23 @@ OFFLINE_FIGURE = {"coverage-example-3", "coverage-example-4"}
 
 
 def plan_run(name: str, kind: str, start: np.ndarray, mode: str = "receding") -> dict:
-    """summary.json of ``uavmission plan MISSION --planner KIND --start X,Y [--mode]``."""
+    """summary.json of ``uavmission plan MISSION --planner KIND --start X,Y [--mode]``.
+
+    ``kind`` ``mpc-route`` is ``mpc`` with ``planner.rollout.enabled: false`` (the default
+    MPC before the rollout).
+    """
+    import dataclasses
     import tempfile
 
     from uavmission.api.plan import run_plan
 
     loaded = load_mission(ROOT / "missions" / f"{name}.yaml")
+    if kind == "mpc-route":
+        pl = loaded.mission.planner
+        pl = pl.model_copy(update={"rollout": pl.rollout.model_copy(update={"enabled": False})})
+        loaded = dataclasses.replace(
+            loaded, mission=loaded.mission.model_copy(update={"planner": pl}))
+        kind = "mpc"
     with tempfile.TemporaryDirectory() as out:
         run = run_plan(loaded, Path(out) / "run", mode=mode, planner_kind=kind,
                        start=(float(start[0]), float(start[1])), record=False)
@@ -364,7 +377,8 @@ def travel_bound_mean(problem) -> float:
     return float(np.trapezoid(h, t)) / float(problem.duration)
 
 
-def route_table(names: list[str], n_starts: int, offline: str) -> None:
+def route_table(names: list[str], n_starts: int, offline: str,
+                kinds: list[str] | None = None) -> None:
     """Table 6 (see the module docstring); ``offline``: all | figure | none."""
     print("\n### 6. Route: new default MPC vs previous MPC, greedy, lawnmower, offline\n")
     print("Mean = area under H(t) / T; eff. = mean / mean of the physical bound; eff. tr. = "
@@ -374,7 +388,10 @@ def route_table(names: list[str], n_starts: int, offline: str) -> None:
           "mean ≥ greedy + 0.02 and H(T/2) ≥ greedy; eff. ≥ 0.80; offline ≥ mpc + 0.02 on "
           "examples 3 and 4; chapter-2 maps median ≤ 5, p95 ≤ 15, max ≤ 100 ms; 0 "
           "violations.\n")
-    kinds = ["mpc", "mpc-local", "greedy", "lawnmower"]
+    # mpc: the default (route MPC inside the greedy rollout); mpc-route: the route MPC
+    # alone (the previous default); mpc-local: the MPC without the route.
+    kinds = kinds or ["mpc", "mpc-route", "mpc-local", "greedy", "lawnmower"]
+    kinds = list(dict.fromkeys(["mpc", "greedy", *kinds]))  # the figures need both
     print("| mission | start | planner | mean | H(T/2) | H(T) | eff. | eff. tr. | "
           "ms med / p95 / max | fails | viol. |")
     print("|" + "---|" * 11)
@@ -447,6 +464,8 @@ def main() -> None:
                     help="run one table")
     ap.add_argument("--missions", help="route table: comma-separated mission names")
     ap.add_argument("--starts", type=int, default=3, help="route table: starts per mission")
+    ap.add_argument("--kinds", help="route table: comma-separated planners (default mpc, "
+                    "mpc-route, mpc-local, greedy, lawnmower; mpc and greedy always run)")
     ap.add_argument("--offline", choices=["all", "figure", "none"], default="figure",
                     help="route table: offline on every row, on examples 3/4 from their "
                     "start (default), or not at all")
@@ -468,7 +487,8 @@ def main() -> None:
         thesis_table(args.quick)
     if args.only in (None, "route"):
         route_names = args.missions.split(",") if args.missions else ROUTE_MISSIONS
-        route_table(route_names, args.starts, args.offline)
+        route_table(route_names, args.starts, args.offline,
+                    args.kinds.split(",") if args.kinds else None)
     print(f"\n_wall {time.perf_counter() - t0:.0f} s; at the end: {machine()}_")
 
 

@@ -36,6 +36,7 @@ import pytest
 MODULES = [
     "uavmission.core.*",
     "uavmission.planners.base",
+    "uavmission.planners.rollout",
     "uavmission.estimators.*",
     "uavmission.exporters.base",
     "uavmission.exporters.build",

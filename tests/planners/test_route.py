@@ -140,8 +140,12 @@ def _problem(T: float = 25.0) -> CoverageProblem:
 
 
 def test_registry_builds_the_route_mpc_by_default_and_keeps_the_others() -> None:
+    from uavmission.planners.rollout import RolloutPlanner
+
     s = PlannerSettings()
-    assert isinstance(make_planner(s), RouteMPC)
+    default = make_planner(s)
+    # The default: the route MPC inside the rollout over the greedy.
+    assert isinstance(default, RolloutPlanner) and isinstance(default.mpc, RouteMPC)
     local = make_planner(s, "mpc-local")
     assert isinstance(local, CoverageMPC) and not isinstance(local, RouteMPC)
     thesis = make_planner(PlannerSettings(formulation="thesis"))

@@ -302,6 +302,40 @@ class RouteSettings(_Strict):
     )
 
 
+class RolloutSettings(_Strict):
+    """Rollout over the greedy baseline around the default MPC (``kind: mpc``,
+    uavmission/planners/rollout.py): every sample one candidate plan — in turn the MPC's
+    plan, the greedy's, and the greedy's with each of ``alternatives`` other first goals,
+    each completed by the greedy — is flown on the coverage grid for ``horizon`` seconds;
+    it replaces the plan being flown when it covers more."""
+
+    enabled: bool = Field(
+        True,
+        description="Decide between the MPC's plan and the greedy's by rollout (`false`: "
+        "the route-following MPC alone, the default before issue 15's rollout; measured on "
+        "every multi-component bundled mission from three starts, docs/benchmarks.md).",
+    )
+    alternatives: NonNegativeInt = Field(
+        2, le=16,
+        description="Greedy candidates with another first goal: the next best by the "
+        "greedy's rate of gain (count; the candidates take turns, one per sample, so the "
+        "MPC is solved every alternatives + 2 samples; coverage-example-4, three starts: "
+        "2 and 8 gave 0.659 / 0.631 / 0.632 and 0.658 / 0.624 / 0.626 mean coverage, 4 "
+        "gave 0.642 / 0.609 / 0.625).",
+    )
+    horizon: NonNegativeFloat = Field(
+        10.0, le=3600.0,
+        description="Seconds each candidate is flown for its score; what it holds at the "
+        "end counts until T (0 = to the mission's end; 5 s lost 0.02-0.03 mean coverage "
+        "on coverage-example-4 against 10 s).",
+    )
+    spacing: PositiveFloat = Field(
+        2.0, le=100.0,
+        description="The alternative first goals lie at least this many footprint radii "
+        "apart (dimensionless).",
+    )
+
+
 class PlannerSettings(_Strict):
     """The ``planner`` section."""
 
@@ -357,6 +391,7 @@ class PlannerSettings(_Strict):
     attractor: AttractorSettings = Field(default_factory=AttractorSettings)
     offline: OfflineSettings = Field(default_factory=OfflineSettings)
     route: RouteSettings = Field(default_factory=RouteSettings)
+    rollout: RolloutSettings = Field(default_factory=RolloutSettings)
 
     @property
     def effective_lambda(self) -> float:

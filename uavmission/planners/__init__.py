@@ -2,7 +2,9 @@
 
 ``make_planner(settings)`` builds the planner ``settings.kind`` names: ``mpc`` (the
 coverage MPC following a whole-map route; imported lazily because it loads CasADi),
-``mpc-local`` (the coverage MPC without the route), ``lawnmower`` or ``greedy``. The
+``mpc-local`` (the coverage MPC without the route), ``lawnmower`` or ``greedy``. With
+``planner.rollout.enabled`` (the default) ``mpc`` is the route MPC inside a rollout over
+the greedy (:mod:`uavmission.planners.rollout`). The
 thesis' form is ``formulation: thesis`` of either MPC kind (it has no beyond-horizon
 terms for a route to steer, so both build the same planner).
 """
@@ -48,7 +50,11 @@ def make_planner(settings: PlannerSettings, kind: str | None = None) -> Coverage
     if which == "mpc" and settings.formulation == "extended":
         from uavmission.planners.route_mpc import RouteMPC
 
-        return RouteMPC(settings)
+        if not settings.rollout.enabled:
+            return RouteMPC(settings)
+        from uavmission.planners.rollout import with_rollout
+
+        return with_rollout(RouteMPC(settings), settings)
     if which in ("mpc", "mpc-local"):
         from uavmission.planners.coverage_mpc import CoverageMPC
 

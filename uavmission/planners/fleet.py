@@ -452,6 +452,13 @@ class FleetPlanner:
                 planner.name = self.settings.kind
                 if n > 1:
                     planner.region_labels = labels
+                elif (self.settings.kind == "mpc" and self.settings.formulation == "extended"
+                      and self.settings.rollout.enabled):
+                    # A fleet of one flies the single-vehicle default: the rollout over the
+                    # greedy (which knows nothing of other vehicles, so only alone).
+                    from uavmission.planners.rollout import with_rollout
+
+                    planner = with_rollout(planner, self.settings)
             else:
                 planner = make_planner(self.settings)
             planner.reset(prob)

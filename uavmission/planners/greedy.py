@@ -31,10 +31,12 @@ from uavmission.core.geometry import convex_halfplanes, convex_hull, is_convex
 from uavmission.planners._mpc_obstacles import mpc_obstacles, segment_piece_distances
 from uavmission.planners._tracking import DiscreteModel
 from uavmission.planners.base import CoverageProblem, StepResult
-from uavmission.planners.limits import braking_control, feasible_control
+from uavmission.planners.limits import braking_control, feasible_control, project_control
 
 # The coarse grid is at most this many cells (it only has to rank goals).
 _MAX_CELLS = 250_000
+# Straight-line checks ranked_goals makes at most (behind a wall most goals fail them).
+_RANKED_CHECKS = 64
 
 
 @dataclass(frozen=True)
@@ -46,6 +48,7 @@ class GreedySettings:
     gone_fraction: float = 0.1  # re-pick when the goal's gain falls below this share
     brake_fraction: float = 0.8  # deceleration the approach profile plans with, of a_max
     margin_fraction: float = 0.01  # clearance from the area edge and the zones, of r
+    obstacle_search: int = 4096  # ranked goals tried per pick behind holes and polygons
 
 
 def rest_to_rest_time(distance: np.ndarray, v_max: float, a_max: float) -> np.ndarray:
@@ -92,6 +95,16 @@ class GreedyPlanner:
         off = cell * np.arange(-half, half + 1)
         self._kernel = (off[None, :] ** 2 + off[:, None] ** 2 < r * r).astype(float)
         self._half = half
+        # G(c) of every cell, refreshed where mass was covered before each pick.
+        self._gain = np.maximum(fftconvolve(self.remaining, self._kernel, mode="same"), 0.0)
+        self._dirty: tuple[int, int, int, int] | None = None
+        # A footprint this close to the goal (squared, m²) changes the goal's gain.
+        self._goal_near2 = (2.0 * r + 1.5 * cell) ** 2
+        self._goal_gain: float | None = None
+        # Where the last pick found no reachable goal (picks there are skipped).
+        self._failed_at: tuple[float, float] | None = None
+        self._failed_dirty_free = False
+        self._same_place2 = (0.25 * r) ** 2
         self._margin = s.margin_fraction * r
 
         # Hard limits of the position (used by the braking check).
@@ -114,6 +127,8 @@ class GreedyPlanner:
         pts = self._centres.reshape(-1, 2)
         ok = self._allowed_points(pts, 2.0 * self._margin)
         self._goal_ok = ok.reshape(ny, nx)
+        self._goal_flat_ok = ok
+        self._centres_flat = pts
         self.goal = None
         self._goal_gain0 = 0.0
         self._blocked_cells = np.zeros((ny, nx), dtype=bool)
@@ -177,6 +192,21 @@ class GreedyPlanner:
                 return False
         return True
 
+    def brake_safe(self, state: np.ndarray) -> bool:
+        """Whether full braking from ``state`` stays inside the area and clear of the zones.
+
+        Parameters
+        ----------
+        state : numpy.ndarray
+            The state [x, y, vx, vy], shape (4,).
+
+        Returns
+        -------
+        bool
+            True when the straight braking path (with the margin) is clear.
+        """
+        return self._brake_safe(np.asarray(state, dtype=float))
+
     def _brake_safe(self, state: np.ndarray) -> bool:
         """Full braking from ``state`` stays within the limits of position.
 
@@ -190,17 +220,44 @@ class GreedyPlanner:
         return self._segment_clear(p, stop)
 
     # ---------------------------------------------------------------- coverage bookkeeping
-    def _cover(self, position: np.ndarray) -> None:
+    def _cover(self, position: np.ndarray) -> float:
+        """Zero the remaining mass within r of ``position``; the mass it removed."""
         i = int((position[0] - self._x0) // self._cell)
         j = int((position[1] - self._y0) // self._cell)
         ny, nx = self.remaining.shape
         h = self._half + 1
         i0, i1, j0, j1 = max(i - h, 0), min(i + h + 1, nx), max(j - h, 0), min(j + h + 1, ny)
         if i0 >= i1 or j0 >= j1:
-            return
+            return 0.0
         c = self._centres[j0:j1, i0:i1]
         inside = np.hypot(c[..., 0] - position[0], c[..., 1] - position[1]) < self._p.radius
-        self.remaining[j0:j1, i0:i1][inside] = 0.0
+        block = self.remaining[j0:j1, i0:i1]
+        removed = float(np.sum(block[inside]))
+        if removed > 0.0:
+            block[inside] = 0.0
+            self._failed_dirty_free = False
+            d = self._dirty
+            self._dirty = ((j0, j1, i0, i1) if d is None else
+                           (min(d[0], j0), max(d[1], j1), min(d[2], i0), max(d[3], i1)))
+            g = self.goal
+            if g is not None and ((g[0] - position[0]) ** 2 + (g[1] - position[1]) ** 2
+                                  < self._goal_near2):
+                self._goal_gain = None  # the goal's disc lost mass: recount it
+        return removed
+
+    def _refresh_gain(self) -> None:
+        """Bring the gain map G = remaining ⊛ kernel up to date where mass was covered
+        (the covered blocks since the last refresh, widened by the kernel)."""
+        if self._dirty is None:
+            return
+        j0, j1, i0, i1 = self._dirty
+        self._dirty = None
+        h = self._half
+        ny, nx = self.remaining.shape
+        a0, a1, c0, c1 = max(j0 - h, 0), min(j1 + h, ny), max(i0 - h, 0), min(i1 + h, nx)
+        b0, b1, d0, d1 = max(a0 - h, 0), min(a1 + h, ny), max(c0 - h, 0), min(c1 + h, nx)
+        conv = fftconvolve(self.remaining[b0:b1, d0:d1], self._kernel, mode="same")
+        self._gain[a0:a1, c0:c1] = np.maximum(conv[a0 - b0:a1 - b0, c0 - d0:c1 - d0], 0.0)
 
     def _gain_at(self, goal: np.ndarray) -> float:
         c = self._centres
@@ -212,32 +269,100 @@ class GreedyPlanner:
         inside = np.hypot(cc[..., 0] - goal[0], cc[..., 1] - goal[1]) < self._p.radius
         return float(np.sum(self.remaining[sl][inside]))
 
-    def _pick(self, position: np.ndarray) -> None:
+    def _ranked(self, position: np.ndarray, wide: int) -> np.ndarray:
+        """Flat indices of up to ``wide`` goal cells, best rate G / (t_travel + t0) first,
+        among the allowed cells whose gain is not negligible."""
         p = self._p
-        gain = fftconvolve(self.remaining, self._kernel, mode="same")
-        d = np.hypot(*(self._centres - position).transpose(2, 0, 1))
+        self._refresh_gain()
+        gain = self._gain.reshape(-1)
+        negligible = 1e-12 * max(float(np.sum(self.remaining)), 1e-300)
+        idx = np.flatnonzero(self._goal_flat_ok & (gain > negligible)
+                             & ~self._blocked_cells.reshape(-1))
+        if not idx.size:
+            return idx
+        c = self._centres_flat[idx]
+        d = np.hypot(c[:, 0] - position[0], c[:, 1] - position[1])
         t = rest_to_rest_time(d, p.max_speed, p.max_accel) + p.radius / p.max_speed
-        score = np.where(self._goal_ok & ~self._blocked_cells, gain / t, -np.inf)
+        score = gain[idx] / t
+        if idx.size > wide:
+            top = np.argpartition(score, -wide)[-wide:]
+            idx, score = idx[top], score[top]
+        return idx[np.argsort(score)[::-1]]
+
+    def ranked_goals(self, position: np.ndarray, count: int, spacing: float = 2.0
+                     ) -> list[tuple[int, int]]:
+        """Up to ``count`` goal cells by rate of gain, each reachable on a straight line
+        and at least ``spacing`` r from the better ones (the first is :meth:`_pick`'s).
+
+        Parameters
+        ----------
+        position : numpy.ndarray
+            Where the vehicle is, shape (2,).
+        count : int
+            How many goals at most.
+        spacing : float
+            Least distance between two goals, in footprint radii.
+
+        Returns
+        -------
+        list of tuple of int
+            The goals' (row, column) cells, best first.
+        """
+        shape = self.remaining.shape
+        idx = self._ranked(position, 4096)  # best first
+        pts = self._centres_flat[idx]
+        alive = np.ones(len(idx), dtype=bool)
+        out: list[tuple[int, int]] = []
+        checks = 0
+        while len(out) < count and checks < _RANKED_CHECKS:
+            left = np.flatnonzero(alive)
+            if not left.size:
+                break
+            first = left[0]
+            alive[first] = False
+            j, i = np.unravel_index(idx[first], shape)
+            checks += 1
+            if not self._segment_clear(position, pts[first]):
+                continue
+            out.append((int(j), int(i)))
+            near = np.hypot(*(pts - pts[first]).T) < spacing * self._p.radius
+            alive &= ~near
+        return out
+
+    def force_goal(self, cell: tuple[int, int]) -> None:
+        """Fly to the centre of ``cell`` next (a look-ahead's choice of first goal)."""
+        self.goal = self._centres[cell].copy()
+        self._goal_cell = cell
+        self._goal_gain0 = self._gain_at(self.goal)
+        self._goal_gain = self._goal_gain0
+
+    def _pick(self, position: np.ndarray) -> None:
         # Try the best few: the first reachable along a straight, zone-free line wins.
         # Holes, pockets and polygons hide more of the map behind them: there the search
         # goes on down the ranking (up to 4,096 cells) before it gives up.
-        flat_score = score.reshape(-1)
-        wide = 4096 if len(self._obstacles) else 64
-        top = np.argpartition(flat_score, -min(wide, flat_score.size))[-wide:]
-        flat = top[np.argsort(flat_score[top])[::-1]]
+        wide = self.settings.obstacle_search if len(self._obstacles) else 64
         self.goal = None
-        negligible = 1e-12 * max(float(np.sum(self.remaining)), 1e-300)
-        for idx in flat:
-            j, i = np.unravel_index(idx, score.shape)
-            if not np.isfinite(score[j, i]) or gain[j, i] <= negligible:
-                break
+        failed = self._failed_at
+        if (failed is not None and self._dirty is None and self._failed_dirty_free
+                and (position[0] - failed[0]) ** 2 + (position[1] - failed[1]) ** 2
+                < self._same_place2):
+            return  # nothing reachable from (about) here a moment ago, nor since
+        shape = self.remaining.shape
+        self._failed_at = None
+        for idx in self._ranked(position, wide):
+            j, i = np.unravel_index(idx, shape)
             cand = self._centres[j, i]
             if self._segment_clear(position, cand):
                 self.goal = cand.copy()
                 self._goal_cell = (j, i)
                 self._goal_gain0 = self._gain_at(cand)
+                self._goal_gain = self._goal_gain0
                 self.picks += 1
                 return
+        # Remembered until mass is covered or the vehicle moves r/4 (_ranked refreshed the
+        # gain map, so an unchanged map means no cell was covered since).
+        self._failed_at = (float(position[0]), float(position[1]))
+        self._failed_dirty_free = True
 
     # ---------------------------------------------------------------- control
     def _control(self, state: np.ndarray, goal: np.ndarray | None) -> tuple[np.ndarray, bool]:
@@ -261,14 +386,14 @@ class GreedyPlanner:
     def observe(self, state: np.ndarray) -> None:
         self._cover(np.asarray(state, dtype=float)[:2])
 
-    def step(self, state: np.ndarray) -> StepResult:
-        t0 = time.perf_counter()
-        x = np.asarray(state, dtype=float)
-        self._cover(x[:2])
+    def _decide(self, x: np.ndarray) -> tuple[np.ndarray, bool]:
+        """Re-pick the goal if reached or gone, then the (safe) control from ``x``."""
         s = self.settings
         if self.goal is not None:
             reached = float(np.hypot(*(self.goal - x[:2]))) < s.reached_fraction * self._p.radius
-            gone = self._gain_at(self.goal) < s.gone_fraction * self._goal_gain0
+            if self._goal_gain is None:
+                self._goal_gain = self._gain_at(self.goal)
+            gone = self._goal_gain < s.gone_fraction * self._goal_gain0
             if reached or gone:
                 self.goal = None
         if self.goal is None:
@@ -280,6 +405,94 @@ class GreedyPlanner:
             self._blocked_cells[self._goal_cell] = True
             self.blocked += 1
             self.goal = None
+        return u, braked
+
+    # ---------------------------------------------------------------- look-ahead
+    def snapshot(self) -> tuple:
+        """The planner's mutable state (restored by :meth:`restore`)."""
+        return (self.remaining.copy(), self._gain.copy(), self._dirty,
+                None if self.goal is None else self.goal.copy(),
+                getattr(self, "_goal_cell", None), self._goal_gain0, self._goal_gain,
+                self._blocked_cells.copy(), self.picks, self.blocked, self._failed_at,
+                self._failed_dirty_free)
+
+    def restore(self, snap: tuple) -> None:
+        """Put back a :meth:`snapshot` (copies, so one snapshot restores many times)."""
+        (rem, gain, dirty, goal, cell, gain0, goal_gain, blocked_cells, picks, blocked,
+         self._failed_at, self._failed_dirty_free) = snap
+        self.remaining = rem.copy()
+        self._gain = gain.copy()
+        self._dirty = dirty
+        self._goal_gain = goal_gain
+        self.goal = None if goal is None else goal.copy()
+        self._goal_cell = cell
+        self._goal_gain0 = gain0
+        self._blocked_cells = blocked_cells.copy()
+        self.picks, self.blocked = picks, blocked
+
+    def rollout(self, state: np.ndarray, steps: int, prefix: np.ndarray | None = None
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Fly ``prefix`` controls (if any), then this policy, for ``steps`` samples in all.
+
+        Runs on the planner's own coverage grid and leaves the planner as it found it.
+        Each prefix control is first made feasible from the state it is applied in
+        (:func:`~uavmission.planners.limits.project_control`) and replaced by braking when
+        full braking from the state it leads to would not stay inside (the greedy's own
+        safety rule), so every rollout is safe on the planning model.
+
+        Parameters
+        ----------
+        state : numpy.ndarray
+            The state [x, y, vx, vy] to start from, shape (4,).
+        steps : int
+            Samples to fly.
+        prefix : numpy.ndarray, optional
+            Controls (P, 2) applied first (e.g. another planner's plan).
+
+        Returns
+        -------
+        states : numpy.ndarray
+            The states flown, shape (steps + 1, 4).
+        controls : numpy.ndarray
+            The controls applied, shape (steps, 2).
+        covered : numpy.ndarray
+            Mass covered by the footprints of samples 0..j, for each j, shape (steps,).
+        """
+        snap = self.snapshot()
+        p = self._p
+        x = np.asarray(state, dtype=float).copy()
+        out = np.empty((steps + 1, 4))
+        out[0] = x
+        controls = np.empty((steps, 2))
+        covered = np.empty(steps)
+        total = 0.0
+        npre = 0 if prefix is None else min(len(prefix), steps)
+        A, B = self._model.A, self._model.B
+        for k in range(steps):
+            total += self._cover(x[:2])
+            if k < npre:
+                u = project_control(np.asarray(prefix[k], float), x[2:], p.max_accel,
+                                    p.max_speed, p.sample_time)
+                if not self._brake_safe(A @ x + B @ u):
+                    # The greedy's own safety rule: brake unless full braking from the
+                    # next state stays inside the area and clear of the zones.
+                    u = braking_control(x[2:], p.max_accel, p.sample_time)
+            else:
+                if k == npre and npre:
+                    self.goal = None  # the plan hands over: a fresh pick from here
+                u, _ = self._decide(x)
+            x = A @ x + B @ u
+            out[k + 1] = x
+            controls[k] = u
+            covered[k] = total
+        self.restore(snap)
+        return out, controls, covered
+
+    def step(self, state: np.ndarray) -> StepResult:
+        t0 = time.perf_counter()
+        x = np.asarray(state, dtype=float)
+        self._cover(x[:2])
+        u, braked = self._decide(x)
         rows = [x]
         for _ in range(self.horizon):
             uj, _b = self._control(rows[-1], self.goal)

@@ -1,0 +1,258 @@
+r"""Rollout over the greedy baseline around the coverage MPC (planner ``mpc`` with
+``planner.rollout.enabled``, the default).
+
+The planner flies a stored plan: a control sequence over the next ``horizon`` seconds and
+the states and covered mass it gives on the planning model. Every sample it builds one
+candidate from the current state x_k, taking turns through
+
+* the MPC's plan — the route MPC's solve from x_k (its N controls), then the greedy;
+* the greedy from x_k with its own next goal (the base policy);
+* the greedy with each of the next ``alternatives`` best first goals
+  (:meth:`GreedyPlanner.ranked_goals`),
+
+each flown on the greedy planner's coverage grid by :meth:`GreedyPlanner.rollout` (the
+ZOH model (2.29), every control made feasible) for ``horizon`` seconds. A plan is scored
+by the mission-mean coverage (2.20) it adds from k on,
+
+.. math::
+
+    S = \sum_{j=0}^{n-1} c_j + (K - k - n)\, c_{n-1},
+
+with c_j the mass covered by the plan's sample j (what it holds at its end stays covered
+until T). The candidate replaces the stored plan when it scores more than the stored
+plan's remainder; otherwise the stored plan goes on. Its next control is applied.
+
+This is Bertsekas' rollout with the greedy as base policy, in its fortified form: the
+stored plan is always kept unless something better is found, and on the planning model it
+is flown exactly as it was scored, so the modelled coverage never falls below that of the
+plans it was chosen over — the greedy's among them. When the vehicle is not where the plan
+put it (navigation error in ``simulate``), the plan's remaining controls are re-scored from
+where it is, against the new candidate.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from uavmission.planners.base import CoverageProblem, StepResult
+from uavmission.planners.greedy import GreedyPlanner
+
+# The vehicle is on its plan when within this distance (m) / speed (m/s) of its states.
+_ON_PLAN = 1e-6
+# Ranked goals the look-ahead's greedy tries per pick behind holes (the baseline: 4096).
+_OBSTACLE_SEARCH = 64
+
+
+class RolloutPlanner:
+    """Fly the best greedy-completed plan of the MPC's and the greedy's (module docs).
+
+    Parameters
+    ----------
+    mpc : CoveragePlanner
+        The coverage MPC: solved on its turn, told every position otherwise.
+    greedy : GreedyPlanner
+        The base policy; its coverage grid scores every plan.
+    alternatives : int
+        Greedy candidates with another first goal (the next best by its rate of gain).
+    horizon : float
+        Seconds a plan spans (0: to the mission's end).
+    spacing : float
+        The alternative first goals lie at least this many footprint radii apart.
+    """
+
+    name = "mpc"
+    # Attributes the wrapper keeps; every other one set on it goes to the MPC (a fleet of
+    # one configures its MPC through the wrapper, planners/fleet.py).
+    _OWN = frozenset({"mpc", "greedy", "alternatives", "horizon", "spacing", "problem", "k",
+                      "_n", "_turns", "_plan", "switches", "rollout_time_s", "name"})
+
+    def __init__(self, mpc, greedy: GreedyPlanner, alternatives: int = 2,
+                 horizon: float = 10.0, spacing: float = 2.0) -> None:
+        self.mpc = mpc
+        self.greedy = greedy
+        self.alternatives = int(alternatives)
+        self.horizon = float(horizon)
+        self.spacing = float(spacing)
+
+    def __getattr__(self, name: str):
+        # The MPC's own figures (solves, route plans, settings ...) read through.
+        if name in ("mpc", "greedy") or name.startswith("__"):
+            raise AttributeError(name)
+        return getattr(self.mpc, name)
+
+    def __setattr__(self, name: str, value) -> None:
+        if name in self._OWN:
+            object.__setattr__(self, name, value)
+        else:
+            setattr(self.mpc, name, value)
+
+    def reset(self, problem: CoverageProblem) -> None:
+        """Reset the MPC and the greedy for ``problem`` and drop any plan.
+
+        Parameters
+        ----------
+        problem : CoverageProblem
+            The mission to plan.
+        """
+        self.problem = problem
+        self.mpc.reset(problem)
+        self.greedy.reset(problem)
+        self.k = 0
+        self._n = (problem.steps if self.horizon <= 0
+                   else max(1, int(round(self.horizon / problem.sample_time))))
+        self._turns = ["mpc", "greedy"] + [f"goal{i}" for i in range(1, self.alternatives + 1)]
+        self._plan: tuple[int, np.ndarray, np.ndarray, np.ndarray, str] | None = None
+        self.switches = {t: 0 for t in self._turns}
+        self.rollout_time_s = 0.0
+
+    def observe(self, state: np.ndarray) -> None:
+        """Record a position flown without planning (the plan is dropped).
+
+        Parameters
+        ----------
+        state : numpy.ndarray
+            The visited state [x, y, vx, vy], shape (4,).
+        """
+        self.mpc.observe(state)
+        self.greedy.observe(state)
+        self.k += 1
+        self._plan = None  # flown without the plan: build a new one
+
+    # ------------------------------------------------------------------ scoring
+    def _score(self, covered: np.ndarray) -> float:
+        rest = self.problem.steps - self.k - len(covered)
+        return float(np.sum(covered) + max(rest, 0) * covered[-1])
+
+    def _candidate(self, turn: str, x: np.ndarray, n: int
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, StepResult | None]:
+        """States, controls and covered mass of this sample's candidate (and the MPC's
+        result on its turn)."""
+        g = self.greedy
+        res = None
+        prefix = None
+        if turn == "mpc":
+            res = self.mpc.step(x)
+            prefix = np.diff(res.predicted[:, 2:], axis=0) / self.problem.sample_time
+        else:
+            self.mpc.observe(x)
+            if turn != "greedy":
+                goals = g.ranked_goals(x[:2], int(turn[4:]) + 1, self.spacing)
+                if len(goals) <= int(turn[4:]):
+                    turn = "greedy"  # fewer distinct goals left than alternatives
+                else:
+                    snap = g.snapshot()
+                    g.force_goal(goals[int(turn[4:])])
+                    states, controls, cov = g.rollout(x, n)
+                    g.restore(snap)
+                    return states, controls, cov, res
+        states, controls, cov = g.rollout(x, n, prefix=prefix)
+        return states, controls, cov, res
+
+    def _recover(self, x: np.ndarray, t0: float, t1: float) -> StepResult:
+        res = self.mpc.step(x)
+        self.greedy.observe(x)
+        controls = np.diff(res.predicted[:, 2:], axis=0) / self.problem.sample_time
+        # Not a scored plan: the next sample's candidate replaces it.
+        self._plan = (self.k, res.predicted.copy(), controls, np.zeros(len(controls)),
+                      "recover")
+        self.k += 1
+        self.rollout_time_s += time.perf_counter() - t1
+        res.extras["rollout_source"] = 0.0
+        res.solve_time_s = time.perf_counter() - t0
+        return res
+
+    def step(self, state: np.ndarray) -> StepResult:
+        """Build this sample's candidate, keep the better plan and return its control.
+
+        Parameters
+        ----------
+        state : numpy.ndarray
+            The current (measured or estimated) state [x, y, vx, vy], shape (4,).
+
+        Returns
+        -------
+        StepResult
+            The plan's control and its next N + 1 states; the MPC's solver figures on its
+            turns, and ``extras["rollout_source"]``, which candidate kind the plan came
+            from (0 the MPC, 1 the greedy, i + 1 the i-th other first goal).
+        """
+        t0 = time.perf_counter()
+        p = self.problem
+        x = np.asarray(state, float).reshape(4)
+        n = max(1, min(p.steps - self.k, self._n))
+        turn = self._turns[self.k % len(self._turns)]
+        t1 = time.perf_counter()
+        if not self.greedy.brake_safe(x):
+            # Where braking alone no longer stays inside (an estimate past the keep-in
+            # edge), the greedy can only brake: the MPC's constrained plan flies, as is.
+            return self._recover(x, t0, t1)
+        states, controls, cov, res = self._candidate(turn, x, n)
+        score = self._score(cov)
+        keep = False
+        if self._plan is not None and self._plan[4] != "recover":
+            k0, p_states, p_controls, p_cov, _ = self._plan
+            j = self.k - k0
+            if j < len(p_controls):
+                if np.max(np.abs(p_states[j] - x)) <= _ON_PLAN:
+                    rest = p_cov[j:] - (p_cov[j - 1] if j > 0 else 0.0)
+                    keep = self._score(rest) >= score
+                else:
+                    # Off the plan: its remaining controls, flown from here.
+                    s2, c2, v2 = self.greedy.rollout(x, n, prefix=p_controls[j:])
+                    if self._score(v2) >= score:
+                        self._plan = (self.k, s2, c2, v2, self._plan[4])
+                        keep = True
+        if not keep:
+            self._plan = (self.k, states, controls, cov, turn)
+            self.switches[turn] += 1
+        self.greedy.observe(x)
+        self.rollout_time_s += time.perf_counter() - t1
+        k0, p_states, p_controls, _, source = self._plan
+        j = self.k - k0
+        self.k += 1
+        N = self.mpc.N if hasattr(self.mpc, "N") else self.greedy.horizon
+        pred = p_states[j: j + N + 1]
+        if len(pred) < N + 1:
+            pred = np.vstack([pred, np.repeat(pred[-1:], N + 1 - len(pred), axis=0)])
+        out = StepResult(control=p_controls[j].copy(), predicted=pred.copy())
+        if res is not None:
+            out.success, out.status, out.iterations = res.success, res.status, res.iterations
+            out.objective = res.objective
+            out.extras.update(res.extras)
+        out.extras["rollout_source"] = float(self._turns.index(source))
+        out.solve_time_s = time.perf_counter() - t0
+        return out
+
+
+def with_rollout(mpc, settings) -> RolloutPlanner:
+    """``mpc`` inside the rollout configured by ``settings.rollout`` (a PlannerSettings).
+
+    Parameters
+    ----------
+    mpc : CoveragePlanner
+        The route MPC to wrap.
+    settings : PlannerSettings
+        The planner section: its ``rollout`` and the greedy's settings.
+
+    Returns
+    -------
+    RolloutPlanner
+        The planner the default ``mpc`` kind flies.
+    """
+    from dataclasses import replace
+
+    from uavmission.planners import make_planner
+
+    ro = settings.rollout
+    greedy = make_planner(settings, "greedy")
+    # The look-ahead's greedy tries fewer goals behind holes (each try is a straight-line
+    # check against every piece): its plans are stored and flown as scored, so it need
+    # not be the baseline itself, only cheap enough to run every sample.
+    greedy.settings = replace(greedy.settings, obstacle_search=_OBSTACLE_SEARCH)
+    return RolloutPlanner(mpc, greedy, alternatives=ro.alternatives, horizon=ro.horizon,
+                          spacing=ro.spacing)
+
+
+__all__ = ["RolloutPlanner", "with_rollout"]
