@@ -708,7 +708,9 @@ def _not_seen_elements(mission: Mission) -> int:
 
     r = float(mission.sensor.footprint_radius)
     ns = target.not_seen
-    s = float(ns.cell_size) if ns.cell_size else r
+    from uavmission.estimators import DEFAULT_NOT_SEEN_CELL_RADII
+
+    s = float(ns.cell_size) if ns.cell_size else DEFAULT_NOT_SEEN_CELL_RADII * r
     k2 = float(chi2.ppf(ns.confidence, df=2))
     xs, ys = [], []
     for c in target.prior.components:

@@ -25,7 +25,7 @@ from pydantic import (
 )
 
 from uavmission.config.limits import MAX_WEIGHT, normalise_weights
-from uavmission.estimators import DEFAULT_INSCRIBED_MASS
+from uavmission.estimators import DEFAULT_INSCRIBED_MASS, DEFAULT_NOT_SEEN_SECTORS
 
 
 class _Strict(BaseModel):
@@ -150,7 +150,10 @@ class NotSeen(_Strict):
     """The grid approximation (3.33) of the not-seen likelihood (3.32)."""
 
     cell_size: PositiveFloat | None = Field(
-        None, description="Grid cell side (m); default the footprint radius (thesis 3.5.1)."
+        None, description="Grid cell side (m); default half the footprint radius. The "
+        "thesis (3.5.1) uses r: its 4 left-out cells take 4 m² of flat level against the "
+        "disc's π m², and the search's mean ends 1.8 / 1.9 m from a particle filter's after "
+        "150 looks on the thesis' examples against 0.8 / 0.8 m at r/2 (bench/bench_filter.py)."
     )
     inscribed_mass: Annotated[float, Field(gt=0.0, lt=1.0)] = Field(
         DEFAULT_INSCRIBED_MASS,
@@ -161,6 +164,14 @@ class NotSeen(_Strict):
     )
     confidence: Annotated[float, Field(gt=0.0, lt=1.0)] = Field(
         0.95, description="Probability of each component's ellipse bounding the grid (3.34)."
+    )
+    sectors: Annotated[int, Field(ge=1, le=64)] = Field(
+        DEFAULT_NOT_SEEN_SECTORS,
+        description="Angular sectors into which each component's not-seen children within "
+        "2 max(r, s) of the sensor are merged (beyond the thesis; 4 beyond that band). Fewer, "
+        "wider sectors merge into Gaussians that reach back into the searched disc: with 4 "
+        "the search's mean ends 1.5 m from a particle filter's after 150 looks at s = r/2 "
+        "against 0.8 m with 8 (bench/bench_filter.py) (count).",
     )
 
 

@@ -10,3 +10,12 @@ This package's ``__init__`` holds only plain constants shared with the mission m
 # with 0.004 the cell Gaussians are ~11 cells wide, the footprint's hole is a 0.5 % dent and
 # negative information is almost lost (tests/estimators show both).
 DEFAULT_INSCRIBED_MASS = 0.4
+
+# Angular sectors of the not-seen children's inner band (r to 2 max(r, s) from the sensor),
+# the default of :class:`.gm_filter.NotSeenModel` and ``target.not_seen.sectors``.
+DEFAULT_NOT_SEEN_SECTORS = 8
+
+# Side of a not-seen grid cell in footprint radii when ``target.not_seen.cell_size`` is not
+# given (the thesis, 3.5.1, uses 1: its 4 left-out cells take 4 m² of flat level against
+# the disc's π m²). The default of :class:`.gm_filter.NotSeenModel` and of the mission.
+DEFAULT_NOT_SEEN_CELL_RADII = 0.5

@@ -29,7 +29,11 @@ from scipy.special import logsumexp
 from scipy.stats import chi2
 
 from uavmission.core.mixture import GaussianMixture
-from uavmission.estimators import DEFAULT_INSCRIBED_MASS
+from uavmission.estimators import (
+    DEFAULT_INSCRIBED_MASS,
+    DEFAULT_NOT_SEEN_CELL_RADII,
+    DEFAULT_NOT_SEEN_SECTORS,
+)
 from uavmission.estimators.reduction import (
     Components,
     pair_merge,
@@ -398,11 +402,15 @@ class NotSeenModel:
     margin_cells: int | None = None  # extra rings of cells; None = ceil(3σ / s)
     window_radii: float = 4.0  # explicit grid's half-width around the sensor, × max(r, s)
     area_matched: bool = False  # left-out cells take away πr² of flat level in all
+    sectors: int = DEFAULT_NOT_SEEN_SECTORS  # sectors of the children's inner band
+    outer_sectors: int = 4  # sectors of the children's outer band
 
     @property
     def cell(self) -> float:
-        """Grid cell side s (m): ``cell_size``, or r when that is None."""
-        return self.radius if self.cell_size is None else float(self.cell_size)
+        """Grid cell side s (m): ``cell_size``, or :data:`DEFAULT_NOT_SEEN_CELL_RADII` × r
+        (r/2) when that is None."""
+        return (DEFAULT_NOT_SEEN_CELL_RADII * self.radius if self.cell_size is None
+                else float(self.cell_size))
 
     @property
     def margin(self) -> int:
@@ -610,20 +618,23 @@ def _normalised_children(lw: np.ndarray, lw_far: np.ndarray, prune_weight: float
     return wc, log_norm
 
 
-# The groups of the not-seen children: SECTORS angular sectors around the sensor × the band
-# within BAND_RADII × max(r, s) of the footprint's edge, the band beyond, and the cells
-# beyond the explicit grid (one more group).
-SECTORS = 4
+# The groups of the not-seen children: angular sectors around the sensor (``sectors`` in the
+# band within BAND_WIDTH × max(r, s) of the footprint's edge, ``outer_sectors`` beyond it)
+# and the cells beyond the explicit grid (one more group).
 BAND_WIDTH = 1.0
 
 
-def _sector_bands(centres: np.ndarray, radius: float, cell: float) -> tuple[np.ndarray, int]:
-    """The group of each cell (sensor-relative centres): SECTORS sectors × 2 bands, the
-    inner one from r to r + BAND_WIDTH·max(r, s). Returns (group per cell, groups)."""
-    band = (np.linalg.norm(centres, axis=1) >= radius + BAND_WIDTH * max(radius, cell))
-    sector = np.floor((np.arctan2(centres[:, 1], centres[:, 0]) + np.pi)
-                      / (2.0 * np.pi / SECTORS)).astype(int) % SECTORS
-    return 2 * sector + band.astype(int), 2 * SECTORS
+def _sector_bands(centres: np.ndarray, model: NotSeenModel) -> tuple[np.ndarray, int]:
+    """The group of each cell (sensor-relative centres): ``model.sectors`` sectors in the
+    inner band, from r to r + BAND_WIDTH·max(r, s), and ``model.outer_sectors`` beyond.
+    Returns (group per cell, groups)."""
+    r, s = model.radius, model.cell
+    outer = np.linalg.norm(centres, axis=1) >= r + BAND_WIDTH * max(r, s)
+    angle = np.arctan2(centres[:, 1], centres[:, 0]) + np.pi
+    n_in, n_out = int(model.sectors), int(model.outer_sectors)
+    inner = np.floor(angle / (2.0 * np.pi / n_in)).astype(int) % n_in
+    beyond = n_in + np.floor(angle / (2.0 * np.pi / n_out)).astype(int) % n_out
+    return np.where(outer, beyond, inner), n_in + n_out
 
 
 def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenModel,
@@ -739,7 +750,7 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
     wc, log_norm = _normalised_children(lw, np.concatenate([lw_far, lw_beyond]), prune_weight)
     w_beyond = np.exp(lw_beyond - log_norm)
     w_beyond[w_beyond < prune_weight] = 0.0
-    group, n_grid_groups = _sector_bands(centres, model.radius, s)
+    group, n_grid_groups = _sector_bands(centres, model)
     sums = _group_sums(wc, centres, group, n_grid_groups)  # (M_near, 6, G)
     # The beyond-the-grid group, its sums scaled to the normalised weight.
     scale = np.where(beyond_ok, w_beyond / np.where(beyond_ok, beyond[:, 0], 1.0), 0.0)
@@ -1177,7 +1188,8 @@ class GMFilter:
         return cls(
             motion.matrix, ProcessNoise(*noise), target.measurement_cov(),
             NotSeenModel(radius=float(radius), cell_size=ns.cell_size,
-                         inscribed_mass=ns.inscribed_mass, confidence=ns.confidence),
+                         inscribed_mass=ns.inscribed_mass, confidence=ns.confidence,
+                         sectors=getattr(ns, "sectors", DEFAULT_NOT_SEEN_SECTORS)),
             ReductionSettings(max_components=cap,
                               min_components=min(red.min_components,
                                                  int(max_components or 10**9)),
