@@ -483,3 +483,58 @@ def test_thirty_search_steps_against_a_particle_filter(cell: float, tol: float) 
     err, tr, dr = compare(b, pf)
     assert err < 0.25
     assert abs(tr - 1.0) < tol and abs(dr - 1.0) < tol
+
+
+def _exact_not_seen_moments(mu: np.ndarray, P: np.ndarray, sensor: np.ndarray, r: float
+                            ) -> tuple[float, np.ndarray, np.ndarray]:
+    """P(seen), mean and covariance of N(μ, P) × (1 − 1[‖Cx − sensor‖ < r]) (3.32), by
+    scipy's adaptive quadrature of the position marginal over the disc; the velocities
+    follow from E[x | Cx] being linear in Cx."""
+    from scipy import integrate
+
+    m, Pp = mu[:2], P[:2, :2]
+    pos = multivariate_normal(m, Pp)
+
+    def moment(k: int) -> float:
+        def f(rho: float, th: float) -> float:
+            x = sensor + rho * np.array([np.cos(th), np.sin(th)])
+            return pos.pdf(x) * (1.0, x[0], x[1], x[0] * x[0], x[0] * x[1], x[1] * x[1])[k] * rho
+        return integrate.dblquad(f, 0.0, 2.0 * np.pi, 0.0, r, epsabs=1e-11, epsrel=1e-10)[0]
+
+    a, bx, by, sxx, sxy, syy = (moment(k) for k in range(6))
+    b1 = np.array([bx, by])
+    G = P[:, :2] @ np.linalg.inv(Pp)
+    d1 = b1 - a * m  # ∫_disc (p − m)
+    dd = np.array([[sxx, sxy], [sxy, syy]]) - np.outer(b1, m) - np.outer(m, b1) \
+        + a * np.outer(m, m)  # ∫_disc (p − m)(p − m)ᵀ
+    e1 = a * mu + G @ d1
+    e2 = (a * np.outer(mu, mu) + np.outer(G @ d1, mu) + np.outer(mu, G @ d1) + G @ dd @ G.T
+          + a * (P - G @ P[:2, :]))
+    mean = (mu - e1) / (1.0 - a)
+    cov = (P + np.outer(mu, mu) - e2) / (1.0 - a) - np.outer(mean, mean)
+    return a, mean, cov
+
+
+@pytest.mark.parametrize("sensor", [(4.5, 6.2), (5.5, 6.0), (4.0, 4.0)])
+def test_one_not_seen_update_against_the_exact_posterior(sensor: tuple[float, float]) -> None:
+    # One look at a correlated 4-D prior: the mixture's mean and covariance against the
+    # exact posterior (3.32) by numerical integration. The update holds the moments of the
+    # grid posterior (3.33), so its error is the grid's: at the default s = r/2 within 10 %
+    # of the exact shift (6–8 % measured), and it shrinks with the cell (2–3 % at r/4).
+    mu = np.array([4.0, 6.0, 0.5, 0.5])
+    P = np.array([[3.0, 0.5, 1.0, 0.2], [0.5, 2.0, 0.1, 0.8],
+                  [1.0, 0.1, 1.0, 0.0], [0.2, 0.8, 0.0, 1.0]])
+    b = GaussianMixture(np.ones(1), mu[None], P[None])
+    c = np.asarray(sensor, float)
+    p_seen, mean, cov = _exact_not_seen_moments(mu, P, c, 1.0)
+    assert 0.05 < p_seen < 0.2  # the look takes a real bite out of the prior
+    shift, dcov = np.linalg.norm(mean - mu), np.abs(cov - P).max()
+    errs = []
+    for cell, tol in ((None, 0.10), (0.25, 0.04)):
+        post, _ = not_seen_update(b, c, NotSeenModel(radius=1.0, cell_size=cell),
+                                  prune_weight=0.0)
+        e_mean = np.linalg.norm(post.mean() - mean) / shift
+        e_cov = np.abs(post.covariance() - cov).max() / dcov
+        assert e_mean < tol and e_cov < tol
+        errs.append(e_mean)
+    assert errs[1] < errs[0]

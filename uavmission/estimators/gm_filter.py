@@ -403,7 +403,7 @@ class NotSeenModel:
     window_radii: float = 4.0  # explicit grid's half-width around the sensor, × max(r, s)
     area_matched: bool = False  # left-out cells take away πr² of flat level in all
     sectors: int = DEFAULT_NOT_SEEN_SECTORS  # sectors of the children's inner band
-    outer_sectors: int = 4  # sectors of the children's outer band
+    outer_sectors: int = DEFAULT_NOT_SEEN_SECTORS  # sectors of the children's outer band
 
     @property
     def cell(self) -> float:
@@ -832,25 +832,37 @@ def reduce_groups(w: np.ndarray, mu: np.ndarray, P: np.ndarray, threshold: float
     w, mu, P = w.copy(), mu.copy(), P.copy()
     R, G = w.shape
     ia, ib = np.triu_indices(G, k=1)
+    # pair[i, j]: the column of the pair {i, j} in the cost table (the diagonal unused).
+    pair = np.zeros((G, G), dtype=int)
+    pair[ia, ib] = pair[ib, ia] = np.arange(len(ia))
     rows = np.arange(R)
     active = np.ones(R, dtype=bool)
     # log|Σ| per slot, kept up to date after each merge (not recomputed per pair).
     ld = np.where(w > 0, spd_logdet(np.where((w > 0)[..., None, None], P, np.eye(P.shape[-1]))),
                   0.0)
+
+    def costs(r: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+        """Costs (3.23) of the pairs (i, j) of rows r, shapes (R', n); inf with an empty
+        slot."""
+        rr = r[:, None]
+        wa, wb = w[rr, i], w[rr, j]
+        ok = (wa > 0) & (wb > 0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            c = runnalls_cost(np.where(ok, wa, 1.0), mu[rr, i], P[rr, i],
+                              np.where(ok, wb, 1.0), mu[rr, j], P[rr, j],
+                              ld[rr, i], ld[rr, j])
+        return np.where(ok, c, np.inf)
+
+    # The table is built once; after a merge into slot a (slot b emptied) only a's pairs
+    # change and b's become inf: G − 1 costs per merge, not all ½G(G − 1) again.
+    cost = costs(rows, np.broadcast_to(ia, (R, len(ia))), np.broadcast_to(ib, (R, len(ib))))
+    others = np.array([np.delete(np.arange(G), i) for i in range(G)]).reshape(G, G - 1)
     for _ in range(G - 1):
         r = rows[active]
         if len(r) == 0:
             break
-        wa, wb = w[r][:, ia], w[r][:, ib]  # (R', pairs)
-        ok = (wa > 0) & (wb > 0)
-        ldr = ld[r]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            cost = runnalls_cost(np.where(ok, wa, 1.0), mu[r][:, ia], P[r][:, ia],
-                                 np.where(ok, wb, 1.0), mu[r][:, ib], P[r][:, ib],
-                                 ldr[:, ia], ldr[:, ib])
-        cost = np.where(ok, cost, np.inf)
-        k = np.argmin(cost, axis=1)
-        best = cost[np.arange(len(r)), k]
+        k = np.argmin(cost[r], axis=1)
+        best = cost[r, k]
         go = best < threshold
         if excess > int(np.count_nonzero(go)):
             # The limit still needs merges: the cheapest of the rows' best pairs as well.
@@ -869,6 +881,10 @@ def reduce_groups(w: np.ndarray, mu: np.ndarray, P: np.ndarray, threshold: float
         w[r, a], mu[r, a], P[r, a] = wn, mn, cn
         ld[r, a] = spd_logdet(cn)
         w[r, b] = 0.0
+        cost[r[:, None], pair[b[:, None], others[b]]] = np.inf
+        oa = others[a]
+        cost[r[:, None], pair[a[:, None], oa]] = costs(r, np.broadcast_to(a[:, None], oa.shape),
+                                                       oa)
     return w, mu, P
 
 
