@@ -123,9 +123,14 @@ def test_confidence_rectangle_bounds_every_ellipse() -> None:
 
 def test_grid_leaves_out_cells_inside_the_footprint_and_bypass() -> None:
     b = belief_1().marginal([0, 1])
-    model = NotSeenModel(radius=1.0)
+    model = NotSeenModel(radius=1.0, cell_size=1.0)
     centres, left_out = not_seen_grid(b.means, b.covs, np.array([4.0, 6.0]), model)
     assert left_out == 4  # s = r: the 4 cells around the sensor (centres at 0.71 r)
+    # The default s = r/2: the 12 cells whose centre (0.25 (2i + 1), 0.25 (2j + 1)) is
+    # within r, 3 m² of flat level against the disc's π m².
+    _, left_half = not_seen_grid(b.means, b.covs, np.array([4.0, 6.0]),
+                                 NotSeenModel(radius=1.0))
+    assert left_half == 12
     assert np.all(np.linalg.norm(centres - [4.0, 6.0], axis=1) >= 1.0)
     post, info = not_seen_update(belief_1(), np.array([40.0, 60.0]), model)
     assert info.bypassed and post is belief_1() or post.n_components == 1

@@ -167,11 +167,12 @@ class NotSeen(_Strict):
     )
     sectors: Annotated[int, Field(ge=1, le=64)] = Field(
         DEFAULT_NOT_SEEN_SECTORS,
-        description="Angular sectors into which each component's not-seen children within "
-        "2 max(r, s) of the sensor are merged (beyond the thesis; 4 beyond that band). Fewer, "
-        "wider sectors merge into Gaussians that reach back into the searched disc: with 4 "
-        "the search's mean ends 1.5 m from a particle filter's after 150 looks at s = r/2 "
-        "against 0.8 m with 8 (bench/bench_filter.py) (count).",
+        description="Angular sectors around the sensor into which each component's not-seen "
+        "children are merged, in the band within 2 max(r, s) and in the rest of the grid "
+        "(beyond the thesis, which keeps every child). Fewer, wider sectors merge into "
+        "Gaussians that reach back into the searched disc, and later looks take that mass "
+        "again: with 4 the search's mean ends 1.5 m from a particle filter's after 150 "
+        "looks on track-example-1 at s = r/2 (bench/bench_filter.py) (count).",
     )
 
 

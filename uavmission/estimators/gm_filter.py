@@ -377,7 +377,7 @@ class NotSeenModel:
     radius : float
         Footprint radius r (m).
     cell_size : float or None, optional
-        Grid cell side s (m); None: r (thesis 3.5.1).
+        Grid cell side s (m); None: r/2 (the thesis, 3.5.1, uses r).
     inscribed_mass : float, optional
         Mass of a cell Gaussian in the cell's inscribed circle (default
         :data:`~uavmission.estimators.DEFAULT_INSCRIBED_MASS`, 0.4, the mission's default).
@@ -392,6 +392,13 @@ class NotSeenModel:
         Take away only πr² of flat level in all: each left-out cell keeps 1 − α of its
         Gaussian (see :attr:`hole_fraction`). Off by default (the thesis' grid); with s = r
         the 4 left-out cells cover 4 m² against the disc's π m² (bench/bench_filter.py).
+    sectors : int, optional
+        Angular sectors around the sensor into which each parent's children between r and
+        r + max(r, s) are merged (default
+        :data:`~uavmission.estimators.DEFAULT_NOT_SEEN_SECTORS`, 8; the thesis merges no
+        children, an earlier version of this update used 4).
+    outer_sectors : int, optional
+        The same for the children beyond that band (default 8).
     """
 
     radius: float  # footprint radius r (m)
@@ -657,9 +664,14 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
     - the cells of the explicit grid (:func:`not_seen_grid`) are summed one by one, and all
       the cells beyond it at once: the whole lattice's sums in closed form
       (:func:`lattice_sums`) minus the grid's and the hole's;
-    - the children are merged into groups: ``SECTORS`` sectors around the sensor × the band
-      within r + ``BAND_WIDTH``·max(r, s) and the rest of the grid (the likelihood is flat
-      away from the footprint), and the cells beyond the grid. The inner band is at least
+    - the children are merged into groups: ``model.sectors`` sectors around the sensor in
+      the band within r + ``BAND_WIDTH``·max(r, s), ``model.outer_sectors`` in the rest of
+      the grid (the likelihood is flat away from the footprint), and the cells beyond the
+      grid. Each group is a moment-preserving merge, so one update keeps the grid
+      posterior's mean and covariance whatever the groups; but a merged group is a
+      Gaussian that reaches back into the searched disc, and the next looks take that mass
+      again: with 4 sectors and s = r the search's mean drifted 1.7 m from a particle
+      filter's in 150 looks (bench/bench_filter.py). The inner band is at least
       r wide whatever the cell: a band a cell wide merges into a Gaussian spread along the
       footprint's edge, half of it inside the hole;
     - (a) a parent whose 99.9 % ellipse clears the left-out cells by 3σ sees the flat
@@ -1205,7 +1217,8 @@ class GMFilter:
             motion.matrix, ProcessNoise(*noise), target.measurement_cov(),
             NotSeenModel(radius=float(radius), cell_size=ns.cell_size,
                          inscribed_mass=ns.inscribed_mass, confidence=ns.confidence,
-                         sectors=getattr(ns, "sectors", DEFAULT_NOT_SEEN_SECTORS)),
+                         sectors=getattr(ns, "sectors", DEFAULT_NOT_SEEN_SECTORS),
+                         outer_sectors=getattr(ns, "sectors", DEFAULT_NOT_SEEN_SECTORS)),
             ReductionSettings(max_components=cap,
                               min_components=min(red.min_components,
                                                  int(max_components or 10**9)),
