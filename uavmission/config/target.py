@@ -152,8 +152,11 @@ class NotSeen(_Strict):
     cell_size: PositiveFloat | None = Field(
         None, description="Grid cell side (m); default half the footprint radius. The "
         "thesis (3.5.1) uses r: its 4 left-out cells take 4 m² of flat level against the "
-        "disc's π m², and the search's mean ends 1.8 / 1.9 m from a particle filter's after "
-        "150 looks on the thesis' examples against 0.8 / 0.8 m at r/2 (bench/bench_filter.py)."
+        "disc's π m², and a particle filter weighted by that grid likelihood ends 1.1–1.6 m "
+        "from the exact one after 150 looks on track-example-1, 0.3 m at r/2. With "
+        "`sectors` 8 the mixture's mean ends 0.68 / 0.47 m from a particle filter's on "
+        "the thesis' examples, against 1.70 / 1.75 m at s = r with 4 sectors "
+        "(bench/bench_filter.py)."
     )
     inscribed_mass: Annotated[float, Field(gt=0.0, lt=1.0)] = Field(
         DEFAULT_INSCRIBED_MASS,
