@@ -856,14 +856,14 @@ def reduce_groups(w: np.ndarray, mu: np.ndarray, P: np.ndarray, threshold: float
     def costs(r: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
         """Costs (3.23) of the pairs (i, j) of rows r, shapes (R', n); inf with an empty
         slot."""
-        rr = r[:, None]
-        wa, wb = w[rr, i], w[rr, j]
-        ok = (wa > 0) & (wb > 0)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            c = runnalls_cost(np.where(ok, wa, 1.0), mu[rr, i], P[rr, i],
-                              np.where(ok, wb, 1.0), mu[rr, j], P[rr, j],
-                              ld[rr, i], ld[rr, j])
-        return np.where(ok, c, np.inf)
+        rr = np.broadcast_to(r[:, None], i.shape)
+        ok = (w[rr, i] > 0) & (w[rr, j] > 0)
+        out = np.full(i.shape, np.inf)
+        # Only the pairs of two live slots are computed (gathered flat).
+        rk, ik, jk = rr[ok], i[ok], j[ok]
+        out[ok] = runnalls_cost(w[rk, ik], mu[rk, ik], P[rk, ik], w[rk, jk], mu[rk, jk],
+                                P[rk, jk], ld[rk, ik], ld[rk, jk])
+        return out
 
     # The table is built once; after a merge into slot a (slot b emptied) only a's pairs
     # change and b's become inf: G − 1 costs per merge, not all ½G(G − 1) again.
