@@ -29,7 +29,11 @@ from scipy.special import logsumexp
 from scipy.stats import chi2
 
 from uavmission.core.mixture import GaussianMixture
-from uavmission.estimators import DEFAULT_INSCRIBED_MASS
+from uavmission.estimators import (
+    DEFAULT_INSCRIBED_MASS,
+    DEFAULT_NOT_SEEN_CELL_RADII,
+    DEFAULT_NOT_SEEN_SECTORS,
+)
 from uavmission.estimators.reduction import (
     Components,
     pair_merge,
@@ -373,7 +377,7 @@ class NotSeenModel:
     radius : float
         Footprint radius r (m).
     cell_size : float or None, optional
-        Grid cell side s (m); None: r (thesis 3.5.1).
+        Grid cell side s (m); None: r/2 (the thesis, 3.5.1, uses r).
     inscribed_mass : float, optional
         Mass of a cell Gaussian in the cell's inscribed circle (default
         :data:`~uavmission.estimators.DEFAULT_INSCRIBED_MASS`, 0.4, the mission's default).
@@ -388,6 +392,13 @@ class NotSeenModel:
         Take away only πr² of flat level in all: each left-out cell keeps 1 − α of its
         Gaussian (see :attr:`hole_fraction`). Off by default (the thesis' grid); with s = r
         the 4 left-out cells cover 4 m² against the disc's π m² (bench/bench_filter.py).
+    sectors : int, optional
+        Angular sectors around the sensor into which each parent's children between r and
+        r + max(r, s) are merged (default
+        :data:`~uavmission.estimators.DEFAULT_NOT_SEEN_SECTORS`, 8; the thesis merges no
+        children, an earlier version of this update used 4).
+    outer_sectors : int, optional
+        The same for the children beyond that band (default 8).
     """
 
     radius: float  # footprint radius r (m)
@@ -398,11 +409,15 @@ class NotSeenModel:
     margin_cells: int | None = None  # extra rings of cells; None = ceil(3σ / s)
     window_radii: float = 4.0  # explicit grid's half-width around the sensor, × max(r, s)
     area_matched: bool = False  # left-out cells take away πr² of flat level in all
+    sectors: int = DEFAULT_NOT_SEEN_SECTORS  # sectors of the children's inner band
+    outer_sectors: int = DEFAULT_NOT_SEEN_SECTORS  # sectors of the children's outer band
 
     @property
     def cell(self) -> float:
-        """Grid cell side s (m): ``cell_size``, or r when that is None."""
-        return self.radius if self.cell_size is None else float(self.cell_size)
+        """Grid cell side s (m): ``cell_size``, or :data:`DEFAULT_NOT_SEEN_CELL_RADII` × r
+        (r/2) when that is None."""
+        return (DEFAULT_NOT_SEEN_CELL_RADII * self.radius if self.cell_size is None
+                else float(self.cell_size))
 
     @property
     def margin(self) -> int:
@@ -610,20 +625,23 @@ def _normalised_children(lw: np.ndarray, lw_far: np.ndarray, prune_weight: float
     return wc, log_norm
 
 
-# The groups of the not-seen children: SECTORS angular sectors around the sensor × the band
-# within BAND_RADII × max(r, s) of the footprint's edge, the band beyond, and the cells
-# beyond the explicit grid (one more group).
-SECTORS = 4
+# The groups of the not-seen children: angular sectors around the sensor (``sectors`` in the
+# band within BAND_WIDTH × max(r, s) of the footprint's edge, ``outer_sectors`` beyond it)
+# and the cells beyond the explicit grid (one more group).
 BAND_WIDTH = 1.0
 
 
-def _sector_bands(centres: np.ndarray, radius: float, cell: float) -> tuple[np.ndarray, int]:
-    """The group of each cell (sensor-relative centres): SECTORS sectors × 2 bands, the
-    inner one from r to r + BAND_WIDTH·max(r, s). Returns (group per cell, groups)."""
-    band = (np.linalg.norm(centres, axis=1) >= radius + BAND_WIDTH * max(radius, cell))
-    sector = np.floor((np.arctan2(centres[:, 1], centres[:, 0]) + np.pi)
-                      / (2.0 * np.pi / SECTORS)).astype(int) % SECTORS
-    return 2 * sector + band.astype(int), 2 * SECTORS
+def _sector_bands(centres: np.ndarray, model: NotSeenModel) -> tuple[np.ndarray, int]:
+    """The group of each cell (sensor-relative centres): ``model.sectors`` sectors in the
+    inner band, from r to r + BAND_WIDTH·max(r, s), and ``model.outer_sectors`` beyond.
+    Returns (group per cell, groups)."""
+    r, s = model.radius, model.cell
+    outer = np.linalg.norm(centres, axis=1) >= r + BAND_WIDTH * max(r, s)
+    angle = np.arctan2(centres[:, 1], centres[:, 0]) + np.pi
+    n_in, n_out = int(model.sectors), int(model.outer_sectors)
+    inner = np.floor(angle / (2.0 * np.pi / n_in)).astype(int) % n_in
+    beyond = n_in + np.floor(angle / (2.0 * np.pi / n_out)).astype(int) % n_out
+    return np.where(outer, beyond, inner), n_in + n_out
 
 
 def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenModel,
@@ -646,9 +664,14 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
     - the cells of the explicit grid (:func:`not_seen_grid`) are summed one by one, and all
       the cells beyond it at once: the whole lattice's sums in closed form
       (:func:`lattice_sums`) minus the grid's and the hole's;
-    - the children are merged into groups: ``SECTORS`` sectors around the sensor × the band
-      within r + ``BAND_WIDTH``·max(r, s) and the rest of the grid (the likelihood is flat
-      away from the footprint), and the cells beyond the grid. The inner band is at least
+    - the children are merged into groups: ``model.sectors`` sectors around the sensor in
+      the band within r + ``BAND_WIDTH``·max(r, s), ``model.outer_sectors`` in the rest of
+      the grid (the likelihood is flat away from the footprint), and the cells beyond the
+      grid. Each group is a moment-preserving merge, so one update keeps the grid
+      posterior's mean and covariance whatever the groups; but a merged group is a
+      Gaussian that reaches back into the searched disc, and the next looks take that mass
+      again: with 4 sectors and s = r the search's mean drifted 1.7 m from a particle
+      filter's in 150 looks (bench/bench_filter.py). The inner band is at least
       r wide whatever the cell: a band a cell wide merges into a Gaussian spread along the
       footprint's edge, half of it inside the hole;
     - (a) a parent whose 99.9 % ellipse clears the left-out cells by 3σ sees the flat
@@ -739,7 +762,7 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
     wc, log_norm = _normalised_children(lw, np.concatenate([lw_far, lw_beyond]), prune_weight)
     w_beyond = np.exp(lw_beyond - log_norm)
     w_beyond[w_beyond < prune_weight] = 0.0
-    group, n_grid_groups = _sector_bands(centres, model.radius, s)
+    group, n_grid_groups = _sector_bands(centres, model)
     sums = _group_sums(wc, centres, group, n_grid_groups)  # (M_near, 6, G)
     # The beyond-the-grid group, its sums scaled to the normalised weight.
     scale = np.where(beyond_ok, w_beyond / np.where(beyond_ok, beyond[:, 0], 1.0), 0.0)
@@ -821,25 +844,37 @@ def reduce_groups(w: np.ndarray, mu: np.ndarray, P: np.ndarray, threshold: float
     w, mu, P = w.copy(), mu.copy(), P.copy()
     R, G = w.shape
     ia, ib = np.triu_indices(G, k=1)
+    # pair[i, j]: the column of the pair {i, j} in the cost table (the diagonal unused).
+    pair = np.zeros((G, G), dtype=int)
+    pair[ia, ib] = pair[ib, ia] = np.arange(len(ia))
     rows = np.arange(R)
     active = np.ones(R, dtype=bool)
     # log|Σ| per slot, kept up to date after each merge (not recomputed per pair).
     ld = np.where(w > 0, spd_logdet(np.where((w > 0)[..., None, None], P, np.eye(P.shape[-1]))),
                   0.0)
+
+    def costs(r: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+        """Costs (3.23) of the pairs (i, j) of rows r, shapes (R', n); inf with an empty
+        slot."""
+        rr = np.broadcast_to(r[:, None], i.shape)
+        ok = (w[rr, i] > 0) & (w[rr, j] > 0)
+        out = np.full(i.shape, np.inf)
+        # Only the pairs of two live slots are computed (gathered flat).
+        rk, ik, jk = rr[ok], i[ok], j[ok]
+        out[ok] = runnalls_cost(w[rk, ik], mu[rk, ik], P[rk, ik], w[rk, jk], mu[rk, jk],
+                                P[rk, jk], ld[rk, ik], ld[rk, jk])
+        return out
+
+    # The table is built once; after a merge into slot a (slot b emptied) only a's pairs
+    # change and b's become inf: G − 1 costs per merge, not all ½G(G − 1) again.
+    cost = costs(rows, np.broadcast_to(ia, (R, len(ia))), np.broadcast_to(ib, (R, len(ib))))
+    others = np.array([np.delete(np.arange(G), i) for i in range(G)]).reshape(G, G - 1)
     for _ in range(G - 1):
         r = rows[active]
         if len(r) == 0:
             break
-        wa, wb = w[r][:, ia], w[r][:, ib]  # (R', pairs)
-        ok = (wa > 0) & (wb > 0)
-        ldr = ld[r]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            cost = runnalls_cost(np.where(ok, wa, 1.0), mu[r][:, ia], P[r][:, ia],
-                                 np.where(ok, wb, 1.0), mu[r][:, ib], P[r][:, ib],
-                                 ldr[:, ia], ldr[:, ib])
-        cost = np.where(ok, cost, np.inf)
-        k = np.argmin(cost, axis=1)
-        best = cost[np.arange(len(r)), k]
+        k = np.argmin(cost[r], axis=1)
+        best = cost[r, k]
         go = best < threshold
         if excess > int(np.count_nonzero(go)):
             # The limit still needs merges: the cheapest of the rows' best pairs as well.
@@ -858,6 +893,10 @@ def reduce_groups(w: np.ndarray, mu: np.ndarray, P: np.ndarray, threshold: float
         w[r, a], mu[r, a], P[r, a] = wn, mn, cn
         ld[r, a] = spd_logdet(cn)
         w[r, b] = 0.0
+        cost[r[:, None], pair[b[:, None], others[b]]] = np.inf
+        oa = others[a]
+        cost[r[:, None], pair[a[:, None], oa]] = costs(r, np.broadcast_to(a[:, None], oa.shape),
+                                                       oa)
     return w, mu, P
 
 
@@ -1177,7 +1216,9 @@ class GMFilter:
         return cls(
             motion.matrix, ProcessNoise(*noise), target.measurement_cov(),
             NotSeenModel(radius=float(radius), cell_size=ns.cell_size,
-                         inscribed_mass=ns.inscribed_mass, confidence=ns.confidence),
+                         inscribed_mass=ns.inscribed_mass, confidence=ns.confidence,
+                         sectors=getattr(ns, "sectors", DEFAULT_NOT_SEEN_SECTORS),
+                         outer_sectors=getattr(ns, "sectors", DEFAULT_NOT_SEEN_SECTORS)),
             ReductionSettings(max_components=cap,
                               min_components=min(red.min_components,
                                                  int(max_components or 10**9)),
