@@ -121,10 +121,25 @@ def du_rms_tracking(steps) -> float:
     return float(np.sqrt(np.mean(np.sum(np.diff(u, axis=0) ** 2, axis=1))))
 
 
-def smoothness_table(examples: list[str], seeds: list[int], weights: list[float],
+def smoothness_variant(item: str) -> tuple[str, dict]:
+    """A ``--smoothness`` item: a number is ρ_Δ (``control_change_weight``); otherwise
+    ``key=value+key=value`` target.mpc overrides (a gate as ``smoothing_gate=0.8/0.95``)."""
+    try:
+        return f"{float(item):g}", {"control_change_weight": float(item)}
+    except ValueError:
+        pass
+    out: dict = {}
+    for kv in item.split("+"):
+        key, value = kv.split("=", 1)
+        out[key] = [float(v) for v in value.split("/")] if "/" in value else float(value)
+    return item, out
+
+
+def smoothness_table(examples: list[str], seeds: list[int], weights: list[str],
                      duration: float | None, overrides: dict) -> None:
     """Issue 19 item 3: Δu RMS while tracking and the in-view fraction, per control-change
-    weight ρ_Δ, on the same seeds in the same run (the first weight is the reference)."""
+    weight ρ_Δ or in-view smoothing variant (:func:`smoothness_variant`), on the same seeds
+    in the same run (the first is the reference)."""
     print(f"\n# Smooth tracking: RMS of Δu per sample while tracking and in-view fraction, "
           f"{len(seeds)} seeds per example, ρ_Δ = {weights}, other overrides "
           f"{overrides or 'none'}\n")
@@ -133,11 +148,12 @@ def smoothness_table(examples: list[str], seeds: list[int], weights: list[float]
     print("|---|---|---|---|---|---|---|")
     for name in examples:
         base = None
-        for wgt in weights:
+        for item in weights:
+            wgt, variant = smoothness_variant(item)
             rows = []
             for s in seeds:
                 rows.append(run_one(ROOT / "missions" / name, s, duration,
-                                    mpc={**overrides, "control_change_weight": wgt}))
+                                    mpc={**overrides, **variant}))
                 r = rows[-1]
                 print(f"<!-- {name} ρ_Δ {wgt} seed {s}: first {r['first_detection_s']} "
                       f"in view {r['in_view_fraction']} Δu RMS {r['du_rms_tracking']:.3f} -->",
@@ -148,7 +164,7 @@ def smoothness_table(examples: list[str], seeds: list[int], weights: list[float]
             inview = float(np.median([r["in_view_fraction"] for r in found])) if found \
                 else float("nan")
             base = du if base is None else base
-            print(f"| {name} | {wgt:g} | {len(found)}/{len(rows)} | {du:.3f} | "
+            print(f"| {name} | {wgt} | {len(found)}/{len(rows)} | {du:.3f} | "
                   f"{du / base:.2f} | {inview:.3f} | {sum(r['kept'] for r in rows)} |",
                   flush=True)
 
@@ -622,8 +638,9 @@ def main() -> None:
     ap.add_argument("--scaling-duration", type=float, default=15.0)
     ap.add_argument("--scaling", default="50,100,200,400", help="max_components values")
     ap.add_argument("--examples", default=",".join(EXAMPLES))
-    ap.add_argument("--smoothness", default=None, metavar="RHO,RHO,...",
-                    help="only the smooth-tracking table for these control-change weights")
+    ap.add_argument("--smoothness", default=None, metavar="RHO|KEY=V+KEY=V,...",
+                    help="only the smooth-tracking table for these control-change weights or "
+                    "target.mpc override sets (the first is the reference)")
     ap.add_argument("--flown", action="store_true",
                     help="only the double integrator vs quadrotor (calm) in-view table")
     ap.add_argument("--turning", action="store_true",
@@ -651,7 +668,7 @@ def main() -> None:
         return
     if args.smoothness is not None:
         smoothness_table([e for e in args.examples.split(",") if e], seeds,
-                         [float(v) for v in args.smoothness.split(",")], args.duration,
+                         [v for v in args.smoothness.split(",") if v], args.duration,
                          overrides)
         return
 

@@ -118,6 +118,17 @@ class TrackingProblem:
     # a penalty on control changes against bang-bang chatter (beyond the thesis); 0 = off
     # (the NLP is then built without it).
     control_change_weight: float = 0.0
+    # ρ_T of the in-view smoothing: the same penalty, but only in the "edge" form (target in
+    # view) and gated by the shifted previous plan's worst per-stage footprint probability
+    # P_min: full weight when P_min ≥ ``smoothing_gate[1]``, none when it is ≤
+    # ``smoothing_gate[0]`` (linear between), so the MPC brakes hard when the target nears
+    # the edge and is smooth while it is safely inside; 0 = off (beyond the thesis).
+    tracking_smoothing: float = 0.0
+    smoothing_gate: tuple[float, float] = (0.9, 0.99)
+    # ρ_c of ρ_c Σ_j ‖φ_j − μ̄_j‖²/N in the "edge" form, μ̄_j the stage's belief mean
+    # ((m²)⁻¹, per stage): with the smoothing, the in-view plan does not drift to the edge.
+    tracking_centring: float = 0.0
+    tracking_velocity: float = 0.0  # ρ_v of ρ_v Σ_j ‖v_j − ν̄_j‖²/N ((m/s)⁻², per stage)
     # A nonlinear target model for the horizon's prediction (3.28)–(3.29) (the coordinated
     # turn, :class:`uavmission.estimators.motion.TargetMotion`); None: A_e (3.21).
     motion: Any = None
@@ -185,6 +196,10 @@ class TrackingProblem:
                    effort_weight=float(mpc.effort_weight),
                    detection_speed_penalty=float(mpc.detection_speed_penalty),
                    control_change_weight=float(getattr(mpc, "control_change_weight", 0.0)),
+                   tracking_smoothing=float(getattr(mpc, "tracking_smoothing", 0.0)),
+                   smoothing_gate=tuple(getattr(mpc, "smoothing_gate", (0.9, 0.99))),
+                   tracking_centring=float(getattr(mpc, "tracking_centring", 0.0)),
+                   tracking_velocity=float(getattr(mpc, "tracking_velocity", 0.0)),
                    motion=motion, search=route, search_tolerance=tolerance)
 
 
@@ -302,6 +317,16 @@ def edge_log_probability(positions: np.ndarray, params: np.ndarray) -> np.ndarra
     return logsumexp(z, axis=1)
 
 
+def relative_edge_log_probability(positions: np.ndarray, params: np.ndarray) -> np.ndarray:
+    """Per-stage log of P_j(φ_j)/P_j(μ̄_j) (N,): the footprint probability of edge slots at
+    φ relative to the one over the stage's weighted mean μ̄_j, so a stage whose belief has
+    spread (late in the horizon) is not judged "near the edge" for being wide."""
+    w = np.exp(params[:, :, 0])
+    w = w / np.maximum(w.sum(axis=1, keepdims=True), 1e-300)
+    centre = np.einsum("nk,nki->ni", w, params[:, :, 1:3])
+    return edge_log_probability(positions, params) - edge_log_probability(centre, params)
+
+
 def log_objective_numpy(positions: np.ndarray, params: np.ndarray,
                         stagewise: bool = False) -> float:
     """log J (3.38) of positions φ_1..φ_N (N, 2) under slot parameters (N, K, 7).
@@ -405,7 +430,7 @@ class TrackingMPC:
         pr = self.problem
         w = ca.SX.sym("w", 6 * n)  # [u_0..u_{N-1}, x_1..x_N]
         ks = self.Ks
-        p = ca.SX.sym("p", 4 + n * k * _PER_SLOT + ks * _PER_SLOT + _SMOOTH + 4)
+        p = ca.SX.sym("p", 4 + n * k * _PER_SLOT + ks * _PER_SLOT + _SMOOTH + 4 + 4 * n + 2)
         U = ca.reshape(w[: 2 * n], 2, n)
         X = ca.reshape(w[2 * n :], 4, n)
         x0 = p[:4]
@@ -413,7 +438,12 @@ class TrackingMPC:
         off = 4 + n * k * _PER_SLOT
         gslots = ca.reshape(p[off : off + ks * _PER_SLOT], _PER_SLOT, ks)
         smooth = p[off + ks * _PER_SLOT : off + ks * _PER_SLOT + _SMOOTH]  # [u_{−1}, ρ_Δ]
-        attr = p[off + ks * _PER_SLOT + _SMOOTH :]  # [gain, ax, ay, κ_v]
+        attr = p[off + ks * _PER_SLOT + _SMOOTH : off + ks * _PER_SLOT + _SMOOTH + 4]
+        # [gain, ax, ay, κ_v]; then the in-view centring: the stages' belief means and
+        # mean velocities, ρ_c, ρ_v
+        cen = p[off + ks * _PER_SLOT + _SMOOTH + 4 :]
+        centre = ca.reshape(cen[: 2 * n], 2, n)
+        cvel = ca.reshape(cen[2 * n : 4 * n], 2, n)
         A, B = ca.DM(self.A), ca.DM(self.B)
         vmax2 = float(self.problem.max_speed) ** 2
         terms = []
@@ -458,17 +488,24 @@ class TrackingMPC:
         effort = ca.sumsqr(U) / n
         # Control changes Σ_j ‖u_j − u_{j−1}‖²/N from the last command u_{−1}: only built
         # when the penalty is on, so ρ_Δ = 0 is the NLP without it, exactly.
-        change = 0
-        if pr.control_change_weight > 0:
-            dU = U - ca.horzcat(smooth[:2], U[:, : n - 1])
-            change = smooth[2] * ca.sumsqr(dU) / n
+        dU = U - ca.horzcat(smooth[:2], U[:, : n - 1])
         for form in self._forms():
+            change = 0
+            if pr.control_change_weight > 0:
+                change = smooth[2] * ca.sumsqr(dU) / n
+            elif form == "edge" and pr.tracking_smoothing > 0:
+                change = smooth[2] * ca.sumsqr(dU) / n  # the in-view smoothing (gated ρ_T)
             extra = 0
             if form == "edge":
                 # Σ_j log P_j(in footprint)/N: every stage must keep the target in view; a
                 # small effort term settles the choice inside the flat footprint.
                 logj = _mean_stage_lse(ze, n, k)
                 extra = pr.effort_weight * effort
+                if pr.tracking_centring > 0 or pr.tracking_velocity > 0:
+                    # ρ_c Σ_j ‖φ_j − μ̄_j‖²/N + ρ_v Σ_j ‖v_j − ν̄_j‖²/N: a damped pull
+                    # toward the stages' belief means (position and velocity)
+                    extra = (extra + cen[4 * n] * ca.sumsqr(X[:2, :] - centre) / n
+                             + cen[4 * n + 1] * ca.sumsqr(X[2:, :] - cvel) / n)
             elif form == "stagewise":
                 # Σ_j log p_j(φ_j): every stage must stay on the belief (per-stage LSE).
                 logj = _mean_stage_lse(z, n, k, last=zg)
@@ -515,6 +552,7 @@ class TrackingMPC:
         self._last: _Solution | None = None
         self.failures = 0
         self.last_params: np.ndarray | None = None
+        self.last_gate: float | None = None  # the in-view smoothing gate of the last sample
         self._u_prev = np.zeros(2)  # the last command u_{−1} (the UAV starts unaccelerated)
         if self.route is not None:
             self.route.reset()
@@ -563,7 +601,56 @@ class TrackingMPC:
                                               np.asarray(state, float))
         smooth = np.array([*self._u_prev, pr.control_change_weight])
         return np.concatenate([np.asarray(state, float), slot.reshape(-1), guide.reshape(-1),
-                               smooth, attr])
+                               smooth, attr, self._centring(stages, kind, belief)])
+
+    @property
+    def _smooth_index(self) -> int:
+        """Offset of [u_{−1}, ρ_Δ] in the parameter vector."""
+        return 4 + self.N * self.K * _PER_SLOT + self.Ks * _PER_SLOT
+
+    def smoothing_weight(self, guess: np.ndarray, params: np.ndarray) -> float:
+        """ρ_Δ of an in-view sample: ``control_change_weight`` plus the gated ρ_T.
+
+        The gate is the worst per-stage footprint probability P_min of the warm start (the
+        previous plan shifted and rolled out from the current state) under this sample's
+        edge slots, relative to the stage's best (over its mean,
+        :func:`relative_edge_log_probability`): ρ_T in full when P_min ≥ gate[1], 0 when
+        P_min ≤ gate[0], linear in between. On the first in-view sample after a search the
+        guess is the search's plan, which the braking manoeuvre is free to leave.
+        """
+        pr = self.problem
+        rho = pr.control_change_weight
+        if pr.tracking_smoothing <= 0:
+            return rho
+        _, X = self.split(guess)
+        slot = params[4 : 4 + self.N * self.K * _PER_SLOT].reshape(self.N, self.K, _PER_SLOT)
+        p_min = float(np.exp(np.min(relative_edge_log_probability(X[:, :2], slot))))
+        lo, hi = pr.smoothing_gate
+        gate = min(1.0, max(0.0, (p_min - lo) / max(hi - lo, 1e-12)))
+        self.last_gate = gate
+        return rho + pr.tracking_smoothing * gate
+
+    def _centring(self, stages: list, kind: str, belief: GaussianMixture) -> np.ndarray:
+        """[μ̄_1..μ̄_N, ν̄_1..ν̄_N, ρ_c, ρ_v]: the stages' belief means, the predicted mean
+        velocities and the weights (only in the in-view "edge" form; zeros elsewhere).
+
+        ν̄_j is the belief's mean propagated by A_e (3.41) (a nonlinear model: the current
+        mean velocity, held)."""
+        pr = self.problem
+        n = self.N
+        out = np.zeros(4 * n + 2)
+        if kind != "edge" or (pr.tracking_centring <= 0 and pr.tracking_velocity <= 0):
+            return out
+        out[: 2 * n] = np.ravel([w @ mu / w.sum() for w, mu, _ in stages])
+        m = np.asarray(belief.mean(), float)
+        vel = []
+        for _ in range(n):
+            if pr.motion is None:
+                m = pr.target_matrix @ m
+            vel.append(m[2:4])
+        out[2 * n : 4 * n] = np.ravel(vel)
+        out[4 * n :] = pr.tracking_centring, pr.tracking_velocity
+        return out
 
     def log_objective(self, U: np.ndarray, state: np.ndarray, params: np.ndarray) -> float:
         """log J of controls U (N, 2) from ``state`` (numpy twin of the NLP's objective)."""
@@ -607,6 +694,8 @@ class TrackingMPC:
             blk = self._last.lam_g.reshape(self.N, _ROWS)
             lam_g = np.concatenate([blk[sh:], np.repeat(blk[-1:], sh, axis=0)]).ravel()
         form = self._mode(in_view)[1]
+        if form == "edge" and self._mode(in_view)[0] == "edge":
+            params[self._smooth_index + 2] = self.smoothing_weight(guess, params)
         status, ok, it, sol = self._call(form, "warm" if warm else "cold", guess, params,
                                          lam_g)
         if not ok and warm:
