@@ -169,16 +169,17 @@ def smoothness_table(examples: list[str], seeds: list[int], weights: list[str],
                   flush=True)
 
 
-def flown_in_view(path: Path, seed: int, duration: float | None, plant: str = "quadrotor"
-                  ) -> dict:
-    """One search-and-track run flown on ``plant`` in calm air without GPS error."""
+def flown_in_view(path: Path, seed: int, duration: float | None, plant: str = "quadrotor",
+                  mpc: dict | None = None) -> dict:
+    """One search-and-track run flown on ``plant`` in calm air without GPS error
+    (``mpc``: target.mpc overrides)."""
     from uavmission.api.track import _flight_parts, tracking_loop
     from uavmission.config.simulation import Simulation
     from uavmission.runner.sinks import RecordList
 
     loaded = load_mission(path)
     mission = loaded.mission
-    parts = track_parts(mission, target_settings(mission), duration=duration)
+    parts = track_parts(mission, _with_mpc(target_settings(mission), mpc), duration=duration)
     parts, flight = _flight_parts(loaded, parts, Simulation(plant=plant, seed=seed))
     rows = RecordList()
     outcome = tracking_loop(parts, seed, [rows], flight=flight).run()
@@ -190,19 +191,21 @@ def flown_in_view(path: Path, seed: int, duration: float | None, plant: str = "q
     return fig
 
 
-def flown_table(examples: list[str], seeds: list[int], duration: float | None) -> None:
+def flown_table(examples: list[str], seeds: list[int], duration: float | None,
+                overrides: dict | None = None) -> None:
     """Issue 19 item 4: in-view fraction on the quadrotor in calm air against the double
-    integrator (the planning model), same seeds, same run."""
+    integrator (the planning model), same seeds, same run (``overrides``: target.mpc)."""
     print(f"\n# Flown: in-view fraction, double integrator vs quadrotor (calm, no GPS "
-          f"error), {len(seeds)} seeds per example\n")
+          f"error), {len(seeds)} seeds per example, overrides {overrides or 'none'}\n")
     print("| example | found DI / quad | in view DI (median) | in view quad (median) | "
           "difference (goal ≤ 0.02) |")
     print("|---|---|---|---|---|")
     for name in examples:
         di, qd = [], []
         for s in seeds:
-            di.append(run_one(ROOT / "missions" / name, s, duration))
-            qd.append(flown_in_view(ROOT / "missions" / name, s, duration))
+            di.append(run_one(ROOT / "missions" / name, s, duration, mpc=overrides))
+            qd.append(flown_in_view(ROOT / "missions" / name, s, duration,
+                                    mpc=overrides))
             print(f"<!-- {name} seed {s}: DI first {di[-1]['first_detection_s']} in view "
                   f"{di[-1]['in_view_fraction']}; quad first {qd[-1]['first_detection_s']} "
                   f"in view {qd[-1]['in_view_fraction']} -->", flush=True)
@@ -662,7 +665,8 @@ def main() -> None:
         return
     if args.flown or args.turning:
         if args.flown:
-            flown_table([e for e in args.examples.split(",") if e], seeds, args.duration)
+            flown_table([e for e in args.examples.split(",") if e], seeds, args.duration,
+                        {k: smoothness_variant(f"{k}={v}")[1][k] for k, v in overrides.items()})
         if args.turning:
             turning_table(seeds, args.duration)
         return

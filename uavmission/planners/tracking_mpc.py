@@ -84,6 +84,7 @@ _EDGE_MIN_SIGMA = 0.02  # m: floor of the edge scale, so a fresh fix does not ma
 _LOG_ZERO = -1.0e4  # log-weight of an unused slot: exp underflows to exactly 0
 _PER_SLOT = 7  # log w, μx, μy, Λxx, Λxy, Λyy, log-normaliser
 _ROWS = 6  # constraint rows per stage: dynamics (4), speed, accel
+_TERMINAL = 1.0  # the in-view centring's last stage weighs 1 + _TERMINAL·N stages
 _SMOOTH = 3  # u_{−1} (x, y) and ρ_Δ of the control-change penalty, before the attractor
 
 
@@ -504,8 +505,13 @@ class TrackingMPC:
                 if pr.tracking_centring > 0 or pr.tracking_velocity > 0:
                     # ρ_c Σ_j ‖φ_j − μ̄_j‖²/N + ρ_v Σ_j ‖v_j − ν̄_j‖²/N: a damped pull
                     # toward the stages' belief means (position and velocity)
-                    extra = (extra + cen[4 * n] * ca.sumsqr(X[:2, :] - centre) / n
-                             + cen[4 * n + 1] * ca.sumsqr(X[2:, :] - cvel) / n)
+                    # The last stage counts ``_TERMINAL`` times more: the cost to go beyond
+                    # the 1.5 s horizon of a plan that ends off the target's mean motion.
+                    wt = ca.DM(np.r_[np.ones(n - 1), 1.0 + _TERMINAL * n])[:, 0].T
+                    ep = ca.sum1((X[:2, :] - centre) ** 2)
+                    ev = ca.sum1((X[2:, :] - cvel) ** 2)
+                    extra = (extra + cen[4 * n] * ca.sum2(ep * wt) / n
+                             + cen[4 * n + 1] * ca.sum2(ev * wt) / n)
             elif form == "stagewise":
                 # Σ_j log p_j(φ_j): every stage must stay on the belief (per-stage LSE).
                 logj = _mean_stage_lse(z, n, k, last=zg)
