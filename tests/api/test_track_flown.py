@@ -59,6 +59,27 @@ def test_control_change_penalty_smooths_and_zero_reproduces_today() -> None:
     assert np.linalg.norm(on[0]) < np.linalg.norm(off[0])
 
 
+def test_in_view_smoothing_cuts_control_changes_on_the_thesis_example() -> None:
+    # Thesis example 1, seed 4 (found at 2.7 s), 7 s: the same search (the options act
+    # only in view), then tracking with and without the in-view smoothing, centring and
+    # velocity matching; the filter's noisy belief makes the plain in-view plan chatter.
+    m = load_mission(MISSIONS / "track-example-1.yaml").mission
+    base = target_settings(m)
+    smooth = base.model_copy(update={"mpc": base.mpc.model_copy(update={
+        "tracking_smoothing": 0.1, "tracking_centring": 4.0, "tracking_velocity": 2.0,
+        "smoothing_gate": (0.8, 0.95)})})
+    figures = {}
+    for label, target in (("off", base), ("on", smooth)):
+        steps = track_loop(track_parts(m, target), 70, seed=4)
+        det = [i for i, s in enumerate(steps) if s.target.detected]
+        u = np.array([s.accel for s in steps[det[0]:]])
+        figures[label] = (det[0], _du_rms(u), np.mean([s.target.detected
+                                                       for s in steps[det[0]:]]))
+    assert figures["on"][0] == figures["off"][0]  # the same search, the same detection
+    assert figures["on"][1] < 0.8 * figures["off"][1]
+    assert figures["on"][2] >= figures["off"][2]
+
+
 def test_quadrotor_target_run_records_flown_columns_wind_and_gps(tmp_path: Path) -> None:
     out = tmp_path / "q"
     opts = SimulateOptions(plant="quadrotor", wind_speed=3.0, gps="gps", seed=1,
@@ -133,3 +154,12 @@ def test_turning_mission_runs_the_coordinated_turn_filter() -> None:
     v = steps[0].target.truth[2:]
     assert np.hypot(*v) == pytest.approx(1.0, abs=0.1)
     assert np.arctan2(v[1], v[0]) == pytest.approx(1.2, abs=0.25)
+
+
+def test_smoothing_gate_must_rise() -> None:
+    from uavmission.config.target import TrackingMPC
+
+    assert TrackingMPC.model_validate({"smoothing_gate": [0.5, 0.9]}).smoothing_gate == (0.5,
+                                                                                          0.9)
+    with pytest.raises(Exception, match="smoothing_gate"):
+        TrackingMPC.model_validate({"smoothing_gate": [0.9, 0.5]})

@@ -324,3 +324,54 @@ def test_detection_speed_penalty_discounts_each_stage_by_its_speed() -> None:
     assert m.log_objective(U, x, prm) == pytest.approx(math.log(sum(terms)), rel=1e-9)
     # in view (the edge form) the discount is off: nothing left to detect
     assert _auto(detection_speed_penalty=kappa).parameters(x, b, in_view=True)[-1] == 0.0
+
+
+SMOOTH = {"tracking_smoothing": 0.1, "tracking_centring": 4.0, "tracking_velocity": 2.0,
+          "smoothing_gate": (0.8, 0.95)}
+
+
+def test_in_view_nlp_adds_the_centring_velocity_and_gated_change_terms() -> None:
+    planner = _auto(horizon=4, **SMOOTH)
+    rng = np.random.default_rng(5)
+    x0 = np.array([1.0, 1.0, 0.5, 0.0])
+    b = belief([1.5, 1.2, 0.3, 0.1], pos_var=0.01)
+    p = planner.parameters(x0, b, in_view=True)
+    i = planner._smooth_index
+    p[i : i + 3] = 0.3, -0.2, 0.1  # u₋₁ and ρ_Δ as the step would set them
+    U = rng.normal(size=(planner.N, 2))
+    X = planner.rollout(x0, U)
+    f = float(planner._f_funs["edge"](planner.join(U, X), p))
+    stages = horizon_beliefs(b, A, NOISE, planner.N, 2)
+    n = planner.N
+    want = np.mean(edge_log_probability(X[:, :2], edge_parameters(stages, 2, 1.0)))
+    want -= planner.problem.effort_weight * np.sum(U * U) / n
+    mu = np.array([m[0] for _, m, _ in stages])
+    m = b.means[0]
+    nu = []
+    for _ in range(n):
+        m = A @ m
+        nu.append(m[2:])
+    wt = np.r_[np.ones(n - 1), 1.0 + n]  # the last stage stands for beyond the horizon
+    want -= 4.0 * np.sum(wt * np.sum((X[:, :2] - mu) ** 2, 1)) / n
+    want -= 2.0 * np.sum(wt * np.sum((X[:, 2:] - np.array(nu)) ** 2, 1)) / n
+    dU = U - np.vstack([[0.3, -0.2], U[:-1]])
+    want -= 0.1 * np.sum(dU * dU) / n
+    assert -f == pytest.approx(want, rel=1e-9)
+    # Searching (not in view) the same options leave the NLP as it was: no such terms.
+    ps = planner.parameters(x0, b, in_view=False)
+    assert np.all(ps[-(4 * n + 2):] == 0.0)
+
+
+def test_smoothing_gate_is_full_on_the_target_and_off_near_the_edge() -> None:
+    planner = _auto(horizon=6, **SMOOTH)
+    b = belief([4.0, 4.0, 0.5, 0.0], pos_var=0.01)
+    x0 = np.array([4.0, 4.0, 0.5, 0.0])
+    p = planner.parameters(x0, b, in_view=True)
+    on = planner.rollout(x0, np.zeros((planner.N, 2)))  # rides on the target's mean
+    assert planner.smoothing_weight(planner.join(np.zeros((6, 2)), on), p) == 0.1
+    assert planner.last_gate == 1.0
+    # a plan drifting 0.95 m off by its last stage: the worst stage is near the edge
+    away = on.copy()
+    away[:, 1] += np.linspace(0.15, 0.95, planner.N)
+    assert planner.smoothing_weight(planner.join(np.zeros((6, 2)), away), p) == 0.0
+    assert planner.last_gate == 0.0

@@ -234,27 +234,30 @@ class TrackingMPC(_Strict):
         0.0, description="ρ_T (beyond the thesis): the control-change penalty "
         "ρ_T·Σ_j‖u_j − u_{j−1}‖²/N applied only while the target is in view, and gated: in "
         "full while the previous plan, shifted, keeps every stage's footprint probability "
-        "≥ `smoothing_gate`[1], off when its worst stage is ≤ `smoothing_gate`[0] (linear "
-        "between), so the MPC still brakes hard after a detection or when the target nears "
-        "the footprint's edge; added to `control_change_weight` in view; 0 = off "
-        "((m/s²)⁻²)."
+        "(relative to the best at the stage's belief mean) ≥ `smoothing_gate`[1], off when "
+        "its worst stage is ≤ `smoothing_gate`[0] (linear between), so the MPC still brakes "
+        "hard after a detection or when the target nears the footprint's edge; added to "
+        "`control_change_weight` in view; 0 = off ((m/s²)⁻²). Use it with "
+        "`tracking_centring` and `tracking_velocity`: alone it lets the target drift out."
     )
     smoothing_gate: tuple[Annotated[float, Field(ge=0.0, le=1.0)],
                           Annotated[float, Field(ge=0.0, le=1.0)]] = Field(
-        (0.9, 0.99), description="[P_off, P_full] of `tracking_smoothing`'s gate: the worst "
-        "per-stage footprint probability of the shifted previous plan below which the "
-        "smoothing is off and above which it is in full (probabilities, P_off < P_full)."
+        (0.8, 0.95), description="[P_off, P_full] of `tracking_smoothing`'s gate: the worst "
+        "relative per-stage footprint probability of the shifted previous plan below which "
+        "the smoothing is off and above which it is in full (probabilities, P_off < P_full)."
     )
     tracking_centring: NonNegativeFloat = Field(
         0.0, description="ρ_c (beyond the thesis): while the target is in view, a pull "
-        "ρ_c·Σ_j‖φ_j − μ̄_j‖²/N of the predicted positions toward the stages' belief means "
-        "(the footprint term is flat inside, so a smoothed plan would otherwise let the "
-        "target drift to the edge); 0 = off ((m²)⁻¹)."
+        "ρ_c·Σ_j w_j‖φ_j − μ̄_j‖²/N of the predicted positions toward the stages' belief "
+        "means, the last stage weighing w_N = 1 + N (the cost beyond the horizon), the "
+        "others 1 (the footprint term is flat inside, so a smoothed plan would otherwise let "
+        "the target drift to the edge); 0 = off ((m²)⁻¹)."
     )
     tracking_velocity: NonNegativeFloat = Field(
         0.0, description="ρ_v (beyond the thesis): while the target is in view, "
-        "ρ_v·Σ_j‖v_j − ν̄_j‖²/N, ν̄_j the belief's predicted mean velocity: matching the "
-        "target's velocity damps the pull of `tracking_centring`; 0 = off ((m/s)⁻²)."
+        "ρ_v·Σ_j w_j‖v_j − ν̄_j‖²/N (w_j as `tracking_centring`'s), ν̄_j the belief's "
+        "predicted mean velocity: matching the target's velocity damps the centring's pull; "
+        "0 = off ((m/s)⁻²)."
     )
     attractor_gain: NonNegativeFloat = Field(
         3.0, description="Pull of the last predicted position toward the smoothed belief's "

@@ -27,6 +27,16 @@ beyond-horizon guidance or attractor in view: nothing is lost. "auto-density" is
 earlier pairing ("disc" searching, "stagewise" in view). Two NLPs are built; the step
 picks one.
 
+In-view smoothing (beyond the thesis; ``tracking_smoothing``, ``tracking_centring``,
+``tracking_velocity``, all off by default): the edge form is flat inside the footprint, so
+a plan re-made on each noisy belief follows every measurement with full-authority changes
+(Δu RMS ≈ 2 m/s² per sample on the thesis' examples). In view only, three terms make it
+a damped tracker: ρ_c Σ w_j‖φ_j − μ̄_j‖²/N and ρ_v Σ w_j‖v_j − ν̄_j‖²/N toward the stages'
+belief means and predicted mean velocities (the last stage weighing 1 + N for the cost
+beyond the horizon), and ρ_T Σ‖u_j − u_{j−1}‖²/N from the last command, gated off when the
+shifted previous plan brings a stage near the footprint's edge (the braking after a
+detection is not smoothed). The search's NLP is unchanged.
+
 Option ``objective="stagewise"`` (beyond the thesis): maximise the mean over stages of
 log p_j(φ_j), so every predicted position must stay on the belief, not only the best one;
 better conditioned when tracking (same slots; the NLP differs only in where the
@@ -125,9 +135,9 @@ class TrackingProblem:
     # ``smoothing_gate[0]`` (linear between), so the MPC brakes hard when the target nears
     # the edge and is smooth while it is safely inside; 0 = off (beyond the thesis).
     tracking_smoothing: float = 0.0
-    smoothing_gate: tuple[float, float] = (0.9, 0.99)
-    # ρ_c of ρ_c Σ_j ‖φ_j − μ̄_j‖²/N in the "edge" form, μ̄_j the stage's belief mean
-    # ((m²)⁻¹, per stage): with the smoothing, the in-view plan does not drift to the edge.
+    smoothing_gate: tuple[float, float] = (0.8, 0.95)
+    # ρ_c of ρ_c Σ_j w_j‖φ_j − μ̄_j‖²/N in the "edge" form, μ̄_j the stage's belief mean,
+    # w_N = 1 + N ((m²)⁻¹, per stage): with the smoothing, the plan does not drift to the edge.
     tracking_centring: float = 0.0
     tracking_velocity: float = 0.0  # ρ_v of ρ_v Σ_j ‖v_j − ν̄_j‖²/N ((m/s)⁻², per stage)
     # A nonlinear target model for the horizon's prediction (3.28)–(3.29) (the coordinated
@@ -198,7 +208,7 @@ class TrackingProblem:
                    detection_speed_penalty=float(mpc.detection_speed_penalty),
                    control_change_weight=float(getattr(mpc, "control_change_weight", 0.0)),
                    tracking_smoothing=float(getattr(mpc, "tracking_smoothing", 0.0)),
-                   smoothing_gate=tuple(getattr(mpc, "smoothing_gate", (0.9, 0.99))),
+                   smoothing_gate=tuple(getattr(mpc, "smoothing_gate", (0.8, 0.95))),
                    tracking_centring=float(getattr(mpc, "tracking_centring", 0.0)),
                    tracking_velocity=float(getattr(mpc, "tracking_velocity", 0.0)),
                    motion=motion, search=route, search_tolerance=tolerance)
