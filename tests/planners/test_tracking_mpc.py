@@ -274,9 +274,10 @@ def test_auto_objective_is_disc_while_searching_and_the_edge_form_in_view() -> N
     stages = horizon_beliefs(b, A, NOISE, 3, 2)
     np.testing.assert_array_equal(p[4 : 4 + 3 * 2 * 7],
                                   edge_parameters(stages, 2, 1.0).reshape(-1))
-    assert np.all(p[-4:] == 0.0)  # no attractor: the target is not lost
+    a = auto._attr_index
+    assert np.all(p[a : a + 4] == 0.0)  # no attractor: the target is not lost
     # while searching the attractor pulls toward the belief (the UAV is far from it)
-    assert auto.parameters(x0, b, in_view=False)[-4] == 3.0
+    assert auto.parameters(x0, b, in_view=False)[a] == 3.0
 
 
 def test_auto_density_objective_is_disc_while_searching_and_density_in_view() -> None:

@@ -624,6 +624,12 @@ class TrackingMPC:
         """Offset of [u_{−1}, ρ_Δ] in the parameter vector."""
         return 4 + self.N * self.K * _PER_SLOT + self.Ks * _PER_SLOT
 
+    @property
+    def _attr_index(self) -> int:
+        """Offset of the attractor and speed factor [gain, ax, ay, κ_v] in the parameters
+        (the in-view centring block [μ̄, ν̄, ρ_c, ρ_v] follows them)."""
+        return self._smooth_index + _SMOOTH
+
     def smoothing_weight(self, guess: np.ndarray, params: np.ndarray) -> float:
         """ρ_Δ of an in-view sample: ``control_change_weight`` plus the gated ρ_T.
 
