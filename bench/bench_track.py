@@ -121,10 +121,25 @@ def du_rms_tracking(steps) -> float:
     return float(np.sqrt(np.mean(np.sum(np.diff(u, axis=0) ** 2, axis=1))))
 
 
-def smoothness_table(examples: list[str], seeds: list[int], weights: list[float],
+def smoothness_variant(item: str) -> tuple[str, dict]:
+    """A ``--smoothness`` item: a number is ρ_Δ (``control_change_weight``); otherwise
+    ``key=value+key=value`` target.mpc overrides (a gate as ``smoothing_gate=0.8/0.95``)."""
+    try:
+        return f"{float(item):g}", {"control_change_weight": float(item)}
+    except ValueError:
+        pass
+    out: dict = {}
+    for kv in item.split("+"):
+        key, value = kv.split("=", 1)
+        out[key] = [float(v) for v in value.split("/")] if "/" in value else float(value)
+    return item, out
+
+
+def smoothness_table(examples: list[str], seeds: list[int], weights: list[str],
                      duration: float | None, overrides: dict) -> None:
     """Issue 19 item 3: Δu RMS while tracking and the in-view fraction, per control-change
-    weight ρ_Δ, on the same seeds in the same run (the first weight is the reference)."""
+    weight ρ_Δ or in-view smoothing variant (:func:`smoothness_variant`), on the same seeds
+    in the same run (the first is the reference)."""
     print(f"\n# Smooth tracking: RMS of Δu per sample while tracking and in-view fraction, "
           f"{len(seeds)} seeds per example, ρ_Δ = {weights}, other overrides "
           f"{overrides or 'none'}\n")
@@ -133,11 +148,12 @@ def smoothness_table(examples: list[str], seeds: list[int], weights: list[float]
     print("|---|---|---|---|---|---|---|")
     for name in examples:
         base = None
-        for wgt in weights:
+        for item in weights:
+            wgt, variant = smoothness_variant(item)
             rows = []
             for s in seeds:
                 rows.append(run_one(ROOT / "missions" / name, s, duration,
-                                    mpc={**overrides, "control_change_weight": wgt}))
+                                    mpc={**overrides, **variant}))
                 r = rows[-1]
                 print(f"<!-- {name} ρ_Δ {wgt} seed {s}: first {r['first_detection_s']} "
                       f"in view {r['in_view_fraction']} Δu RMS {r['du_rms_tracking']:.3f} -->",
@@ -148,21 +164,22 @@ def smoothness_table(examples: list[str], seeds: list[int], weights: list[float]
             inview = float(np.median([r["in_view_fraction"] for r in found])) if found \
                 else float("nan")
             base = du if base is None else base
-            print(f"| {name} | {wgt:g} | {len(found)}/{len(rows)} | {du:.3f} | "
+            print(f"| {name} | {wgt} | {len(found)}/{len(rows)} | {du:.3f} | "
                   f"{du / base:.2f} | {inview:.3f} | {sum(r['kept'] for r in rows)} |",
                   flush=True)
 
 
-def flown_in_view(path: Path, seed: int, duration: float | None, plant: str = "quadrotor"
-                  ) -> dict:
-    """One search-and-track run flown on ``plant`` in calm air without GPS error."""
+def flown_in_view(path: Path, seed: int, duration: float | None, plant: str = "quadrotor",
+                  mpc: dict | None = None) -> dict:
+    """One search-and-track run flown on ``plant`` in calm air without GPS error
+    (``mpc``: target.mpc overrides)."""
     from uavmission.api.track import _flight_parts, tracking_loop
     from uavmission.config.simulation import Simulation
     from uavmission.runner.sinks import RecordList
 
     loaded = load_mission(path)
     mission = loaded.mission
-    parts = track_parts(mission, target_settings(mission), duration=duration)
+    parts = track_parts(mission, _with_mpc(target_settings(mission), mpc), duration=duration)
     parts, flight = _flight_parts(loaded, parts, Simulation(plant=plant, seed=seed))
     rows = RecordList()
     outcome = tracking_loop(parts, seed, [rows], flight=flight).run()
@@ -174,19 +191,21 @@ def flown_in_view(path: Path, seed: int, duration: float | None, plant: str = "q
     return fig
 
 
-def flown_table(examples: list[str], seeds: list[int], duration: float | None) -> None:
+def flown_table(examples: list[str], seeds: list[int], duration: float | None,
+                overrides: dict | None = None) -> None:
     """Issue 19 item 4: in-view fraction on the quadrotor in calm air against the double
-    integrator (the planning model), same seeds, same run."""
+    integrator (the planning model), same seeds, same run (``overrides``: target.mpc)."""
     print(f"\n# Flown: in-view fraction, double integrator vs quadrotor (calm, no GPS "
-          f"error), {len(seeds)} seeds per example\n")
+          f"error), {len(seeds)} seeds per example, overrides {overrides or 'none'}\n")
     print("| example | found DI / quad | in view DI (median) | in view quad (median) | "
           "difference (goal ≤ 0.02) |")
     print("|---|---|---|---|---|")
     for name in examples:
         di, qd = [], []
         for s in seeds:
-            di.append(run_one(ROOT / "missions" / name, s, duration))
-            qd.append(flown_in_view(ROOT / "missions" / name, s, duration))
+            di.append(run_one(ROOT / "missions" / name, s, duration, mpc=overrides))
+            qd.append(flown_in_view(ROOT / "missions" / name, s, duration,
+                                    mpc=overrides))
             print(f"<!-- {name} seed {s}: DI first {di[-1]['first_detection_s']} in view "
                   f"{di[-1]['in_view_fraction']}; quad first {qd[-1]['first_detection_s']} "
                   f"in view {qd[-1]['in_view_fraction']} -->", flush=True)
@@ -622,8 +641,9 @@ def main() -> None:
     ap.add_argument("--scaling-duration", type=float, default=15.0)
     ap.add_argument("--scaling", default="50,100,200,400", help="max_components values")
     ap.add_argument("--examples", default=",".join(EXAMPLES))
-    ap.add_argument("--smoothness", default=None, metavar="RHO,RHO,...",
-                    help="only the smooth-tracking table for these control-change weights")
+    ap.add_argument("--smoothness", default=None, metavar="RHO|KEY=V+KEY=V,...",
+                    help="only the smooth-tracking table for these control-change weights or "
+                    "target.mpc override sets (the first is the reference)")
     ap.add_argument("--flown", action="store_true",
                     help="only the double integrator vs quadrotor (calm) in-view table")
     ap.add_argument("--turning", action="store_true",
@@ -645,13 +665,14 @@ def main() -> None:
         return
     if args.flown or args.turning:
         if args.flown:
-            flown_table([e for e in args.examples.split(",") if e], seeds, args.duration)
+            flown_table([e for e in args.examples.split(",") if e], seeds, args.duration,
+                        {k: smoothness_variant(f"{k}={v}")[1][k] for k, v in overrides.items()})
         if args.turning:
             turning_table(seeds, args.duration)
         return
     if args.smoothness is not None:
         smoothness_table([e for e in args.examples.split(",") if e], seeds,
-                         [float(v) for v in args.smoothness.split(",")], args.duration,
+                         [v for v in args.smoothness.split(",") if v], args.duration,
                          overrides)
         return
 
