@@ -60,9 +60,10 @@ def test_control_change_penalty_smooths_and_zero_reproduces_today() -> None:
 
 
 def test_in_view_smoothing_cuts_control_changes_on_the_thesis_example() -> None:
-    # Thesis example 1, seed 4 (found at 2.7 s), 7 s: the same search (the options act
-    # only in view), then tracking with and without the in-view smoothing, centring and
-    # velocity matching; the filter's noisy belief makes the plain in-view plan chatter.
+    # Thesis example 1, seed 2 (found at 2.6 s; r/2 cells, 8 sectors), 7 s: the same
+    # search (the options act only in view), then tracking with and without the in-view
+    # smoothing, centring and velocity matching; the filter's noisy belief makes the
+    # plain in-view plan chatter.
     m = load_mission(MISSIONS / "track-example-1.yaml").mission
     base = target_settings(m)
     smooth = base.model_copy(update={"mpc": base.mpc.model_copy(update={
@@ -70,7 +71,7 @@ def test_in_view_smoothing_cuts_control_changes_on_the_thesis_example() -> None:
         "smoothing_gate": (0.8, 0.95)})})
     figures = {}
     for label, target in (("off", base), ("on", smooth)):
-        steps = track_loop(track_parts(m, target), 70, seed=4)
+        steps = track_loop(track_parts(m, target), 70, seed=2)
         det = [i for i, s in enumerate(steps) if s.target.detected]
         u = np.array([s.accel for s in steps[det[0]:]])
         figures[label] = (det[0], _du_rms(u), np.mean([s.target.detected
