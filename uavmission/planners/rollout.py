@@ -108,7 +108,9 @@ class RolloutPlanner:
         self.rollout_time_s = 0.0
 
     def observe(self, state: np.ndarray) -> None:
-        """Record a position flown without planning (the plan is dropped).
+        """Record a position flown without planning (a slice of the plan flown between
+        solves, thesis 2.6.6: the plan stays, and the next solve checks the vehicle is on
+        it).
 
         Parameters
         ----------
@@ -118,7 +120,6 @@ class RolloutPlanner:
         self.mpc.observe(state)
         self.greedy.observe(state)
         self.k += 1
-        self._plan = None  # flown without the plan: build a new one
 
     # ------------------------------------------------------------------ scoring
     def _score(self, covered: np.ndarray) -> float:
