@@ -131,3 +131,21 @@ def rk4_step(
     k3 = np.asarray(f(x + 0.5 * dt * k2, u), dtype=float)
     k4 = np.asarray(f(x + dt * k3, u), dtype=float)
     return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def path_controls(pred: np.ndarray, Ts: float) -> np.ndarray:
+    """The ZOH accelerations between consecutive predicted states.
+
+    Parameters
+    ----------
+    pred : numpy.ndarray
+        (n, 4) predicted states.
+    Ts : float
+        Sample time (s).
+
+    Returns
+    -------
+    numpy.ndarray
+        (n − 1, 2) accelerations.
+    """
+    return np.diff(pred[:, 2:], axis=0) / Ts

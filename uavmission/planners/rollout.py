@@ -36,6 +36,7 @@ import time
 
 import numpy as np
 
+from uavmission.core.discretise import path_controls
 from uavmission.planners.base import CoverageProblem, StepResult
 from uavmission.planners.greedy import GreedyPlanner
 
@@ -135,26 +136,25 @@ class RolloutPlanner:
         prefix = None
         if turn == "mpc":
             res = self.mpc.step(x)
-            prefix = np.diff(res.predicted[:, 2:], axis=0) / self.problem.sample_time
+            prefix = path_controls(res.predicted, self.problem.sample_time)
         else:
             self.mpc.observe(x)
-            if turn != "greedy":
-                goals = g.ranked_goals(x[:2], int(turn[4:]) + 1, self.spacing)
-                if len(goals) <= int(turn[4:]):
-                    turn = "greedy"  # fewer distinct goals left than alternatives
-                else:
-                    snap = g.snapshot()
-                    g.force_goal(goals[int(turn[4:])])
-                    states, controls, cov = g.rollout(x, n)
-                    g.restore(snap)
-                    return states, controls, cov, res
+            which = 0 if turn == "greedy" else int(turn[len("goal"):])
+            goals = g.ranked_goals(x[:2], which + 1, self.spacing) if which else []
+            # With fewer distinct goals left than alternatives, the greedy's own plan.
+            if len(goals) > which:
+                snap = g.snapshot()
+                g.force_goal(goals[which])
+                states, controls, cov = g.rollout(x, n)
+                g.restore(snap)
+                return states, controls, cov, res
         states, controls, cov = g.rollout(x, n, prefix=prefix)
         return states, controls, cov, res
 
     def _recover(self, x: np.ndarray, t0: float, t1: float) -> StepResult:
         res = self.mpc.step(x)
         self.greedy.observe(x)
-        controls = np.diff(res.predicted[:, 2:], axis=0) / self.problem.sample_time
+        controls = path_controls(res.predicted, self.problem.sample_time)
         # Not a scored plan: the next sample's candidate replaces it.
         self._plan = (self.k, res.predicted.copy(), controls, np.zeros(len(controls)),
                       "recover")

@@ -23,11 +23,12 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from uavmission.core.discretise import path_controls
 from uavmission.core.envelope import FlightEnvelope, StartAdjustments
 from uavmission.core.trajectory import Trajectory
 from uavmission.planners.base import CoveragePlanner, StepResult
 from uavmission.runner.record import TargetStep
-from uavmission.vehicles.reference import Reference, path_controls
+from uavmission.vehicles.reference import Reference
 
 Emit = Callable[[float, str, str], None]
 

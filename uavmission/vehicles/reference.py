@@ -14,8 +14,6 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-import numpy as np
-
 from uavmission.controllers.px4 import FeedForward, Px4Gains, Setpoint
 
 
@@ -118,21 +116,3 @@ class Reference:
             return Setpoint(p)
         (*_, ax, ay), _ = self._sample(t + self.ff.lead)
         return Setpoint(p, v, self.ff.acceleration(self.gains, (ax, ay, 0.0), v))
-
-
-def path_controls(pred: np.ndarray, Ts: float) -> np.ndarray:
-    """The ZOH accelerations between consecutive predicted states.
-
-    Parameters
-    ----------
-    pred : numpy.ndarray
-        (n, 4) predicted states.
-    Ts : float
-        Sample time (s).
-
-    Returns
-    -------
-    numpy.ndarray
-        (n − 1, 2) accelerations.
-    """
-    return np.diff(pred[:, 2:], axis=0) / Ts
