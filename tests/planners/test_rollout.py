@@ -153,6 +153,49 @@ def test_rollout_planner_is_deterministic_and_holds_off_its_plan():
         np.testing.assert_allclose(res.predicted[0], est, atol=1e-6)
         x = A @ x + B @ res.control
 
+def test_rollout_tail_values_the_map_the_plan_leaves_from_where_it_ends():
+    from uavmission.planners.rollout import _GreedyGrid
+    from uavmission.planners.route import RoutePlanner
+
+    prob = _problem(30.0)
+    settings = PlannerSettings(duration=30.0)
+    settings = settings.model_copy(update={"rollout": settings.rollout.model_copy(
+        update={"tail_weight": 0.7})})
+    planner = make_planner(settings)
+    planner.reset(prob)
+    n = planner._n
+    states, _, covered, tail = planner._fly(prob.start.astype(float), n)
+    # Independently: a fresh greedy that has covered the plan's footprints, and a route
+    # model on its grid valued from the plan's last position over the time left.
+    g = GreedyPlanner()
+    g.reset(prob)
+    router = RoutePlanner(_GreedyGrid(g), prob.mixture, V, A_MAX,
+                          efficiency=settings.route.sweep_efficiency, dt=1.0)
+    for p in states[:-1]:
+        g.observe(p)
+    left = (prob.steps - n) * TS
+    want = 0.7 / TS * router.value(states[-1, :2], left, planner._tail_level())
+    assert want > 0.0
+    np.testing.assert_allclose(tail, want, rtol=1e-12)
+    np.testing.assert_allclose(covered[-1], _four_total(prob) - g.remaining.sum(),
+                               rtol=1e-9)
+    # The candidate leaves the planner's grid as it was.
+    assert planner.greedy.remaining.sum() == pytest.approx(_four_total(prob), rel=1e-12)
+    # Flown with the tail: within the limits, and the same twice.
+    X, U = _fly(planner, prob)
+    X2, _ = _fly(make_planner(settings), prob)
+    np.testing.assert_array_equal(X, X2)
+    assert np.all(np.hypot(*U.T) <= A_MAX * (1 + 1e-9))
+    assert np.all(np.hypot(*X[:, 2:].T) <= V * (1 + 1e-9))
+    assert np.all(points_in_polygon(X[:, :2], prob.area))
+
+
+def _four_total(prob: CoverageProblem) -> float:
+    g = GreedyPlanner()
+    g.reset(prob)
+    return float(g.remaining.sum())
+
+
 def test_rollout_off_gives_the_route_mpc():
     from uavmission.planners.route_mpc import RouteMPC
 

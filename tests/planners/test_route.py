@@ -111,6 +111,22 @@ def test_exact_order_is_the_brute_force_best_of_the_model() -> None:
         assert v <= route.value * (1 + 2e-3)
 
 
+def test_value_is_the_best_order_at_one_level_by_stepping() -> None:
+    mix, grid = _grid_map([[6, 6], [34, 8], [20, 30], [6, 34]], [0.2, 0.3, 0.35, 0.15])
+    router = RoutePlanner(grid, mix, 4.0, 4.0, efficiency=0.3, dt=1.0)
+    T = 40.0
+    for pos, li in ((np.array([2.0, 2.0]), 3), (np.array([30.0, 30.0]), 5)):
+        want = max(_model_value_by_stepping(router, list(o), li, pos, T)
+                   for o in itertools.permutations(range(4)))
+        np.testing.assert_allclose(router.value(pos, T, li), want, rtol=5e-3)
+    # Ending next to the mass still to sweep is worth more than ending across the map.
+    assert router.value(np.array([6.0, 6.0]), 10.0, 3) > router.value(
+        np.array([39.0, 39.0]), 10.0, 3)
+    # Nothing left: nothing to gain.
+    grid.covered[:] = True
+    assert router.value(np.array([2.0, 2.0]), T, 3) == 0.0
+
+
 def test_heuristic_order_is_close_to_the_exhaustive_optimum() -> None:
     rng = np.random.default_rng(3)
     lattice = np.array([(x, y) for x in (8.0, 30.0, 52.0) for y in (8.0, 30.0, 52.0)])[:8]

@@ -334,6 +334,14 @@ class RolloutSettings(_Strict):
         description="The alternative first goals lie at least this many footprint radii "
         "apart (dimensionless).",
     )
+    tail_weight: NonNegativeFloat = Field(
+        0.5, le=10.0,
+        description="Weight of what the rest of the mission can still add after a "
+        "candidate's end, valued by the whole-map route model from where the candidate "
+        "leaves the vehicle (dimensionless; 0 = a candidate is valued by its horizon "
+        "alone, which fell below the greedy on coverage-scattered; 0.5 and 1 measured "
+        "on every multi-component bundled mission, docs/benchmarks.md).",
+    )
 
 
 class PlannerSettings(_Strict):

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -430,7 +431,8 @@ class GreedyPlanner:
         self._blocked_cells = blocked_cells.copy()
         self.picks, self.blocked = picks, blocked
 
-    def rollout(self, state: np.ndarray, steps: int, prefix: np.ndarray | None = None
+    def rollout(self, state: np.ndarray, steps: int, prefix: np.ndarray | None = None,
+                at_end: Callable[[np.ndarray], None] | None = None
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Fly ``prefix`` controls (if any), then this policy, for ``steps`` samples in all.
 
@@ -448,6 +450,9 @@ class GreedyPlanner:
             Samples to fly.
         prefix : numpy.ndarray, optional
             Controls (P, 2) applied first (e.g. another planner's plan).
+        at_end : callable, optional
+            Called with the last state while the grid still holds what the rollout
+            covered (e.g. to value what is left from there).
 
         Returns
         -------
@@ -485,6 +490,8 @@ class GreedyPlanner:
             out[k + 1] = x
             controls[k] = u
             covered[k] = total
+        if at_end is not None:
+            at_end(x)
         self.restore(snap)
         return out, controls, covered
 

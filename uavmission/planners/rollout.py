@@ -19,8 +19,15 @@ by the mission-mean coverage (2.20) it adds from k on,
     S = \sum_{j=0}^{n-1} c_j + (K - k - n)\, c_{n-1},
 
 with c_j the mass covered by the plan's sample j (what it holds at its end stays covered
-until T). The candidate replaces the stored plan when it scores more than the stored
-plan's remainder; otherwise the stored plan goes on. Its next control is applied.
+until T), plus, with ``tail_weight`` w > 0, what the rest of the mission can still add
+from the plan's end: w times the whole-map route's modelled area under H(t)
+(:meth:`RoutePlanner.plan` on the greedy's grid as the plan leaves it, from the plan's last
+position over the time left, in samples). Without it a plan is valued only by what it
+covers within ``horizon``; with it, a plan that ends near mass still to be swept is worth
+more than one that ends far from it.
+
+The candidate replaces the stored plan when it scores more than the stored plan's
+remainder; otherwise the stored plan goes on. Its next control is applied.
 
 This is Bertsekas' rollout with the greedy as base policy, in its fortified form: the
 stored plan is always kept unless something better is found, and on the planning model it
@@ -39,6 +46,7 @@ import numpy as np
 from uavmission.core.discretise import path_controls
 from uavmission.planners.base import CoverageProblem, StepResult
 from uavmission.planners.greedy import GreedyPlanner
+from uavmission.planners.route import RoutePlanner
 
 # The vehicle is on its plan when within this distance (m) / speed (m/s) of its states.
 _ON_PLAN = 1e-6
@@ -61,21 +69,29 @@ class RolloutPlanner:
         Seconds a plan spans (0: to the mission's end).
     spacing : float
         The alternative first goals lie at least this many footprint radii apart.
+    tail_weight : float
+        Weight w of the route's value of the time left after a plan's end (0: none).
+    sweep_efficiency : float
+        The route model's sweep rate, as a fraction of 2 r v_max (the tail's).
     """
 
     name = "mpc"
     # Attributes the wrapper keeps; every other one set on it goes to the MPC (a fleet of
     # one configures its MPC through the wrapper, planners/fleet.py).
     _OWN = frozenset({"mpc", "greedy", "alternatives", "horizon", "spacing", "problem", "k",
-                      "_n", "_turns", "_plan", "switches", "rollout_time_s", "name"})
+                      "_n", "_turns", "_plan", "switches", "rollout_time_s", "name",
+                      "tail_weight", "sweep_efficiency", "_router"})
 
     def __init__(self, mpc, greedy: GreedyPlanner, alternatives: int = 2,
-                 horizon: float = 10.0, spacing: float = 2.0) -> None:
+                 horizon: float = 10.0, spacing: float = 2.0, tail_weight: float = 0.0,
+                 sweep_efficiency: float = 0.25) -> None:
         self.mpc = mpc
         self.greedy = greedy
         self.alternatives = int(alternatives)
         self.horizon = float(horizon)
         self.spacing = float(spacing)
+        self.tail_weight = float(tail_weight)
+        self.sweep_efficiency = float(sweep_efficiency)
 
     def __getattr__(self, name: str):
         # The MPC's own figures (solves, route plans, settings ...) read through.
@@ -107,6 +123,12 @@ class RolloutPlanner:
         self._plan: tuple[int, np.ndarray, np.ndarray, np.ndarray, str] | None = None
         self.switches = {t: 0 for t in self._turns}
         self.rollout_time_s = 0.0
+        self._router = None
+        if self.tail_weight > 0.0 and self._n < problem.steps:
+            # A coarse time step (1 s): the tail is valued for every candidate.
+            self._router = RoutePlanner(_GreedyGrid(self.greedy), problem.mixture,
+                                        problem.max_speed, problem.max_accel,
+                                        efficiency=self.sweep_efficiency, dt=1.0)
 
     def observe(self, state: np.ndarray) -> None:
         """Record a position flown without planning (a slice of the plan flown between
@@ -123,14 +145,36 @@ class RolloutPlanner:
         self.k += 1
 
     # ------------------------------------------------------------------ scoring
-    def _score(self, covered: np.ndarray) -> float:
+    def _score(self, covered: np.ndarray, tail: float = 0.0) -> float:
         rest = self.problem.steps - self.k - len(covered)
-        return float(np.sum(covered) + max(rest, 0) * covered[-1])
+        return float(np.sum(covered) + max(rest, 0) * covered[-1]) + tail
+
+    def _tail_level(self) -> int:
+        """The level the tail sweeps regions to: the MPC route's own (the middle one
+        before it has a route)."""
+        route = getattr(self.mpc, "route", None)
+        return route.level_index if route is not None else len(self._router.levels) // 2
+
+    def _fly(self, x: np.ndarray, n: int, prefix: np.ndarray | None = None
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+        """The greedy's rollout from ``x`` and the tail value at its end."""
+        tail = [0.0]
+        at_end = None
+        if self._router is not None:
+            p = self.problem
+            left = (p.steps - self.k - n) * p.sample_time
+
+            def at_end(xe: np.ndarray) -> None:
+                if left > 0.0:
+                    tail[0] = (self.tail_weight / p.sample_time
+                               * self._router.value(xe[:2], left, self._tail_level()))
+        states, controls, cov = self.greedy.rollout(x, n, prefix=prefix, at_end=at_end)
+        return states, controls, cov, tail[0]
 
     def _candidate(self, turn: str, x: np.ndarray, n: int
-                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, StepResult | None]:
-        """States, controls and covered mass of this sample's candidate (and the MPC's
-        result on its turn)."""
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, StepResult | None]:
+        """States, controls, covered mass and tail value of this sample's candidate (and
+        the MPC's result on its turn)."""
         g = self.greedy
         res = None
         prefix = None
@@ -145,11 +189,10 @@ class RolloutPlanner:
             if len(goals) > which:
                 snap = g.snapshot()
                 g.force_goal(goals[which])
-                states, controls, cov = g.rollout(x, n)
+                flown = self._fly(x, n)
                 g.restore(snap)
-                return states, controls, cov, res
-        states, controls, cov = g.rollout(x, n, prefix=prefix)
-        return states, controls, cov, res
+                return (*flown, res)
+        return (*self._fly(x, n, prefix=prefix), res)
 
     def _recover(self, x: np.ndarray, t0: float, t1: float) -> StepResult:
         res = self.mpc.step(x)
@@ -157,7 +200,7 @@ class RolloutPlanner:
         controls = path_controls(res.predicted, self.problem.sample_time)
         # Not a scored plan: the next sample's candidate replaces it.
         self._plan = (self.k, res.predicted.copy(), controls, np.zeros(len(controls)),
-                      "recover")
+                      "recover", 0.0)
         self.k += 1
         self.rollout_time_s += time.perf_counter() - t1
         res.extras["rollout_source"] = 0.0
@@ -189,28 +232,29 @@ class RolloutPlanner:
             # Where braking alone no longer stays inside (an estimate past the keep-in
             # edge), the greedy can only brake: the MPC's constrained plan flies, as is.
             return self._recover(x, t0, t1)
-        states, controls, cov, res = self._candidate(turn, x, n)
-        score = self._score(cov)
+        states, controls, cov, tail, res = self._candidate(turn, x, n)
+        score = self._score(cov, tail)
         keep = False
         if self._plan is not None and self._plan[4] != "recover":
-            k0, p_states, p_controls, p_cov, _ = self._plan
+            k0, p_states, p_controls, p_cov, _, p_tail = self._plan
             j = self.k - k0
             if j < len(p_controls):
                 if np.max(np.abs(p_states[j] - x)) <= _ON_PLAN:
+                    # On the plan: its end, and so its tail, are where they were scored.
                     rest = p_cov[j:] - (p_cov[j - 1] if j > 0 else 0.0)
-                    keep = self._score(rest) >= score
+                    keep = self._score(rest, p_tail) >= score
                 else:
                     # Off the plan: its remaining controls, flown from here.
-                    s2, c2, v2 = self.greedy.rollout(x, n, prefix=p_controls[j:])
-                    if self._score(v2) >= score:
-                        self._plan = (self.k, s2, c2, v2, self._plan[4])
+                    s2, c2, v2, t2 = self._fly(x, n, prefix=p_controls[j:])
+                    if self._score(v2, t2) >= score:
+                        self._plan = (self.k, s2, c2, v2, self._plan[4], t2)
                         keep = True
         if not keep:
-            self._plan = (self.k, states, controls, cov, turn)
+            self._plan = (self.k, states, controls, cov, turn, tail)
             self.switches[turn] += 1
         self.greedy.observe(x)
         self.rollout_time_s += time.perf_counter() - t1
-        k0, p_states, p_controls, _, source = self._plan
+        k0, p_states, p_controls, _, source, _ = self._plan
         j = self.k - k0
         self.k += 1
         N = self.mpc.N if hasattr(self.mpc, "N") else self.greedy.horizon
@@ -253,7 +297,26 @@ def with_rollout(mpc, settings) -> RolloutPlanner:
     # not be the baseline itself, only cheap enough to run every sample.
     greedy.settings = replace(greedy.settings, obstacle_search=_OBSTACLE_SEARCH)
     return RolloutPlanner(mpc, greedy, alternatives=ro.alternatives, horizon=ro.horizon,
-                          spacing=ro.spacing)
+                          spacing=ro.spacing, tail_weight=ro.tail_weight,
+                          sweep_efficiency=settings.route.sweep_efficiency)
+
+
+class _GreedyGrid:
+    """The greedy's coverage grid as the route planner reads a CoverageGrid: a cell is
+    covered once the greedy has zeroed its remaining mass."""
+
+    def __init__(self, greedy: GreedyPlanner) -> None:
+        self._greedy = greedy
+        self.radius = greedy._p.radius
+        self.cell_size = greedy._cell
+        self.mass = greedy.remaining.copy()
+        self.shape = self.mass.shape
+        self.xs = greedy._centres[0, :, 0].copy()
+        self.ys = greedy._centres[:, 0, 1].copy()
+
+    @property
+    def covered(self) -> np.ndarray:
+        return self._greedy.remaining <= 0.0
 
 
 __all__ = ["RolloutPlanner", "with_rollout"]

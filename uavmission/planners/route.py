@@ -315,6 +315,50 @@ class RoutePlanner:
         return Route([active[k] for k in order], float(levels[li]), value, sweep, starts, gain,
                      li)
 
+    def value(self, position: np.ndarray, time_left: float, level_index: int,
+              exact: int = 5) -> float:
+        """Modelled area under H(t) (mass · s) of the remaining ``time_left`` seconds
+        from ``position`` at one level: a cheap :meth:`plan` for valuing many end points
+        (every order for up to ``exact`` regions, else the heuristic's construction
+        without its improving moves).
+
+        Parameters
+        ----------
+        position : array
+            Position (2,) or state (4,).
+        time_left : float
+            Remaining mission time (s).
+        level_index : int
+            Index into :attr:`levels` of the level the regions are swept to.
+        exact : int
+            Largest region count whose orders are all tried.
+
+        Returns
+        -------
+        float
+            The best order's value (0 when no region has mass left).
+        """
+        T = max(float(time_left), self.dt)
+        t_grid = np.arange(0.0, T + self.dt, self.dt)
+        li = min(max(int(level_index), 0), len(self.levels) - 1)
+        # The lowest level too: a region's size (its travel offsets) is measured there.
+        active, G, IG, tau, centre, size = self._curves(t_grid, self.levels[[li, -1]])
+        n = len(active)
+        if n == 0:
+            return 0.0
+        G, IG, tl = np.array(G), np.array(IG), np.array(tau)[:, 0]
+        C, R = np.array(centre), np.array(size)
+        pos = np.asarray(position, float)[:2]
+        t0 = travel_time(np.maximum(np.linalg.norm(C - pos, axis=1) - 0.5 * R, 0.0),
+                         self.max_speed, self.max_accel)
+        dij = np.maximum(np.linalg.norm(C[:, None] - C[None, :], axis=-1)
+                         - 0.5 * (R[:, None] + R[None, :]), 0.0)
+        tij = travel_time(dij, self.max_speed, self.max_accel)
+        if n <= exact:
+            orders = np.array(list(itertools.permutations(range(n))), dtype=np.int64)
+            return float(np.max(self._values(orders, tl, t0, tij, G, IG, T)))
+        return self._heuristic(tl, t0, tij, G, IG, T, li, rounds=0)[0]
+
     def best_rates(self, position: np.ndarray, time_left: float) -> dict[int, float]:
         """Best average rate of gain (mass / s) of going to each region from
         ``position`` and sweeping it: max over τ of G_i(τ) / (t_travel,i + τ).
@@ -410,10 +454,10 @@ class RoutePlanner:
             total += ig + g_end * np.clip(T - starts[:, k] - span, 0.0, None)
         return total
 
-    def _heuristic(self, tl, t0, tij, G, IG, T, li, head: int | None = None
-                   ) -> tuple[float, list[int], int]:
-        """Nearest-rate construction, then insertion and swap moves while one helps
-        (``head`` stays first when given)."""
+    def _heuristic(self, tl, t0, tij, G, IG, T, li, head: int | None = None,
+                   rounds: int = 8) -> tuple[float, list[int], int]:
+        """Nearest-rate construction, then up to ``rounds`` of insertion and swap moves
+        while one helps (``head`` stays first when given)."""
         n = len(tl)
         g_end = np.array([np.interp(min(tl[k], T), np.arange(G.shape[1]) * self.dt, G[k])
                           for k in range(n)])
@@ -433,7 +477,7 @@ class RoutePlanner:
             return float(self._values(np.array([o]), tl, t0, tij, G, IG, T)[0])
 
         best = value(order)
-        for _ in range(8):
+        for _ in range(rounds):
             moves = []
             lo = 0 if head is None else 1
             for i in range(lo, n):
