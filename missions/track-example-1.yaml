@@ -3,7 +3,9 @@
 # start [1, 1] at rest, R_v = 0.01 I, prior N([4, 6, 0.5, 0.5], diag(3, 3, 1, 1)), process
 # noise N(0, 0.01 I), true initial state [5.5, 6.9, 0.75, 0.75], grid cell = r, reduction to
 # ≤ 200 components with λ = 0.001. Our choices: 30 s, the map (the prior's position
-# marginal, used only for the coverage column and the recorded prior), the origin.
+# marginal, used only for the coverage column and the recorded prior), the origin, and the
+# not-seen grid at r/2 with 8 sectors (the `target.not_seen` defaults; the thesis' cell = r
+# ends 1.7 m from a particle filter's mean after 150 searched steps, docs/benchmarks.md).
 name: Track example 1 — one-component prior
 description: >
   Chapter 3, example 1: the UAV searches the prior, detects the target and keeps it in view.
