@@ -36,10 +36,8 @@ from uavmission.estimators import (
 )
 from uavmission.estimators.reduction import (
     Components,
-    pair_merge,
-    runnalls_cost,
+    logdet_entries,
     runnalls_reduce,
-    spd_logdet,
 )
 
 _LOG_2PI = float(np.log(2.0 * np.pi))
@@ -822,6 +820,11 @@ def reduce_groups(w: np.ndarray, mu: np.ndarray, P: np.ndarray, threshold: float
     in a vectorised pass, instead of one O(M) global merge each. It stops when no row
     merges.
 
+    The slots are held field-major (:class:`_SlotFields`): every gather of a pass is one
+    fancy-indexing call for all fields, and the costs and merges are the arithmetic of
+    :func:`~uavmission.estimators.reduction.runnalls_cost` and
+    :func:`~uavmission.estimators.reduction.pair_merge` entry by entry (the same numbers).
+
     Parameters
     ----------
     w : numpy.ndarray
@@ -841,33 +844,32 @@ def reduce_groups(w: np.ndarray, mu: np.ndarray, P: np.ndarray, threshold: float
         Copies of the inputs after the merges: merged-away slots at weight 0, each merge
         (3.22) in its pair's first slot.
     """
-    w, mu, P = w.copy(), mu.copy(), P.copy()
     R, G = w.shape
+    f = _SlotFields(mu.shape[-1])
+    # Field-major and flat: slot (row r, group g) is column r·G + g, and every gather below
+    # is one take of contiguous columns (strided entry views are many times slower).
+    X = f.pack(w, mu, P).reshape(-1, R * G)  # (F, R·G)
+    n_cost = f.n_cost
     ia, ib = np.triu_indices(G, k=1)
     # pair[i, j]: the column of the pair {i, j} in the cost table (the diagonal unused).
     pair = np.zeros((G, G), dtype=int)
     pair[ia, ib] = pair[ib, ia] = np.arange(len(ia))
     rows = np.arange(R)
     active = np.ones(R, dtype=bool)
+    live = X[0] > 0
     # log|Σ| per slot, kept up to date after each merge (not recomputed per pair).
-    ld = np.where(w > 0, spd_logdet(np.where((w > 0)[..., None, None], P, np.eye(P.shape[-1]))),
-                  0.0)
-
-    def costs(r: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
-        """Costs (3.23) of the pairs (i, j) of rows r, shapes (R', n); inf with an empty
-        slot."""
-        rr = np.broadcast_to(r[:, None], i.shape)
-        ok = (w[rr, i] > 0) & (w[rr, j] > 0)
-        out = np.full(i.shape, np.inf)
-        # Only the pairs of two live slots are computed (gathered flat).
-        rk, ik, jk = rr[ok], i[ok], j[ok]
-        out[ok] = runnalls_cost(w[rk, ik], mu[rk, ik], P[rk, ik], w[rk, jk], mu[rk, jk],
-                                P[rk, jk], ld[rk, ik], ld[rk, jk])
-        return out
-
-    # The table is built once; after a merge into slot a (slot b emptied) only a's pairs
-    # change and b's become inf: G − 1 costs per merge, not all ½G(G − 1) again.
-    cost = costs(rows, np.broadcast_to(ia, (R, len(ia))), np.broadcast_to(ib, (R, len(ib))))
+    ld = np.zeros(R * G)
+    ld[live] = f.logdet(X[:n_cost, live])
+    # The table is built once, for the pairs of two live slots; after a merge into slot a
+    # (slot b emptied) only a's pairs change and b's become inf: G − 1 costs per merge,
+    # not all ½G(G − 1) again.
+    si = (rows[:, None] * G + ia).ravel()
+    sj = (rows[:, None] * G + ib).ravel()
+    ok = live[si] & live[sj]
+    si, sj = si[ok], sj[ok]
+    cost = np.full((R, len(ia)), np.inf)
+    cost.reshape(-1)[ok] = f.cost(X[:n_cost].take(si, axis=1), X[:n_cost].take(sj, axis=1),
+                                  ld[si], ld[sj])
     others = np.array([np.delete(np.arange(G), i) for i in range(G)]).reshape(G, G - 1)
     for _ in range(G - 1):
         r = rows[active]
@@ -889,15 +891,110 @@ def reduce_groups(w: np.ndarray, mu: np.ndarray, P: np.ndarray, threshold: float
         if len(r) == 0:
             break
         a, b = ia[k], ib[k]
-        wn, mn, cn = pair_merge(w[r, a], mu[r, a], P[r, a], w[r, b], mu[r, b], P[r, b])
-        w[r, a], mu[r, a], P[r, a] = wn, mn, cn
-        ld[r, a] = spd_logdet(cn)
-        w[r, b] = 0.0
+        sa, sb = r * G + a, r * G + b
+        merged = f.merge(X.take(sa, axis=1), X.take(sb, axis=1))  # (3.22), into slot a
+        X[:, sa] = merged
+        ld[sa] = ld_a = f.logdet(merged)
+        X[0, sb] = 0.0
         cost[r[:, None], pair[b[:, None], others[b]]] = np.inf
-        oa = others[a]
-        cost[r[:, None], pair[a[:, None], oa]] = costs(r, np.broadcast_to(a[:, None], oa.shape),
-                                                       oa)
-    return w, mu, P
+        # The new pairs (a, o) with the live slots o of each merged row, a first.
+        oa = others[a]  # (n, G − 1)
+        so = r[:, None] * G + oa
+        ok = X[0].take(so) > 0
+        n_row, so = np.nonzero(ok)[0], so[ok]
+        new = np.full(oa.shape, np.inf)
+        new[ok] = f.cost(merged[:n_cost].take(n_row, axis=1), X[:n_cost].take(so, axis=1),
+                         ld_a[n_row], ld[so])
+        cost[r[:, None], pair[a[:, None], oa]] = new
+    return f.unpack(X.reshape(-1, R, G), P)
+
+
+class _SlotFields:
+    """Mixture slots stored field-major for :func:`reduce_groups`: one array (F, ...) whose
+    fields are the weight, the d mean entries, the covariance's lower triangle (row by row)
+    and then its strict upper triangle.
+
+    The cost (3.23) reads only the first :attr:`n_cost` fields (weight, mean, lower
+    triangle), as :func:`~uavmission.estimators.reduction.runnalls_cost` reads the lower
+    triangle; the merge (3.22) reads both triangles, as
+    :func:`~uavmission.estimators.reduction.pair_merge`'s symmetrisation does.
+    """
+
+    def __init__(self, d: int) -> None:
+        self.d = d
+        low = [(k, l) for k in range(d) for l in range(k + 1)]
+        up = [(l, k) for k, l in low if l != k]
+        self.entries = low + up
+        self.n_cost = 1 + d + len(low)
+        self.index = {kl: 1 + d + n for n, kl in enumerate(self.entries)}
+
+    def pack(self, w: np.ndarray, mu: np.ndarray, P: np.ndarray) -> np.ndarray:
+        """The fields of slots given as weights (...), means (..., d), covariances (..., d, d)."""
+        d = self.d
+        X = np.empty((1 + d + len(self.entries), *w.shape))
+        X[0] = w
+        X[1:1 + d] = np.moveaxis(mu, -1, 0)
+        for (k, l), n in self.index.items():
+            X[n] = P[..., k, l]
+        return X
+
+    def unpack(self, X: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Weights, means and covariances of the fields (a copy of ``P`` filled in)."""
+        d = self.d
+        Pout = np.empty_like(P)
+        for (k, l), n in self.index.items():
+            Pout[..., k, l] = X[n]
+        return X[0].copy(), np.moveaxis(X[1:1 + d], 0, -1).copy(), Pout
+
+    def _cov(self, X: np.ndarray, k: int, l: int) -> np.ndarray:
+        return X[self.index[(k, l)]]
+
+    def logdet(self, X: np.ndarray) -> np.ndarray:
+        """log|Σ| of the slots (:func:`~uavmission.estimators.reduction.spd_logdet`)."""
+        d = self.d
+        return logdet_entries([[self._cov(X, k, l) if l <= k else None for l in range(d)]
+                               for k in range(d)])  # type: ignore[misc]
+
+    def cost(self, Xi: np.ndarray, Xj: np.ndarray, ldi: np.ndarray, ldj: np.ndarray
+             ) -> np.ndarray:
+        """(3.23) of the slot pairs (i, j): runnalls_cost's arithmetic, field by field."""
+        d = self.d
+        wi, wj = Xi[0], Xj[0]
+        wsum = wi + wj
+        a = wi / wsum
+        b = wj / wsum
+        ab = a * b
+        dm = [Xi[1 + k] - Xj[1 + k] for k in range(d)]
+        entry = [[a * self._cov(Xi, k, l) + b * self._cov(Xj, k, l) + ab * dm[k] * dm[l]
+                  if l <= k else None for l in range(d)] for k in range(d)]
+        ldm = logdet_entries(entry)  # type: ignore[arg-type]
+        return np.maximum(0.5 * ((wi + wj) * ldm - wi * ldi - wj * ldj), 0.0)
+
+    def merge(self, Xi: np.ndarray, Xj: np.ndarray) -> np.ndarray:
+        """(3.22) of the slot pairs (i, j): pair_merge's arithmetic, field by field."""
+        d = self.d
+        out = np.empty_like(Xi)
+        wi, wj = Xi[0], Xj[0]
+        wsum = wi + wj
+        a = wi / wsum
+        b = wj / wsum
+        ab = a * b
+        out[0] = wsum
+        dm = [Xi[1 + k] - Xj[1 + k] for k in range(d)]
+        for k in range(d):
+            out[1 + k] = a * Xi[1 + k] + b * Xj[1 + k]
+        for k in range(d):
+            for l in range(k + 1):
+                # Σ = a Σ_i + b Σ_j + a b (μ_i − μ_j)(μ_i − μ_j)ᵀ, symmetrised (pair_merge)
+                ckl = (a * self._cov(Xi, k, l) + b * self._cov(Xj, k, l)
+                       + ab * (dm[k] * dm[l]))
+                if l != k:
+                    clk = (a * self._cov(Xi, l, k) + b * self._cov(Xj, l, k)
+                           + ab * (dm[l] * dm[k]))
+                    ckl = 0.5 * (ckl + clk)
+                    out[self.index[(l, k)]] = ckl
+                out[self.index[(k, l)]] = ckl
+        return out
 
 
 def _moment_sums(a: np.ndarray, centres: np.ndarray) -> np.ndarray:

@@ -160,6 +160,26 @@ def spd_logdet(c: np.ndarray) -> np.ndarray:
                             for k in range(d)])  # type: ignore[list-item]
 
 
+def logdet_entries(entry: list[list[np.ndarray | None]]) -> np.ndarray:
+    """log|S| of a batch of SPD matrices given entry by entry (the lower triangle).
+
+    The batched Cholesky factorisation of :func:`spd_logdet`, for callers that hold the
+    matrices' entries as separate arrays (field-major storage).
+
+    Parameters
+    ----------
+    entry : list of list of numpy.ndarray
+        ``entry[k][l]`` for l ≤ k: the (k, l) entries, all of one shape (...); the entries
+        above the diagonal are not read (None is fine).
+
+    Returns
+    -------
+    numpy.ndarray
+        log-determinants, shape (...); inf where a matrix is not positive definite.
+    """
+    return _logdet_entries(entry)  # type: ignore[arg-type]
+
+
 def _logdet_entries(entry: list[list[np.ndarray]]) -> np.ndarray:
     """log|S| of a batch of SPD matrices given entry-wise (entry[k][l] arrays, k ≥ l).
 
