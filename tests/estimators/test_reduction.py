@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 
 from uavmission.core.mixture import GaussianMixture
 from uavmission.estimators.reduction import (
+    cost_lower_bound,
     merge,
     prune,
     reduce_mixture,
@@ -91,6 +92,34 @@ def test_fast_reduction_matches_naive_algorithm(m_max: int, lam: float) -> None:
     mix = random_mixture(np.random.default_rng(7), 14, d=2, spread=1.5)
     fast = reduce_mixture(mix, max_components=m_max, threshold=lam, prune_weight=0.0)
     slow = naive_runnalls(mix, m_max, 1, lam)
+    assert fast.n_components == slow.n_components
+    np.testing.assert_allclose(_sorted(fast), _sorted(slow), atol=1e-10)
+
+
+@pytest.mark.parametrize("d", [2, 4])
+def test_cost_lower_bound_is_below_the_cost(d: int) -> None:
+    rng = np.random.default_rng(11)
+    n = 2000
+    w = rng.uniform(1e-4, 1.0, (2, n))
+    mu = rng.normal(size=(2, n, d)) * rng.uniform(0.01, 10.0, (1, n, 1))
+    L = rng.normal(size=(2, n, d, d)) * rng.uniform(0.05, 3.0, (2, n, 1, 1))
+    P = L @ np.swapaxes(L, -1, -2) + 1e-3 * np.eye(d)
+    exact = runnalls_cost(w[0], mu[0], P[0], w[1], mu[1], P[1])
+    tr = np.trace(P, axis1=-2, axis2=-1)
+    bound = cost_lower_bound(w[0], mu[0].T, tr[0], w[1], mu[1].T, tr[1])
+    assert np.all(bound >= 0.0)
+    assert np.all(bound <= exact * (1 + 1e-9) + 1e-12)
+    assert np.mean(bound > 1e-3) > 0.3  # and it is not a trivial bound
+
+
+@pytest.mark.parametrize("spread,lam", [(1.0, 0.01), (0.6, 0.01), (0.3, 0.05)])
+def test_threshold_only_reduction_matches_naive_algorithm(spread: float, lam: float) -> None:
+    # M ≤ M_max: only the threshold rule merges, the path that leaves out the pairs whose
+    # lower bound clears λ (with spread 1.0, 38 % of them).
+    mix = random_mixture(np.random.default_rng(5), 40, d=4, spread=spread)
+    fast = reduce_mixture(mix, max_components=50, threshold=lam, prune_weight=0.0)
+    slow = naive_runnalls(mix, 50, 1, lam)
+    assert 1 < fast.n_components < 40
     assert fast.n_components == slow.n_components
     np.testing.assert_allclose(_sorted(fast), _sorted(slow), atol=1e-10)
 

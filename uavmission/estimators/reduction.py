@@ -342,6 +342,42 @@ def _row_costs(i: int, j: np.ndarray, w: np.ndarray, muT: np.ndarray, cT: np.nda
     return np.maximum(0.5 * (wsum * ldm - wi * ld[i] - wj * ld[j]), 0.0)
 
 
+def cost_lower_bound(wi: np.ndarray, muTi: np.ndarray, tri: np.ndarray,
+                     wj: np.ndarray, muTj: np.ndarray, trj: np.ndarray) -> np.ndarray:
+    r"""A cheap lower bound on Runnalls' cost (3.23) of merging i and j.
+
+    With a = w_i / (w_i + w_j), b = 1 − a, d = μ_i − μ_j and M = aΣ_i + bΣ_j,
+    Σ_ij = M + ab d dᵀ, so log|Σ_ij| = log|M| + log(1 + ab dᵀM⁻¹d); log|M| ≥
+    a log|Σ_i| + b log|Σ_j| (log-det is concave) and dᵀM⁻¹d ≥ |d|² / λ_max(M) ≥
+    |d|² / max(tr Σ_i, tr Σ_j). Hence
+
+    .. math::
+
+        c_{ij} \ge \tfrac12 (w_i + w_j) \log\left(1 + ab \frac{|\boldsymbol{\mu}_i
+        - \boldsymbol{\mu}_j|^2}{\max(\operatorname{tr}\boldsymbol{\Sigma}_i,
+        \operatorname{tr}\boldsymbol{\Sigma}_j)}\right)
+
+    Parameters
+    ----------
+    wi, wj : numpy.ndarray
+        Weights, shape (n,).
+    muTi, muTj : numpy.ndarray
+        Means with the component index last, shape (d, n).
+    tri, trj : numpy.ndarray
+        Traces of the covariances, shape (n,).
+
+    Returns
+    -------
+    numpy.ndarray
+        The bound, shape (n,); ≥ 0.
+    """
+    wsum = wi + wj
+    a = wi / wsum
+    b = wj / wsum
+    dd = np.sum((muTi - muTj) ** 2, axis=0)
+    return 0.5 * wsum * np.log1p(a * b * dd / np.maximum(tri, trj))
+
+
 def prune(weights: np.ndarray, means: np.ndarray, covs: np.ndarray,
           min_weight: float) -> Components:
     """Drop components whose normalised weight is below ``min_weight`` (the largest stays).
@@ -423,6 +459,9 @@ def runnalls_reduce(weights: np.ndarray, means: np.ndarray, covs: np.ndarray, *,
     lo = min(min_components, max_components)
     if m <= lo:
         return Components(w * total, mu.copy(), cov.copy())
+    if m <= max_components and threshold <= 0.0:
+        # Only the threshold rule could merge, and no cost (3.23) is below λ = 0.
+        return Components(w * total, mu.copy(), _sym(cov))
     mu = mu.copy()
     cov = cov.copy()
     ld = spd_logdet(cov)
@@ -430,10 +469,19 @@ def runnalls_reduce(weights: np.ndarray, means: np.ndarray, covs: np.ndarray, *,
     d = mu.shape[1]
     muT = np.ascontiguousarray(mu.T)
     cT = np.ascontiguousarray(cov.reshape(m, d * d).T)
+    tr = np.trace(cov, axis1=1, axis2=2)
 
     # Full cost matrix once: ½M(M−1) pairs, mirrored; inf on the diagonal.
     cost = np.full((m, m), np.inf)
     iu, ju = np.triu_indices(m, k=1)
+    if m <= max_components:
+        # Only the threshold rule merges (M never exceeds M_max): a pair whose lower bound
+        # clears λ is never merged, and its cost is left at inf. Every cost below λ is
+        # still in the table, and the least one is all the loop reads, so the merges are
+        # the same; a merged component's costs are all computed (below).
+        bound = cost_lower_bound(w[iu], muT[:, iu], tr[iu], w[ju], muT[:, ju], tr[ju])
+        maybe = bound <= threshold * (1.0 + 1e-6) + 1e-12
+        iu, ju = iu[maybe], ju[maybe]
     if len(iu):
         cu = _bank_costs(iu, ju, w, muT, cT, ld, d)
         cost[iu, ju] = cu
