@@ -680,7 +680,9 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
       its non-empty groups are kept.
     Children of normalised weight < ``prune_weight`` are dropped; with ``max_components``
     the merges down to ``LIMIT_HEADROOM`` × that limit are done among siblings first
-    (:func:`reduce_groups`).
+    (:func:`reduce_groups`), and (d) when the mixture would hold that many components even
+    with every live parent collapsed, those merges would leave one component per parent:
+    every parent is collapsed at once.
 
     Parameters
     ----------
@@ -772,6 +774,16 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
     _, mu_all, P_all = _sums_to_components(sums.sum(axis=2, keepdims=True), g, mu0)
     mu_all, P_all = mu_all[:, 0], P_all[:, 0]
     cand = np.flatnonzero(~smooth & live)
+    w_far = np.exp(lw_far - log_norm)
+    if (max_components is not None and len(w_far) + int(np.count_nonzero(live))
+            >= int(np.ceil(LIMIT_HEADROOM * max_components))):
+        # (d) Even with every live parent collapsed the mixture holds the limit or more:
+        # the limit's merges among siblings (reduce_groups) would then merge every split
+        # parent's groups, pair by pair, down to one (the excess is at least the number of
+        # merges its rows allow). That one is the merge of all its children, collapsed here
+        # at once: the same moments, equal up to round-off (bench/bench_filter.py: the
+        # mixtures of 150 steps within 4e-11 of the pairwise merges').
+        cand = cand[:0]
     expand = np.zeros(0, int)
     if len(cand):
         gw, mu_g, P_g = _sums_to_components(sums[cand], g, mu0, cand)
@@ -783,7 +795,6 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
         expand = cand[split]
     collapse = live.copy()
     collapse[expand] = False
-    w_far = np.exp(lw_far - log_norm)
     out_w = [w_far, W[collapse]]
     out_mu = [mu_in[far], mu_all[collapse] + offset]
     out_P = [P_in[far], P_all[collapse]]
