@@ -476,11 +476,14 @@ def runnalls_reduce(weights: np.ndarray, means: np.ndarray, covs: np.ndarray, *,
     iu, ju = np.triu_indices(m, k=1)
     if m <= max_components:
         # Only the threshold rule merges (M never exceeds M_max): a pair whose lower bound
-        # clears λ is never merged, and its cost is left at inf. Every cost below λ is
-        # still in the table, and the least one is all the loop reads, so the merges are
-        # the same; a merged component's costs are all computed (below).
-        bound = cost_lower_bound(w[iu], muT[:, iu], tr[iu], w[ju], muT[:, ju], tr[ju])
-        maybe = bound <= threshold * (1.0 + 1e-6) + 1e-12
+        # clears λ (with a margin far above round-off) is never merged, and its cost is
+        # left at inf. Every cost below λ is still in the table, and the least one is all
+        # the loop reads, so the merges are the same; a merged component's costs are all
+        # computed (below).
+        cut = threshold * (1.0 + 1e-6) + 1e-12
+        bound = cost_lower_bound(w[iu], muT.take(iu, axis=1), tr[iu], w[ju],
+                                 muT.take(ju, axis=1), tr[ju])
+        maybe = bound <= cut
         iu, ju = iu[maybe], ju[maybe]
     if len(iu):
         cu = _bank_costs(iu, ju, w, muT, cT, ld, d)
