@@ -856,7 +856,8 @@ def reduce_groups(w: np.ndarray, mu: np.ndarray, P: np.ndarray, threshold: float
         (3.22) in its pair's first slot.
     """
     R, G = w.shape
-    f = _SlotFields(mu.shape[-1])
+    # Exactly symmetric covariances (the not-seen update's) need only their lower triangle.
+    f = _SlotFields(mu.shape[-1], symmetric=bool(np.array_equal(P, np.swapaxes(P, -1, -2))))
     # Field-major and flat: slot (row r, group g) is column r·G + g, and every gather below
     # is one take of contiguous columns (strided entry views are many times slower).
     X = f.pack(w, mu, P).reshape(-1, R * G)  # (F, R·G)
@@ -923,21 +924,25 @@ def reduce_groups(w: np.ndarray, mu: np.ndarray, P: np.ndarray, threshold: float
 class _SlotFields:
     """Mixture slots stored field-major for :func:`reduce_groups`: one array (F, ...) whose
     fields are the weight, the d mean entries, the covariance's lower triangle (row by row)
-    and then its strict upper triangle.
+    and then, unless the covariances are exactly symmetric, its strict upper triangle.
 
     The cost (3.23) reads only the first :attr:`n_cost` fields (weight, mean, lower
     triangle), as :func:`~uavmission.estimators.reduction.runnalls_cost` reads the lower
     triangle; the merge (3.22) reads both triangles, as
-    :func:`~uavmission.estimators.reduction.pair_merge`'s symmetrisation does.
+    :func:`~uavmission.estimators.reduction.pair_merge`'s symmetrisation does (of exactly
+    symmetric matrices it gives the lower triangle's entries unchanged).
     """
 
-    def __init__(self, d: int) -> None:
+    def __init__(self, d: int, symmetric: bool = False) -> None:
         self.d = d
+        self.symmetric = symmetric
         low = [(k, l) for k in range(d) for l in range(k + 1)]
         up = [(l, k) for k, l in low if l != k]
-        self.entries = low + up
+        self.entries = low if symmetric else low + up
         self.n_cost = 1 + d + len(low)
         self.index = {kl: 1 + d + n for n, kl in enumerate(self.entries)}
+        if symmetric:
+            self.index.update({(l, k): self.index[(k, l)] for k, l in low})
 
     def pack(self, w: np.ndarray, mu: np.ndarray, P: np.ndarray) -> np.ndarray:
         """The fields of slots given as weights (...), means (..., d), covariances (..., d, d)."""
@@ -945,8 +950,8 @@ class _SlotFields:
         X = np.empty((1 + d + len(self.entries), *w.shape))
         X[0] = w
         X[1:1 + d] = np.moveaxis(mu, -1, 0)
-        for (k, l), n in self.index.items():
-            X[n] = P[..., k, l]
+        for k, l in self.entries:
+            X[self.index[(k, l)]] = P[..., k, l]
         return X
 
     def unpack(self, X: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -999,7 +1004,7 @@ class _SlotFields:
                 # Σ = a Σ_i + b Σ_j + a b (μ_i − μ_j)(μ_i − μ_j)ᵀ, symmetrised (pair_merge)
                 ckl = (a * self._cov(Xi, k, l) + b * self._cov(Xj, k, l)
                        + ab * (dm[k] * dm[l]))
-                if l != k:
+                if l != k and not self.symmetric:
                     clk = (a * self._cov(Xi, l, k) + b * self._cov(Xj, l, k)
                            + ab * (dm[l] * dm[k]))
                     ckl = 0.5 * (ckl + clk)
