@@ -930,16 +930,24 @@ class _SlotFields:
     triangle), as :func:`~uavmission.estimators.reduction.runnalls_cost` reads the lower
     triangle; the merge (3.22) reads both triangles, as
     :func:`~uavmission.estimators.reduction.pair_merge`'s symmetrisation does (of exactly
-    symmetric matrices it gives the lower triangle's entries unchanged).
+    symmetric matrices it gives the lower triangle's entries unchanged). Both work on all
+    the triangle's entries at once (one operation on a (T, ...) block, not one per entry),
+    with the element-wise arithmetic of those functions.
     """
 
     def __init__(self, d: int, symmetric: bool = False) -> None:
         self.d = d
         self.symmetric = symmetric
         low = [(k, l) for k in range(d) for l in range(k + 1)]
-        up = [(l, k) for k, l in low if l != k]
-        self.entries = low if symmetric else low + up
+        off = [(k, l) for k, l in low if l != k]
+        self.entries = low if symmetric else low + [(l, k) for k, l in off]
         self.n_cost = 1 + d + len(low)
+        self.low = slice(1 + d, self.n_cost)  # the lower triangle's fields
+        self.k = np.array([k for k, _ in low])  # each lower entry's row and column
+        self.l = np.array([l for _, l in low])
+        # The strict lower entries (positions within the triangle) and their mirror fields.
+        self.off = np.array([n for n, (k, l) in enumerate(low) if l != k], dtype=int)
+        self.up = slice(self.n_cost, 1 + d + len(self.entries))
         self.index = {kl: 1 + d + n for n, kl in enumerate(self.entries)}
         if symmetric:
             self.index.update({(l, k): self.index[(k, l)] for k, l in low})
@@ -962,32 +970,32 @@ class _SlotFields:
             Pout[..., k, l] = X[n]
         return X[0].copy(), np.moveaxis(X[1:1 + d], 0, -1).copy(), Pout
 
-    def _cov(self, X: np.ndarray, k: int, l: int) -> np.ndarray:
-        return X[self.index[(k, l)]]
-
     def logdet(self, X: np.ndarray) -> np.ndarray:
         """log|Σ| of the slots (:func:`~uavmission.estimators.reduction.spd_logdet`)."""
+        return self._logdet_low(X[self.low])
+
+    def _logdet_low(self, low: np.ndarray) -> np.ndarray:
         d = self.d
-        return logdet_entries([[self._cov(X, k, l) if l <= k else None for l in range(d)]
-                               for k in range(d)])  # type: ignore[misc]
+        return logdet_entries([[low[k * (k + 1) // 2 + l] if l <= k else None
+                                for l in range(d)] for k in range(d)])
 
     def cost(self, Xi: np.ndarray, Xj: np.ndarray, ldi: np.ndarray, ldj: np.ndarray
              ) -> np.ndarray:
-        """(3.23) of the slot pairs (i, j): runnalls_cost's arithmetic, field by field."""
+        """(3.23) of the slot pairs (i, j): runnalls_cost's arithmetic, entry by entry."""
         d = self.d
         wi, wj = Xi[0], Xj[0]
         wsum = wi + wj
         a = wi / wsum
         b = wj / wsum
         ab = a * b
-        dm = [Xi[1 + k] - Xj[1 + k] for k in range(d)]
-        entry = [[a * self._cov(Xi, k, l) + b * self._cov(Xj, k, l) + ab * dm[k] * dm[l]
-                  if l <= k else None for l in range(d)] for k in range(d)]
-        ldm = logdet_entries(entry)  # type: ignore[arg-type]
+        dm = Xi[1:1 + d] - Xj[1:1 + d]
+        # a Σ_i + b Σ_j + a b (μ_i − μ_j)(μ_i − μ_j)ᵀ on the lower triangle (3.22)
+        ldm = self._logdet_low(a * Xi[self.low] + b * Xj[self.low]
+                               + ab * dm[self.k] * dm[self.l])
         return np.maximum(0.5 * ((wi + wj) * ldm - wi * ldi - wj * ldj), 0.0)
 
     def merge(self, Xi: np.ndarray, Xj: np.ndarray) -> np.ndarray:
-        """(3.22) of the slot pairs (i, j): pair_merge's arithmetic, field by field."""
+        """(3.22) of the slot pairs (i, j): pair_merge's arithmetic, entry by entry."""
         d = self.d
         out = np.empty_like(Xi)
         wi, wj = Xi[0], Xj[0]
@@ -996,20 +1004,17 @@ class _SlotFields:
         b = wj / wsum
         ab = a * b
         out[0] = wsum
-        dm = [Xi[1 + k] - Xj[1 + k] for k in range(d)]
-        for k in range(d):
-            out[1 + k] = a * Xi[1 + k] + b * Xj[1 + k]
-        for k in range(d):
-            for l in range(k + 1):
-                # Σ = a Σ_i + b Σ_j + a b (μ_i − μ_j)(μ_i − μ_j)ᵀ, symmetrised (pair_merge)
-                ckl = (a * self._cov(Xi, k, l) + b * self._cov(Xj, k, l)
-                       + ab * (dm[k] * dm[l]))
-                if l != k and not self.symmetric:
-                    clk = (a * self._cov(Xi, l, k) + b * self._cov(Xj, l, k)
-                           + ab * (dm[l] * dm[k]))
-                    ckl = 0.5 * (ckl + clk)
-                    out[self.index[(l, k)]] = ckl
-                out[self.index[(k, l)]] = ckl
+        out[1:1 + d] = a * Xi[1:1 + d] + b * Xj[1:1 + d]
+        dm = Xi[1:1 + d] - Xj[1:1 + d]
+        # Σ = a Σ_i + b Σ_j + a b (μ_i − μ_j)(μ_i − μ_j)ᵀ
+        low = a * Xi[self.low] + b * Xj[self.low] + ab * (dm[self.k] * dm[self.l])
+        if not self.symmetric:
+            # pair_merge's symmetrisation ½(Σ + Σᵀ) of the strict lower entries
+            k, l = self.k[self.off], self.l[self.off]
+            up = a * Xi[self.up] + b * Xj[self.up] + ab * (dm[l] * dm[k])
+            low[self.off] = 0.5 * (low[self.off] + up)
+            out[self.up] = low[self.off]
+        out[self.low] = low
         return out
 
 

@@ -301,26 +301,39 @@ def runnalls_cost(wi: np.ndarray, mi: np.ndarray, ci: np.ndarray,
     return np.maximum(cost, 0.0)
 
 
+def _lower(d: int) -> tuple[np.ndarray, np.ndarray]:
+    """Row and column of each lower-triangle entry of a d × d matrix, row by row."""
+    k, l = np.tril_indices(d)
+    return k, l
+
+
+def _triangle(low: np.ndarray, d: int) -> list[list[np.ndarray | None]]:
+    """The lower-triangle rows ``low`` (T, ...) (order of :func:`_lower`) as entry[k][l]."""
+    return [[low[k * (k + 1) // 2 + l] if l <= k else None for l in range(d)]
+            for k in range(d)]
+
+
 def _bank_costs(i: np.ndarray, j: np.ndarray, w: np.ndarray, muT: np.ndarray,
-                cT: np.ndarray, ld: np.ndarray, d: int) -> np.ndarray:
+                cL: np.ndarray, ld: np.ndarray, d: int) -> np.ndarray:
     """(3.23) for index pairs (i, j) from a bank of components stored entry-major.
 
-    ``muT`` (d, M) and ``cT`` (d·d, M) hold means and covariances with the component index
-    last, so every gather below is a contiguous 1-D take.
+    ``muT`` (d, M) and ``cL`` (T, M) hold the means and the covariances' lower triangles
+    (:func:`_lower`) with the component index last, so every gather below is a contiguous
+    take, and each step is one operation on all T entries.
     """
     wi, wj = w[i], w[j]
     wsum = wi + wj
     a = wi / wsum
     b = wj / wsum
     ab = a * b
-    dm = [muT[k, i] - muT[k, j] for k in range(d)]
-    entry = [[a * cT[k * d + l, i] + b * cT[k * d + l, j] + ab * dm[k] * dm[l]
-              if l <= k else None for l in range(d)] for k in range(d)]
-    ldm = _logdet_entries(entry)  # type: ignore[arg-type]
+    dm = muT.take(i, axis=1) - muT.take(j, axis=1)
+    k, l = _lower(d)
+    low = a * cL.take(i, axis=1) + b * cL.take(j, axis=1) + ab * dm[k] * dm[l]
+    ldm = _logdet_entries(_triangle(low, d))  # type: ignore[arg-type]
     return np.maximum(0.5 * (wsum * ldm - wi * ld[i] - wj * ld[j]), 0.0)
 
 
-def _row_costs(i: int, j: np.ndarray, w: np.ndarray, muT: np.ndarray, cT: np.ndarray,
+def _row_costs(i: int, j: np.ndarray, w: np.ndarray, muT: np.ndarray, cL: np.ndarray,
                ld: np.ndarray, d: int) -> np.ndarray:
     """(3.23) of component ``i`` against components ``j``: :func:`_bank_costs` with i fixed.
 
@@ -333,12 +346,11 @@ def _row_costs(i: int, j: np.ndarray, w: np.ndarray, muT: np.ndarray, cT: np.nda
     b = wj / wsum
     a = 1.0 - b
     ab = a * b
-    mi = muT[:, i]
-    ci = cT[:, i]
-    dm = [muT[k].take(j) - mi[k] for k in range(d)]
-    entry = [[ci[k * d + l] + b * (cT[k * d + l].take(j) - ci[k * d + l]) + ab * dm[k] * dm[l]
-              if l <= k else None for l in range(d)] for k in range(d)]
-    ldm = _logdet_entries(entry)  # type: ignore[arg-type]
+    ci = cL[:, i:i + 1]
+    dm = muT.take(j, axis=1) - muT[:, i:i + 1]
+    k, l = _lower(d)
+    low = ci + b * (cL.take(j, axis=1) - ci) + ab * dm[k] * dm[l]
+    ldm = _logdet_entries(_triangle(low, d))  # type: ignore[arg-type]
     return np.maximum(0.5 * (wsum * ldm - wi * ld[i] - wj * ld[j]), 0.0)
 
 
@@ -468,7 +480,8 @@ def runnalls_reduce(weights: np.ndarray, means: np.ndarray, covs: np.ndarray, *,
     active = np.ones(m, dtype=bool)
     d = mu.shape[1]
     muT = np.ascontiguousarray(mu.T)
-    cT = np.ascontiguousarray(cov.reshape(m, d * d).T)
+    lk, ll = _lower(d)
+    cL = np.ascontiguousarray(cov[:, lk, ll].T)  # (T, M): the lower triangles
     tr = np.trace(cov, axis1=1, axis2=2)
 
     # Full cost matrix once: ½M(M−1) pairs, mirrored; inf on the diagonal.
@@ -486,7 +499,7 @@ def runnalls_reduce(weights: np.ndarray, means: np.ndarray, covs: np.ndarray, *,
         maybe = bound <= cut
         iu, ju = iu[maybe], ju[maybe]
     if len(iu):
-        cu = _bank_costs(iu, ju, w, muT, cT, ld, d)
+        cu = _bank_costs(iu, ju, w, muT, cL, ld, d)
         cost[iu, ju] = cu
         cost[ju, iu] = cu
     row_arg = np.argmin(cost, axis=1)
@@ -507,7 +520,7 @@ def runnalls_reduce(weights: np.ndarray, means: np.ndarray, covs: np.ndarray, *,
         wn, mn, cn = pair_merge(w[i], mu[i], cov[i], w[j], mu[j], cov[j])
         w[i], mu[i], cov[i] = wn, mn, cn
         muT[:, i] = mn
-        cT[:, i] = cn.reshape(-1)
+        cL[:, i] = cn[lk, ll]
         ld[i] = spd_logdet(cn)
         active[j] = False
         w[j] = 0.0
@@ -519,7 +532,7 @@ def runnalls_reduce(weights: np.ndarray, means: np.ndarray, covs: np.ndarray, *,
         others = np.flatnonzero(active)
         others = others[others != i]
         if len(others):
-            new = _row_costs(i, others, w, muT, cT, ld, d)
+            new = _row_costs(i, others, w, muT, cL, ld, d)
             cost[i, others] = new
             cost[others, i] = new
         row_arg[i] = int(np.argmin(cost[i]))
