@@ -23,6 +23,7 @@ merge costs O(M) instead of a full O(M²) recomputation.
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import numpy as np
@@ -301,9 +302,13 @@ def runnalls_cost(wi: np.ndarray, mi: np.ndarray, ci: np.ndarray,
     return np.maximum(cost, 0.0)
 
 
+@functools.lru_cache(maxsize=8)
 def _lower(d: int) -> tuple[np.ndarray, np.ndarray]:
-    """Row and column of each lower-triangle entry of a d × d matrix, row by row."""
+    """Row and column of each lower-triangle entry of a d × d matrix, row by row (cached:
+    the merge loop asks once per merge)."""
     k, l = np.tril_indices(d)
+    k.setflags(write=False)
+    l.setflags(write=False)
     return k, l
 
 
