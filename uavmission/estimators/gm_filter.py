@@ -1060,11 +1060,21 @@ def _sums_to_components(sums: np.ndarray, g: ParentGains, mu0: np.ndarray,
     sxx, syy = np.maximum(sxx, 0.0), np.maximum(syy, 0.0)
     lim = np.sqrt(sxx * syy)
     sxy = np.clip(sxy, -lim, lim)
-    zbar = np.stack([mx, my], axis=-1)  # (P, G, 2)
-    zcov = np.stack([np.stack([sxx, sxy], -1), np.stack([sxy, syy], -1)], -2)  # (P, G, 2, 2)
     K = g.K[idx]  # (P, d, 2)
-    mu = mu0[idx][:, None, :] + np.einsum("pdy,pky->pkd", K, zbar - g.Cmu[idx][:, None, :])
-    P = g.P_post[idx][:, None] + np.einsum("pdy,pkyz,pez->pkde", K, zcov, K)
+    Cmu = g.Cmu[idx]
+    # K (z̄ − Cμ) and K Cov(z) Kᵀ written out over the two measurement axes y, z: the
+    # products and sums in einsum's order ("pdy,pky->pkd", "pdy,pkyz,pez->pkde"), so the
+    # numbers are the same, without its generic loop.
+    e = (mx - Cmu[:, 0:1], my - Cmu[:, 1:2])  # (P, G) each: z̄ − Cμ
+    zcov = ((sxx, sxy), (sxy, syy))
+    Kd = [K[:, None, :, y] for y in range(2)]  # (P, 1, d): K's column y, as rows d
+    Ke = [K[:, None, None, :, y] for y in range(2)]  # (P, 1, 1, d): as columns e
+    mu = mu0[idx][:, None, :] + (Kd[0] * e[0][..., None] + Kd[1] * e[1][..., None])
+    quad = 0.0
+    for y in range(2):
+        for z in range(2):
+            quad = quad + Kd[y][..., None] * zcov[y][z][..., None, None] * Ke[z]
+    P = g.P_post[idx][:, None] + quad
     return gw, mu, _sym(P)
 
 
