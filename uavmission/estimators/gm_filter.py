@@ -20,6 +20,7 @@ and return :class:`~uavmission.core.mixture.GaussianMixture`.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -520,15 +521,49 @@ def not_seen_grid(pos_means: np.ndarray, pos_covs: np.ndarray, sensor: np.ndarra
     left_out : int
         Cells whose centre lies inside the footprint (no Gaussian there).
     """
-    s = model.cell
     sensor = np.asarray(sensor, float)
     lo, hi = confidence_rectangle(pos_means, pos_covs, model.confidence)
     if window is not None:
         lo = np.clip(lo, sensor - window, sensor + window)
         hi = np.clip(hi, sensor - window, sensor + window)
-    centres = _lattice_cells(*_lattice_index_range(lo - sensor, hi - sensor, s, model.margin), s)
+    grid = _grid(model, lo - sensor, hi - sensor)
+    return grid.centres + sensor, grid.left_out
+
+
+@dataclass(frozen=True)
+class _Grid:
+    """The explicit grid of :func:`not_seen_grid` (sensor-relative) and what the update
+    derives from its cells alone, computed once per grid extent (:func:`_grid`)."""
+
+    centres: np.ndarray  # (N, 2) cells outside the footprint
+    left_out: int  # cells inside it
+    group: np.ndarray  # (N,) each cell's group (_sector_bands)
+    n_groups: int
+    mono: np.ndarray  # (N, 6) the monomials [1, x, y, x², xy, y²] of each cell (_moment_sums)
+    group_mono: np.ndarray  # (N, 6G) the monomials split by group (_group_sums)
+
+
+def _grid(model: NotSeenModel, lo: np.ndarray, hi: np.ndarray) -> _Grid:
+    """The :class:`_Grid` over the sensor-relative rectangle [lo, hi] (3.34), from a cache
+    keyed by its cell index range: in a search the window clips the rectangle to the same
+    grid step after step."""
+    i_lo, i_hi = _lattice_index_range(lo, hi, model.cell, model.margin)
+    return _grid_of_range(model, tuple(int(i) for i in i_lo), tuple(int(i) for i in i_hi))
+
+
+@functools.lru_cache(maxsize=32)
+def _grid_of_range(model: NotSeenModel, i_lo: tuple[int, ...], i_hi: tuple[int, ...]
+                   ) -> _Grid:
+    s = model.cell
+    centres = _lattice_cells(np.array(i_lo), np.array(i_hi), s)
     inside = np.sum(centres**2, axis=1) < model.radius**2
-    return centres[~inside] + sensor, int(np.count_nonzero(inside))
+    centres = centres[~inside]
+    group, n_groups = _sector_bands(centres, model)
+    grid = _Grid(centres, int(np.count_nonzero(inside)), group, n_groups,
+                 _monomials(centres), _group_monomials(centres, group, n_groups))
+    for a in (grid.centres, grid.group, grid.mono, grid.group_mono):
+        a.setflags(write=False)
+    return grid
 
 
 def lattice_sums(pos_means: np.ndarray, S: np.ndarray, cell: float, order: int = 2
@@ -738,14 +773,17 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
         lw_far = log_w_all[far] + np.log(lattice_sums(pos_mu_all[far], S_all[far], s)[:, 0])
     w0, mu0, P0 = w_all[near_idx], mu_in[near_idx] - offset, P_in[near_idx]
     pos_mu, pos_P, lam_max = pos_mu_all[near_idx], pos_P_all[near_idx], lam_all[near_idx]
-    centres, _ = not_seen_grid(pos_mu, pos_P, np.zeros(2), model, model.window)
+    lo, hi = confidence_rectangle(pos_mu, pos_P, model.confidence)
+    grid = _grid(model, np.clip(lo, -model.window, model.window),
+                 np.clip(hi, -model.window, model.window))  # not_seen_grid, cached
+    centres = grid.centres
     g = parent_gains(mu0, P0, C, var * np.eye(C.shape[0]))
     # Per parent, relative to its weight: γN(c_n; Cμ, S) on the grid's cells and the hole's.
     lw_rel = child_log_weights(np.ones(len(w0)), g, centres, np.zeros(len(centres)))
     a_grid = np.exp(lw_rel)  # (M_near, N)
     a_hole = np.exp(child_log_weights(np.ones(len(w0)), g, hole, np.zeros(len(hole))))
     # The cells beyond the grid: the whole lattice minus the grid and the hole.
-    beyond = (lattice_sums(pos_mu, g.S, s) - _moment_sums(a_grid, centres)
+    beyond = (lattice_sums(pos_mu, g.S, s) - _moment_sums(a_grid, centres, grid.mono)
               - _moment_sums(a_hole, hole))
     total = np.sum(a_grid, axis=1) + beyond[:, 0]
     # Round-off of the subtraction: a few 1e-16 of the lattice's sum; below this it is none.
@@ -762,8 +800,11 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
     wc, log_norm = _normalised_children(lw, np.concatenate([lw_far, lw_beyond]), prune_weight)
     w_beyond = np.exp(lw_beyond - log_norm)
     w_beyond[w_beyond < prune_weight] = 0.0
-    group, n_grid_groups = _sector_bands(centres, model)
-    sums = _group_sums(wc, centres, group, n_grid_groups)  # (M_near, 6, G)
+    if keep_hole > 0.0:
+        group, n_grid_groups = _sector_bands(centres, model)
+        sums = _group_sums(wc, centres, group, n_grid_groups)  # (M_near, 6, G)
+    else:
+        sums = _group_sums(wc, centres, grid.group, grid.n_groups, grid.group_mono)
     # The beyond-the-grid group, its sums scaled to the normalised weight.
     scale = np.where(beyond_ok, w_beyond / np.where(beyond_ok, beyond[:, 0], 1.0), 0.0)
     sums = np.concatenate([sums, (beyond * scale[:, None])[:, :, None]], axis=2)
@@ -1018,23 +1059,37 @@ class _SlotFields:
         return out
 
 
-def _moment_sums(a: np.ndarray, centres: np.ndarray) -> np.ndarray:
-    """Per row of weights a (P, N) over cells (N, 2): Σ a, Σ a x, Σ a y, Σ a x², Σ a xy,
-    Σ a y², shape (P, 6)."""
+def _monomials(centres: np.ndarray) -> np.ndarray:
+    """[1, x, y, x², xy, y²] of each cell (N, 2), shape (N, 6)."""
     x, y = centres[:, 0], centres[:, 1]
-    return a @ np.column_stack([np.ones_like(x), x, y, x * x, x * y, y * y])
+    return np.column_stack([np.ones_like(x), x, y, x * x, x * y, y * y])
 
 
-def _group_sums(wc: np.ndarray, centres: np.ndarray, group: np.ndarray, n_groups: int
-                ) -> np.ndarray:
-    """Each parent's sums of w, w z, w z zᵀ within each group of cells, shape (P, 6, G)."""
+def _moment_sums(a: np.ndarray, centres: np.ndarray, mono: np.ndarray | None = None
+                 ) -> np.ndarray:
+    """Per row of weights a (P, N) over cells (N, 2): Σ a, Σ a x, Σ a y, Σ a x², Σ a xy,
+    Σ a y², shape (P, 6) (``mono``: the cells' :func:`_monomials`, when known)."""
+    return a @ (_monomials(centres) if mono is None else mono)
+
+
+def _group_monomials(centres: np.ndarray, group: np.ndarray, n_groups: int) -> np.ndarray:
+    """The cells' :func:`_monomials` split by group: column k·G + g is monomial k on the
+    cells of group g and 0 elsewhere, shape (N, 6G)."""
     one_hot = np.zeros((len(centres), n_groups))
     one_hot[np.arange(len(centres)), group] = 1.0
     cx, cy = centres[:, 0:1], centres[:, 1:2]
+    return np.concatenate([one_hot, one_hot * cx, one_hot * cy, one_hot * (cx * cx),
+                           one_hot * (cx * cy), one_hot * (cy * cy)], axis=1)
+
+
+def _group_sums(wc: np.ndarray, centres: np.ndarray, group: np.ndarray, n_groups: int,
+                group_mono: np.ndarray | None = None) -> np.ndarray:
+    """Each parent's sums of w, w z, w z zᵀ within each group of cells, shape (P, 6, G)
+    (``group_mono``: the cells' :func:`_group_monomials`, when known)."""
+    if group_mono is None:
+        group_mono = _group_monomials(centres, group, n_groups)
     # One product (P, N) @ (N, 6G) for the six moment sums (one BLAS call, not six).
-    return (wc @ np.concatenate([one_hot, one_hot * cx, one_hot * cy, one_hot * (cx * cx),
-                                 one_hot * (cx * cy), one_hot * (cy * cy)], axis=1)
-            ).reshape(len(wc), 6, n_groups)
+    return (wc @ group_mono).reshape(len(wc), 6, n_groups)
 
 
 def _sums_to_components(sums: np.ndarray, g: ParentGains, mu0: np.ndarray,
