@@ -543,3 +543,17 @@ def test_one_not_seen_update_against_the_exact_posterior(sensor: tuple[float, fl
         assert e_mean < tol and e_cov < tol
         errs.append(e_mean)
     assert errs[1] < errs[0]
+
+
+@pytest.mark.parametrize("cell", [None, 1.0])
+def test_grid_group_sums_equal_the_dense_group_sums(cell: float | None) -> None:
+    # The cached grid's run-by-run group sums against the one-hot product over all cells.
+    from uavmission.estimators.gm_filter import _grid, _grid_group_sums, _group_sums
+
+    model = NotSeenModel(radius=1.0, cell_size=cell)
+    grid = _grid(model, np.array([-9.0, -7.0]), np.array([6.0, 8.0]))
+    assert grid is _grid(model, np.array([-9.0, -7.0]), np.array([6.0, 8.0]))  # cached
+    rng = np.random.default_rng(4)
+    wc = rng.random((9, len(grid.centres))) * (rng.random((9, len(grid.centres))) > 0.3)
+    dense = _group_sums(wc, grid.centres, grid.group, grid.n_groups)
+    np.testing.assert_allclose(_grid_group_sums(wc, grid), dense, rtol=1e-12, atol=1e-12)

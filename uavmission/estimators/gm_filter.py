@@ -540,7 +540,9 @@ class _Grid:
     group: np.ndarray  # (N,) each cell's group (_sector_bands)
     n_groups: int
     mono: np.ndarray  # (N, 6) the monomials [1, x, y, x², xy, y²] of each cell (_moment_sums)
-    group_mono: np.ndarray  # (N, 6G) the monomials split by group (_group_sums)
+    order: np.ndarray  # (N,) the cells sorted by group
+    starts: np.ndarray  # (G',) where each non-empty group starts in that order
+    filled: np.ndarray  # (G',) those groups
 
 
 def _grid(model: NotSeenModel, lo: np.ndarray, hi: np.ndarray) -> _Grid:
@@ -559,9 +561,11 @@ def _grid_of_range(model: NotSeenModel, i_lo: tuple[int, ...], i_hi: tuple[int, 
     inside = np.sum(centres**2, axis=1) < model.radius**2
     centres = centres[~inside]
     group, n_groups = _sector_bands(centres, model)
-    grid = _Grid(centres, int(np.count_nonzero(inside)), group, n_groups,
-                 _monomials(centres), _group_monomials(centres, group, n_groups))
-    for a in (grid.centres, grid.group, grid.mono, grid.group_mono):
+    order = np.argsort(group, kind="stable")
+    filled, starts = np.unique(group[order], return_index=True)
+    grid = _Grid(centres, int(np.count_nonzero(inside)), group, n_groups, _monomials(centres),
+                 order, starts, filled)
+    for a in (grid.centres, grid.group, grid.mono, grid.order, grid.starts, grid.filled):
         a.setflags(write=False)
     return grid
 
@@ -804,7 +808,7 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
         group, n_grid_groups = _sector_bands(centres, model)
         sums = _group_sums(wc, centres, group, n_grid_groups)  # (M_near, 6, G)
     else:
-        sums = _group_sums(wc, centres, grid.group, grid.n_groups, grid.group_mono)
+        sums = _grid_group_sums(wc, grid)
     # The beyond-the-grid group, its sums scaled to the normalised weight.
     scale = np.where(beyond_ok, w_beyond / np.where(beyond_ok, beyond[:, 0], 1.0), 0.0)
     sums = np.concatenate([sums, (beyond * scale[:, None])[:, :, None]], axis=2)
@@ -1082,14 +1086,21 @@ def _group_monomials(centres: np.ndarray, group: np.ndarray, n_groups: int) -> n
                            one_hot * (cx * cy), one_hot * (cy * cy)], axis=1)
 
 
-def _group_sums(wc: np.ndarray, centres: np.ndarray, group: np.ndarray, n_groups: int,
-                group_mono: np.ndarray | None = None) -> np.ndarray:
-    """Each parent's sums of w, w z, w z zᵀ within each group of cells, shape (P, 6, G)
-    (``group_mono``: the cells' :func:`_group_monomials`, when known)."""
-    if group_mono is None:
-        group_mono = _group_monomials(centres, group, n_groups)
+def _group_sums(wc: np.ndarray, centres: np.ndarray, group: np.ndarray, n_groups: int
+                ) -> np.ndarray:
+    """Each parent's sums of w, w z, w z zᵀ within each group of cells, shape (P, 6, G)."""
     # One product (P, N) @ (N, 6G) for the six moment sums (one BLAS call, not six).
-    return (wc @ group_mono).reshape(len(wc), 6, n_groups)
+    return (wc @ _group_monomials(centres, group, n_groups)).reshape(len(wc), 6, n_groups)
+
+
+def _grid_group_sums(wc: np.ndarray, grid: _Grid) -> np.ndarray:
+    """:func:`_group_sums` on the cells of a :class:`_Grid`: each group's cells summed as
+    one run of the group-sorted cells (N·6 products, not the dense product's N·6G, and no
+    BLAS call, whose threads are slow on a loaded machine)."""
+    terms = wc[:, grid.order][:, None, :] * grid.mono[grid.order].T[None]  # (P, 6, N)
+    out = np.zeros((len(wc), 6, grid.n_groups))
+    out[:, :, grid.filled] = np.add.reduceat(terms, grid.starts, axis=2)
+    return out
 
 
 def _sums_to_components(sums: np.ndarray, g: ParentGains, mu0: np.ndarray,
