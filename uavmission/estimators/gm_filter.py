@@ -1094,12 +1094,16 @@ def _group_sums(wc: np.ndarray, centres: np.ndarray, group: np.ndarray, n_groups
 
 
 def _grid_group_sums(wc: np.ndarray, grid: _Grid) -> np.ndarray:
-    """:func:`_group_sums` on the cells of a :class:`_Grid`: each group's cells summed as
-    one run of the group-sorted cells (N·6 products, not the dense product's N·6G, and no
-    BLAS call, whose threads are slow on a loaded machine)."""
-    terms = wc[:, grid.order][:, None, :] * grid.mono[grid.order].T[None]  # (P, 6, N)
+    """:func:`_group_sums` on the cells of a :class:`_Grid`: one small product per group,
+    (P, N_g) @ (N_g, 6) on its run of the group-sorted cells — N·6 products in all, not the
+    dense product's N·6G, and each small enough for a single-threaded BLAS call (the
+    threads of the large one are slow on a loaded machine)."""
+    ws = wc[:, grid.order]
+    ms = grid.mono[grid.order]
     out = np.zeros((len(wc), 6, grid.n_groups))
-    out[:, :, grid.filled] = np.add.reduceat(terms, grid.starts, axis=2)
+    ends = [*grid.starts[1:], len(grid.order)]
+    for g, a, b in zip(grid.filled, grid.starts, ends, strict=True):
+        out[:, :, g] = ws[:, a:b] @ ms[a:b]
     return out
 
 
