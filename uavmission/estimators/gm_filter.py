@@ -826,8 +826,8 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
         # the limit's merges among siblings (reduce_groups) would then merge every split
         # parent's groups, pair by pair, down to one (the excess is at least the number of
         # merges its rows allow). That one is the merge of all its children, collapsed here
-        # at once: the same moments, equal up to round-off (bench/bench_filter.py: the
-        # mixtures of 150 steps within 4e-11 of the pairwise merges').
+        # at once: the same moments, equal up to round-off (the 150-step searches of the
+        # two thesis examples at λ = 0: components within 4e-11 of the pairwise merges').
         cand = cand[:0]
     expand = np.zeros(0, int)
     if len(cand):
