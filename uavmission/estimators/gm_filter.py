@@ -907,10 +907,7 @@ def reduce_groups(w: np.ndarray, mu: np.ndarray, P: np.ndarray, threshold: float
     # is one take of contiguous columns (strided entry views are many times slower).
     X = f.pack(w, mu, P).reshape(-1, R * G)  # (F, R·G)
     n_cost = f.n_cost
-    ia, ib = np.triu_indices(G, k=1)
-    # pair[i, j]: the column of the pair {i, j} in the cost table (the diagonal unused).
-    pair = np.zeros((G, G), dtype=int)
-    pair[ia, ib] = pair[ib, ia] = np.arange(len(ia))
+    ia, ib, pair, others = _pair_tables(G)
     rows = np.arange(R)
     active = np.ones(R, dtype=bool)
     live = X[0] > 0
@@ -927,7 +924,6 @@ def reduce_groups(w: np.ndarray, mu: np.ndarray, P: np.ndarray, threshold: float
     cost = np.full((R, len(ia)), np.inf)
     cost.reshape(-1)[ok] = f.cost(X[:n_cost].take(si, axis=1), X[:n_cost].take(sj, axis=1),
                                   ld[si], ld[sj])
-    others = np.array([np.delete(np.arange(G), i) for i in range(G)]).reshape(G, G - 1)
     for _ in range(G - 1):
         r = rows[active]
         if len(r) == 0:
@@ -964,6 +960,22 @@ def reduce_groups(w: np.ndarray, mu: np.ndarray, P: np.ndarray, threshold: float
                          ld_a[n_row], ld[so])
         cost[r[:, None], pair[a[:, None], oa]] = new
     return f.unpack(X.reshape(-1, R, G), P)
+
+
+@functools.lru_cache(maxsize=8)
+def _pair_tables(G: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The slot pairs of a row of G slots, for :func:`reduce_groups` (cached per G).
+
+    Returns (ia, ib), the pairs i < j; pair (G, G), the column of the pair {i, j} in the
+    cost table (the diagonal unused); others (G, G − 1), the slots other than each slot.
+    """
+    ia, ib = np.triu_indices(G, k=1)
+    pair = np.zeros((G, G), dtype=int)
+    pair[ia, ib] = pair[ib, ia] = np.arange(len(ia))
+    others = np.array([np.delete(np.arange(G), i) for i in range(G)]).reshape(G, G - 1)
+    for a in (ia, ib, pair, others):
+        a.setflags(write=False)
+    return ia, ib, pair, others
 
 
 class _SlotFields:
