@@ -521,13 +521,15 @@ def not_seen_grid(pos_means: np.ndarray, pos_covs: np.ndarray, sensor: np.ndarra
     left_out : int
         Cells whose centre lies inside the footprint (no Gaussian there).
     """
+    s = model.cell
     sensor = np.asarray(sensor, float)
     lo, hi = confidence_rectangle(pos_means, pos_covs, model.confidence)
     if window is not None:
         lo = np.clip(lo, sensor - window, sensor + window)
         hi = np.clip(hi, sensor - window, sensor + window)
-    grid = _grid(model, lo - sensor, hi - sensor)
-    return grid.centres + sensor, grid.left_out
+    centres = _lattice_cells(*_lattice_index_range(lo - sensor, hi - sensor, s, model.margin), s)
+    inside = np.sum(centres**2, axis=1) < model.radius**2
+    return centres[~inside] + sensor, int(np.count_nonzero(inside))
 
 
 @dataclass(frozen=True)
@@ -548,7 +550,8 @@ class _Grid:
 def _grid(model: NotSeenModel, lo: np.ndarray, hi: np.ndarray) -> _Grid:
     """The :class:`_Grid` over the sensor-relative rectangle [lo, hi] (3.34), from a cache
     keyed by its cell index range: in a search the window clips the rectangle to the same
-    grid step after step."""
+    grid step after step. (Only for rectangles within the window, so every cached grid is
+    small: :func:`not_seen_grid` builds its unclipped grids itself.)"""
     i_lo, i_hi = _lattice_index_range(lo, hi, model.cell, model.margin)
     return _grid_of_range(model, tuple(int(i) for i in i_lo), tuple(int(i) for i in i_hi))
 
