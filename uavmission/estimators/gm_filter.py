@@ -20,6 +20,7 @@ and return :class:`~uavmission.core.mixture.GaussianMixture`.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -36,10 +37,8 @@ from uavmission.estimators import (
 )
 from uavmission.estimators.reduction import (
     Components,
-    pair_merge,
-    runnalls_cost,
+    logdet_entries,
     runnalls_reduce,
-    spd_logdet,
 )
 
 _LOG_2PI = float(np.log(2.0 * np.pi))
@@ -533,6 +532,47 @@ def not_seen_grid(pos_means: np.ndarray, pos_covs: np.ndarray, sensor: np.ndarra
     return centres[~inside] + sensor, int(np.count_nonzero(inside))
 
 
+@dataclass(frozen=True)
+class _Grid:
+    """The explicit grid of :func:`not_seen_grid` (sensor-relative) and what the update
+    derives from its cells alone, computed once per grid extent (:func:`_grid`)."""
+
+    centres: np.ndarray  # (N, 2) cells outside the footprint
+    left_out: int  # cells inside it
+    group: np.ndarray  # (N,) each cell's group (_sector_bands)
+    n_groups: int
+    mono: np.ndarray  # (N, 6) the monomials [1, x, y, x², xy, y²] of each cell (_moment_sums)
+    order: np.ndarray  # (N,) the cells sorted by group
+    starts: np.ndarray  # (G',) where each non-empty group starts in that order
+    filled: np.ndarray  # (G',) those groups
+
+
+def _grid(model: NotSeenModel, lo: np.ndarray, hi: np.ndarray) -> _Grid:
+    """The :class:`_Grid` over the sensor-relative rectangle [lo, hi] (3.34), from a cache
+    keyed by its cell index range: in a search the window clips the rectangle to the same
+    grid step after step. (Only for rectangles within the window, so every cached grid is
+    small: :func:`not_seen_grid` builds its unclipped grids itself.)"""
+    i_lo, i_hi = _lattice_index_range(lo, hi, model.cell, model.margin)
+    return _grid_of_range(model, tuple(int(i) for i in i_lo), tuple(int(i) for i in i_hi))
+
+
+@functools.lru_cache(maxsize=32)
+def _grid_of_range(model: NotSeenModel, i_lo: tuple[int, ...], i_hi: tuple[int, ...]
+                   ) -> _Grid:
+    s = model.cell
+    centres = _lattice_cells(np.array(i_lo), np.array(i_hi), s)
+    inside = np.sum(centres**2, axis=1) < model.radius**2
+    centres = centres[~inside]
+    group, n_groups = _sector_bands(centres, model)
+    order = np.argsort(group, kind="stable")
+    filled, starts = np.unique(group[order], return_index=True)
+    grid = _Grid(centres, int(np.count_nonzero(inside)), group, n_groups, _monomials(centres),
+                 order, starts, filled)
+    for a in (grid.centres, grid.group, grid.mono, grid.order, grid.starts, grid.filled):
+        a.setflags(write=False)
+    return grid
+
+
 def lattice_sums(pos_means: np.ndarray, S: np.ndarray, cell: float, order: int = 2
                  ) -> np.ndarray:
     r"""Sums over the whole unbounded lattice of N(c; m, S) times 1, c and c cᵀ.
@@ -682,7 +722,9 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
       its non-empty groups are kept.
     Children of normalised weight < ``prune_weight`` are dropped; with ``max_components``
     the merges down to ``LIMIT_HEADROOM`` × that limit are done among siblings first
-    (:func:`reduce_groups`).
+    (:func:`reduce_groups`), and (d) when the mixture would hold that many components even
+    with every live parent collapsed, those merges would leave one component per parent:
+    every parent is collapsed at once.
 
     Parameters
     ----------
@@ -738,14 +780,17 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
         lw_far = log_w_all[far] + np.log(lattice_sums(pos_mu_all[far], S_all[far], s)[:, 0])
     w0, mu0, P0 = w_all[near_idx], mu_in[near_idx] - offset, P_in[near_idx]
     pos_mu, pos_P, lam_max = pos_mu_all[near_idx], pos_P_all[near_idx], lam_all[near_idx]
-    centres, _ = not_seen_grid(pos_mu, pos_P, np.zeros(2), model, model.window)
+    lo, hi = confidence_rectangle(pos_mu, pos_P, model.confidence)
+    grid = _grid(model, np.clip(lo, -model.window, model.window),
+                 np.clip(hi, -model.window, model.window))  # not_seen_grid, cached
+    centres = grid.centres
     g = parent_gains(mu0, P0, C, var * np.eye(C.shape[0]))
     # Per parent, relative to its weight: γN(c_n; Cμ, S) on the grid's cells and the hole's.
     lw_rel = child_log_weights(np.ones(len(w0)), g, centres, np.zeros(len(centres)))
     a_grid = np.exp(lw_rel)  # (M_near, N)
     a_hole = np.exp(child_log_weights(np.ones(len(w0)), g, hole, np.zeros(len(hole))))
     # The cells beyond the grid: the whole lattice minus the grid and the hole.
-    beyond = (lattice_sums(pos_mu, g.S, s) - _moment_sums(a_grid, centres)
+    beyond = (lattice_sums(pos_mu, g.S, s) - _moment_sums(a_grid, centres, grid.mono)
               - _moment_sums(a_hole, hole))
     total = np.sum(a_grid, axis=1) + beyond[:, 0]
     # Round-off of the subtraction: a few 1e-16 of the lattice's sum; below this it is none.
@@ -762,8 +807,11 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
     wc, log_norm = _normalised_children(lw, np.concatenate([lw_far, lw_beyond]), prune_weight)
     w_beyond = np.exp(lw_beyond - log_norm)
     w_beyond[w_beyond < prune_weight] = 0.0
-    group, n_grid_groups = _sector_bands(centres, model)
-    sums = _group_sums(wc, centres, group, n_grid_groups)  # (M_near, 6, G)
+    if keep_hole > 0.0:
+        group, n_grid_groups = _sector_bands(centres, model)
+        sums = _group_sums(wc, centres, group, n_grid_groups)  # (M_near, 6, G)
+    else:
+        sums = _grid_group_sums(wc, grid)
     # The beyond-the-grid group, its sums scaled to the normalised weight.
     scale = np.where(beyond_ok, w_beyond / np.where(beyond_ok, beyond[:, 0], 1.0), 0.0)
     sums = np.concatenate([sums, (beyond * scale[:, None])[:, :, None]], axis=2)
@@ -774,6 +822,16 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
     _, mu_all, P_all = _sums_to_components(sums.sum(axis=2, keepdims=True), g, mu0)
     mu_all, P_all = mu_all[:, 0], P_all[:, 0]
     cand = np.flatnonzero(~smooth & live)
+    w_far = np.exp(lw_far - log_norm)
+    if (max_components is not None and len(w_far) + int(np.count_nonzero(live))
+            >= int(np.ceil(LIMIT_HEADROOM * max_components))):
+        # (d) Even with every live parent collapsed the mixture holds the limit or more:
+        # the limit's merges among siblings (reduce_groups) would then merge every split
+        # parent's groups, pair by pair, down to one (the excess is at least the number of
+        # merges its rows allow). That one is the merge of all its children, collapsed here
+        # at once: the same moments, equal up to round-off (the 150-step searches of the
+        # two thesis examples at λ = 0: components within 4e-11 of the pairwise merges').
+        cand = cand[:0]
     expand = np.zeros(0, int)
     if len(cand):
         gw, mu_g, P_g = _sums_to_components(sums[cand], g, mu0, cand)
@@ -785,7 +843,6 @@ def not_seen_update(belief: GaussianMixture, sensor: np.ndarray, model: NotSeenM
         expand = cand[split]
     collapse = live.copy()
     collapse[expand] = False
-    w_far = np.exp(lw_far - log_norm)
     out_w = [w_far, W[collapse]]
     out_mu = [mu_in[far], mu_all[collapse] + offset]
     out_P = [P_in[far], P_all[collapse]]
@@ -822,6 +879,11 @@ def reduce_groups(w: np.ndarray, mu: np.ndarray, P: np.ndarray, threshold: float
     in a vectorised pass, instead of one O(M) global merge each. It stops when no row
     merges.
 
+    The slots are held field-major (:class:`_SlotFields`): every gather of a pass is one
+    fancy-indexing call for all fields, and the costs and merges are the arithmetic of
+    :func:`~uavmission.estimators.reduction.runnalls_cost` and
+    :func:`~uavmission.estimators.reduction.pair_merge` entry by entry (the same numbers).
+
     Parameters
     ----------
     w : numpy.ndarray
@@ -841,34 +903,30 @@ def reduce_groups(w: np.ndarray, mu: np.ndarray, P: np.ndarray, threshold: float
         Copies of the inputs after the merges: merged-away slots at weight 0, each merge
         (3.22) in its pair's first slot.
     """
-    w, mu, P = w.copy(), mu.copy(), P.copy()
     R, G = w.shape
-    ia, ib = np.triu_indices(G, k=1)
-    # pair[i, j]: the column of the pair {i, j} in the cost table (the diagonal unused).
-    pair = np.zeros((G, G), dtype=int)
-    pair[ia, ib] = pair[ib, ia] = np.arange(len(ia))
+    # Exactly symmetric covariances (the not-seen update's) need only their lower triangle.
+    f = _SlotFields(mu.shape[-1], symmetric=bool(np.array_equal(P, np.swapaxes(P, -1, -2))))
+    # Field-major and flat: slot (row r, group g) is column r·G + g, and every gather below
+    # is one take of contiguous columns (strided entry views are many times slower).
+    X = f.pack(w, mu, P).reshape(-1, R * G)  # (F, R·G)
+    n_cost = f.n_cost
+    ia, ib, pair, others = _pair_tables(G)
     rows = np.arange(R)
     active = np.ones(R, dtype=bool)
+    live = X[0] > 0
     # log|Σ| per slot, kept up to date after each merge (not recomputed per pair).
-    ld = np.where(w > 0, spd_logdet(np.where((w > 0)[..., None, None], P, np.eye(P.shape[-1]))),
-                  0.0)
-
-    def costs(r: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
-        """Costs (3.23) of the pairs (i, j) of rows r, shapes (R', n); inf with an empty
-        slot."""
-        rr = np.broadcast_to(r[:, None], i.shape)
-        ok = (w[rr, i] > 0) & (w[rr, j] > 0)
-        out = np.full(i.shape, np.inf)
-        # Only the pairs of two live slots are computed (gathered flat).
-        rk, ik, jk = rr[ok], i[ok], j[ok]
-        out[ok] = runnalls_cost(w[rk, ik], mu[rk, ik], P[rk, ik], w[rk, jk], mu[rk, jk],
-                                P[rk, jk], ld[rk, ik], ld[rk, jk])
-        return out
-
-    # The table is built once; after a merge into slot a (slot b emptied) only a's pairs
-    # change and b's become inf: G − 1 costs per merge, not all ½G(G − 1) again.
-    cost = costs(rows, np.broadcast_to(ia, (R, len(ia))), np.broadcast_to(ib, (R, len(ib))))
-    others = np.array([np.delete(np.arange(G), i) for i in range(G)]).reshape(G, G - 1)
+    ld = np.zeros(R * G)
+    ld[live] = f.logdet(X[:n_cost, live])
+    # The table is built once, for the pairs of two live slots; after a merge into slot a
+    # (slot b emptied) only a's pairs change and b's become inf: G − 1 costs per merge,
+    # not all ½G(G − 1) again.
+    si = (rows[:, None] * G + ia).ravel()
+    sj = (rows[:, None] * G + ib).ravel()
+    ok = live[si] & live[sj]
+    si, sj = si[ok], sj[ok]
+    cost = np.full((R, len(ia)), np.inf)
+    cost.reshape(-1)[ok] = f.cost(X[:n_cost].take(si, axis=1), X[:n_cost].take(sj, axis=1),
+                                  ld[si], ld[sj])
     for _ in range(G - 1):
         r = rows[active]
         if len(r) == 0:
@@ -889,34 +947,179 @@ def reduce_groups(w: np.ndarray, mu: np.ndarray, P: np.ndarray, threshold: float
         if len(r) == 0:
             break
         a, b = ia[k], ib[k]
-        wn, mn, cn = pair_merge(w[r, a], mu[r, a], P[r, a], w[r, b], mu[r, b], P[r, b])
-        w[r, a], mu[r, a], P[r, a] = wn, mn, cn
-        ld[r, a] = spd_logdet(cn)
-        w[r, b] = 0.0
+        sa, sb = r * G + a, r * G + b
+        merged = f.merge(X.take(sa, axis=1), X.take(sb, axis=1))  # (3.22), into slot a
+        X[:, sa] = merged
+        ld[sa] = ld_a = f.logdet(merged)
+        X[0, sb] = 0.0
         cost[r[:, None], pair[b[:, None], others[b]]] = np.inf
-        oa = others[a]
-        cost[r[:, None], pair[a[:, None], oa]] = costs(r, np.broadcast_to(a[:, None], oa.shape),
-                                                       oa)
-    return w, mu, P
+        # The new pairs (a, o) with the live slots o of each merged row, a first.
+        oa = others[a]  # (n, G − 1)
+        so = r[:, None] * G + oa
+        ok = X[0].take(so) > 0
+        n_row, so = np.nonzero(ok)[0], so[ok]
+        new = np.full(oa.shape, np.inf)
+        new[ok] = f.cost(merged[:n_cost].take(n_row, axis=1), X[:n_cost].take(so, axis=1),
+                         ld_a[n_row], ld[so])
+        cost[r[:, None], pair[a[:, None], oa]] = new
+    return f.unpack(X.reshape(-1, R, G), P)
 
 
-def _moment_sums(a: np.ndarray, centres: np.ndarray) -> np.ndarray:
-    """Per row of weights a (P, N) over cells (N, 2): Σ a, Σ a x, Σ a y, Σ a x², Σ a xy,
-    Σ a y², shape (P, 6)."""
+@functools.lru_cache(maxsize=8)
+def _pair_tables(G: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The slot pairs of a row of G slots, for :func:`reduce_groups` (cached per G).
+
+    Returns (ia, ib), the pairs i < j; pair (G, G), the column of the pair {i, j} in the
+    cost table (the diagonal unused); others (G, G − 1), the slots other than each slot.
+    """
+    ia, ib = np.triu_indices(G, k=1)
+    pair = np.zeros((G, G), dtype=int)
+    pair[ia, ib] = pair[ib, ia] = np.arange(len(ia))
+    others = np.array([np.delete(np.arange(G), i) for i in range(G)]).reshape(G, G - 1)
+    for a in (ia, ib, pair, others):
+        a.setflags(write=False)
+    return ia, ib, pair, others
+
+
+class _SlotFields:
+    """Mixture slots stored field-major for :func:`reduce_groups`: one array (F, ...) whose
+    fields are the weight, the d mean entries, the covariance's lower triangle (row by row)
+    and then, unless the covariances are exactly symmetric, its strict upper triangle.
+
+    The cost (3.23) reads only the first :attr:`n_cost` fields (weight, mean, lower
+    triangle), as :func:`~uavmission.estimators.reduction.runnalls_cost` reads the lower
+    triangle; the merge (3.22) reads both triangles, as
+    :func:`~uavmission.estimators.reduction.pair_merge`'s symmetrisation does (of exactly
+    symmetric matrices it gives the lower triangle's entries unchanged). Both work on all
+    the triangle's entries at once (one operation on a (T, ...) block, not one per entry),
+    with the element-wise arithmetic of those functions.
+    """
+
+    def __init__(self, d: int, symmetric: bool = False) -> None:
+        self.d = d
+        self.symmetric = symmetric
+        low = [(k, l) for k in range(d) for l in range(k + 1)]
+        off = [(k, l) for k, l in low if l != k]
+        self.entries = low if symmetric else low + [(l, k) for k, l in off]
+        self.n_cost = 1 + d + len(low)
+        self.low = slice(1 + d, self.n_cost)  # the lower triangle's fields
+        self.k = np.array([k for k, _ in low])  # each lower entry's row and column
+        self.l = np.array([l for _, l in low])
+        # The strict lower entries (positions within the triangle) and their mirror fields.
+        self.off = np.array([n for n, (k, l) in enumerate(low) if l != k], dtype=int)
+        self.up = slice(self.n_cost, 1 + d + len(self.entries))
+        self.index = {kl: 1 + d + n for n, kl in enumerate(self.entries)}
+        if symmetric:
+            self.index.update({(l, k): self.index[(k, l)] for k, l in low})
+
+    def pack(self, w: np.ndarray, mu: np.ndarray, P: np.ndarray) -> np.ndarray:
+        """The fields of slots given as weights (...), means (..., d), covariances (..., d, d)."""
+        d = self.d
+        X = np.empty((1 + d + len(self.entries), *w.shape))
+        X[0] = w
+        X[1:1 + d] = np.moveaxis(mu, -1, 0)
+        for k, l in self.entries:
+            X[self.index[(k, l)]] = P[..., k, l]
+        return X
+
+    def unpack(self, X: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Weights, means and covariances of the fields (a copy of ``P`` filled in)."""
+        d = self.d
+        Pout = np.empty_like(P)
+        for (k, l), n in self.index.items():
+            Pout[..., k, l] = X[n]
+        return X[0].copy(), np.moveaxis(X[1:1 + d], 0, -1).copy(), Pout
+
+    def logdet(self, X: np.ndarray) -> np.ndarray:
+        """log|Σ| of the slots (:func:`~uavmission.estimators.reduction.spd_logdet`)."""
+        return self._logdet_low(X[self.low])
+
+    def _logdet_low(self, low: np.ndarray) -> np.ndarray:
+        d = self.d
+        return logdet_entries([[low[k * (k + 1) // 2 + l] if l <= k else None
+                                for l in range(d)] for k in range(d)])
+
+    def cost(self, Xi: np.ndarray, Xj: np.ndarray, ldi: np.ndarray, ldj: np.ndarray
+             ) -> np.ndarray:
+        """(3.23) of the slot pairs (i, j): runnalls_cost's arithmetic, entry by entry."""
+        d = self.d
+        wi, wj = Xi[0], Xj[0]
+        wsum = wi + wj
+        a = wi / wsum
+        b = wj / wsum
+        ab = a * b
+        dm = Xi[1:1 + d] - Xj[1:1 + d]
+        # a Σ_i + b Σ_j + a b (μ_i − μ_j)(μ_i − μ_j)ᵀ on the lower triangle (3.22)
+        ldm = self._logdet_low(a * Xi[self.low] + b * Xj[self.low]
+                               + ab * dm[self.k] * dm[self.l])
+        return np.maximum(0.5 * ((wi + wj) * ldm - wi * ldi - wj * ldj), 0.0)
+
+    def merge(self, Xi: np.ndarray, Xj: np.ndarray) -> np.ndarray:
+        """(3.22) of the slot pairs (i, j): pair_merge's arithmetic, entry by entry."""
+        d = self.d
+        out = np.empty_like(Xi)
+        wi, wj = Xi[0], Xj[0]
+        wsum = wi + wj
+        a = wi / wsum
+        b = wj / wsum
+        ab = a * b
+        out[0] = wsum
+        out[1:1 + d] = a * Xi[1:1 + d] + b * Xj[1:1 + d]
+        dm = Xi[1:1 + d] - Xj[1:1 + d]
+        # Σ = a Σ_i + b Σ_j + a b (μ_i − μ_j)(μ_i − μ_j)ᵀ
+        low = a * Xi[self.low] + b * Xj[self.low] + ab * (dm[self.k] * dm[self.l])
+        if not self.symmetric:
+            # pair_merge's symmetrisation ½(Σ + Σᵀ) of the strict lower entries
+            k, l = self.k[self.off], self.l[self.off]
+            up = a * Xi[self.up] + b * Xj[self.up] + ab * (dm[l] * dm[k])
+            low[self.off] = 0.5 * (low[self.off] + up)
+            out[self.up] = low[self.off]
+        out[self.low] = low
+        return out
+
+
+def _monomials(centres: np.ndarray) -> np.ndarray:
+    """[1, x, y, x², xy, y²] of each cell (N, 2), shape (N, 6)."""
     x, y = centres[:, 0], centres[:, 1]
-    return a @ np.column_stack([np.ones_like(x), x, y, x * x, x * y, y * y])
+    return np.column_stack([np.ones_like(x), x, y, x * x, x * y, y * y])
+
+
+def _moment_sums(a: np.ndarray, centres: np.ndarray, mono: np.ndarray | None = None
+                 ) -> np.ndarray:
+    """Per row of weights a (P, N) over cells (N, 2): Σ a, Σ a x, Σ a y, Σ a x², Σ a xy,
+    Σ a y², shape (P, 6) (``mono``: the cells' :func:`_monomials`, when known)."""
+    return a @ (_monomials(centres) if mono is None else mono)
+
+
+def _group_monomials(centres: np.ndarray, group: np.ndarray, n_groups: int) -> np.ndarray:
+    """The cells' :func:`_monomials` split by group: column k·G + g is monomial k on the
+    cells of group g and 0 elsewhere, shape (N, 6G)."""
+    one_hot = np.zeros((len(centres), n_groups))
+    one_hot[np.arange(len(centres)), group] = 1.0
+    cx, cy = centres[:, 0:1], centres[:, 1:2]
+    return np.concatenate([one_hot, one_hot * cx, one_hot * cy, one_hot * (cx * cx),
+                           one_hot * (cx * cy), one_hot * (cy * cy)], axis=1)
 
 
 def _group_sums(wc: np.ndarray, centres: np.ndarray, group: np.ndarray, n_groups: int
                 ) -> np.ndarray:
     """Each parent's sums of w, w z, w z zᵀ within each group of cells, shape (P, 6, G)."""
-    one_hot = np.zeros((len(centres), n_groups))
-    one_hot[np.arange(len(centres)), group] = 1.0
-    cx, cy = centres[:, 0:1], centres[:, 1:2]
     # One product (P, N) @ (N, 6G) for the six moment sums (one BLAS call, not six).
-    return (wc @ np.concatenate([one_hot, one_hot * cx, one_hot * cy, one_hot * (cx * cx),
-                                 one_hot * (cx * cy), one_hot * (cy * cy)], axis=1)
-            ).reshape(len(wc), 6, n_groups)
+    return (wc @ _group_monomials(centres, group, n_groups)).reshape(len(wc), 6, n_groups)
+
+
+def _grid_group_sums(wc: np.ndarray, grid: _Grid) -> np.ndarray:
+    """:func:`_group_sums` on the cells of a :class:`_Grid`: one small product per group,
+    (P, N_g) @ (N_g, 6) on its run of the group-sorted cells — N·6 products in all, not the
+    dense product's N·6G, and each small enough for a single-threaded BLAS call (the
+    threads of the large one are slow on a loaded machine)."""
+    ws = wc[:, grid.order]
+    ms = grid.mono[grid.order]
+    out = np.zeros((len(wc), 6, grid.n_groups))
+    ends = [*grid.starts[1:], len(grid.order)]
+    for g, a, b in zip(grid.filled, grid.starts, ends, strict=True):
+        out[:, :, g] = ws[:, a:b] @ ms[a:b]
+    return out
 
 
 def _sums_to_components(sums: np.ndarray, g: ParentGains, mu0: np.ndarray,
@@ -942,11 +1145,21 @@ def _sums_to_components(sums: np.ndarray, g: ParentGains, mu0: np.ndarray,
     sxx, syy = np.maximum(sxx, 0.0), np.maximum(syy, 0.0)
     lim = np.sqrt(sxx * syy)
     sxy = np.clip(sxy, -lim, lim)
-    zbar = np.stack([mx, my], axis=-1)  # (P, G, 2)
-    zcov = np.stack([np.stack([sxx, sxy], -1), np.stack([sxy, syy], -1)], -2)  # (P, G, 2, 2)
     K = g.K[idx]  # (P, d, 2)
-    mu = mu0[idx][:, None, :] + np.einsum("pdy,pky->pkd", K, zbar - g.Cmu[idx][:, None, :])
-    P = g.P_post[idx][:, None] + np.einsum("pdy,pkyz,pez->pkde", K, zcov, K)
+    Cmu = g.Cmu[idx]
+    # K (z̄ − Cμ) and K Cov(z) Kᵀ written out over the two measurement axes y, z: the
+    # products and sums in einsum's order ("pdy,pky->pkd", "pdy,pkyz,pez->pkde"), so the
+    # numbers are the same, without its generic loop.
+    e = (mx - Cmu[:, 0:1], my - Cmu[:, 1:2])  # (P, G) each: z̄ − Cμ
+    zcov = ((sxx, sxy), (sxy, syy))
+    Kd = [K[:, None, :, y] for y in range(2)]  # (P, 1, d): K's column y, as rows d
+    Ke = [K[:, None, None, :, y] for y in range(2)]  # (P, 1, 1, d): as columns e
+    mu = mu0[idx][:, None, :] + (Kd[0] * e[0][..., None] + Kd[1] * e[1][..., None])
+    quad = 0.0
+    for y in range(2):
+        for z in range(2):
+            quad = quad + Kd[y][..., None] * zcov[y][z][..., None, None] * Ke[z]
+    P = g.P_post[idx][:, None] + quad
     return gw, mu, _sym(P)
 
 

@@ -23,6 +23,7 @@ merge costs O(M) instead of a full O(M²) recomputation.
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import numpy as np
@@ -160,6 +161,26 @@ def spd_logdet(c: np.ndarray) -> np.ndarray:
                             for k in range(d)])  # type: ignore[list-item]
 
 
+def logdet_entries(entry: list[list[np.ndarray | None]]) -> np.ndarray:
+    """log|S| of a batch of SPD matrices given entry by entry (the lower triangle).
+
+    The batched Cholesky factorisation of :func:`spd_logdet`, for callers that hold the
+    matrices' entries as separate arrays (field-major storage).
+
+    Parameters
+    ----------
+    entry : list of list of numpy.ndarray
+        ``entry[k][l]`` for l ≤ k: the (k, l) entries, all of one shape (...); the entries
+        above the diagonal are not read (None is fine).
+
+    Returns
+    -------
+    numpy.ndarray
+        log-determinants, shape (...); inf where a matrix is not positive definite.
+    """
+    return _logdet_entries(entry)  # type: ignore[arg-type]
+
+
 def _logdet_entries(entry: list[list[np.ndarray]]) -> np.ndarray:
     """log|S| of a batch of SPD matrices given entry-wise (entry[k][l] arrays, k ≥ l).
 
@@ -281,26 +302,43 @@ def runnalls_cost(wi: np.ndarray, mi: np.ndarray, ci: np.ndarray,
     return np.maximum(cost, 0.0)
 
 
+@functools.lru_cache(maxsize=8)
+def _lower(d: int) -> tuple[np.ndarray, np.ndarray]:
+    """Row and column of each lower-triangle entry of a d × d matrix, row by row (cached:
+    the merge loop asks once per merge)."""
+    k, l = np.tril_indices(d)
+    k.setflags(write=False)
+    l.setflags(write=False)
+    return k, l
+
+
+def _triangle(low: np.ndarray, d: int) -> list[list[np.ndarray | None]]:
+    """The lower-triangle rows ``low`` (T, ...) (order of :func:`_lower`) as entry[k][l]."""
+    return [[low[k * (k + 1) // 2 + l] if l <= k else None for l in range(d)]
+            for k in range(d)]
+
+
 def _bank_costs(i: np.ndarray, j: np.ndarray, w: np.ndarray, muT: np.ndarray,
-                cT: np.ndarray, ld: np.ndarray, d: int) -> np.ndarray:
+                cL: np.ndarray, ld: np.ndarray, d: int) -> np.ndarray:
     """(3.23) for index pairs (i, j) from a bank of components stored entry-major.
 
-    ``muT`` (d, M) and ``cT`` (d·d, M) hold means and covariances with the component index
-    last, so every gather below is a contiguous 1-D take.
+    ``muT`` (d, M) and ``cL`` (T, M) hold the means and the covariances' lower triangles
+    (:func:`_lower`) with the component index last, so every gather below is a contiguous
+    take, and each step is one operation on all T entries.
     """
     wi, wj = w[i], w[j]
     wsum = wi + wj
     a = wi / wsum
     b = wj / wsum
     ab = a * b
-    dm = [muT[k, i] - muT[k, j] for k in range(d)]
-    entry = [[a * cT[k * d + l, i] + b * cT[k * d + l, j] + ab * dm[k] * dm[l]
-              if l <= k else None for l in range(d)] for k in range(d)]
-    ldm = _logdet_entries(entry)  # type: ignore[arg-type]
+    dm = muT.take(i, axis=1) - muT.take(j, axis=1)
+    k, l = _lower(d)
+    low = a * cL.take(i, axis=1) + b * cL.take(j, axis=1) + ab * dm[k] * dm[l]
+    ldm = _logdet_entries(_triangle(low, d))  # type: ignore[arg-type]
     return np.maximum(0.5 * (wsum * ldm - wi * ld[i] - wj * ld[j]), 0.0)
 
 
-def _row_costs(i: int, j: np.ndarray, w: np.ndarray, muT: np.ndarray, cT: np.ndarray,
+def _row_costs(i: int, j: np.ndarray, w: np.ndarray, muT: np.ndarray, cL: np.ndarray,
                ld: np.ndarray, d: int) -> np.ndarray:
     """(3.23) of component ``i`` against components ``j``: :func:`_bank_costs` with i fixed.
 
@@ -313,13 +351,48 @@ def _row_costs(i: int, j: np.ndarray, w: np.ndarray, muT: np.ndarray, cT: np.nda
     b = wj / wsum
     a = 1.0 - b
     ab = a * b
-    mi = muT[:, i]
-    ci = cT[:, i]
-    dm = [muT[k].take(j) - mi[k] for k in range(d)]
-    entry = [[ci[k * d + l] + b * (cT[k * d + l].take(j) - ci[k * d + l]) + ab * dm[k] * dm[l]
-              if l <= k else None for l in range(d)] for k in range(d)]
-    ldm = _logdet_entries(entry)  # type: ignore[arg-type]
+    ci = cL[:, i:i + 1]
+    dm = muT.take(j, axis=1) - muT[:, i:i + 1]
+    k, l = _lower(d)
+    low = ci + b * (cL.take(j, axis=1) - ci) + ab * dm[k] * dm[l]
+    ldm = _logdet_entries(_triangle(low, d))  # type: ignore[arg-type]
     return np.maximum(0.5 * (wsum * ldm - wi * ld[i] - wj * ld[j]), 0.0)
+
+
+def cost_lower_bound(wi: np.ndarray, muTi: np.ndarray, tri: np.ndarray,
+                     wj: np.ndarray, muTj: np.ndarray, trj: np.ndarray) -> np.ndarray:
+    r"""A cheap lower bound on Runnalls' cost (3.23) of merging i and j.
+
+    With a = w_i / (w_i + w_j), b = 1 − a, d = μ_i − μ_j and M = aΣ_i + bΣ_j,
+    Σ_ij = M + ab d dᵀ, so log|Σ_ij| = log|M| + log(1 + ab dᵀM⁻¹d); log|M| ≥
+    a log|Σ_i| + b log|Σ_j| (log-det is concave) and dᵀM⁻¹d ≥ |d|² / λ_max(M) ≥
+    |d|² / max(tr Σ_i, tr Σ_j). Hence
+
+    .. math::
+
+        c_{ij} \ge \tfrac12 (w_i + w_j) \log\left(1 + ab \frac{|\boldsymbol{\mu}_i
+        - \boldsymbol{\mu}_j|^2}{\max(\operatorname{tr}\boldsymbol{\Sigma}_i,
+        \operatorname{tr}\boldsymbol{\Sigma}_j)}\right)
+
+    Parameters
+    ----------
+    wi, wj : numpy.ndarray
+        Weights, shape (n,).
+    muTi, muTj : numpy.ndarray
+        Means with the component index last, shape (d, n).
+    tri, trj : numpy.ndarray
+        Traces of the covariances, shape (n,).
+
+    Returns
+    -------
+    numpy.ndarray
+        The bound, shape (n,); ≥ 0.
+    """
+    wsum = wi + wj
+    a = wi / wsum
+    b = wj / wsum
+    dd = np.sum((muTi - muTj) ** 2, axis=0)
+    return 0.5 * wsum * np.log1p(a * b * dd / np.maximum(tri, trj))
 
 
 def prune(weights: np.ndarray, means: np.ndarray, covs: np.ndarray,
@@ -403,19 +476,35 @@ def runnalls_reduce(weights: np.ndarray, means: np.ndarray, covs: np.ndarray, *,
     lo = min(min_components, max_components)
     if m <= lo:
         return Components(w * total, mu.copy(), cov.copy())
+    if m <= max_components and threshold <= 0.0:
+        # Only the threshold rule could merge, and no cost (3.23) is below λ = 0.
+        return Components(w * total, mu.copy(), _sym(cov))
     mu = mu.copy()
     cov = cov.copy()
     ld = spd_logdet(cov)
     active = np.ones(m, dtype=bool)
     d = mu.shape[1]
     muT = np.ascontiguousarray(mu.T)
-    cT = np.ascontiguousarray(cov.reshape(m, d * d).T)
+    lk, ll = _lower(d)
+    cL = np.ascontiguousarray(cov[:, lk, ll].T)  # (T, M): the lower triangles
+    tr = np.trace(cov, axis1=1, axis2=2)
 
     # Full cost matrix once: ½M(M−1) pairs, mirrored; inf on the diagonal.
     cost = np.full((m, m), np.inf)
     iu, ju = np.triu_indices(m, k=1)
+    if m <= max_components:
+        # Only the threshold rule merges (M never exceeds M_max): a pair whose lower bound
+        # clears λ (with a margin far above round-off) is never merged, and its cost is
+        # left at inf. Every cost below λ is still in the table, and the least one is all
+        # the loop reads, so the merges are the same; a merged component's costs are all
+        # computed (below).
+        cut = threshold * (1.0 + 1e-6) + 1e-12
+        bound = cost_lower_bound(w[iu], muT.take(iu, axis=1), tr[iu], w[ju],
+                                 muT.take(ju, axis=1), tr[ju])
+        maybe = bound <= cut
+        iu, ju = iu[maybe], ju[maybe]
     if len(iu):
-        cu = _bank_costs(iu, ju, w, muT, cT, ld, d)
+        cu = _bank_costs(iu, ju, w, muT, cL, ld, d)
         cost[iu, ju] = cu
         cost[ju, iu] = cu
     row_arg = np.argmin(cost, axis=1)
@@ -436,7 +525,7 @@ def runnalls_reduce(weights: np.ndarray, means: np.ndarray, covs: np.ndarray, *,
         wn, mn, cn = pair_merge(w[i], mu[i], cov[i], w[j], mu[j], cov[j])
         w[i], mu[i], cov[i] = wn, mn, cn
         muT[:, i] = mn
-        cT[:, i] = cn.reshape(-1)
+        cL[:, i] = cn[lk, ll]
         ld[i] = spd_logdet(cn)
         active[j] = False
         w[j] = 0.0
@@ -448,7 +537,7 @@ def runnalls_reduce(weights: np.ndarray, means: np.ndarray, covs: np.ndarray, *,
         others = np.flatnonzero(active)
         others = others[others != i]
         if len(others):
-            new = _row_costs(i, others, w, muT, cT, ld, d)
+            new = _row_costs(i, others, w, muT, cL, ld, d)
             cost[i, others] = new
             cost[others, i] = new
         row_arg[i] = int(np.argmin(cost[i]))
