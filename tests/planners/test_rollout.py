@@ -190,6 +190,22 @@ def test_rollout_tail_values_the_map_the_plan_leaves_from_where_it_ends():
     assert np.all(points_in_polygon(X[:, :2], prob.area))
 
 
+def test_rollout_tail_is_not_used_on_a_map_of_one_region():
+    one = GaussianMixture(np.array([0.5, 0.5]), np.array([[8.0, 8.0], [10.0, 9.0]]),
+                          np.array([2 * np.eye(2), 2 * np.eye(2)]))
+    prob = _problem(30.0)
+    prob = CoverageProblem(mixture=one, radius=R, max_speed=V, max_accel=A_MAX,
+                           sample_time=TS, duration=30.0, start=prob.start,
+                           bounds=prob.bounds, cell_size=0.1, area=prob.area)
+    planner = make_planner(PlannerSettings(duration=30.0))
+    planner.reset(prob)
+    assert planner._router is None
+    assert planner._fly(prob.start.astype(float), planner._n)[3] == 0.0
+    # Four separated components: four regions, the tail valued.
+    planner.reset(_problem(30.0))
+    assert planner._router is not None and planner._router.n_regions == 4
+
+
 def _four_total(prob: CoverageProblem) -> float:
     g = GreedyPlanner()
     g.reset(prob)

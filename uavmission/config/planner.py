@@ -340,7 +340,8 @@ class RolloutSettings(_Strict):
         "candidate's end, valued by the whole-map route model from where the candidate "
         "leaves the vehicle (dimensionless; 0 = a candidate is valued by its horizon "
         "alone, which fell below the greedy on coverage-scattered; 0.5 and 1 measured "
-        "on every multi-component bundled mission, docs/benchmarks.md).",
+        "on every multi-component bundled mission, docs/benchmarks.md; not used on a map "
+        "of one region).",
     )
 
 

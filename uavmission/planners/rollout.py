@@ -22,9 +22,9 @@ with c_j the mass covered by the plan's sample j (what it holds at its end stays
 until T), plus, with ``tail_weight`` w > 0, what the rest of the mission can still add
 from the plan's end: w times the whole-map route's modelled area under H(t)
 (:meth:`RoutePlanner.plan` on the greedy's grid as the plan leaves it, from the plan's last
-position over the time left, in samples). Without it a plan is valued only by what it
-covers within ``horizon``; with it, a plan that ends near mass still to be swept is worth
-more than one that ends far from it.
+position over the time left, in samples) on a map of two or more regions. Without it a
+plan is valued only by what it covers within ``horizon``; with it, a plan that ends near
+mass still to be swept is worth more than one that ends far from it.
 
 The candidate replaces the stored plan when it scores more than the stored plan's
 remainder; otherwise the stored plan goes on. Its next control is applied.
@@ -129,6 +129,11 @@ class RolloutPlanner:
             self._router = RoutePlanner(_GreedyGrid(self.greedy), problem.mixture,
                                         problem.max_speed, problem.max_accel,
                                         efficiency=self.sweep_efficiency, dt=1.0)
+            if self._router.n_regions < 2:
+                # One region: no order to value, only the rest of one sweep, which the
+                # route's model sees more coarsely than the rollout (on the L field it
+                # cost 0.02 of mean coverage and doubled the p95; docs/benchmarks.md).
+                self._router = None
 
     def observe(self, state: np.ndarray) -> None:
         """Record a position flown without planning (a slice of the plan flown between
