@@ -200,6 +200,7 @@ def flown_table(examples: list[str], seeds: list[int], duration: float | None,
     print("| example | found DI / quad | in view DI (median) | in view quad (median) | "
           "difference (goal ≤ 0.02) |")
     print("|---|---|---|---|---|")
+    paired: list[tuple[str, list[tuple[int, float, float]]]] = []
     for name in examples:
         di, qd = [], []
         for s in seeds:
@@ -215,6 +216,23 @@ def flown_table(examples: list[str], seeds: list[int], duration: float | None,
         mb = float(np.median(b)) if b else float("nan")
         print(f"| {name} | {len(a)} / {len(b)} of {len(seeds)} | {ma:.3f} | {mb:.3f} | "
               f"{abs(ma - mb):.3f} |", flush=True)
+        paired.append((name, [(s, x["in_view_fraction"], y["in_view_fraction"])
+                              for s, x, y in zip(seeds, di, qd, strict=True)
+                              if x["found"] and y["found"]]))
+    print("\n# Paired: seeds found by both plants, in-view DI − quadrotor per seed\n")
+    print("| example | seeds found by both | in view DI (median) | in view quad (median) | "
+          "DI − quad (median) | DI − quad (mean) | worst seed (DI − quad) |")
+    print("|---|---|---|---|---|---|---|")
+    for name, rows in paired:
+        if not rows:
+            print(f"| {name} | 0 | — | — | — | — | — |", flush=True)
+            continue
+        d = np.array([x - y for _, x, y in rows])
+        w = int(np.argmax(d))
+        print(f"| {name} | {len(rows)} ({', '.join(str(s) for s, _, _ in rows)}) | "
+              f"{np.median([x for _, x, _ in rows]):.3f} | "
+              f"{np.median([y for _, _, y in rows]):.3f} | {np.median(d):.3f} | "
+              f"{np.mean(d):.3f} | seed {rows[w][0]}: {d[w]:.3f} |", flush=True)
 
 
 def turning_table(seeds: list[int], duration: float | None) -> None:
