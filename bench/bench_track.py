@@ -76,7 +76,7 @@ def solve_ms(st) -> float:
 
 def run_one(path: Path, seed: int, duration: float | None, max_components: int | None = None,
             objective: str | None = None, mpc: dict | None = None,
-            search_planner: str | None = None) -> dict:
+            search_planner: str | None = None, common_paths: bool = False) -> dict:
     mission = load_mission(path).mission
     target = target_settings(mission)
     if search_planner is not None:
@@ -89,7 +89,8 @@ def run_one(path: Path, seed: int, duration: float | None, max_components: int |
         target = _with_mpc(target, update)
     setup = make_setup(mission, target, max_components=max_components)
     duration = float(mission.planner.duration) if duration is None else duration
-    steps = track_loop(setup.parts, int(round(duration / setup.Ts)), seed)
+    steps = track_loop(setup.parts, int(round(duration / setup.Ts)), seed,
+                       common_paths=common_paths)
     fig = track_figures(steps, setup.radius)
     # Search phase (before the first detection): the belief is at its largest there.
     search = [st for st in steps[: next((i for i, st in enumerate(steps) if st.target.detected),
@@ -170,9 +171,12 @@ def smoothness_table(examples: list[str], seeds: list[int], weights: list[str],
 
 
 def flown_in_view(path: Path, seed: int, duration: float | None, plant: str = "quadrotor",
-                  mpc: dict | None = None) -> dict:
+                  mpc: dict | None = None, common_paths: bool = False,
+                  simulation: dict | None = None) -> dict:
     """One search-and-track run flown on ``plant`` in calm air without GPS error
-    (``mpc``: target.mpc overrides)."""
+    (``mpc``: target.mpc overrides; ``simulation``: Simulation fields, e.g.
+    ``{"feed_forward": {"lead": 0.15}}``; ``common_paths``: the measurement noise on its
+    own stream, the target's path then the seed's alone)."""
     from uavmission.api.track import _flight_parts, tracking_loop
     from uavmission.config.simulation import Simulation
     from uavmission.runner.sinks import RecordList
@@ -180,9 +184,11 @@ def flown_in_view(path: Path, seed: int, duration: float | None, plant: str = "q
     loaded = load_mission(path)
     mission = loaded.mission
     parts = track_parts(mission, _with_mpc(target_settings(mission), mpc), duration=duration)
-    parts, flight = _flight_parts(loaded, parts, Simulation(plant=plant, seed=seed))
+    sim = Simulation.model_validate({**(simulation or {}), "plant": plant, "seed": seed})
+    parts, flight = _flight_parts(loaded, parts, sim)
     rows = RecordList()
-    outcome = tracking_loop(parts, seed, [rows], flight=flight).run()
+    outcome = tracking_loop(parts, seed, [rows], flight=flight,
+                            common_paths=common_paths).run()
     if outcome.failure is not None:
         raise outcome.failure
     fig = track_figures(rows.records[:-1], parts.problem.radius)
@@ -192,11 +198,18 @@ def flown_in_view(path: Path, seed: int, duration: float | None, plant: str = "q
 
 
 def flown_table(examples: list[str], seeds: list[int], duration: float | None,
-                overrides: dict | None = None) -> None:
+                overrides: dict | None = None, *, common_paths: bool = False,
+                quad_overrides: dict | None = None, simulation: dict | None = None) -> None:
     """Issue 19 item 4: in-view fraction on the quadrotor in calm air against the double
-    integrator (the planning model), same seeds, same run (``overrides``: target.mpc)."""
+    integrator (the planning model), same seeds, same run (``overrides``: target.mpc of
+    both; ``quad_overrides``: target.mpc of the quadrotor's runs only; ``simulation``:
+    the quadrotor's Simulation fields; ``common_paths``: both chase the same target path
+    per seed), then the paired per-seed differences over the seeds both found."""
     print(f"\n# Flown: in-view fraction, double integrator vs quadrotor (calm, no GPS "
-          f"error), {len(seeds)} seeds per example, overrides {overrides or 'none'}\n")
+          f"error), {len(seeds)} seeds per example, overrides {overrides or 'none'}, "
+          f"quadrotor-only overrides {quad_overrides or 'none'}, simulation "
+          f"{simulation or 'default'}, target paths "
+          f"{'common to both plants' if common_paths else 'the default stream'}\n")
     print("| example | found DI / quad | in view DI (median) | in view quad (median) | "
           "difference (goal ≤ 0.02) |")
     print("|---|---|---|---|---|")
@@ -204,9 +217,11 @@ def flown_table(examples: list[str], seeds: list[int], duration: float | None,
     for name in examples:
         di, qd = [], []
         for s in seeds:
-            di.append(run_one(ROOT / "missions" / name, s, duration, mpc=overrides))
+            di.append(run_one(ROOT / "missions" / name, s, duration, mpc=overrides,
+                              common_paths=common_paths))
             qd.append(flown_in_view(ROOT / "missions" / name, s, duration,
-                                    mpc=overrides))
+                                    mpc={**(overrides or {}), **(quad_overrides or {})},
+                                    common_paths=common_paths, simulation=simulation))
             print(f"<!-- {name} seed {s}: DI first {di[-1]['first_detection_s']} in view "
                   f"{di[-1]['in_view_fraction']}; quad first {qd[-1]['first_detection_s']} "
                   f"in view {qd[-1]['in_view_fraction']} -->", flush=True)
@@ -664,6 +679,13 @@ def main() -> None:
                     "target.mpc override sets (the first is the reference)")
     ap.add_argument("--flown", action="store_true",
                     help="only the double integrator vs quadrotor (calm) in-view table")
+    ap.add_argument("--common-paths", action="store_true",
+                    help="--flown: the measurement noise on its own stream, so both plants "
+                    "chase the same target path on a seed")
+    ap.add_argument("--quad-mpc", action="append", default=[], metavar="KEY=VALUE",
+                    help="--flown: a target.mpc override of the quadrotor's runs only")
+    ap.add_argument("--lead", type=float, default=None,
+                    help="--flown: the quadrotor's simulation.feed_forward.lead (s)")
     ap.add_argument("--turning", action="store_true",
                     help="only the turning-target mission's region table")
     ap.add_argument("--search", action="store_true",
@@ -683,8 +705,14 @@ def main() -> None:
         return
     if args.flown or args.turning:
         if args.flown:
+            quad = dict(kv.split("=", 1) for kv in args.quad_mpc)
             flown_table([e for e in args.examples.split(",") if e], seeds, args.duration,
-                        {k: smoothness_variant(f"{k}={v}")[1][k] for k, v in overrides.items()})
+                        {k: smoothness_variant(f"{k}={v}")[1][k] for k, v in overrides.items()},
+                        common_paths=args.common_paths,
+                        quad_overrides={k: smoothness_variant(f"{k}={v}")[1][k]
+                                        for k, v in quad.items()},
+                        simulation=None if args.lead is None else
+                        {"feed_forward": {"lead": args.lead}})
         if args.turning:
             turning_table(seeds, args.duration)
         return

@@ -103,12 +103,17 @@ class TargetScenario:
         Keep the filter's wall time (False: NaN).
     motion : TargetMotion, optional
         A nonlinear true motion (the coordinated turn, state [x, y, vx, vy, ω]); None: A.
+    measurement_rng : numpy.random.Generator, optional
+        A stream of its own for the measurement noise, so the target's path does not
+        depend on when it was seen (two UAVs on the same seed then chase the same
+        target); None: ``rng``'s (the default, a draw after each detection).
     """
 
     def __init__(self, truth: np.ndarray, A: np.ndarray, noise: ProcessNoise, R: np.ndarray,
                  filt: GMFilter, prior: GaussianMixture, radius: float,
                  rng: np.random.Generator, region_rng: np.random.Generator,
-                 timing: bool = True, motion: Any = None) -> None:
+                 timing: bool = True, motion: Any = None,
+                 measurement_rng: np.random.Generator | None = None) -> None:
         self.truth = np.asarray(truth, float)
         self.A, self.noise, self.R = A, noise, R
         self.motion = motion
@@ -116,6 +121,7 @@ class TargetScenario:
         self.belief = prior
         self.radius = float(radius)
         self.rng, self.region_rng = rng, region_rng
+        self.measurement_rng = rng if measurement_rng is None else measurement_rng
         self.timing = timing
 
     def observe(self, uav: np.ndarray, estimate: np.ndarray) -> TargetStep:
@@ -135,7 +141,7 @@ class TargetScenario:
         truth = self.truth
         y = None
         if float(np.hypot(*(truth[:2] - uav[:2]))) < self.radius:  # (3.3)
-            y = truth[:2] + self.rng.multivariate_normal(np.zeros(2), self.R)  # (3.4)
+            y = truth[:2] + self.measurement_rng.multivariate_normal(np.zeros(2), self.R)  # (3.4)
         t0 = time.perf_counter()
         self.belief = self.filt.reduce(self.filt.update(self.belief, estimate[:2], y))
         f_ms = 1000.0 * (time.perf_counter() - t0) if self.timing else float("nan")

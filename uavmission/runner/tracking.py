@@ -165,7 +165,8 @@ def head_start(parts: TrackParts, prior: GaussianMixture, truth: np.ndarray,
 def tracking_loop(parts: TrackParts, seed: int, sinks: list[Any], *, timing: bool = True,
                   counts: LoopCounts | None = None, stop: Any = None,
                   progress: Progress | None = None, build_mpc: bool = True,
-                  flight: FlightParts | None = None) -> ClosedLoop:
+                  flight: FlightParts | None = None, common_paths: bool = False
+                  ) -> ClosedLoop:
     """The closed loop of a search-and-track run.
 
     Random streams (``seed``): the initial truth (if sampled), the target's disturbance
@@ -196,6 +197,11 @@ def tracking_loop(parts: TrackParts, seed: int, sinks: list[Any], *, timing: boo
         A flown vehicle (the quadrotor, wind, navigation error): the estimate drives the
         filter's footprint and the planner, the truth decides the detections; None: the
         planning model (3.40) flown exactly.
+    common_paths : bool
+        Draw the measurement noise from a stream of its own (``[seed, 2]``), so the
+        target's path depends on the seed only, not on when it was seen: runs of two
+        vehicles or planners on one seed chase the same target (the bench's paired
+        comparison). False (the default): the one stream above.
 
     Returns
     -------
@@ -209,7 +215,9 @@ def tracking_loop(parts: TrackParts, seed: int, sinks: list[Any], *, timing: boo
     scenario = TargetScenario(truth, parts.filter.A, parts.filter.noise, parts.filter.R,
                               parts.filter, prior, p.radius, rng,
                               np.random.default_rng([seed, 1]), timing,
-                              motion=parts.filter.motion)
+                              motion=parts.filter.motion,
+                              measurement_rng=(np.random.default_rng([seed, 2])
+                                               if common_paths else None))
     counts = counts or LoopCounts()
     loop: ClosedLoop
     f = flight
@@ -228,8 +236,8 @@ def tracking_loop(parts: TrackParts, seed: int, sinks: list[Any], *, timing: boo
     return loop
 
 
-def track_loop(parts: TrackParts, steps: int, seed: int, *, timing: bool = True
-               ) -> list[StepRecord]:
+def track_loop(parts: TrackParts, steps: int, seed: int, *, timing: bool = True,
+               common_paths: bool = False) -> list[StepRecord]:
     """Run the search-and-track loop for ``steps`` samples without I/O (deterministic).
 
     Parameters
@@ -242,6 +250,8 @@ def track_loop(parts: TrackParts, steps: int, seed: int, *, timing: bool = True
         The run's seed.
     timing : bool
         Keep wall-clock times.
+    common_paths : bool
+        The measurement noise on a stream of its own (see :func:`tracking_loop`).
 
     Returns
     -------
@@ -249,7 +259,7 @@ def track_loop(parts: TrackParts, steps: int, seed: int, *, timing: bool = True
         One per sample (the closing row left out).
     """
     rows = RecordList()
-    loop = tracking_loop(parts, seed, [rows], timing=timing)
+    loop = tracking_loop(parts, seed, [rows], timing=timing, common_paths=common_paths)
     loop.K = int(steps)
     outcome = loop.run()
     if outcome.failure is not None:
