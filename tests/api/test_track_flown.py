@@ -164,3 +164,63 @@ def test_smoothing_gate_must_rise() -> None:
                                                                                           0.9)
     with pytest.raises(Exception, match="smoothing_gate"):
         TrackingMPC.model_validate({"smoothing_gate": [0.9, 0.5]})
+
+
+def _flown_rows(loaded, plant: str, common_paths: bool = True, steps: int | None = None):
+    from uavmission.api.track import _flight_parts
+    from uavmission.config.simulation import Simulation
+    from uavmission.runner.sinks import RecordList
+
+    m = loaded.mission
+    parts, flight = _flight_parts(loaded, track_parts(m, target_settings(m)),
+                                  Simulation(plant=plant, seed=3))
+    rows = RecordList()
+    loop = tracking_loop(parts, 3, [rows], flight=flight, common_paths=common_paths)
+    if steps is not None:
+        loop.K = steps
+    out = loop.run()
+    assert out.failure is None
+    return parts, rows.records[:-1]
+
+
+def test_inner_loop_lag_is_the_quadrotors_only_and_smooths_its_plan() -> None:
+    lagged = _mission(mpc="{components: 3, inner_loop_lag: 0.15}")
+    m = lagged.mission
+    # the planning model flown exactly ignores it: today's commands
+    np.testing.assert_allclose(np.array([s.accel for s in track_loop(
+        track_parts(m, target_settings(m)), 12, seed=3)]), TODAY, rtol=0, atol=1e-9)
+    parts_q, lag_rows = _flown_rows(lagged, "quadrotor")
+    assert parts_q.inner_loop_lag == 0.15 and parts_q.mpc().lag == 0.15
+    parts_d, _ = _flown_rows(lagged, "double-integrator", steps=2)
+    assert parts_d.inner_loop_lag == 0.0
+    parts_p, plain_rows = _flown_rows(_mission(), "quadrotor")
+    assert parts_p.inner_loop_lag == 0.0
+    # the plan's first acceleration (what the reference feeds forward) is continuous
+    # with the lag: from rest it cannot jump to a_max, and it changes less per sample
+    def first(rows):
+        return np.array([r.solve.control for r in rows])
+
+    lag_u, plain_u = first(lag_rows), first(plain_rows)
+    beta, a_max = np.exp(-0.1 / 0.15), parts_q.problem.max_accel
+    assert np.linalg.norm(lag_u[0]) <= a_max * (1 - 0.15 * (1 - beta) / 0.1) + 1e-6
+    assert _du_rms(lag_u) < 0.8 * _du_rms(plain_u)
+
+
+def test_common_paths_give_two_runs_of_a_seed_the_same_target() -> None:
+    # The measurement noise on its own stream: the truth depends on the seed only, so two
+    # UAVs that see the target at different samples (here: two starts) chase the same
+    # target; on the one default stream each detection's draw moves the target's path.
+    def run(start: str, common: bool):
+        m = load_mission_text(MISSION.replace("TX", "1.5").replace(
+            "start: {position: [1.0, 1.0]}", f"start: {{position: {start}}}"),
+            "tiny.yaml").mission
+        steps = track_loop(track_parts(m, target_settings(m)), 15, seed=3,
+                           common_paths=common)
+        return ([s.target.detected for s in steps], np.array([s.target.truth
+                                                               for s in steps]))
+
+    (near, t_near), (far, t_far) = run("[1.0, 1.0]", True), run("[-1.0, -1.0]", True)
+    assert near != far
+    np.testing.assert_array_equal(t_near, t_far)
+    (_, d_near), (_, d_far) = run("[1.0, 1.0]", False), run("[-1.0, -1.0]", False)
+    assert not np.array_equal(d_near, d_far)

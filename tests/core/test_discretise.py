@@ -96,3 +96,29 @@ def test_rk4_on_double_integrator_matches_zoh() -> None:
 
     x0, u = np.array([1.0, 2.0, -0.5, 0.3]), np.array([0.4, -1.0])
     np.testing.assert_allclose(rk4_step(f, x0, u, 0.1), a @ x0 + b @ u, rtol=1e-14)
+
+
+def test_lagged_double_integrator_is_the_lag_behind_the_double_integrator() -> None:
+    from uavmission.core.discretise import lagged_double_integrator
+
+    ts, tau = 0.1, 0.15
+    A, B = lagged_double_integrator(ts, tau)
+    beta = np.exp(-ts / tau)
+    # a_{k+1} = β a_k + (1 − β) u_k, independent of p and v
+    np.testing.assert_allclose(A[4:, :4], 0.0, atol=1e-15)
+    np.testing.assert_allclose(A[4:, 4:], beta * np.eye(2), rtol=1e-12)
+    np.testing.assert_allclose(B[4:], (1 - beta) * np.eye(2), rtol=1e-12)
+    # the closed form of one sample from a_0 under the command u held over it
+    a0, u = np.array([1.0, -2.0]), np.array([-3.0, 0.5])
+    x = A @ np.r_[0.0, 0.0, 0.5, 0.0, a0] + B @ u
+    dv = u * ts + (a0 - u) * tau * (1 - beta)
+    dp = np.array([0.5, 0.0]) * ts + u * ts**2 / 2 + (a0 - u) * tau * (ts - tau * (1 - beta))
+    np.testing.assert_allclose(x[2:4], np.array([0.5, 0.0]) + dv, rtol=1e-10)
+    np.testing.assert_allclose(x[:2], dp, rtol=1e-10)
+    # a fast lag tends to the double integrator
+    A0, B0 = lagged_double_integrator(ts, 1e-5)
+    Ad, Bd = double_integrator(ts)
+    np.testing.assert_allclose(A0[:4, :4], Ad, atol=1e-12)
+    np.testing.assert_allclose(B0[:4], Bd, atol=1e-5)
+    with pytest.raises(ValueError):
+        lagged_double_integrator(ts, 0.0)

@@ -376,3 +376,39 @@ def test_smoothing_gate_is_full_on_the_target_and_off_near_the_edge() -> None:
     away[:, 1] += np.linspace(0.15, 0.95, planner.N)
     assert planner.smoothing_weight(planner.join(np.zeros((6, 2)), away), p) == 0.0
     assert planner.last_gate == 0.0
+
+
+def test_inner_loop_lag_predicts_a_continuous_acceleration() -> None:
+    # With τ > 0 the prediction is the double integrator behind ȧ = (u − a)/τ: from rest
+    # (a_0 = 0) the first sample's mean acceleration is at most a_max (1 − τ(1 − β)/Ts),
+    # the predicted path is the lag model's rollout of the plan's commands, and a_k is
+    # carried to the next sample.
+    from uavmission.core.discretise import lagged_double_integrator
+
+    tau = 0.15
+    lagged = TrackingMPC(TrackingProblem(radius=1.0, max_speed=4.0, max_accel=4.0,
+                                         sample_time=TS, horizon=6, target_matrix=A,
+                                         noise=NOISE, slots=3, inner_loop_lag=tau))
+    plain = TrackingMPC(TrackingProblem(radius=1.0, max_speed=4.0, max_accel=4.0,
+                                        sample_time=TS, horizon=6, target_matrix=A,
+                                        noise=NOISE, slots=3))
+    x = np.array([1.0, 1.0, 0.0, 0.0])
+    b = belief([8.0, 5.0, 0.0, 0.0], pos_var=0.3)
+    beta = math.exp(-TS / tau)
+    r_lag, r_plain = lagged.step(x, b), plain.step(x, b)
+    assert r_lag.success and r_plain.success
+    assert np.linalg.norm(r_plain.control) == pytest.approx(4.0, rel=1e-3)  # bang
+    assert np.linalg.norm(r_lag.control) <= 4.0 * (1 - tau * (1 - beta) / TS) + 1e-6
+    np.testing.assert_allclose(r_lag.control, (r_lag.predicted[1, 2:] - x[2:]) / TS,
+                               atol=1e-9)
+    # the predicted path is the lag model's, from a_0 = 0, under the plan's commands
+    U, X = lagged.split(lagged._last.w)
+    Al, Bl = lagged_double_integrator(TS, tau)
+    z = np.r_[x, 0.0, 0.0]
+    for j in range(lagged.N):
+        z = Al @ z + Bl @ U[j]
+        np.testing.assert_allclose(X[j], z[:4], atol=1e-6)
+    # the realised acceleration carried to the next sample: the first command through the lag
+    np.testing.assert_allclose(lagged._a, (1 - beta) * U[0], atol=1e-12)
+    # the lag adds two parameters (a_0) and nothing else; off, the NLP is today's
+    assert len(lagged.parameters(x, b)) == len(plain.parameters(x, b)) + 2

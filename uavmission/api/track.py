@@ -247,7 +247,8 @@ def _summary(loaded: LoadedMission, target: Target, seed: int, problem: Any,
 def _flight_parts(loaded: LoadedMission, parts: TrackParts, sim: Any
                   ) -> tuple[TrackParts, FlightParts]:
     """The flown vehicle, its navigation error and wind (``api.simulate``'s), and the
-    parts planned on the keep-in shapes shrunk by the navigation margin."""
+    parts planned on the keep-in shapes shrunk by the navigation margin (on the quadrotor
+    with ``target.mpc.inner_loop_lag``'s prediction)."""
     from dataclasses import replace
 
     from uavmission.api.simulate import _feed_forward, _vehicle
@@ -261,7 +262,9 @@ def _flight_parts(loaded: LoadedMission, parts: TrackParts, sim: Any
     vehicle, nav_error, wind = _vehicle(sim, problem, loaded, altitude)
     ref = Reference(altitude, problem.sample_time, _feed_forward(sim, vehicle),
                     sim.controller.to_gains())
-    return replace(parts, problem=problem), FlightParts(
+    lag = (float(getattr(parts.target.mpc, "inner_loop_lag", 0.0))
+           if sim.plant == "quadrotor" else 0.0)
+    return replace(parts, problem=problem, inner_loop_lag=lag), FlightParts(
         vehicle, Navigation(nav_error), wind, ref, mission_envelope(flown, loaded.mission))
 
 

@@ -278,6 +278,14 @@ class TrackingMPC(_Strict):
         3.0, description="Pull of the last predicted position toward the smoothed belief's "
         "best mode while the density where the UAV is stays below 1/m² (per m); 0 = off."
     )
+    inner_loop_lag: NonNegativeFloat = Field(
+        0.0, le=1.0, description="τ (s, beyond the thesis), used only when the mission is "
+        "flown on the quadrotor (`simulate --plant quadrotor`; the double integrator flies "
+        "the plan exactly and ignores it): the MPC predicts with the double integrator "
+        "behind a first-order lag ȧ = (u − a)/τ of the realised acceleration, carried from "
+        "sample to sample, so the planned acceleration is continuous as the attitude loop "
+        "makes it; 0 = off."
+    )
 
 
     @model_validator(mode="after")

@@ -96,6 +96,52 @@ def double_integrator(Ts: float, dim: int = 2) -> tuple[np.ndarray, np.ndarray]:
     return A, B
 
 
+def lagged_double_integrator(Ts: float, tau: float, dim: int = 2
+                             ) -> tuple[np.ndarray, np.ndarray]:
+    r"""Exact ZOH discretisation of the double integrator behind a first-order lag.
+
+    The realised acceleration a follows the command u with time constant τ, the state is
+    [p, v, a] (``dim`` axes each):
+
+    .. math::
+
+        \dot{\mathbf{p}} = \mathbf{v}, \qquad \dot{\mathbf{v}} = \mathbf{a}, \qquad
+        \dot{\mathbf{a}} = (\mathbf{u} - \mathbf{a}) / \tau
+
+    discretised by :func:`zoh_discretise`. The acceleration rows do not depend on p or v:
+    a_{k+1} = β a_k + (1 − β) u_k, β = e^{−T_s/τ}. As τ → 0 the [p, v] rows tend to
+    :func:`double_integrator`.
+
+    Parameters
+    ----------
+    Ts : float
+        Sample time T_s (s), > 0.
+    tau : float
+        Lag time constant τ (s), > 0.
+    dim : int, optional
+        Number of axes (default 2: the horizontal plane).
+
+    Returns
+    -------
+    A : numpy.ndarray
+        State matrix, shape (3 dim, 3 dim), state [p, v, a].
+    B : numpy.ndarray
+        Input matrix, shape (3 dim, dim).
+
+    Raises
+    ------
+    ValueError
+        If the sample time or the time constant is not positive.
+    """
+    if not (np.isfinite(tau) and tau > 0):
+        raise ValueError("lag time constant must be positive")
+    eye = np.eye(dim)
+    zero = np.zeros((dim, dim))
+    Ac = np.block([[zero, eye, zero], [zero, zero, eye], [zero, zero, -eye / tau]])
+    Bc = np.vstack([zero, zero, eye / tau])
+    return zoh_discretise(Ac, Bc, Ts)
+
+
 def rk4_step(
     f: Callable[[np.ndarray, np.ndarray], np.ndarray],
     x: np.ndarray,

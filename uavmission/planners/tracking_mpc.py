@@ -68,7 +68,7 @@ import casadi as ca
 import numpy as np
 from scipy.special import logsumexp
 
-from uavmission.core.discretise import double_integrator
+from uavmission.core.discretise import double_integrator, lagged_double_integrator
 from uavmission.core.mixture import GaussianMixture
 from uavmission.errors import RunError
 from uavmission.estimators.gm_filter import ProcessNoise, predict_linear_arrays
@@ -147,6 +147,11 @@ class TrackingProblem:
     # :class:`~uavmission.planners.search_route.RouteSettings`; None: the MPC's own search.
     search: Any = None
     search_tolerance: float = 0.25  # m: edge radius of the route's points while following
+    # τ of the inner loop's lag (s, beyond the thesis): the prediction is the double
+    # integrator behind ȧ = (u − a)/τ, the realised acceleration a a state carried from
+    # sample to sample (the plan's acceleration is continuous, as a multirotor's attitude
+    # loop makes it); 0 = off, the double integrator (3.40) exactly.
+    inner_loop_lag: float = 0.0
     tol: float = 1e-6
     max_iter: int = 100
     first_max_iter: int = 500
@@ -155,7 +160,7 @@ class TrackingProblem:
     def from_settings(cls, mpc: Any, *, radius: float, max_speed: float, max_accel: float,
                       sample_time: float, horizon: int, target_matrix: np.ndarray,
                       noise: ProcessNoise, motion: Any = None,
-                      search: Any = None) -> TrackingProblem:
+                      search: Any = None, inner_loop_lag: float = 0.0) -> TrackingProblem:
         """The problem from a mission's ``target.mpc`` section and the UAV's numbers.
 
         Parameters
@@ -181,6 +186,10 @@ class TrackingProblem:
         search : uavmission.config.target.Search, optional
             The mission's ``target.search`` section; ``planner: route`` makes the MPC
             follow the route search while the target is not in view.
+        inner_loop_lag : float
+            τ of the inner loop's lag (s); 0: the double integrator. The caller decides
+            whether the flown vehicle has one (``target.mpc.inner_loop_lag`` is applied
+            on the quadrotor only).
 
         Returns
         -------
@@ -211,7 +220,8 @@ class TrackingProblem:
                    smoothing_gate=tuple(getattr(mpc, "smoothing_gate", (0.8, 0.95))),
                    tracking_centring=float(getattr(mpc, "tracking_centring", 0.0)),
                    tracking_velocity=float(getattr(mpc, "tracking_velocity", 0.0)),
-                   motion=motion, search=route, search_tolerance=tolerance)
+                   motion=motion, search=route, search_tolerance=tolerance,
+                   inner_loop_lag=float(inner_loop_lag))
 
 
 @dataclass
@@ -422,6 +432,13 @@ class TrackingMPC:
         self.Ks = max(1, int(problem.guidance_slots))
         self.Ts = float(problem.sample_time)
         self.A, self.B = double_integrator(self.Ts)
+        self.lag = float(problem.inner_loop_lag)
+        if self.lag > 0:
+            # [p, v, a] behind the lag: x_{j+1} = A_l [x_j; a_j] + B_l u_j (4 rows),
+            # a_{j+1} = β a_j + (1 − β) u_j.
+            Al, Bl = lagged_double_integrator(self.Ts, self.lag)
+            self.A_lag, self.B_lag = Al[:4], Bl[:4]
+            self.beta = float(Al[4, 4])
         self.route = None
         if problem.search is not None:
             from uavmission.planners.search_route import RoutePlanner
@@ -441,7 +458,10 @@ class TrackingMPC:
         pr = self.problem
         w = ca.SX.sym("w", 6 * n)  # [u_0..u_{N-1}, x_1..x_N]
         ks = self.Ks
-        p = ca.SX.sym("p", 4 + n * k * _PER_SLOT + ks * _PER_SLOT + _SMOOTH + 4 + 4 * n + 2)
+        n_cen = 4 * n + 2
+        lagged = self.lag > 0
+        p = ca.SX.sym("p", 4 + n * k * _PER_SLOT + ks * _PER_SLOT + _SMOOTH + 4 + n_cen
+                      + (2 if lagged else 0))  # a_0 last, with the lag
         U = ca.reshape(w[: 2 * n], 2, n)
         X = ca.reshape(w[2 * n :], 4, n)
         x0 = p[:4]
@@ -452,7 +472,8 @@ class TrackingMPC:
         attr = p[off + ks * _PER_SLOT + _SMOOTH : off + ks * _PER_SLOT + _SMOOTH + 4]
         # [gain, ax, ay, κ_v]; then the in-view centring: the stages' belief means and
         # mean velocities, ρ_c, ρ_v
-        cen = p[off + ks * _PER_SLOT + _SMOOTH + 4 :]
+        c0 = off + ks * _PER_SLOT + _SMOOTH + 4
+        cen = p[c0 : c0 + n_cen]
         centre = ca.reshape(cen[: 2 * n], 2, n)
         cvel = ca.reshape(cen[2 * n : 4 * n], 2, n)
         A, B = ca.DM(self.A), ca.DM(self.B)
@@ -461,6 +482,9 @@ class TrackingMPC:
         edge_terms = []
         g = []
         prev = x0
+        acc = p[c0 + n_cen :] if lagged else None  # the realised acceleration a_j
+        if lagged:
+            Al, Bl = ca.DM(self.A_lag), ca.DM(self.B_lag)
         for j in range(n):
             xn = X[:, j]
             for c in range(k):
@@ -474,7 +498,12 @@ class TrackingMPC:
                 # Edge form: log w − softplus((d² − r²)/(2 r s)), softplus written stably.
                 e = (dx * dx + dy * dy - s[4] * s[4]) * s[3] / (2 * s[4])
                 edge_terms.append(s[0] - ca.fmax(e, 0) - ca.log(1 + ca.exp(-ca.fabs(e))))
-            g += [xn - (A @ prev + B @ U[:, j]),
+            if lagged:
+                model = Al @ ca.vertcat(prev, acc) + Bl @ U[:, j]
+                acc = self.beta * acc + (1.0 - self.beta) * U[:, j]
+            else:
+                model = A @ prev + B @ U[:, j]
+            g += [xn - model,
                   xn[2] ** 2 + xn[3] ** 2,
                   U[0, j] ** 2 + U[1, j] ** 2]
             prev = xn
@@ -570,6 +599,7 @@ class TrackingMPC:
         self.last_params: np.ndarray | None = None
         self.last_gate: float | None = None  # the in-view smoothing gate of the last sample
         self._u_prev = np.zeros(2)  # the last command u_{−1} (the UAV starts unaccelerated)
+        self._a = np.zeros(2)  # the realised acceleration a_k behind the lag (at rest)
         if self.route is not None:
             self.route.reset()
 
@@ -582,9 +612,16 @@ class TrackingMPC:
         return np.concatenate([np.ravel(U), np.ravel(X)])
 
     def rollout(self, x: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """States x_1..x_n (n, 4) under commands U (n, 2) from x (with the lag: from the
+        carried acceleration a_k)."""
         out = np.empty((len(U), 4))
+        a = self._a
         for j, u in enumerate(U):
-            x = self.A @ x + self.B @ u
+            if self.lag > 0:
+                x = self.A_lag @ np.concatenate([x, a]) + self.B_lag @ u
+                a = self.beta * a + (1.0 - self.beta) * u
+            else:
+                x = self.A @ x + self.B @ u
             out[j] = x
         return out
 
@@ -616,8 +653,9 @@ class TrackingMPC:
             guide, attr = guidance_parameters(stages[-1], self.Ks, self.N, pr, slot,
                                               np.asarray(state, float))
         smooth = np.array([*self._u_prev, pr.control_change_weight])
+        lag = [self._a] if self.lag > 0 else []
         return np.concatenate([np.asarray(state, float), slot.reshape(-1), guide.reshape(-1),
-                               smooth, attr, self._centring(stages, kind, belief)])
+                               smooth, attr, self._centring(stages, kind, belief), *lag])
 
     @property
     def _smooth_index(self) -> int:
@@ -737,6 +775,10 @@ class TrackingMPC:
             res = self._fallback(x, status, it)
         res.solve_time_s = time.perf_counter() - t0
         self._u_prev = np.asarray(res.control, float).copy()
+        if self.lag > 0:
+            # The realised acceleration at the next sample: the first command through the
+            # lag (``res.control`` is the first sample's mean realised acceleration).
+            self._a = self.beta * self._a + (1.0 - self.beta) * self._u0
         return res
 
     def _call(self, form: str, kind: str, guess: np.ndarray, params: np.ndarray,
@@ -757,8 +799,12 @@ class TrackingMPC:
 
     def _result(self, x: np.ndarray, U: np.ndarray, X: np.ndarray, ok: bool, status: str,
                 it: int, objective: float) -> StepResult:
+        """The step's result; with the lag the control is the first sample's mean
+        realised acceleration (Δv/Ts of the prediction), what the vehicle is to fly."""
         pr = self.problem
-        u = project_control(U[0], x[2:], pr.max_accel, pr.max_speed, self.Ts)
+        self._u0 = np.asarray(U[0], float).copy()
+        first = (X[0, 2:] - x[2:]) / self.Ts if self.lag > 0 else U[0]
+        u = project_control(first, x[2:], pr.max_accel, pr.max_speed, self.Ts)
         return StepResult(control=u, predicted=np.vstack([x, X]), success=ok, status=status,
                           iterations=it, objective=objective)
 

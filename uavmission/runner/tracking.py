@@ -43,12 +43,16 @@ class TrackParts:
         The Bayes filter.
     horizon : int
         N of the tracking MPC.
+    inner_loop_lag : float
+        τ of the flown vehicle's inner-loop lag the MPC predicts with (s); 0: the double
+        integrator (the planning model flown exactly).
     """
 
     problem: CoverageProblem
     target: Target
     filter: GMFilter
     horizon: int
+    inner_loop_lag: float = 0.0
 
     @property
     def prior(self) -> GaussianMixture:
@@ -67,7 +71,7 @@ class TrackParts:
             self.target.mpc, radius=p.radius, max_speed=p.max_speed, max_accel=p.max_accel,
             sample_time=p.sample_time, horizon=self.horizon, target_matrix=self.filter.A,
             noise=self.filter.noise, motion=self.filter.motion,
-            search=getattr(self.target, "search", None)))
+            search=getattr(self.target, "search", None), inner_loop_lag=self.inner_loop_lag))
 
 
 @dataclass(frozen=True)
