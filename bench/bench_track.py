@@ -197,56 +197,82 @@ def flown_in_view(path: Path, seed: int, duration: float | None, plant: str = "q
     return fig
 
 
+def quad_variant(item: str) -> tuple[str, dict, dict | None]:
+    """A ``--quad-variant`` item ``key=value+key=value``: target.mpc overrides of the
+    quadrotor's runs, ``lead=`` the quadrotor's simulation.feed_forward.lead (s)."""
+    mpc: dict = {}
+    sim: dict | None = None
+    for kv in item.split("+"):
+        key, value = kv.split("=", 1)
+        if key == "lead":
+            sim = {"feed_forward": {"lead": float(value)}}
+        else:
+            mpc.update(smoothness_variant(kv)[1])
+    return item, mpc, sim
+
+
 def flown_table(examples: list[str], seeds: list[int], duration: float | None,
                 overrides: dict | None = None, *, common_paths: bool = False,
-                quad_overrides: dict | None = None, simulation: dict | None = None) -> None:
+                quad_overrides: dict | None = None, simulation: dict | None = None,
+                variants: list[tuple[str, dict, dict | None]] | None = None) -> None:
     """Issue 19 item 4: in-view fraction on the quadrotor in calm air against the double
     integrator (the planning model), same seeds, same run (``overrides``: target.mpc of
     both; ``quad_overrides``: target.mpc of the quadrotor's runs only; ``simulation``:
     the quadrotor's Simulation fields; ``common_paths``: both chase the same target path
-    per seed), then the paired per-seed differences over the seeds both found."""
+    per seed; ``variants``: further quadrotor runs per seed, (label, target.mpc
+    overrides, Simulation fields), each a row of its own), then the paired per-seed
+    differences over the seeds both found."""
     print(f"\n# Flown: in-view fraction, double integrator vs quadrotor (calm, no GPS "
           f"error), {len(seeds)} seeds per example, overrides {overrides or 'none'}, "
           f"quadrotor-only overrides {quad_overrides or 'none'}, simulation "
           f"{simulation or 'default'}, target paths "
           f"{'common to both plants' if common_paths else 'the default stream'}\n")
+    quads = [("quad", quad_overrides or {}, simulation), *(variants or [])]
     print("| example | found DI / quad | in view DI (median) | in view quad (median) | "
-          "difference (goal ≤ 0.02) |")
-    print("|---|---|---|---|---|")
-    paired: list[tuple[str, list[tuple[int, float, float]]]] = []
+          "difference (goal ≤ 0.02) |" + (" quadrotor |" if variants else ""))
+    print("|---|---|---|---|---|" + ("---|" if variants else ""))
+    paired: list[tuple[str, str, list[tuple[int, float, float]]]] = []
     for name in examples:
-        di, qd = [], []
+        di: list[dict] = []
+        qd: list[list[dict]] = [[] for _ in quads]
         for s in seeds:
             di.append(run_one(ROOT / "missions" / name, s, duration, mpc=overrides,
                               common_paths=common_paths))
-            qd.append(flown_in_view(ROOT / "missions" / name, s, duration,
-                                    mpc={**(overrides or {}), **(quad_overrides or {})},
-                                    common_paths=common_paths, simulation=simulation))
+            for runs, (_, q_mpc, q_sim) in zip(qd, quads, strict=True):
+                runs.append(flown_in_view(ROOT / "missions" / name, s, duration,
+                                          mpc={**(overrides or {}), **q_mpc},
+                                          common_paths=common_paths, simulation=q_sim))
             print(f"<!-- {name} seed {s}: DI first {di[-1]['first_detection_s']} in view "
-                  f"{di[-1]['in_view_fraction']}; quad first {qd[-1]['first_detection_s']} "
-                  f"in view {qd[-1]['in_view_fraction']} -->", flush=True)
+                  f"{di[-1]['in_view_fraction']}; " + "; ".join(
+                      f"{label} first {runs[-1]['first_detection_s']} in view "
+                      f"{runs[-1]['in_view_fraction']}"
+                      for runs, (label, _, _) in zip(qd, quads, strict=True)) + " -->",
+                  flush=True)
         a = [r["in_view_fraction"] for r in di if r["found"]]
-        b = [r["in_view_fraction"] for r in qd if r["found"]]
         ma = float(np.median(a)) if a else float("nan")
-        mb = float(np.median(b)) if b else float("nan")
-        print(f"| {name} | {len(a)} / {len(b)} of {len(seeds)} | {ma:.3f} | {mb:.3f} | "
-              f"{abs(ma - mb):.3f} |", flush=True)
-        paired.append((name, [(s, x["in_view_fraction"], y["in_view_fraction"])
-                              for s, x, y in zip(seeds, di, qd, strict=True)
-                              if x["found"] and y["found"]]))
+        for runs, (label, _, _) in zip(qd, quads, strict=True):
+            b = [r["in_view_fraction"] for r in runs if r["found"]]
+            mb = float(np.median(b)) if b else float("nan")
+            print(f"| {name} | {len(a)} / {len(b)} of {len(seeds)} | {ma:.3f} | {mb:.3f} | "
+                  f"{abs(ma - mb):.3f} |" + (f" {label} |" if variants else ""), flush=True)
+            paired.append((name, label, [
+                (s, x["in_view_fraction"], y["in_view_fraction"])
+                for s, x, y in zip(seeds, di, runs, strict=True) if x["found"] and y["found"]]))
     print("\n# Paired: seeds found by both plants, in-view DI − quadrotor per seed\n")
-    print("| example | seeds found by both | in view DI (median) | in view quad (median) | "
-          "DI − quad (median) | DI − quad (mean) | worst seed (DI − quad) |")
-    print("|---|---|---|---|---|---|---|")
-    for name, rows in paired:
+    print("| example | quadrotor | seeds found by both | in view DI (median / mean) | "
+          "in view quad (median / mean) | DI − quad (median) | DI − quad (mean) | "
+          "worst seed (DI − quad) |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name, label, rows in paired:
         if not rows:
-            print(f"| {name} | 0 | — | — | — | — | — |", flush=True)
+            print(f"| {name} | {label} | 0 | — | — | — | — | — |", flush=True)
             continue
         d = np.array([x - y for _, x, y in rows])
+        xa, ya = [x for _, x, _ in rows], [y for _, _, y in rows]
         w = int(np.argmax(d))
-        print(f"| {name} | {len(rows)} ({', '.join(str(s) for s, _, _ in rows)}) | "
-              f"{np.median([x for _, x, _ in rows]):.3f} | "
-              f"{np.median([y for _, _, y in rows]):.3f} | {np.median(d):.3f} | "
+        print(f"| {name} | {label} | {len(rows)} ({', '.join(str(s) for s, _, _ in rows)}) | "
+              f"{np.median(xa):.3f} / {np.mean(xa):.3f} | "
+              f"{np.median(ya):.3f} / {np.mean(ya):.3f} | {np.median(d):.3f} | "
               f"{np.mean(d):.3f} | seed {rows[w][0]}: {d[w]:.3f} |", flush=True)
 
 
@@ -686,6 +712,9 @@ def main() -> None:
                     help="--flown: a target.mpc override of the quadrotor's runs only")
     ap.add_argument("--lead", type=float, default=None,
                     help="--flown: the quadrotor's simulation.feed_forward.lead (s)")
+    ap.add_argument("--quad-variant", action="append", default=[], metavar="KEY=V+KEY=V",
+                    help="--flown: another quadrotor run per seed with these target.mpc "
+                    "overrides (lead=S: its feed-forward lead), a row of its own (repeatable)")
     ap.add_argument("--turning", action="store_true",
                     help="only the turning-target mission's region table")
     ap.add_argument("--search", action="store_true",
@@ -712,7 +741,8 @@ def main() -> None:
                         quad_overrides={k: smoothness_variant(f"{k}={v}")[1][k]
                                         for k, v in quad.items()},
                         simulation=None if args.lead is None else
-                        {"feed_forward": {"lead": args.lead}})
+                        {"feed_forward": {"lead": args.lead}},
+                        variants=[quad_variant(v) for v in args.quad_variant])
         if args.turning:
             turning_table(seeds, args.duration)
         return
