@@ -284,7 +284,7 @@ class TrackingMPC(_Strict):
         "the plan exactly and ignores it): the MPC predicts with the double integrator "
         "behind a first-order lag ȧ = (u − a)/τ of the realised acceleration, carried from "
         "sample to sample, so the planned acceleration is continuous as the attitude loop "
-        "makes it; 0 = off."
+        "makes it; 0 = off (s, at most 1)."
     )
 
 

@@ -52,6 +52,16 @@ belief, reduced to ``guidance_slots`` and convolved with N(0, σ_s² I) (closed 
 smoothed density is largest (belief only — never the truth). Gain 0 / weight 0 turn
 them off.
 
+Inner-loop lag (beyond the thesis; ``inner_loop_lag`` τ, off by default, the quadrotor's
+only): a multirotor realises a commanded acceleration only after its attitude loop has
+tilted it, so the bang-bang plans of (3.40), re-made every sample, are not what it flies
+(on the thesis' examples it realised ≈ 70 % of the planned first acceleration). With τ > 0
+the prediction is the double integrator behind ȧ = (u − a)/τ
+(``core.discretise.lagged_double_integrator``), a_k carried from sample to sample (the
+first command through the lag) and given to the NLP as a parameter: the planned
+acceleration is continuous, and the step's control is the first sample's mean realised
+acceleration (what the reference feeds forward). Same decision variables and rows.
+
 Limits, warm start and fallback as the coverage MPC: ‖v_j‖² ≤ v_max², ‖u_j‖² ≤ a_max²;
 the previous solution shifted (1.4)–(1.5), primal and multipliers; a failed solve uses the
 shifted plan if still feasible, else brakes (``coverage_mpc.braking_control``).
