@@ -101,12 +101,31 @@ def run_one(path: Path, seed: int, duration: float | None, max_components: int |
         else float("nan")
     fig["found"] = fig["first_detection_s"] is not None
     fig["du_rms_tracking"] = du_rms_tracking(steps)
+    fig["lost"] = lost_steps(steps)
     fig["kept"] = fig["found"] and fig["in_view_fraction"] >= 0.95
     # Could anyone have kept this target? The oracle pursuer on this seed's true path.
     fig["keepable"] = fig["found"] and bool(oracle_pursuit(
         np.array([st.target.truth[:2] for st in steps[len(search):]])[None], setup.radius,
         setup.max_speed, setup.Ts)[0] >= 0.95)
     return fig
+
+
+def lost_steps(steps, early_s: float = 2.0) -> dict:
+    """Where the steps out of view after the first detection are: within ``early_s`` of
+    it (the braking after a detection at speed), later but seen again, and after the
+    last detection (lost for good: the target outran the UAV or left the footprint for
+    the rest of the run); zeros if never detected."""
+    seen = [st.target.detected for st in steps]
+    det = [i for i, v in enumerate(seen) if v]
+    if not det:
+        return {"early": 0, "later": 0, "final": 0, "after": 0}
+    f, last = det[0], det[-1]
+    ts = float(steps[1].t - steps[0].t) if len(steps) > 1 else 0.1
+    k = f + int(round(early_s / ts))
+    early = sum(not v for v in seen[f:min(k, last + 1)])
+    later = sum(not v for v in seen[k:last + 1])
+    return {"early": early, "later": later, "final": len(seen) - 1 - last,
+            "after": len(seen) - f}
 
 
 def du_rms_tracking(steps) -> float:
@@ -194,6 +213,7 @@ def flown_in_view(path: Path, seed: int, duration: float | None, plant: str = "q
     fig = track_figures(rows.records[:-1], parts.problem.radius)
     fig["found"] = fig["first_detection_s"] is not None
     fig["du_rms_tracking"] = du_rms_tracking(rows.records[:-1])
+    fig["lost"] = lost_steps(rows.records[:-1])
     return fig
 
 
@@ -232,6 +252,7 @@ def flown_table(examples: list[str], seeds: list[int], duration: float | None,
           "difference (goal ≤ 0.02) |" + (" quadrotor |" if variants else ""))
     print("|---|---|---|---|---|" + ("---|" if variants else ""))
     paired: list[tuple[str, str, list[tuple[int, float, float]]]] = []
+    lost_rows: list[tuple[str, str, list[dict]]] = []
     for name in examples:
         di: list[dict] = []
         qd: list[list[dict]] = [[] for _ in quads]
@@ -243,18 +264,20 @@ def flown_table(examples: list[str], seeds: list[int], duration: float | None,
                                           mpc={**(overrides or {}), **q_mpc},
                                           common_paths=common_paths, simulation=q_sim))
             print(f"<!-- {name} seed {s}: DI first {di[-1]['first_detection_s']} in view "
-                  f"{di[-1]['in_view_fraction']}; " + "; ".join(
+                  f"{di[-1]['in_view_fraction']} lost {di[-1]['lost']}; " + "; ".join(
                       f"{label} first {runs[-1]['first_detection_s']} in view "
-                      f"{runs[-1]['in_view_fraction']}"
+                      f"{runs[-1]['in_view_fraction']} lost {runs[-1]['lost']}"
                       for runs, (label, _, _) in zip(qd, quads, strict=True)) + " -->",
                   flush=True)
         a = [r["in_view_fraction"] for r in di if r["found"]]
         ma = float(np.median(a)) if a else float("nan")
+        lost_rows.append((name, "DI", [r["lost"] for r in di if r["found"]]))
         for runs, (label, _, _) in zip(qd, quads, strict=True):
             b = [r["in_view_fraction"] for r in runs if r["found"]]
             mb = float(np.median(b)) if b else float("nan")
             print(f"| {name} | {len(a)} / {len(b)} of {len(seeds)} | {ma:.3f} | {mb:.3f} | "
                   f"{abs(ma - mb):.3f} |" + (f" {label} |" if variants else ""), flush=True)
+            lost_rows.append((name, label, [r["lost"] for r in runs if r["found"]]))
             paired.append((name, label, [
                 (s, x["in_view_fraction"], y["in_view_fraction"])
                 for s, x, y in zip(seeds, di, runs, strict=True) if x["found"] and y["found"]]))
@@ -274,6 +297,18 @@ def flown_table(examples: list[str], seeds: list[int], duration: float | None,
               f"{np.median(xa):.3f} / {np.mean(xa):.3f} | "
               f"{np.median(ya):.3f} / {np.mean(ya):.3f} | {np.median(d):.3f} | "
               f"{np.mean(d):.3f} | seed {rows[w][0]}: {d[w]:.3f} |", flush=True)
+    print("\n# Where the lost steps are (seeds each plant found): out of view within 2 s of "
+          "the first detection, later but seen again, after the last detection (lost for "
+          "good); summed over the seeds, as a share of all the steps after the detections\n")
+    print("| example | plant | seeds | steps after detection | lost ≤ 2 s after it, seen again | "
+          "lost later, seen again | lost for good (seeds) |")
+    print("|---|---|---|---|---|---|---|")
+    for name, label, ls in lost_rows:
+        n = sum(x["after"] for x in ls) or 1
+        e, lt, fn = (sum(x[k] for x in ls) for k in ("early", "later", "final"))
+        print(f"| {name} | {label} | {len(ls)} | {n} | {e} ({e / n:.3f}) | "
+              f"{lt} ({lt / n:.3f}) | {fn} ({fn / n:.3f}; "
+              f"{sum(x['final'] > 0 for x in ls)}) |", flush=True)
 
 
 def turning_table(seeds: list[int], duration: float | None) -> None:
