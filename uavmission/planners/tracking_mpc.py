@@ -55,7 +55,7 @@ them off.
 Inner-loop lag (beyond the thesis; ``inner_loop_lag`` τ, off by default, the quadrotor's
 only): a multirotor realises a commanded acceleration only after its attitude loop has
 tilted it, so the bang-bang plans of (3.40), re-made every sample, are not what it flies
-(on the thesis' examples it realised ≈ 70 % of the planned first acceleration). With τ > 0
+(example 1, seed 2: ≈ 70 % of the planned first acceleration where it exceeds 3.5 m/s²). With τ > 0
 the prediction is the double integrator behind ȧ = (u − a)/τ
 (``core.discretise.lagged_double_integrator``), a_k carried from sample to sample (the
 first command through the lag) and given to the NLP as a parameter: the planned
