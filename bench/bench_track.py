@@ -724,6 +724,8 @@ def search_table(examples: list[str], draws: int, duration: float | None,
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=20)
+    ap.add_argument("--first-seed", type=int, default=1,
+                    help="seeds first-seed .. first-seed + seeds − 1")
     ap.add_argument("--duration", type=float, default=None,
                     help="simulated s per run (default: the mission's duration)")
     ap.add_argument("--objective", choices=("auto", "density", "disc", "stagewise"), default=None,
@@ -761,7 +763,7 @@ def main() -> None:
                     help="iterations of the in-sample optimised flyable path of --search "
                     "(0 = skip that bound)")
     args = ap.parse_args()
-    seeds = list(range(1, args.seeds + 1))
+    seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     overrides = dict(kv.split("=", 1) for kv in args.mpc)
     if args.search:
         search_table([e for e in args.examples.split(",") if e], args.detection_draws,
