@@ -23,6 +23,14 @@ a_max), the particle look-ahead (flown within a_max, and not), the best route-fa
 candidate scored on these paths, a flyable path optimised on them (cross-entropy,
 ``--cem-iterations``) and the oracle that knows each path.
 
+``--flown`` (issue 19, item 4): each seed flown on the double integrator and on the
+quadrotor (calm air, no GPS error), the in-view fractions' medians, then over the seeds
+both found the paired per-seed differences, and where the lost steps are (within 2 s of
+the detection, later, lost for good). ``--common-paths``: the measurement noise on its own
+stream, so both plants chase the same target path on a seed (by default each detection's
+draw moves it); ``--quad-variant KEY=V+KEY=V``: another quadrotor run per seed with those
+target.mpc overrides (``lead=S``: its feed-forward lead), e.g. ``inner_loop_lag=0.15``.
+
 Table 3: how the filter and MPC times grow with max_components (50, 100, 200, 400) on a
 search of example 2 that never finds the target, with the mission's threshold and with
 λ = 0 (the belief fills the limit), as medians, p95 and the ratio to the smallest setting
