@@ -23,6 +23,14 @@ a_max), the particle look-ahead (flown within a_max, and not), the best route-fa
 candidate scored on these paths, a flyable path optimised on them (cross-entropy,
 ``--cem-iterations``) and the oracle that knows each path.
 
+``--flown`` (issue 19, item 4): each seed flown on the double integrator and on the
+quadrotor (calm air, no GPS error), the in-view fractions' medians, then over the seeds
+both found the paired per-seed differences, and where the lost steps are (within 2 s of
+the detection, later, lost for good). ``--common-paths``: the measurement noise on its own
+stream, so both plants chase the same target path on a seed (by default each detection's
+draw moves it); ``--quad-variant KEY=V+KEY=V``: another quadrotor run per seed with those
+target.mpc overrides (``lead=S``: its feed-forward lead), e.g. ``inner_loop_lag=0.15``.
+
 Table 3: how the filter and MPC times grow with max_components (50, 100, 200, 400) on a
 search of example 2 that never finds the target, with the mission's threshold and with
 λ = 0 (the belief fills the limit), as medians, p95 and the ratio to the smallest setting
@@ -76,7 +84,7 @@ def solve_ms(st) -> float:
 
 def run_one(path: Path, seed: int, duration: float | None, max_components: int | None = None,
             objective: str | None = None, mpc: dict | None = None,
-            search_planner: str | None = None) -> dict:
+            search_planner: str | None = None, common_paths: bool = False) -> dict:
     mission = load_mission(path).mission
     target = target_settings(mission)
     if search_planner is not None:
@@ -89,7 +97,8 @@ def run_one(path: Path, seed: int, duration: float | None, max_components: int |
         target = _with_mpc(target, update)
     setup = make_setup(mission, target, max_components=max_components)
     duration = float(mission.planner.duration) if duration is None else duration
-    steps = track_loop(setup.parts, int(round(duration / setup.Ts)), seed)
+    steps = track_loop(setup.parts, int(round(duration / setup.Ts)), seed,
+                       common_paths=common_paths)
     fig = track_figures(steps, setup.radius)
     # Search phase (before the first detection): the belief is at its largest there.
     search = [st for st in steps[: next((i for i, st in enumerate(steps) if st.target.detected),
@@ -100,12 +109,31 @@ def run_one(path: Path, seed: int, duration: float | None, max_components: int |
         else float("nan")
     fig["found"] = fig["first_detection_s"] is not None
     fig["du_rms_tracking"] = du_rms_tracking(steps)
+    fig["lost"] = lost_steps(steps)
     fig["kept"] = fig["found"] and fig["in_view_fraction"] >= 0.95
     # Could anyone have kept this target? The oracle pursuer on this seed's true path.
     fig["keepable"] = fig["found"] and bool(oracle_pursuit(
         np.array([st.target.truth[:2] for st in steps[len(search):]])[None], setup.radius,
         setup.max_speed, setup.Ts)[0] >= 0.95)
     return fig
+
+
+def lost_steps(steps, early_s: float = 2.0) -> dict:
+    """Where the steps out of view after the first detection are: within ``early_s`` of
+    it (the braking after a detection at speed), later but seen again, and after the
+    last detection (lost for good: the target outran the UAV or left the footprint for
+    the rest of the run); zeros if never detected."""
+    seen = [st.target.detected for st in steps]
+    det = [i for i, v in enumerate(seen) if v]
+    if not det:
+        return {"early": 0, "later": 0, "final": 0, "after": 0}
+    f, last = det[0], det[-1]
+    ts = float(steps[1].t - steps[0].t) if len(steps) > 1 else 0.1
+    k = f + int(round(early_s / ts))
+    early = sum(not v for v in seen[f:min(k, last + 1)])
+    later = sum(not v for v in seen[k:last + 1])
+    return {"early": early, "later": later, "final": len(seen) - 1 - last,
+            "after": len(seen) - f}
 
 
 def du_rms_tracking(steps) -> float:
@@ -170,9 +198,12 @@ def smoothness_table(examples: list[str], seeds: list[int], weights: list[str],
 
 
 def flown_in_view(path: Path, seed: int, duration: float | None, plant: str = "quadrotor",
-                  mpc: dict | None = None) -> dict:
+                  mpc: dict | None = None, common_paths: bool = False,
+                  simulation: dict | None = None) -> dict:
     """One search-and-track run flown on ``plant`` in calm air without GPS error
-    (``mpc``: target.mpc overrides)."""
+    (``mpc``: target.mpc overrides; ``simulation``: Simulation fields, e.g.
+    ``{"feed_forward": {"lead": 0.15}}``; ``common_paths``: the measurement noise on its
+    own stream, the target's path then the seed's alone)."""
     from uavmission.api.track import _flight_parts, tracking_loop
     from uavmission.config.simulation import Simulation
     from uavmission.runner.sinks import RecordList
@@ -180,41 +211,112 @@ def flown_in_view(path: Path, seed: int, duration: float | None, plant: str = "q
     loaded = load_mission(path)
     mission = loaded.mission
     parts = track_parts(mission, _with_mpc(target_settings(mission), mpc), duration=duration)
-    parts, flight = _flight_parts(loaded, parts, Simulation(plant=plant, seed=seed))
+    sim = Simulation.model_validate({**(simulation or {}), "plant": plant, "seed": seed})
+    parts, flight = _flight_parts(loaded, parts, sim)
     rows = RecordList()
-    outcome = tracking_loop(parts, seed, [rows], flight=flight).run()
+    outcome = tracking_loop(parts, seed, [rows], flight=flight,
+                            common_paths=common_paths).run()
     if outcome.failure is not None:
         raise outcome.failure
     fig = track_figures(rows.records[:-1], parts.problem.radius)
     fig["found"] = fig["first_detection_s"] is not None
     fig["du_rms_tracking"] = du_rms_tracking(rows.records[:-1])
+    fig["lost"] = lost_steps(rows.records[:-1])
     return fig
 
 
+def quad_variant(item: str) -> tuple[str, dict, dict | None]:
+    """A ``--quad-variant`` item ``key=value+key=value``: target.mpc overrides of the
+    quadrotor's runs, ``lead=`` the quadrotor's simulation.feed_forward.lead (s)."""
+    mpc: dict = {}
+    sim: dict | None = None
+    for kv in item.split("+"):
+        key, value = kv.split("=", 1)
+        if key == "lead":
+            sim = {"feed_forward": {"lead": float(value)}}
+        else:
+            mpc.update(smoothness_variant(kv)[1])
+    return item, mpc, sim
+
+
 def flown_table(examples: list[str], seeds: list[int], duration: float | None,
-                overrides: dict | None = None) -> None:
+                overrides: dict | None = None, *, common_paths: bool = False,
+                quad_overrides: dict | None = None, simulation: dict | None = None,
+                variants: list[tuple[str, dict, dict | None]] | None = None) -> None:
     """Issue 19 item 4: in-view fraction on the quadrotor in calm air against the double
-    integrator (the planning model), same seeds, same run (``overrides``: target.mpc)."""
+    integrator (the planning model), same seeds, same run (``overrides``: target.mpc of
+    both; ``quad_overrides``: target.mpc of the quadrotor's runs only; ``simulation``:
+    the quadrotor's Simulation fields; ``common_paths``: both chase the same target path
+    per seed; ``variants``: further quadrotor runs per seed, (label, target.mpc
+    overrides, Simulation fields), each a row of its own), then the paired per-seed
+    differences over the seeds both found."""
     print(f"\n# Flown: in-view fraction, double integrator vs quadrotor (calm, no GPS "
-          f"error), {len(seeds)} seeds per example, overrides {overrides or 'none'}\n")
+          f"error), {len(seeds)} seeds per example, overrides {overrides or 'none'}, "
+          f"quadrotor-only overrides {quad_overrides or 'none'}, simulation "
+          f"{simulation or 'default'}, target paths "
+          f"{'common to both plants' if common_paths else 'the default stream'}\n")
+    quads = [("quad", quad_overrides or {}, simulation), *(variants or [])]
     print("| example | found DI / quad | in view DI (median) | in view quad (median) | "
-          "difference (goal ≤ 0.02) |")
-    print("|---|---|---|---|---|")
+          "difference (goal ≤ 0.02) |" + (" quadrotor |" if variants else ""))
+    print("|---|---|---|---|---|" + ("---|" if variants else ""))
+    paired: list[tuple[str, str, list[tuple[int, float, float]]]] = []
+    lost_rows: list[tuple[str, str, list[dict]]] = []
     for name in examples:
-        di, qd = [], []
+        di: list[dict] = []
+        qd: list[list[dict]] = [[] for _ in quads]
         for s in seeds:
-            di.append(run_one(ROOT / "missions" / name, s, duration, mpc=overrides))
-            qd.append(flown_in_view(ROOT / "missions" / name, s, duration,
-                                    mpc=overrides))
+            di.append(run_one(ROOT / "missions" / name, s, duration, mpc=overrides,
+                              common_paths=common_paths))
+            for runs, (_, q_mpc, q_sim) in zip(qd, quads, strict=True):
+                runs.append(flown_in_view(ROOT / "missions" / name, s, duration,
+                                          mpc={**(overrides or {}), **q_mpc},
+                                          common_paths=common_paths, simulation=q_sim))
             print(f"<!-- {name} seed {s}: DI first {di[-1]['first_detection_s']} in view "
-                  f"{di[-1]['in_view_fraction']}; quad first {qd[-1]['first_detection_s']} "
-                  f"in view {qd[-1]['in_view_fraction']} -->", flush=True)
+                  f"{di[-1]['in_view_fraction']} lost {di[-1]['lost']}; " + "; ".join(
+                      f"{label} first {runs[-1]['first_detection_s']} in view "
+                      f"{runs[-1]['in_view_fraction']} lost {runs[-1]['lost']}"
+                      for runs, (label, _, _) in zip(qd, quads, strict=True)) + " -->",
+                  flush=True)
         a = [r["in_view_fraction"] for r in di if r["found"]]
-        b = [r["in_view_fraction"] for r in qd if r["found"]]
         ma = float(np.median(a)) if a else float("nan")
-        mb = float(np.median(b)) if b else float("nan")
-        print(f"| {name} | {len(a)} / {len(b)} of {len(seeds)} | {ma:.3f} | {mb:.3f} | "
-              f"{abs(ma - mb):.3f} |", flush=True)
+        lost_rows.append((name, "DI", [r["lost"] for r in di if r["found"]]))
+        for runs, (label, _, _) in zip(qd, quads, strict=True):
+            b = [r["in_view_fraction"] for r in runs if r["found"]]
+            mb = float(np.median(b)) if b else float("nan")
+            print(f"| {name} | {len(a)} / {len(b)} of {len(seeds)} | {ma:.3f} | {mb:.3f} | "
+                  f"{abs(ma - mb):.3f} |" + (f" {label} |" if variants else ""), flush=True)
+            lost_rows.append((name, label, [r["lost"] for r in runs if r["found"]]))
+            paired.append((name, label, [
+                (s, x["in_view_fraction"], y["in_view_fraction"])
+                for s, x, y in zip(seeds, di, runs, strict=True) if x["found"] and y["found"]]))
+    print("\n# Paired: seeds found by both plants, in-view DI − quadrotor per seed\n")
+    print("| example | quadrotor | seeds found by both | in view DI (median / mean) | "
+          "in view quad (median / mean) | DI − quad (median) | DI − quad (mean) | "
+          "worst seed (DI − quad) |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name, label, rows in paired:
+        if not rows:
+            print(f"| {name} | {label} | 0 | — | — | — | — | — |", flush=True)
+            continue
+        d = np.array([x - y for _, x, y in rows])
+        xa, ya = [x for _, x, _ in rows], [y for _, _, y in rows]
+        w = int(np.argmax(d))
+        print(f"| {name} | {label} | {len(rows)} ({', '.join(str(s) for s, _, _ in rows)}) | "
+              f"{np.median(xa):.3f} / {np.mean(xa):.3f} | "
+              f"{np.median(ya):.3f} / {np.mean(ya):.3f} | {np.median(d):.3f} | "
+              f"{np.mean(d):.3f} | seed {rows[w][0]}: {d[w]:.3f} |", flush=True)
+    print("\n# Where the lost steps are (seeds each plant found): out of view within 2 s of "
+          "the first detection, later but seen again, after the last detection (lost for "
+          "good); summed over the seeds, as a share of all the steps after the detections\n")
+    print("| example | plant | seeds | steps after detection | lost ≤ 2 s after it, seen again | "
+          "lost later, seen again | lost for good (seeds) |")
+    print("|---|---|---|---|---|---|---|")
+    for name, label, ls in lost_rows:
+        n = sum(x["after"] for x in ls) or 1
+        e, lt, fn = (sum(x[k] for x in ls) for k in ("early", "later", "final"))
+        print(f"| {name} | {label} | {len(ls)} | {n} | {e} ({e / n:.3f}) | "
+              f"{lt} ({lt / n:.3f}) | {fn} ({fn / n:.3f}; "
+              f"{sum(x['final'] > 0 for x in ls)}) |", flush=True)
 
 
 def turning_table(seeds: list[int], duration: float | None) -> None:
@@ -630,6 +732,8 @@ def search_table(examples: list[str], draws: int, duration: float | None,
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=20)
+    ap.add_argument("--first-seed", type=int, default=1,
+                    help="seeds first-seed .. first-seed + seeds − 1")
     ap.add_argument("--duration", type=float, default=None,
                     help="simulated s per run (default: the mission's duration)")
     ap.add_argument("--objective", choices=("auto", "density", "disc", "stagewise"), default=None,
@@ -646,6 +750,16 @@ def main() -> None:
                     "target.mpc override sets (the first is the reference)")
     ap.add_argument("--flown", action="store_true",
                     help="only the double integrator vs quadrotor (calm) in-view table")
+    ap.add_argument("--common-paths", action="store_true",
+                    help="--flown: the measurement noise on its own stream, so both plants "
+                    "chase the same target path on a seed")
+    ap.add_argument("--quad-mpc", action="append", default=[], metavar="KEY=VALUE",
+                    help="--flown: a target.mpc override of the quadrotor's runs only")
+    ap.add_argument("--lead", type=float, default=None,
+                    help="--flown: the quadrotor's simulation.feed_forward.lead (s)")
+    ap.add_argument("--quad-variant", action="append", default=[], metavar="KEY=V+KEY=V",
+                    help="--flown: another quadrotor run per seed with these target.mpc "
+                    "overrides (lead=S: its feed-forward lead), a row of its own (repeatable)")
     ap.add_argument("--turning", action="store_true",
                     help="only the turning-target mission's region table")
     ap.add_argument("--search", action="store_true",
@@ -657,7 +771,7 @@ def main() -> None:
                     help="iterations of the in-sample optimised flyable path of --search "
                     "(0 = skip that bound)")
     args = ap.parse_args()
-    seeds = list(range(1, args.seeds + 1))
+    seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     overrides = dict(kv.split("=", 1) for kv in args.mpc)
     if args.search:
         search_table([e for e in args.examples.split(",") if e], args.detection_draws,
@@ -665,8 +779,15 @@ def main() -> None:
         return
     if args.flown or args.turning:
         if args.flown:
+            quad = dict(kv.split("=", 1) for kv in args.quad_mpc)
             flown_table([e for e in args.examples.split(",") if e], seeds, args.duration,
-                        {k: smoothness_variant(f"{k}={v}")[1][k] for k, v in overrides.items()})
+                        {k: smoothness_variant(f"{k}={v}")[1][k] for k, v in overrides.items()},
+                        common_paths=args.common_paths,
+                        quad_overrides={k: smoothness_variant(f"{k}={v}")[1][k]
+                                        for k, v in quad.items()},
+                        simulation=None if args.lead is None else
+                        {"feed_forward": {"lead": args.lead}},
+                        variants=[quad_variant(v) for v in args.quad_variant])
         if args.turning:
             turning_table(seeds, args.duration)
         return
