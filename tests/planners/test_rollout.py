@@ -190,6 +190,41 @@ def test_rollout_tail_values_the_map_the_plan_leaves_from_where_it_ends():
     assert np.all(points_in_polygon(X[:, :2], prob.area))
 
 
+def test_rollout_period_builds_candidates_on_its_samples_and_flies_the_plan_between():
+    prob = _problem(12.0)
+    settings = PlannerSettings(duration=12.0)
+    settings = settings.model_copy(update={"rollout": settings.rollout.model_copy(
+        update={"period": 3})})
+    planner = make_planner(settings)
+    A, B = double_integrator(TS)
+    planner.reset(prob)
+    x = prob.start.astype(float)
+    X, U = [x], []
+    for k in range(prob.steps):
+        before = planner._plan
+        u = planner.step(x).control
+        if k % 3:
+            # Between candidates: the stored plan, unchanged, flies its next control.
+            assert planner._plan is before
+            k0, states, controls = before[:3]
+            np.testing.assert_array_equal(u, controls[k - k0])
+            np.testing.assert_array_equal(x, states[k - k0])
+        U.append(u)
+        x = A @ x + B @ u
+        X.append(x)
+    X, U = np.asarray(X), np.asarray(U)
+    # Every candidate kind took its turn on the candidate samples only.
+    cand = int(np.ceil(prob.steps / 3))
+    assert planner.mpc.solves == int(np.ceil(cand / (settings.rollout.alternatives + 2)))
+    assert np.all(np.hypot(*U.T) <= A_MAX * (1 + 1e-9))
+    assert np.all(np.hypot(*X[:, 2:].T) <= V * (1 + 1e-9))
+    assert np.all(points_in_polygon(X[:, :2], prob.area))
+    Xg, _ = _fly(GreedyPlanner(), prob)
+    H = coverage_metric(prob.mixture, X[:, :2], R, prob.cell_size, prob.bounds)
+    Hg = coverage_metric(prob.mixture, Xg[:, :2], R, prob.cell_size, prob.bounds)
+    assert H.mean() > Hg.mean()
+
+
 def test_rollout_tail_is_not_used_on_a_map_of_one_region():
     one = GaussianMixture(np.array([0.5, 0.5]), np.array([[8.0, 8.0], [10.0, 9.0]]),
                           np.array([2 * np.eye(2), 2 * np.eye(2)]))

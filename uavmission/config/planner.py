@@ -343,6 +343,11 @@ class RolloutSettings(_Strict):
         "on every multi-component bundled mission, docs/benchmarks.md; not used on a map "
         "of one region).",
     )
+    period: PositiveInt = Field(
+        1, le=50,
+        description="A candidate is built every `period` samples; in between, while the "
+        "vehicle is on it, the stored plan flies unchanged (samples; 1 = every sample).",
+    )
 
 
 class PlannerSettings(_Strict):

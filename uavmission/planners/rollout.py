@@ -73,6 +73,9 @@ class RolloutPlanner:
         Weight w of the route's value of the time left after a plan's end (0: none).
     sweep_efficiency : float
         The route model's sweep rate, as a fraction of 2 r v_max (the tail's).
+    period : int
+        A candidate is built every ``period`` samples; in between, while the vehicle is
+        on it, the stored plan flies unchanged (1: every sample).
     """
 
     name = "mpc"
@@ -80,11 +83,11 @@ class RolloutPlanner:
     # one configures its MPC through the wrapper, planners/fleet.py).
     _OWN = frozenset({"mpc", "greedy", "alternatives", "horizon", "spacing", "problem", "k",
                       "_n", "_turns", "_plan", "switches", "rollout_time_s", "name",
-                      "tail_weight", "sweep_efficiency", "_router"})
+                      "tail_weight", "sweep_efficiency", "_router", "period", "_cand"})
 
     def __init__(self, mpc, greedy: GreedyPlanner, alternatives: int = 2,
                  horizon: float = 10.0, spacing: float = 2.0, tail_weight: float = 0.0,
-                 sweep_efficiency: float = 0.25) -> None:
+                 sweep_efficiency: float = 0.25, period: int = 1) -> None:
         self.mpc = mpc
         self.greedy = greedy
         self.alternatives = int(alternatives)
@@ -92,6 +95,7 @@ class RolloutPlanner:
         self.spacing = float(spacing)
         self.tail_weight = float(tail_weight)
         self.sweep_efficiency = float(sweep_efficiency)
+        self.period = max(1, int(period))
 
     def __getattr__(self, name: str):
         # The MPC's own figures (solves, route plans, settings ...) read through.
@@ -117,6 +121,7 @@ class RolloutPlanner:
         self.mpc.reset(problem)
         self.greedy.reset(problem)
         self.k = 0
+        self._cand = 0  # samples that took a candidate's turn (all of them at period 1)
         self._n = (problem.steps if self.horizon <= 0
                    else max(1, int(round(self.horizon / problem.sample_time))))
         self._turns = ["mpc", "greedy"] + [f"goal{i}" for i in range(1, self.alternatives + 1)]
@@ -148,6 +153,7 @@ class RolloutPlanner:
         self.mpc.observe(state)
         self.greedy.observe(state)
         self.k += 1
+        self._cand += 1
 
     # ------------------------------------------------------------------ scoring
     def _score(self, covered: np.ndarray, tail: float = 0.0) -> float:
@@ -207,6 +213,7 @@ class RolloutPlanner:
         self._plan = (self.k, res.predicted.copy(), controls, np.zeros(len(controls)),
                       "recover", 0.0)
         self.k += 1
+        self._cand += 1
         self.rollout_time_s += time.perf_counter() - t1
         res.extras["rollout_source"] = 0.0
         res.solve_time_s = time.perf_counter() - t0
@@ -231,12 +238,20 @@ class RolloutPlanner:
         p = self.problem
         x = np.asarray(state, float).reshape(4)
         n = max(1, min(p.steps - self.k, self._n))
-        turn = self._turns[self.k % len(self._turns)]
+        turn = self._turns[self._cand % len(self._turns)]
         t1 = time.perf_counter()
         if not self.greedy.brake_safe(x):
             # Where braking alone no longer stays inside (an estimate past the keep-in
             # edge), the greedy can only brake: the MPC's constrained plan flies, as is.
             return self._recover(x, t0, t1)
+        if self.period > 1 and self.k % self.period and self._on_plan(x):
+            # Between candidates the plan flies as scored (it is only ever replaced by a
+            # better one, so skipping a turn cannot make it worse than it was).
+            self.mpc.observe(x)
+            self.greedy.observe(x)
+            self.rollout_time_s += time.perf_counter() - t1
+            return self._output(None, t0)
+        self._cand += 1
         states, controls, cov, tail, res = self._candidate(turn, x, n)
         score = self._score(cov, tail)
         keep = False
@@ -259,6 +274,18 @@ class RolloutPlanner:
             self.switches[turn] += 1
         self.greedy.observe(x)
         self.rollout_time_s += time.perf_counter() - t1
+        return self._output(res, t0)
+
+    def _on_plan(self, x: np.ndarray) -> bool:
+        """Whether a scored plan is stored, not yet flown out, and the vehicle is on it."""
+        if self._plan is None or self._plan[4] == "recover":
+            return False
+        k0, p_states, p_controls = self._plan[:3]
+        j = self.k - k0
+        return j < len(p_controls) and bool(np.max(np.abs(p_states[j] - x)) <= _ON_PLAN)
+
+    def _output(self, res: StepResult | None, t0: float) -> StepResult:
+        """The stored plan's control for this sample, and its next N + 1 states."""
         k0, p_states, p_controls, _, source, _ = self._plan
         j = self.k - k0
         self.k += 1
@@ -303,7 +330,8 @@ def with_rollout(mpc, settings) -> RolloutPlanner:
     greedy.settings = replace(greedy.settings, obstacle_search=_OBSTACLE_SEARCH)
     return RolloutPlanner(mpc, greedy, alternatives=ro.alternatives, horizon=ro.horizon,
                           spacing=ro.spacing, tail_weight=ro.tail_weight,
-                          sweep_efficiency=settings.route.sweep_efficiency)
+                          sweep_efficiency=settings.route.sweep_efficiency,
+                          period=ro.period)
 
 
 class _GreedyGrid:
