@@ -254,14 +254,7 @@ class RoutePlanner:
         G = np.array(G)  # (n, len(t))
         IG = np.array(IG)
         tau = np.array(tau)  # (n, L)
-        C = np.array(centre)
-        R = np.array(size)
-        pos = np.asarray(position, float)[:2]
-        d0 = np.maximum(np.linalg.norm(C - pos, axis=1) - 0.5 * R, 0.0)
-        t0 = travel_time(d0, self.max_speed, self.max_accel)
-        dij = np.maximum(np.linalg.norm(C[:, None] - C[None, :], axis=-1)
-                         - 0.5 * (R[:, None] + R[None, :]), 0.0)
-        tij = travel_time(dij, self.max_speed, self.max_accel)
+        t0, tij = self._travel(centre, size, position)
         best: tuple[float, list[int], int] | None = None
         for li in range(len(levels)):
             tl = tau[:, li]
@@ -347,13 +340,7 @@ class RoutePlanner:
         if n == 0:
             return 0.0
         G, IG, tl = np.array(G), np.array(IG), np.array(tau)[:, 0]
-        C, R = np.array(centre), np.array(size)
-        pos = np.asarray(position, float)[:2]
-        t0 = travel_time(np.maximum(np.linalg.norm(C - pos, axis=1) - 0.5 * R, 0.0),
-                         self.max_speed, self.max_accel)
-        dij = np.maximum(np.linalg.norm(C[:, None] - C[None, :], axis=-1)
-                         - 0.5 * (R[:, None] + R[None, :]), 0.0)
-        tij = travel_time(dij, self.max_speed, self.max_accel)
+        t0, tij = self._travel(centre, size, position)
         if n <= exact:
             orders = np.array(list(itertools.permutations(range(n))), dtype=np.int64)
             return float(np.max(self._values(orders, tl, t0, tij, G, IG, T)))
@@ -380,10 +367,7 @@ class RoutePlanner:
         active, G, _, _, centre, size = self._curves(t_grid, self.levels[:1])
         if not active:
             return {}
-        C, R = np.array(centre), np.array(size)
-        pos = np.asarray(position, float)[:2]
-        t0 = travel_time(np.maximum(np.linalg.norm(C - pos, axis=1) - 0.5 * R, 0.0),
-                         self.max_speed, self.max_accel)
+        t0, _ = self._travel(centre, size, position)
         total = t0[:, None] + t_grid[None, :]
         rate = np.where(total <= T, np.array(G) / total, 0.0)
         return {r: float(v) for r, v in zip(active, rate.max(axis=1), strict=True)}
@@ -417,19 +401,25 @@ class RoutePlanner:
         if n > self.exact_regions:
             route = self.plan(position, time_left)
             return [] if route is None else [route.order]
-        C, R = np.array(centre), np.array(size)
-        pos = np.asarray(position, float)[:2]
-        t0 = travel_time(np.maximum(np.linalg.norm(C - pos, axis=1) - 0.5 * R, 0.0),
-                         self.max_speed, self.max_accel)
-        dij = np.maximum(np.linalg.norm(C[:, None] - C[None, :], axis=-1)
-                         - 0.5 * (R[:, None] + R[None, :]), 0.0)
-        tij = travel_time(dij, self.max_speed, self.max_accel)
+        t0, tij = self._travel(centre, size, position)
         orders = np.array(list(itertools.permutations(range(n))), dtype=np.int64)
         G, IG, tau = np.array(G), np.array(IG), np.array(tau)
         vals = np.max([self._values(orders, tau[:, li], t0, tij, G, IG, T)
                        for li in range(len(levels))], axis=0)
         top = np.argsort(-vals, kind="stable")[: int(count)]
         return [[active[k] for k in orders[i]] for i in top]
+
+    def _travel(self, centre: list, size: list, position: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+        """Travel times from ``position`` to each active region's edge (its entry point
+        less half its size) and between regions' edges."""
+        C, R = np.array(centre), np.array(size)
+        pos = np.asarray(position, float)[:2]
+        t0 = travel_time(np.maximum(np.linalg.norm(C - pos, axis=1) - 0.5 * R, 0.0),
+                         self.max_speed, self.max_accel)
+        dij = np.maximum(np.linalg.norm(C[:, None] - C[None, :], axis=-1)
+                         - 0.5 * (R[:, None] + R[None, :]), 0.0)
+        return t0, travel_time(dij, self.max_speed, self.max_accel)
 
     def _values(self, orders: np.ndarray, tl: np.ndarray, t0: np.ndarray, tij: np.ndarray,
                 G: np.ndarray, IG: np.ndarray, T: float) -> np.ndarray:
